@@ -1,0 +1,81 @@
+"""``trilaterate``: the one entry point of every evaluation."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from roundoff.dtypes import float_dtype
+from roundoff.inputs import prepare
+from roundoff.methods import Method, MethodOutput, get_method
+from roundoff.solution import Solution, finish
+
+#: The evaluation used when none is named.
+DEFAULT_METHOD = "kahan"
+
+#: Cases per chunk: small enough for the intermediates to stay in cache.
+CHUNK = 1 << 14
+
+
+def evaluate_batch(
+    method: Method, stations: np.ndarray[Any, Any], ranges: np.ndarray[Any, Any]
+) -> MethodOutput:
+    """Run a method over N cases in cache-sized chunks, floating-point warnings off."""
+    n = stations.shape[0]
+    parts: list[MethodOutput] = []
+    with np.errstate(all="ignore"):
+        for start in range(0, max(n, 1), CHUNK):
+            sl = slice(start, start + CHUNK)
+            parts.append(method.evaluate(stations[sl], ranges[sl]))
+    if len(parts) == 1:
+        return parts[0]
+    return MethodOutput(
+        np.concatenate([p.upper for p in parts]),
+        np.concatenate([p.lower for p in parts]),
+        np.concatenate([p.status for p in parts]),
+    )
+
+
+def trilaterate(
+    stations: Any,
+    ranges: Any,
+    *,
+    method: str | Method = DEFAULT_METHOD,
+    dtype: Any = "float64",
+    compute_dtype: Any | None = None,
+) -> Solution:
+    """Locate p4 from its ranges to three stations; both mirror solutions.
+
+    Parameters
+    ----------
+    stations : array-like, shape (..., 3, 3)
+        Rows p1, p2, p3 (any length unit).
+    ranges : array-like, shape (..., 3)
+        r1, r2, r3 (same unit). Batch shapes broadcast.
+    method : str
+        A name from :func:`roundoff.method_names`.
+    dtype : float32 or float64
+        Data precision: inputs are rounded to it, outputs are in it.
+    compute_dtype : float32 or float64, optional
+        Precision of every intermediate (default ``dtype``).
+
+    Returns
+    -------
+    Solution
+        ``upper``/``lower`` (..., 3) in ``dtype`` and ``status`` (...) flags.
+
+    Examples
+    --------
+    >>> import numpy as np, roundoff
+    >>> st = [[0, 0, 0], [4, 0, 0], [0, 4, 0]]
+    >>> sol = roundoff.trilaterate(st, np.sqrt([17.0, 17.0, 17.0]) )
+    >>> np.round(sol.upper, 12).tolist(), int(sol.status)
+    ([2.0, 2.0, 3.0], 0)
+    """
+    m = get_method(method)
+    dt = float_dtype(dtype, argument="dtype")
+    cdt = dt if compute_dtype is None else float_dtype(compute_dtype, argument="compute_dtype")
+    batch = prepare(stations, ranges, dt)
+    out = evaluate_batch(m, batch.stations.astype(cdt), batch.ranges.astype(cdt))
+    return finish(out, batch.status, dt, batch.batch_shape, m.name, cdt)

@@ -1,0 +1,42 @@
+"""Floats as exact binary rationals: scaling a batch to Python integers.
+
+Every finite float is m · 2^e with an integer m; a case's twelve inputs share
+the smallest such exponent, so the case becomes twelve integers and one
+exponent, exactly.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+
+def scaled_integers(
+    values: npt.NDArray[np.floating[Any]],
+) -> tuple[npt.NDArray[np.object_], npt.NDArray[np.int64]]:
+    """Exact integers I (N, K) (object dtype) and exponents k (N,) with values = I · 2^k.
+
+    values: (N, K) finite float32 or float64. Each row gets the smallest
+    exponent that keeps all its entries integral (trailing zero bits are
+    stripped, so the integers are as small as exact scaling allows).
+    """
+    v = np.asarray(values, dtype=np.float64)  # float32 → float64 is exact
+    if v.ndim != 2:
+        raise ValueError(f"values must have shape (N, K), got {v.shape}")
+    if not np.isfinite(v).all():
+        raise ValueError("values must be finite")
+    mant, expo = np.frexp(v)
+    m = np.ldexp(mant, 53).astype(np.int64)  # exact: |mant| < 1 has 53 bits
+    e = expo.astype(np.int64) - 53
+    nz = m != 0
+    low = np.where(nz, np.abs(m) & -np.abs(m), 1)  # lowest set bit
+    tz = np.frexp(low.astype(np.float64))[1].astype(np.int64) - 1
+    m = np.where(nz, m >> tz, 0)
+    e = np.where(nz, e + tz, np.iinfo(np.int64).max)
+    k = e.min(axis=1)
+    k = np.where(k == np.iinfo(np.int64).max, 0, k)  # an all-zero row
+    shift = np.where(nz, e - k[:, None], 0)
+    ints = m.astype(object) << shift.astype(object)
+    return ints, k

@@ -1,0 +1,113 @@
+"""Robust signs of B1, B2 and D4 (DESIGN §4.3): a filter, then exact integers.
+
+Each quantity is a polynomial in the twelve input floats. It is evaluated in
+the working dtype together with a bound on its rounding error; where
+|value| exceeds the bound the computed sign is certain. Only the cases the
+filter cannot decide (|value| within the bound, or magnitudes so small or
+large that underflow or overflow could void the bound) are evaluated
+exactly, as integers (Shewchuk's filter-then-exact approach).
+
+The bound: an expression of +, -, × whose longest path from an input to the
+result has k operations satisfies |fl(f) - f| ≤ γ_k M, where M is f with
+every input replaced by its absolute value and every - by + (Higham,
+Accuracy and Stability of Numerical Algorithms, §3.1), γ_k = k u / (1 - k u).
+M itself is computed in floating point, so the filter uses 2 k u M̂ ≥ γ_k M
+for k u ≤ 1/4.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from roundoff import exact
+from roundoff.dyadic import scaled_integers
+
+FloatArray = npt.NDArray[np.floating[Any]]
+SignArray = npt.NDArray[np.int8]
+
+# Longest operation paths (with margin): p2 - p1 (1), squares (2), sums of
+# three (4), ± r² (6), products of two such (7), the difference (8); D4 adds
+# one product and two sums on top of B1, B2 (11).
+_DEPTH_B = 10
+_DEPTH_D4 = 14
+
+
+def _trusted(m: FloatArray, value: FloatArray, depth: int) -> npt.NDArray[np.bool_]:
+    info = np.finfo(m.dtype)
+    u = float(info.eps) / 2
+    bound = 2.0 * depth * u * m
+    # Below this magnitude underflow may have corrupted the bound; above the
+    # overflow threshold M̂ is inf. Both go to the exact evaluation.
+    tiny = float(info.tiny) * 2.0**60
+    return (np.abs(value) > bound) & (m > tiny) & np.isfinite(m)
+
+
+def _filtered(stations: FloatArray, ranges: FloatArray) -> dict[str, FloatArray]:
+    """Float values and absolute-value magnitudes of B1, B2 (doubled) and D4."""
+    p1, p2, p3 = stations[:, 0, :], stations[:, 1, :], stations[:, 2, :]
+    v1 = p2 - p1
+    v2 = p3 - p1
+    a1 = np.abs(p2) + np.abs(p1)
+    a2 = np.abs(p3) + np.abs(p1)
+    s12 = (v1 * v1).sum(axis=1)
+    s13 = (v2 * v2).sum(axis=1)
+    g = (v1 * v2).sum(axis=1)
+    m12 = (a1 * a1).sum(axis=1)
+    m13 = (a2 * a2).sum(axis=1)
+    mg = (a1 * a2).sum(axis=1)
+    r = ranges * ranges
+    E1 = s12 + r[:, 0] - r[:, 1]
+    E2 = s13 + r[:, 0] - r[:, 2]
+    mE1 = m12 + r[:, 0] + r[:, 1]
+    mE2 = m13 + r[:, 0] + r[:, 2]
+    b2 = s12 * E2 - E1 * g
+    b1 = g * E2 - E1 * s13
+    mb2 = m12 * mE2 + mE1 * mg
+    mb1 = mg * mE2 + mE1 * m13
+    # 4 D4 = 4 s14 (s12 s13 - g²) + E1 b1 - E2 b2 (Gram determinant, exact identity).
+    D3g = s12 * s13 - g * g
+    mD3g = m12 * m13 + mg * mg
+    F = 4 * r[:, 0] * D3g + E1 * b1 - E2 * b2
+    mF = 4 * r[:, 0] * mD3g + mE1 * mb1 + mE2 * mb2
+    return {"b1": b1, "b2": b2, "F": F, "mb1": mb1, "mb2": mb2, "mF": mF}
+
+
+def _exact(stations: FloatArray, ranges: FloatArray) -> exact.Quantities:
+    n = stations.shape[0]
+    ints, _ = scaled_integers(np.concatenate([stations.reshape(n, 9), ranges], axis=1))
+    p = [tuple(ints[:, 3 * i + j] for j in range(3)) for i in range(3)]
+    r = tuple(ints[:, 9 + j] for j in range(3))
+    return exact.quantities(p[0], p[1], p[2], r)  # type: ignore[arg-type]
+
+
+def _int_sign(x: npt.NDArray[np.object_]) -> SignArray:
+    return np.asarray(np.sign(x), dtype=np.int8)
+
+
+def robust_signs(
+    stations: FloatArray, ranges: FloatArray
+) -> tuple[SignArray, SignArray, SignArray, npt.NDArray[np.bool_]]:
+    """Exact signs (-1, 0, 1) of B1, B2 and D4 for N finite cases.
+
+    stations: (N, 3, 3), ranges: (N, 3), one float dtype (the filter runs in
+    it). Returns (sign_B1, sign_B2, sign_D4, exact_used) where ``exact_used``
+    marks the cases the filter left to the exact evaluation.
+    """
+    with np.errstate(all="ignore"):
+        f = _filtered(stations, ranges)
+        ok1 = _trusted(f["mb1"], f["b1"], _DEPTH_B)
+        ok2 = _trusted(f["mb2"], f["b2"], _DEPTH_B)
+        okF = _trusted(f["mF"], f["F"], _DEPTH_D4)
+    s1 = np.sign(f["b1"]).astype(np.int8)
+    s2 = np.sign(f["b2"]).astype(np.int8)
+    sF = np.sign(f["F"]).astype(np.int8)
+    need = ~(ok1 & ok2 & okF)
+    if need.any():
+        q = _exact(stations[need], ranges[need])
+        s1[need] = np.where(ok1[need], s1[need], _int_sign(q.b1))
+        s2[need] = np.where(ok2[need], s2[need], _int_sign(q.b2))
+        sF[need] = np.where(okF[need], sF[need], _int_sign(q.F))
+    return s1, s2, sF, need

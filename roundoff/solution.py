@@ -1,0 +1,83 @@
+"""The result type of every evaluation, and the one place statuses are finished."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from roundoff.dtypes import precision_label
+from roundoff.methods._registry import FloatArray, MethodOutput
+from roundoff.status import NO_ANSWER, Status
+
+
+@dataclass(frozen=True)
+class Solution:
+    """Both solutions of a batch of trilateration problems.
+
+    upper, lower: (..., 3) arrays of ``dtype``: the solution on the side of the
+    base plane that v1 × v2 points to, and the mirror one (DESIGN §3).
+    status: (...) uint8 flags of :class:`roundoff.Status`. ``method``,
+    ``dtype`` and ``compute_dtype`` say what produced it.
+    """
+
+    upper: FloatArray
+    lower: FloatArray
+    status: npt.NDArray[np.uint8]
+    method: str
+    dtype: np.dtype[np.floating[Any]]
+    compute_dtype: np.dtype[np.floating[Any]]
+
+    @property
+    def precision(self) -> str:
+        """"float32", "float64" or "mixed"."""
+        return precision_label(self.dtype, self.compute_dtype)
+
+    @property
+    def ok(self) -> npt.NDArray[np.bool_]:
+        """True where the status is OK."""
+        return self.status == 0
+
+
+def finish(
+    out: MethodOutput,
+    prior: npt.NDArray[np.uint8],
+    dtype: np.dtype[np.floating[Any]],
+    batch_shape: tuple[int, ...],
+    method: str,
+    compute_dtype: np.dtype[np.floating[Any]],
+) -> Solution:
+    """Merge input flags with the method's, flag overflow, cast, blank no-answers.
+
+    ``prior``: (N,) flags from input checking. A non-finite branch the method
+    did not explain, or a finite branch that overflows the data dtype, is an
+    OVERFLOW. Cases with DEGENERATE_STATIONS, INVALID_INPUT or OVERFLOW get
+    NaN branches: never a silent number.
+    """
+    upper, lower, st = out
+    for name, arr in (("upper", upper), ("lower", lower)):
+        if arr.dtype != compute_dtype:
+            raise TypeError(
+                f"method {method!r} returned {name} in {arr.dtype}, expected {compute_dtype}: "
+                "an intermediate was promoted"
+            )
+    status = prior | st
+    with np.errstate(over="ignore", invalid="ignore"):
+        up = upper.astype(dtype)
+        lo = lower.astype(dtype)
+    finite = np.isfinite(up).all(axis=1) & np.isfinite(lo).all(axis=1)
+    status[~finite & ((status & int(NO_ANSWER)) == 0)] |= int(Status.OVERFLOW)
+    blank = (status & int(NO_ANSWER)) != 0
+    if blank.any():
+        up[blank] = np.nan
+        lo[blank] = np.nan
+    return Solution(
+        up.reshape(*batch_shape, 3),
+        lo.reshape(*batch_shape, 3),
+        status.reshape(batch_shape),
+        method,
+        dtype,
+        compute_dtype,
+    )

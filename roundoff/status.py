@@ -1,0 +1,50 @@
+"""Per-case status flags shared by every evaluation and by the ground truth."""
+
+from __future__ import annotations
+
+import enum
+
+import numpy as np
+import numpy.typing as npt
+
+
+class Status(enum.IntFlag):
+    """Flags describing one case's answer; ``OK`` (0) means none is raised.
+
+    NO_REAL_SOLUTION
+        The ranges are inconsistent (D4 < 0): both branches hold the foot point.
+    DEGENERATE_STATIONS
+        The stations are collinear or coincident (D3 = 0, or not positive as
+        computed): both branches are NaN.
+    INVALID_INPUT
+        NaN, inf or a negative range among the case's inputs: both branches NaN.
+    OVERFLOW
+        A finite input is not representable in the data dtype, or an
+        intermediate or the result overflowed: both branches NaN.
+    """
+
+    OK = 0
+    NO_REAL_SOLUTION = 1
+    DEGENERATE_STATIONS = 2
+    INVALID_INPUT = 4
+    OVERFLOW = 8
+
+
+#: The integer dtype status arrays are stored in.
+STATUS_DTYPE = np.dtype(np.uint8)
+
+#: Statuses whose branches are NaN by convention (no answer at all).
+NO_ANSWER = Status.DEGENERATE_STATIONS | Status.INVALID_INPUT | Status.OVERFLOW
+
+
+def describe(status: int) -> str:
+    """Readable name of a status value, e.g. ``"NO_REAL_SOLUTION|OVERFLOW"``."""
+    flag = Status(int(status))
+    if flag == Status.OK:
+        return "OK"
+    return "|".join(m.name for m in Status if m and m in flag and m.name is not None)
+
+
+def new_status(shape: tuple[int, ...]) -> npt.NDArray[np.uint8]:
+    """An all-OK status array of the given batch shape."""
+    return np.zeros(shape, dtype=STATUS_DTYPE)

@@ -1,0 +1,207 @@
+"""The exact reference solution of a batch (DESIGN §5).
+
+The inputs are rounded to the working dtype and then taken as exact binary
+rationals: every polynomial part of formula (12) is evaluated in Python
+integers (:mod:`roundoff.exact`), and only the square root of 4 D4 (truncated
+at ``prec`` fractional bits) and the final division are inexact, far below
+float64's resolution. Exact signs of D3 and D4 give the exact status.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+from typing import Any
+
+import mpmath
+import numpy as np
+import numpy.typing as npt
+from mpmath import libmp
+
+from roundoff import exact
+from roundoff.dtypes import float_dtype
+from roundoff.dyadic import scaled_integers
+from roundoff.inputs import prepare
+from roundoff.status import NO_ANSWER, Status
+
+#: Default precision in bits of the reference values (DESIGN §5 asks ≥ 2·53 + 30).
+DEFAULT_PREC = 192
+
+_isqrt_shifted = np.frompyfunc(exact.sqrt_floor, 2, 1)
+_to_float = np.frompyfunc(exact.rational_to_float, 3, 1)
+_to_float_pair = np.frompyfunc(exact.rational_to_float_pair, 3, 2)
+
+
+def _to_mpf(num: int, den: int, exp: int, prec: int) -> Any:
+    if den == 0:
+        return mpmath.mpf("nan")
+    return mpmath.mpf(libmp.mpf_shift(libmp.from_rational(num, den, prec, libmp.round_nearest), exp))
+
+
+_to_mpf_u = np.frompyfunc(_to_mpf, 4, 1)
+
+
+def _to_rounded(num: int, den: int, exp: int, bits: int) -> float:
+    if den == 0:
+        return float("nan")
+    return float(
+        mpmath.mpf(libmp.mpf_shift(libmp.from_rational(num, den, bits, libmp.round_nearest), exp))
+    )
+
+
+_to_rounded_u = np.frompyfunc(_to_rounded, 4, 1)
+
+
+@dataclass(frozen=True)
+class ExactSolution:
+    """Exact branches of a batch, held as rationals num / den · 2^exp.
+
+    num_upper, num_lower: (N, 3) object arrays of ints; den: (N,) (0 where the
+    case has no answer); exp: (N,). ``status`` (batch shape) uses the same
+    flags as the evaluations; ``sign_D3`` and ``sign_D4`` are the exact signs
+    (int8, batch shape; 0 where there is no answer for D4).
+    """
+
+    num_upper: npt.NDArray[np.object_]
+    num_lower: npt.NDArray[np.object_]
+    den: npt.NDArray[np.object_]
+    exp: npt.NDArray[np.object_]
+    status: npt.NDArray[np.uint8]
+    sign_D3: npt.NDArray[np.int8]
+    sign_D4: npt.NDArray[np.int8]
+    batch_shape: tuple[int, ...]
+    dtype: np.dtype[np.floating[Any]]
+    prec: int
+
+    def _shape(self, a: npt.NDArray[Any]) -> npt.NDArray[Any]:
+        return a.reshape(*self.batch_shape, 3)
+
+    def _apply(self, func: Any, num: npt.NDArray[np.object_], *extra: Any) -> npt.NDArray[Any]:
+        return func(num, self.den[:, None], self.exp[:, None], *extra)  # type: ignore[no-any-return]
+
+    @cached_property
+    def upper(self) -> npt.NDArray[np.object_]:
+        """(..., 3) object array of mpmath numbers at ``prec`` bits: the + branch."""
+        return self._shape(self._apply(_to_mpf_u, self.num_upper, self.prec))
+
+    @cached_property
+    def lower(self) -> npt.NDArray[np.object_]:
+        """(..., 3) object array of mpmath numbers at ``prec`` bits: the - branch."""
+        return self._shape(self._apply(_to_mpf_u, self.num_lower, self.prec))
+
+    def to_float64(self) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+        """(upper, lower) correctly rounded to float64, NaN where there is no answer."""
+        return self._float(self.num_upper), self._float(self.num_lower)
+
+    def _float(self, num: npt.NDArray[np.object_]) -> npt.NDArray[np.float64]:
+        out = np.full(num.shape, np.nan)
+        ok = self.den != 0
+        if ok.any():
+            out[ok] = _to_float(num[ok], self.den[ok, None], self.exp[ok, None]).astype(np.float64)
+        return self._shape(out)
+
+    def to_float64_pair(
+        self,
+    ) -> tuple[tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]], ...]:
+        """((hi, lo) of upper, (hi, lo) of lower): hi + lo carries ~106 bits.
+
+        For measuring errors below one float64 ulp: err = (computed - hi) - lo.
+        """
+        pairs = []
+        ok = self.den != 0
+        for num in (self.num_upper, self.num_lower):
+            hi = np.full(num.shape, np.nan)
+            lo = np.full(num.shape, np.nan)
+            if ok.any():
+                h, low = _to_float_pair(num[ok], self.den[ok, None], self.exp[ok, None])
+                hi[ok] = h.astype(np.float64)
+                lo[ok] = low.astype(np.float64)
+            pairs.append((self._shape(hi), self._shape(lo)))
+        return tuple(pairs)
+
+    def rounded(self) -> tuple[npt.NDArray[np.floating[Any]], npt.NDArray[np.floating[Any]]]:
+        """(upper, lower) correctly rounded to the data dtype (normal range)."""
+        if self.dtype == np.float64:
+            up, lo = self.to_float64()
+            return up, lo
+        bits = np.finfo(self.dtype).nmant + 1
+        out = []
+        ok = self.den != 0
+        for num in (self.num_upper, self.num_lower):
+            r = np.full(num.shape, np.nan)
+            if ok.any():
+                r[ok] = _to_rounded_u(
+                    num[ok], self.den[ok, None], self.exp[ok, None], bits
+                ).astype(np.float64)
+            with np.errstate(over="ignore"):
+                out.append(self._shape(r.astype(self.dtype)))
+        return out[0], out[1]
+
+
+def solve(
+    stations: Any, ranges: Any, *, dtype: Any = "float64", prec: int = DEFAULT_PREC
+) -> ExactSolution:
+    """Exact solution of the inputs as rounded to ``dtype`` (DESIGN §5).
+
+    stations: (..., 3, 3), rows p1, p2, p3; ranges: (..., 3). Status flags:
+    INVALID_INPUT, OVERFLOW (an input or the exact solution beyond the dtype's
+    range), DEGENERATE_STATIONS (exact D3 = 0), NO_REAL_SOLUTION (exact D4 < 0,
+    branches at the foot point). ``prec``: bits of the reference values.
+    """
+    if prec < 2 * 53 + 30:
+        raise ValueError(f"prec must be at least {2 * 53 + 30} bits, got {prec}")
+    dt = float_dtype(dtype, argument="dtype")
+    batch = prepare(stations, ranges, dt)
+    n = batch.stations.shape[0]
+    values = np.concatenate([batch.stations.reshape(n, 9), batch.ranges], axis=1)
+    ints, k = scaled_integers(values)
+    p = [tuple(ints[:, 3 * i + j] for j in range(3)) for i in range(3)]
+    r = tuple(ints[:, 9 + j] for j in range(3))
+    q = exact.quantities(p[0], p[1], p[2], r)  # type: ignore[arg-type]
+
+    status = batch.status.copy()
+    D3_pos = np.asarray(q.D3 > 0, dtype=bool)
+    F_sign = np.sign(q.F.astype(object)).astype(np.int8) if n else np.zeros(0, np.int8)
+    sign_D3 = D3_pos.astype(np.int8)
+    prior = status != 0
+    status[~prior & ~D3_pos] |= int(Status.DEGENERATE_STATIONS)
+    has_answer = ~prior & D3_pos
+    status[has_answer & (F_sign < 0)] |= int(Status.NO_REAL_SOLUTION)
+    sign_D4 = np.where(has_answer, F_sign, 0).astype(np.int8)
+
+    root = _isqrt_shifted(q.F, prec)
+    upper, lower, den = exact.solve_rational(q, root, prec)
+    den = np.where(has_answer, den, 0)
+    num_upper = np.stack(upper, axis=1)
+    num_lower = np.stack(lower, axis=1)
+    sol = ExactSolution(
+        num_upper,
+        num_lower,
+        den,
+        k.astype(object),
+        status,
+        sign_D3,
+        sign_D4,
+        (n,),
+        dt,
+        prec,
+    )
+    # An exact solution beyond the data dtype's range cannot be an evaluation's answer.
+    with np.errstate(over="ignore", invalid="ignore"):
+        up, lo = sol.to_float64()
+        big = ~np.isfinite(up.astype(dt)).all(axis=1) | ~np.isfinite(lo.astype(dt)).all(axis=1)
+    status[has_answer & big] |= int(Status.OVERFLOW)
+    no_answer = (status & int(NO_ANSWER)) != 0
+    den = np.where(no_answer, 0, den)
+    return ExactSolution(
+        num_upper,
+        num_lower,
+        den,
+        sol.exp,
+        status.reshape(batch.batch_shape),
+        sign_D3.reshape(batch.batch_shape),
+        np.where(no_answer, 0, sign_D4).astype(np.int8).reshape(batch.batch_shape),
+        batch.batch_shape,
+        dt,
+        prec,
+    )
