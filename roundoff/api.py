@@ -77,5 +77,7 @@ def trilaterate(
     dt = float_dtype(dtype, argument="dtype")
     cdt = dt if compute_dtype is None else float_dtype(compute_dtype, argument="compute_dtype")
     batch = prepare(stations, ranges, dt)
-    out = evaluate_batch(m, batch.stations.astype(cdt), batch.ranges.astype(cdt))
+    out = evaluate_batch(
+        m, batch.stations.astype(cdt, copy=False), batch.ranges.astype(cdt, copy=False)
+    )
     return finish(out, batch.status, dt, batch.batch_shape, m.name, cdt)

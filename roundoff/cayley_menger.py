@@ -58,17 +58,17 @@ def det2(m: Matrix) -> Entry:
 
 def det3(m: Matrix) -> Entry:
     """det of a 3×3 matrix by expansion along the first row."""
-    return _expand(m[0], [lambda j=j: det2(_minor(m, j)) for j in range(3)])  # type: ignore[misc]
+    return _expand(m[0], [lambda j=j: det2(_minor(m, j)) for j in range(3)])
 
 
 def det4(m: Matrix) -> Entry:
     """det of a 4×4 matrix by expansion along the first row (3×3 minors)."""
-    return _expand(m[0], [lambda j=j: det3(_minor(m, j)) for j in range(4)])  # type: ignore[misc]
+    return _expand(m[0], [lambda j=j: det3(_minor(m, j)) for j in range(4)])
 
 
 def det5(m: Matrix) -> Entry:
     """det of a 5×5 matrix by expansion along the first row (4×4 minors)."""
-    return _expand(m[0], [lambda j=j: det4(_minor(m, j)) for j in range(5)])  # type: ignore[misc]
+    return _expand(m[0], [lambda j=j: det4(_minor(m, j)) for j in range(5)])
 
 
 def bordered(s: Matrix) -> list[list[Entry]]:
@@ -80,7 +80,7 @@ def bordered(s: Matrix) -> list[list[Entry]]:
 def cm_triangle(s12: FloatArray, s13: FloatArray, s23: FloatArray) -> FloatArray:
     """D(p1,p2,p3) = 4 A² = -1/4 det(bordered 4×4), from squared edge lengths."""
     m = bordered([[0, s12, s13], [s12, 0, s23], [s13, s23, 0]])
-    return det4(m) * -0.25  # type: ignore[no-any-return]
+    return det4(m) * -0.25
 
 
 def cm_tetrahedron(
@@ -100,7 +100,7 @@ def cm_tetrahedron(
             [s14, s24, s34, 0],
         ]
     )
-    return det5(m) * 0.125  # type: ignore[no-any-return]
+    return det5(m) * 0.125
 
 
 def cm_B2(
@@ -113,7 +113,7 @@ def cm_B2(
 ) -> FloatArray:
     """B2 = D(p1,p2,p3; p1,p2,p4) = -1/4 det of the bordered bideterminant matrix."""
     m = bordered([[0, s12, s14], [s12, 0, s24], [s13, s23, s34]])
-    return det4(m) * -0.25  # type: ignore[no-any-return]
+    return det4(m) * -0.25
 
 
 def cm_B1(
@@ -126,4 +126,4 @@ def cm_B1(
 ) -> FloatArray:
     """B1 = D(p1,p2,p3; p1,p3,p4) = -1/4 det of the bordered bideterminant matrix."""
     m = bordered([[0, s13, s14], [s12, s23, s24], [s13, 0, s34]])
-    return det4(m) * -0.25  # type: ignore[no-any-return]
+    return det4(m) * -0.25

@@ -21,7 +21,7 @@ def float_dtype(value: Any, *, argument: str) -> np.dtype[np.floating[Any]]:
         raise TypeError(f"{argument} must be float32 or float64, got {value!r}") from exc
     if dt not in FLOAT_DTYPES:
         raise ValueError(f"{argument} must be float32 or float64, got {dt}")
-    return dt  # type: ignore[return-value]
+    return dt
 
 
 def unit_roundoff(dtype: Any) -> float:
@@ -31,7 +31,7 @@ def unit_roundoff(dtype: Any) -> float:
 
 
 def precision_label(dtype: Any, compute_dtype: Any | None = None) -> str:
-    """"float32", "float64" or "mixed" (float32 data evaluated in float64)."""
+    """ "float32", "float64" or "mixed" (float32 data evaluated in float64)."""
     dt = float_dtype(dtype, argument="dtype")
     cdt = dt if compute_dtype is None else float_dtype(compute_dtype, argument="compute_dtype")
     if dt == cdt:

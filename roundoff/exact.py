@@ -80,9 +80,7 @@ def quantities(p1: Vec, p2: Vec, p3: Vec, r: Vec) -> Quantities:
     # D(p1,p2,p4) = s12 s14 - (v1·w)²  ⇒ 4 D124 = 4 s12 s14 - E1².
     D124x4 = 4 * s12 * s14 - E1 * E1
     D134x4 = 4 * s13 * s14 - E2 * E2
-    return Quantities(
-        p1, v1, v2, n, s12, s13, s23, g, E1, E2, D3, b1, b2, F, D124x4, D134x4
-    )
+    return Quantities(p1, v1, v2, n, s12, s13, s23, g, E1, E2, D3, b1, b2, F, D124x4, D134x4)
 
 
 def sign(x: int) -> int:

@@ -36,7 +36,9 @@ def _as_real_array(value: Any, argument: str) -> npt.NDArray[Any]:
     if arr.dtype == np.bool_ or not (
         np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer)
     ):
-        raise TypeError(f"{argument} must hold real numbers (ints or floats), got dtype {arr.dtype}")
+        raise TypeError(
+            f"{argument} must hold real numbers (ints or floats), got dtype {arr.dtype}"
+        )
     return arr
 
 
@@ -70,10 +72,13 @@ def prepare(stations: Any, ranges: Any, dtype: Any) -> Batch:
     with np.errstate(over="ignore", invalid="ignore"):
         # Rounding to the data dtype is the one place where a finite input may
         # become inf: that is an overflow, not an invalid input.
-        st_r = st.astype(dt)
-        rg_r = rg.astype(dt)
+        st_r = st.astype(dt, copy=False)
+        rg_r = rg.astype(dt, copy=False)
     n = st_r.shape[0]
     status = new_status((n,))
+    # Fast path: one pass over the whole batch finds nothing to flag.
+    if np.isfinite(st_r).all() and np.isfinite(rg_r).all() and not (rg_r < 0).any():
+        return Batch(st_r, rg_r, status, tuple(batch_shape), dt)
     finite_in = np.isfinite(st).all(axis=(1, 2)) & np.isfinite(rg).all(axis=1)
     negative = (rg < 0).any(axis=1)
     invalid = ~finite_in | negative
@@ -81,9 +86,8 @@ def prepare(stations: Any, ranges: Any, dtype: Any) -> Batch:
     status[invalid] |= int(Status.INVALID_INPUT)
     status[~invalid & ~finite_out] |= int(Status.OVERFLOW)
     bad = status != 0
-    if bad.any():
-        st_r = st_r.copy()
-        rg_r = rg_r.copy()
-        st_r[bad] = _PLACEHOLDER_STATIONS.astype(dt)
-        rg_r[bad] = _PLACEHOLDER_RANGES.astype(dt)
+    st_r = st_r.copy()
+    rg_r = rg_r.copy()
+    st_r[bad] = _PLACEHOLDER_STATIONS.astype(dt)
+    rg_r[bad] = _PLACEHOLDER_RANGES.astype(dt)
     return Batch(st_r, rg_r, status, tuple(batch_shape), dt)

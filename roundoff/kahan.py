@@ -37,9 +37,7 @@ def _float_arrays(*xs: Any) -> list[FloatArray]:
     return [np.asarray(a, dtype=dt) for a in np.broadcast_arrays(*arrays)]
 
 
-def sort3(
-    x: FloatArray, y: FloatArray, z: FloatArray
-) -> tuple[FloatArray, FloatArray, FloatArray]:
+def sort3(x: FloatArray, y: FloatArray, z: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Elementwise sort of three arrays: (largest, middle, smallest)."""
     hi_xy, lo_xy = np.maximum(x, y), np.minimum(x, y)
     a = np.maximum(hi_xy, z)
@@ -58,7 +56,7 @@ def triangle_16_area_squared(a: FloatArray, b: FloatArray, c: FloatArray) -> Flo
     """
     a, b, c = sort3(a, b, c)
     # Kahan: 16 A² = (a + (b + c)) (c - (a - b)) (c + (a - b)) (a + (b - c)), a ≥ b ≥ c.
-    return (a + (b + c)) * (c - (a - b)) * (c + (a - b)) * (a + (b - c))  # type: ignore[no-any-return]
+    return (a + (b + c)) * (c - (a - b)) * (c + (a - b)) * (a + (b - c))
 
 
 def triangle_area(a: Any, b: Any, c: Any) -> FloatArray:
@@ -75,7 +73,7 @@ def triangle_area(a: Any, b: Any, c: Any) -> FloatArray:
         p = triangle_16_area_squared(a, b, c)
         bad = (p < 0) | (np.minimum(np.minimum(a, b), c) < 0)
         area = np.sqrt(np.where(bad, np.nan, p)) * 0.25
-    return area  # type: ignore[no-any-return]
+    return area
 
 
 def heron_area(a: Any, b: Any, c: Any) -> FloatArray:
@@ -87,7 +85,7 @@ def heron_area(a: Any, b: Any, c: Any) -> FloatArray:
     a, b, c = _float_arrays(a, b, c)
     s = (a + b + c) * 0.5
     with np.errstate(invalid="ignore"):
-        return np.sqrt(s * (s - a) * (s - b) * (s - c))  # type: ignore[no-any-return]
+        return np.sqrt(s * (s - a) * (s - b) * (s - c))
 
 
 def facial_difference(a: FloatArray, b: FloatArray, c: FloatArray) -> FloatArray:
@@ -96,7 +94,7 @@ def facial_difference(a: FloatArray, b: FloatArray, c: FloatArray) -> FloatArray
     Subtracting the middle-role edge from the larger of the other two first
     is Kahan's prescription: it is exact where cancellation is severe.
     """
-    return (np.maximum(a, c) - b) + np.minimum(a, c)  # type: ignore[no-any-return]
+    return (np.maximum(a, c) - b) + np.minimum(a, c)
 
 
 # Vertices 0..3; the six edges in the order e01, e02, e03, e12, e13, e23.
@@ -134,7 +132,7 @@ def tetrahedron_kahan_factors(
     V: FloatArray,
     W: FloatArray,
     apex: Literal["stable", "first"] = "stable",
-) -> tuple[FloatArray, FloatArray, FloatArray]:
+) -> tuple[FloatArray, FloatArray, npt.NDArray[np.bool_]]:
     """Kahan's tetrahedron evaluation, exposing its pieces.
 
     Returns (P, uvw, ok) with P = (ξ+η+ζ-λ)(λ+ξ+η-ζ)(η+ζ+λ-ξ)(ζ+λ+ξ-η) = (192 uvw V)²
@@ -170,8 +168,11 @@ def tetrahedron_kahan_factors(
         eta = np.sqrt(y * Z * X)
         zeta = np.sqrt(z * X * Y)
         lam = np.sqrt(x * y * z)
-    P = (xi + eta + zeta - lam) * (lam + xi + eta - zeta) * (eta + zeta + lam - xi) * (
-        zeta + lam + xi - eta
+    P = (
+        (xi + eta + zeta - lam)
+        * (lam + xi + eta - zeta)
+        * (eta + zeta + lam - xi)
+        * (zeta + lam + xi - eta)
     )
     return P, u * v * w, ok
 
@@ -194,14 +195,14 @@ def tetrahedron_volume(
     arrays = [a.ravel() for a in _float_arrays(u, v, w, U, V, W)]
     shape = np.broadcast_shapes(*(np.shape(a) for a in (u, v, w, U, V, W)))
     with np.errstate(invalid="ignore", divide="ignore"):
-        P, uvw, ok = tetrahedron_kahan_factors(*arrays, apex=apex)
+        P, uvw, ok = tetrahedron_kahan_factors(
+            arrays[0], arrays[1], arrays[2], arrays[3], arrays[4], arrays[5], apex=apex
+        )
         vol = np.sqrt(np.where(ok & (P >= 0), P, np.nan)) / (uvw * 192)
-    return vol.reshape(shape)  # type: ignore[no-any-return]
+    return vol.reshape(shape)
 
 
-def tetrahedron_volume_cayley_menger(
-    u: Any, v: Any, w: Any, U: Any, V: Any, W: Any
-) -> FloatArray:
+def tetrahedron_volume_cayley_menger(u: Any, v: Any, w: Any, U: Any, V: Any, W: Any) -> FloatArray:
     """Volume from the Cayley–Menger determinant by cofactor expansion (naive).
 
     Same edge order as :func:`tetrahedron_volume`; 36 V² = D(A, B, C, D).
@@ -211,4 +212,4 @@ def tetrahedron_volume_cayley_menger(
     # Vertices A, B, C, D ↔ p1, p2, p3, p4.
     D = cm_tetrahedron(W * W, V * V, u * u, U * U, v * v, w * w)
     with np.errstate(invalid="ignore"):
-        return np.sqrt(np.where(D >= 0, D, np.nan)) / 6  # type: ignore[no-any-return]
+        return np.sqrt(np.where(D >= 0, D, np.nan)) / 6

@@ -47,22 +47,24 @@ def _trusted(m: FloatArray, value: FloatArray, depth: int) -> npt.NDArray[np.boo
 
 def _filtered(stations: FloatArray, ranges: FloatArray) -> dict[str, FloatArray]:
     """Float values and absolute-value magnitudes of B1, B2 (doubled) and D4."""
-    p1, p2, p3 = stations[:, 0, :], stations[:, 1, :], stations[:, 2, :]
+    P = np.ascontiguousarray(np.moveaxis(stations, 0, -1))  # (3, 3, N): contiguous rows
+    R = np.ascontiguousarray(ranges.T)
+    p1, p2, p3 = P[0], P[1], P[2]
     v1 = p2 - p1
     v2 = p3 - p1
     a1 = np.abs(p2) + np.abs(p1)
     a2 = np.abs(p3) + np.abs(p1)
-    s12 = (v1 * v1).sum(axis=1)
-    s13 = (v2 * v2).sum(axis=1)
-    g = (v1 * v2).sum(axis=1)
-    m12 = (a1 * a1).sum(axis=1)
-    m13 = (a2 * a2).sum(axis=1)
-    mg = (a1 * a2).sum(axis=1)
-    r = ranges * ranges
-    E1 = s12 + r[:, 0] - r[:, 1]
-    E2 = s13 + r[:, 0] - r[:, 2]
-    mE1 = m12 + r[:, 0] + r[:, 1]
-    mE2 = m13 + r[:, 0] + r[:, 2]
+
+    def dot(x: FloatArray, y: FloatArray) -> FloatArray:
+        return x[0] * y[0] + x[1] * y[1] + x[2] * y[2]
+
+    s12, s13, g = dot(v1, v1), dot(v2, v2), dot(v1, v2)
+    m12, m13, mg = dot(a1, a1), dot(a2, a2), dot(a1, a2)
+    r = R * R
+    E1 = s12 + r[0] - r[1]
+    E2 = s13 + r[0] - r[2]
+    mE1 = m12 + r[0] + r[1]
+    mE2 = m13 + r[0] + r[2]
     b2 = s12 * E2 - E1 * g
     b1 = g * E2 - E1 * s13
     mb2 = m12 * mE2 + mE1 * mg
@@ -70,8 +72,8 @@ def _filtered(stations: FloatArray, ranges: FloatArray) -> dict[str, FloatArray]
     # 4 D4 = 4 s14 (s12 s13 - g²) + E1 b1 - E2 b2 (Gram determinant, exact identity).
     D3g = s12 * s13 - g * g
     mD3g = m12 * m13 + mg * mg
-    F = 4 * r[:, 0] * D3g + E1 * b1 - E2 * b2
-    mF = 4 * r[:, 0] * mD3g + mE1 * mb1 + mE2 * mb2
+    F = 4 * r[0] * D3g + E1 * b1 - E2 * b2
+    mF = 4 * r[0] * mD3g + mE1 * mb1 + mE2 * mb2
     return {"b1": b1, "b2": b2, "F": F, "mb1": mb1, "mb2": mb2, "mF": mF}
 
 

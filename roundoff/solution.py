@@ -32,7 +32,7 @@ class Solution:
 
     @property
     def precision(self) -> str:
-        """"float32", "float64" or "mixed"."""
+        """ "float32", "float64" or "mixed"."""
         return precision_label(self.dtype, self.compute_dtype)
 
     @property
@@ -63,7 +63,8 @@ def finish(
                 f"method {method!r} returned {name} in {arr.dtype}, expected {compute_dtype}: "
                 "an intermediate was promoted"
             )
-    status = prior | st
+    # A case rejected on input was evaluated on a placeholder: keep its input flags only.
+    status = np.where(prior != 0, prior, st).astype(prior.dtype)
     with np.errstate(over="ignore", invalid="ignore"):
         up = upper.astype(dtype)
         lo = lower.astype(dtype)

@@ -42,7 +42,7 @@ def describe(status: int) -> str:
     flag = Status(int(status))
     if flag == Status.OK:
         return "OK"
-    return "|".join(m.name for m in Status if m and m in flag and m.name is not None)
+    return "|".join(m.name for m in Status if m.value and (flag & m) and m.name is not None)
 
 
 def new_status(shape: tuple[int, ...]) -> npt.NDArray[np.uint8]:

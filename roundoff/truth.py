@@ -35,7 +35,9 @@ _to_float_pair = np.frompyfunc(exact.rational_to_float_pair, 3, 2)
 def _to_mpf(num: int, den: int, exp: int, prec: int) -> Any:
     if den == 0:
         return mpmath.mpf("nan")
-    return mpmath.mpf(libmp.mpf_shift(libmp.from_rational(num, den, prec, libmp.round_nearest), exp))
+    # make_mpf keeps all ``prec`` bits (mpf(...) would round to the context's precision).
+    raw = libmp.mpf_shift(libmp.from_rational(num, den, prec, libmp.round_nearest), exp)
+    return mpmath.mp.make_mpf(raw)
 
 
 _to_mpf_u = np.frompyfunc(_to_mpf, 4, 1)
@@ -44,9 +46,8 @@ _to_mpf_u = np.frompyfunc(_to_mpf, 4, 1)
 def _to_rounded(num: int, den: int, exp: int, bits: int) -> float:
     if den == 0:
         return float("nan")
-    return float(
-        mpmath.mpf(libmp.mpf_shift(libmp.from_rational(num, den, bits, libmp.round_nearest), exp))
-    )
+    raw = libmp.mpf_shift(libmp.from_rational(num, den, bits, libmp.round_nearest), exp)
+    return libmp.to_float(raw)
 
 
 _to_rounded_u = np.frompyfunc(_to_rounded, 4, 1)
@@ -77,11 +78,15 @@ class ExactSolution:
         return a.reshape(*self.batch_shape, 3)
 
     def _apply(self, func: Any, num: npt.NDArray[np.object_], *extra: Any) -> npt.NDArray[Any]:
-        return func(num, self.den[:, None], self.exp[:, None], *extra)  # type: ignore[no-any-return]
+        return func(num, self.den[:, None], self.exp[:, None], *extra)
 
     @cached_property
     def upper(self) -> npt.NDArray[np.object_]:
-        """(..., 3) object array of mpmath numbers at ``prec`` bits: the + branch."""
+        """(..., 3) object array of mpmath numbers holding ``prec`` bits: the + branch.
+
+        Arithmetic on them runs at mpmath's context precision: use
+        ``mpmath.workprec`` to keep the bits.
+        """
         return self._shape(self._apply(_to_mpf_u, self.num_upper, self.prec))
 
     @cached_property
@@ -130,9 +135,9 @@ class ExactSolution:
         for num in (self.num_upper, self.num_lower):
             r = np.full(num.shape, np.nan)
             if ok.any():
-                r[ok] = _to_rounded_u(
-                    num[ok], self.den[ok, None], self.exp[ok, None], bits
-                ).astype(np.float64)
+                r[ok] = _to_rounded_u(num[ok], self.den[ok, None], self.exp[ok, None], bits).astype(
+                    np.float64
+                )
             with np.errstate(over="ignore"):
                 out.append(self._shape(r.astype(self.dtype)))
         return out[0], out[1]

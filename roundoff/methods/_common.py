@@ -1,8 +1,10 @@
 """Vector helpers and the final assembly of formula (12), shared by the methods.
 
-Every helper keeps the dtype of its array arguments: only Python scalars
-(which numpy treats as weak) ever meet the arrays, so a float32 evaluation
-stays in float32.
+Inside a method, vectors are stored component-major, shape (3, N), so that
+every arithmetic operation runs over contiguous memory; a scalar per case is
+an (N,) array and broadcasts against them. Every helper keeps the dtype of
+its array arguments: only Python scalars (weak under NEP 50) ever meet the
+arrays, so a float32 evaluation stays in float32.
 """
 
 from __future__ import annotations
@@ -16,32 +18,43 @@ from roundoff.methods._registry import FloatArray, MethodOutput
 from roundoff.status import Status, new_status
 
 
-def split(stations: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """p1, p2, p3 as (N, 3) arrays from stations (N, 3, 3)."""
-    return stations[:, 0, :], stations[:, 1, :], stations[:, 2, :]
+def split(
+    stations: FloatArray, ranges: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """p1, p2, p3 as (3, N) arrays and the ranges as (3, N), from (N, 3, 3) and (N, 3)."""
+    P = np.ascontiguousarray(np.moveaxis(stations, 0, -1))  # (3 stations, 3 coords, N)
+    R = np.ascontiguousarray(ranges.T)
+    return P[0], P[1], P[2], R
 
 
 def dot(a: FloatArray, b: FloatArray) -> FloatArray:
-    """Row-wise dot product of (N, 3) arrays, summed left to right."""
-    return a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1] + a[:, 2] * b[:, 2]
+    """Per-case dot product of (3, N) vectors, summed left to right."""
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
 def cross(a: FloatArray, b: FloatArray) -> FloatArray:
-    """Row-wise cross product of (N, 3) arrays."""
-    out = np.empty_like(a)
-    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
-    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
-    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
-    return out
+    """Per-case cross product of (3, N) vectors."""
+    return np.stack(
+        [
+            a[1] * b[2] - a[2] * b[1],
+            a[2] * b[0] - a[0] * b[2],
+            a[0] * b[1] - a[1] * b[0],
+        ]
+    )
 
 
 def nonfinite(*arrays: npt.NDArray[Any]) -> npt.NDArray[np.bool_]:
-    """True where any of the (N,) or (N, k) arrays is NaN or inf."""
-    bad = np.zeros(arrays[0].shape[0], dtype=bool)
+    """True per case where any of the (N,) or (k, N) arrays is NaN or inf."""
+    bad = np.zeros(arrays[0].shape[-1], dtype=bool)
     for a in arrays:
         fin = np.isfinite(a)
-        bad |= ~(fin if fin.ndim == 1 else fin.all(axis=1))
+        bad |= ~(fin if fin.ndim == 1 else fin.all(axis=0))
     return bad
+
+
+def output(upper: FloatArray, lower: FloatArray, status: npt.NDArray[np.uint8]) -> MethodOutput:
+    """Pack (3, N) branches into the (N, 3) MethodOutput."""
+    return MethodOutput(upper.T, lower.T, status)
 
 
 def assemble_formula12(
@@ -57,26 +70,27 @@ def assemble_formula12(
 ) -> MethodOutput:
     """p4 = p1 + (-B1 v1 + B2 v2 ± sqrt(D4) (v1 × v2)) / D3  (Thomas & Ros, eq. 12).
 
-    Decides the statuses from the evaluation's own quantities: D3 not
-    positive → DEGENERATE_STATIONS; D4 < 0 → NO_REAL_SOLUTION (height 0, the
-    foot point for both branches); a non-finite quantity → OVERFLOW.
-    ``sqrt_D4`` may be given when the method has it more accurately than
-    sqrt(D4) (Kahan's 6V).
+    Vectors (3, N), scalars (N,). Decides the statuses from the evaluation's
+    own quantities: D3 not positive → DEGENERATE_STATIONS; D4 < 0 →
+    NO_REAL_SOLUTION (height 0, the foot point for both branches); a
+    non-finite quantity → OVERFLOW. ``sqrt_D4`` may be given when the method
+    has it more accurately than sqrt(D4) (Kahan's 6V).
     """
     status = new_status(D3.shape)
+    # A finite, non-positive D3 means degenerate stations, whatever else failed.
+    degenerate = np.isfinite(D3) & ~(D3 > 0)
     overflow = nonfinite(D3, B1, B2, D4, v1, v2, n)
     if sqrt_D4 is not None:
         overflow |= ~np.isfinite(sqrt_D4) & (D4 >= 0)
-    degenerate = ~overflow & ~(D3 > 0)
+    overflow &= ~degenerate
     no_real = ~overflow & ~degenerate & (D4 < 0)
     status[overflow] |= int(Status.OVERFLOW)
     status[degenerate] |= int(Status.DEGENERATE_STATIONS)
     status[no_real] |= int(Status.NO_REAL_SOLUTION)
 
     root = np.sqrt(np.maximum(D4, 0)) if sqrt_D4 is None else np.where(D4 > 0, sqrt_D4, 0)
-    foot = (-B1)[:, None] * v1 + B2[:, None] * v2
-    lift = root[:, None] * n
-    inv = D3[:, None]
-    upper = p1 + (foot + lift) / inv
-    lower = p1 + (foot - lift) / inv
-    return MethodOutput(upper, lower, status)
+    foot = (-B1) * v1 + B2 * v2
+    lift = root * n
+    upper = p1 + (foot + lift) / D3
+    lower = p1 + (foot - lift) / D3
+    return output(upper, lower, status)

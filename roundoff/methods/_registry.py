@@ -69,6 +69,4 @@ def get_method(method: str | Method) -> Method:
     try:
         return _REGISTRY[method]
     except KeyError:
-        raise ValueError(
-            f"unknown method {method!r}; registered: {', '.join(_REGISTRY)}"
-        ) from None
+        raise ValueError(f"unknown method {method!r}; registered: {', '.join(_REGISTRY)}") from None

@@ -7,18 +7,28 @@ cosines from the ranges), as DESIGN §2 writes them.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 from roundoff.methods._common import assemble_formula12, cross, dot, split
 from roundoff.methods._registry import FloatArray, MethodOutput, register
 
 
-def gram_quantities(
-    stations: FloatArray, ranges: FloatArray
-) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
-    """(p1, v1, v2, n, D3, B1, B2, D4) are assembled from these Gram forms.
+class GramQuantities(NamedTuple):
+    """Formula (12)'s terms from Gram entries; vectors (3, N), scalars (N,)."""
 
-    Returns v1, v2, n, D3, B1, B2, D4 for stations (N, 3, 3), ranges (N, 3).
-    """
-    p1, p2, p3 = split(stations)
+    p1: FloatArray
+    v1: FloatArray
+    v2: FloatArray
+    n: FloatArray
+    D3: FloatArray
+    B1: FloatArray
+    B2: FloatArray
+    D4: FloatArray
+
+
+def gram_quantities(stations: FloatArray, ranges: FloatArray) -> GramQuantities:
+    """The terms of formula (12) for stations (N, 3, 3) and ranges (N, 3)."""
+    p1, p2, p3, r = split(stations, ranges)
     v1 = p2 - p1
     v2 = p3 - p1
     n = cross(v1, v2)
@@ -26,20 +36,17 @@ def gram_quantities(
     s12 = dot(v1, v1)
     s13 = dot(v2, v2)
     g = dot(v1, v2)
-    s14 = ranges[:, 0] * ranges[:, 0]
-    s24 = ranges[:, 1] * ranges[:, 1]
-    s34 = ranges[:, 2] * ranges[:, 2]
+    s14, s24, s34 = r[0] * r[0], r[1] * r[1], r[2] * r[2]
     e1 = ((s12 + s14) - s24) * 0.5  # v1·w
     e2 = ((s13 + s14) - s34) * 0.5  # v2·w
     B2 = s12 * e2 - e1 * g
     B1 = g * e2 - e1 * s13
     # det Gram(v1, v2, w) expanded along its last row: s14 D3 + e1 B1 - e2 B2.
     D4 = (s14 * D3 + e1 * B1) - e2 * B2
-    return v1, v2, n, D3, B1, B2, D4
+    return GramQuantities(p1, v1, v2, n, D3, B1, B2, D4)
 
 
 @register("formula12", "formula (12) from coordinates and Gram entries (law of cosines)")
 def evaluate(stations: FloatArray, ranges: FloatArray) -> MethodOutput:
     """Both branches for stations (N, 3, 3) and ranges (N, 3), in their dtype."""
-    v1, v2, n, D3, B1, B2, D4 = gram_quantities(stations, ranges)
-    return assemble_formula12(stations[:, 0, :], v1, v2, n, D3, B1, B2, D4)
+    return assemble_formula12(*gram_quantities(stations, ranges))

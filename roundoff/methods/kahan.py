@@ -16,9 +16,10 @@ determinant of formula (12) for those cases only.
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
+import numpy.typing as npt
 
 from roundoff.kahan import tetrahedron_kahan_factors, triangle_16_area_squared
 from roundoff.methods._common import assemble_formula12, cross, dot, split
@@ -30,12 +31,13 @@ from roundoff.status import Status
 
 def kahan_quantities(
     stations: FloatArray, ranges: FloatArray, apex: Literal["stable", "first"] = "stable"
-) -> dict[str, FloatArray]:
+) -> dict[str, npt.NDArray[Any]]:
     """Kahan-factorized D3, D4, sqrt(D4), B1, B2 for stations (N, 3, 3), ranges (N, 3).
 
-    Also returns v1, v2, n and the mask ``tetra_ok`` (Kahan's formula defined).
+    Also returns p1, v1, v2, n ((3, N) vectors) and the mask ``tetra_ok``
+    (Kahan's formula defined).
     """
-    p1, p2, p3 = split(stations)
+    p1, p2, p3, r = split(stations, ranges)
     v1 = p2 - p1
     v2 = p3 - p1
     v3 = p3 - p2
@@ -44,7 +46,7 @@ def kahan_quantities(
     d12 = np.sqrt(s12)
     d13 = np.sqrt(s13)
     d23 = np.sqrt(dot(v3, v3))
-    r1, r2, r3 = ranges[:, 0], ranges[:, 1], ranges[:, 2]
+    r1, r2, r3 = r[0], r[1], r[2]
     D3 = triangle_16_area_squared(d12, d13, d23) * 0.25
     D124 = triangle_16_area_squared(d12, r1, r2) * 0.25
     D134 = triangle_16_area_squared(d13, r1, r3) * 0.25
@@ -55,7 +57,7 @@ def kahan_quantities(
     D4 = P / ((uvw * uvw) * 1024)
     sqrt_D4 = np.sqrt(np.where(tetra_ok, np.maximum(P, 0), 0)) / (uvw * 32)
     if not tetra_ok.all():
-        D4_gram = gram_quantities(stations, ranges)[-1]
+        D4_gram = gram_quantities(stations, ranges).D4
         D4 = np.where(tetra_ok, D4, D4_gram)
     B2_abs = np.sqrt(np.maximum(D3 * D124 - s12 * D4, 0))
     B1_abs = np.sqrt(np.maximum(D3 * D134 - s13 * D4, 0))
@@ -63,6 +65,7 @@ def kahan_quantities(
     B1 = B1_abs * sign_B1
     B2 = B2_abs * sign_B2
     return {
+        "p1": p1,
         "v1": v1,
         "v2": v2,
         "n": cross(v1, v2),
@@ -82,14 +85,16 @@ def evaluate_with_apex(
     q = kahan_quantities(stations, ranges, apex)
     D4 = q["D4"]
     out = assemble_formula12(
-        stations[:, 0, :], q["v1"], q["v2"], q["n"], q["D3"], q["B1"], q["B2"], D4, q["sqrt_D4"]
+        q["p1"], q["v1"], q["v2"], q["n"], q["D3"], q["B1"], q["B2"], D4, q["sqrt_D4"]
     )
     # No tetrahedron at all: no real solution (sqrt_D4 = 0 put both at the foot point).
     out.status[~q["tetra_ok"] & (out.status == 0)] |= int(Status.NO_REAL_SOLUTION)
     return out
 
 
-@register("kahan", "formula (12) with Kahan's area/volume factorizations, identity (8), robust signs")
+@register(
+    "kahan", "formula (12) with Kahan's area/volume factorizations, identity (8), robust signs"
+)
 def evaluate(stations: FloatArray, ranges: FloatArray) -> MethodOutput:
     """Both branches for stations (N, 3, 3) and ranges (N, 3), in their dtype."""
     return evaluate_with_apex(stations, ranges, "stable")

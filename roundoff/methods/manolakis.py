@@ -64,50 +64,61 @@ class ManolakisConstants:
         ).ravel()
         r = probe.ranges[rows].astype(self.compute_dtype)
         out = _solve_flat(self, idx, r)
-        prior = self.status[idx] | probe.status[rows]
+        prior = probe.status[rows]
         return finish(out, prior, self.dtype, tuple(shape), NAME, self.compute_dtype)
 
 
-def _constants(stations: FloatArray) -> tuple[FloatArray, ...]:
-    p1, p2, p3 = split(stations)
+def _constants(stations: FloatArray) -> dict[str, Any]:
+    """Manolakis' constants in component-major form (scalars (M,), vectors (3, M)).
+
+    With G⁻¹ = [[a, c], [c, d]] = adj(G)/det G, M = V G⁻¹ = [M0 M1], and
+    E = ½ [[1, -1, 0], [1, 0, -1]], e0 = ½ (s12, s13), written out entry by entry.
+    """
+    p1, p2, p3, _ = split(stations, stations[:, 0, :])
     v1 = p2 - p1
     v2 = p3 - p1
     s12 = dot(v1, v1)
     s13 = dot(v2, v2)
     gg = dot(v1, v2)
     det = s12 * s13 - gg * gg
-    # G⁻¹ = adj(G) / det G, then M = V G⁻¹ (3×2) column by column.
-    Gi = np.empty((stations.shape[0], 2, 2), dtype=stations.dtype)
-    Gi[:, 0, 0] = s13 / det
-    Gi[:, 0, 1] = -gg / det
-    Gi[:, 1, 0] = -gg / det
-    Gi[:, 1, 1] = s12 / det
-    V = np.stack([v1, v2], axis=2)  # (M, 3, 2)
-    M = np.einsum("nik,nkj->nij", V, Gi)
-    E = np.array([[0.5, -0.5, 0.0], [0.5, 0.0, -0.5]], dtype=stations.dtype)
-    e0 = np.stack([s12, s13], axis=1) * 0.5
-    A = np.einsum("nik,kj->nij", M, E)
-    b = p1 + np.einsum("nik,nk->ni", M, e0)
-    Q = -np.einsum("ki,nkl,lj->nij", E, Gi, E)
-    unit = np.zeros(3, dtype=stations.dtype)
-    unit[0] = 1
-    g = unit - np.einsum("ki,nkl,nl->ni", E, Gi, e0) * 2
-    c = -np.einsum("nk,nkl,nl->n", e0, Gi, e0)
+    a = s13 / det
+    c = -gg / det
+    d = s12 / det
+    M0 = a * v1 + c * v2
+    M1 = c * v1 + d * v2
+    # A = M E; b = p1 + M e0.
+    A = [[(M0[i] + M1[i]) * 0.5, M0[i] * -0.5, M1[i] * -0.5] for i in range(3)]
+    b = p1 + (s12 * M0 + s13 * M1) * 0.5
+    # Q = -Eᵀ G⁻¹ E (symmetric).
+    Q00 = (a + c * 2 + d) * -0.25
+    Q01 = (a + c) * 0.25
+    Q02 = (c + d) * 0.25
+    Q = [[Q00, Q01, Q02], [Q01, a * -0.25, c * -0.25], [Q02, c * -0.25, d * -0.25]]
+    # g = (1, 0, 0) - 2 Eᵀ G⁻¹ e0 and c = -e0ᵀ G⁻¹ e0, with t = 2 G⁻¹ e0.
+    t0 = a * s12 + c * s13
+    t1 = c * s12 + d * s13
+    g = [1 - (t0 + t1) * 0.5, t0 * 0.5, t1 * 0.5]
+    c0 = (s12 * t0 + s13 * t1) * -0.25
     n = cross(v1, v2)
-    n_hat = n / np.sqrt(dot(n, n))[:, None]
-    return A, b, Q, g, c, n_hat, det
+    n_hat = n / np.sqrt(dot(n, n))
+    return {"A": A, "b": b, "Q": Q, "g": g, "c": c0, "n_hat": n_hat, "det": det}
 
 
-def _precompute_flat(
-    stations: FloatArray, prior: npt.NDArray[np.uint8]
-) -> tuple[tuple[FloatArray, ...], npt.NDArray[np.uint8]]:
-    with np.errstate(all="ignore"):
-        A, b, Q, g, c, n_hat, det = _constants(stations)
+def _stack(k: dict[str, Any]) -> tuple[FloatArray, ...]:
+    """The constants as (M, 3, 3), (M, 3), (M, 3, 3), (M, 3), (M,), (M, 3) arrays."""
+    A = np.stack([np.stack(row) for row in k["A"]]).transpose(2, 0, 1)
+    Q = np.stack([np.stack(row) for row in k["Q"]]).transpose(2, 0, 1)
+    return A, k["b"].T, Q, np.stack(k["g"]).T, k["c"], k["n_hat"].T
+
+
+def _station_status(k: dict[str, Any], prior: npt.NDArray[np.uint8]) -> npt.NDArray[np.uint8]:
+    det = k["det"]
     status = new_status(det.shape)
-    overflow = nonfinite(det, A.reshape(-1, 9), b, Q.reshape(-1, 9), g, c, n_hat) & (det > 0)
+    flat = [x for row in k["A"] + k["Q"] for x in row] + list(k["g"])
+    overflow = nonfinite(det, k["b"], k["c"], k["n_hat"], *flat) & (det > 0)
     status[overflow] |= int(Status.OVERFLOW)
     status[~(det > 0) & ~overflow] |= int(Status.DEGENERATE_STATIONS)
-    return (A, b, Q, g, c, n_hat), status | prior
+    return np.where(prior != 0, prior, status).astype(status.dtype)
 
 
 def precompute(
@@ -117,39 +128,59 @@ def precompute(
     dt = float_dtype(dtype, argument="dtype")
     cdt = dt if compute_dtype is None else float_dtype(compute_dtype, argument="compute_dtype")
     batch = prepare(stations, np.zeros(3), dt)
-    consts, status = _precompute_flat(batch.stations.astype(cdt), batch.status)
-    return ManolakisConstants(*consts, status, batch.batch_shape, dt, cdt)
+    with np.errstate(all="ignore"):
+        k = _constants(batch.stations.astype(cdt))
+    status = _station_status(k, batch.status)
+    A, b, Q, g, c, n_hat = _stack(k)
+    return ManolakisConstants(A, b, Q, g, c, n_hat, status, batch.batch_shape, dt, cdt)
 
 
-def _solve_flat(k: ManolakisConstants, idx: npt.NDArray[np.intp], ranges: FloatArray) -> MethodOutput:
+def _finish_solve(
+    ps: FloatArray, lift: FloatArray, h2: FloatArray, station_status: npt.NDArray[np.uint8]
+) -> MethodOutput:
+    # Cases whose stations already failed keep that status alone.
+    status = station_status.copy()
+    fine = status == 0
+    status[fine & (h2 < 0)] |= int(Status.NO_REAL_SOLUTION)
+    status[fine & ~(np.isfinite(h2) & np.isfinite(ps).all(axis=1))] |= int(Status.OVERFLOW)
+    return MethodOutput(ps + lift, ps - lift, status)
+
+
+def _solve_flat(
+    k: ManolakisConstants, idx: npt.NDArray[np.intp], ranges: FloatArray
+) -> MethodOutput:
+    """Fixes for ranges (N, 3) with constants k[idx]; (N, 3) branches."""
     s = ranges * ranges
     with np.errstate(all="ignore"):
         if k.A.shape[0] == 1:
             # Fixed stations: plain matrix products, the tracking fast path.
-            A, Q = k.A[0], k.Q[0]
-            ps = s @ A.T + k.b[0]
-            h2 = ((s @ Q) * s).sum(axis=1) + s @ k.g[0] + k.c[0]
-            n_hat = k.n_hat[0]
-            root = np.sqrt(np.maximum(h2, 0))
-            lift = root[:, None] * n_hat
+            ps = s @ k.A[0].T + k.b[0]
+            h2 = ((s @ k.Q[0]) * s).sum(axis=1) + s @ k.g[0] + k.c[0]
+            lift = np.sqrt(np.maximum(h2, 0))[:, None] * k.n_hat[0]
         else:
             A, Q = k.A[idx], k.Q[idx]
             ps = np.einsum("nij,nj->ni", A, s) + k.b[idx]
-            h2 = np.einsum("ni,nij,nj->n", s, Q, s) + np.einsum("ni,ni->n", k.g[idx], s) + k.c[idx]
-            root = np.sqrt(np.maximum(h2, 0))
-            lift = root[:, None] * k.n_hat[idx]
-    status = new_status(h2.shape)
-    status[h2 < 0] |= int(Status.NO_REAL_SOLUTION)
-    status[~np.isfinite(h2)] |= int(Status.OVERFLOW)
-    return MethodOutput(ps + lift, ps - lift, status)
+            h2 = np.einsum("ni,nij,nj->n", s, Q, s) + np.einsum("ni,ni->n", k.g[idx], s)
+            h2 = h2 + k.c[idx]
+            lift = np.sqrt(np.maximum(h2, 0))[:, None] * k.n_hat[idx]
+    return _finish_solve(ps, lift, h2, k.status[idx])
 
 
 @register(NAME, "Manolakis' matrix form (13): precomputed constants, mat-vec + quadratic form")
 def evaluate(stations: FloatArray, ranges: FloatArray) -> MethodOutput:
     """Both branches for stations (N, 3, 3) and ranges (N, 3), in their dtype."""
-    n = stations.shape[0]
-    consts, status = _precompute_flat(stations, new_status((n,)))
-    dt = stations.dtype
-    k = ManolakisConstants(*consts, status, (n,), dt, dt)
-    out = _solve_flat(k, np.arange(n), ranges)
-    return MethodOutput(out.upper, out.lower, out.status | status)
+    k = _constants(stations)
+    status = _station_status(k, new_status((stations.shape[0],)))
+    r = np.ascontiguousarray(ranges.T)
+    s = r * r
+    A, Q, g = k["A"], k["Q"], k["g"]
+    # p = A s + b ± sqrt(sᵀ Q s + gᵀ s + c) n̂, entry by entry.
+    ps = np.stack([A[i][0] * s[0] + A[i][1] * s[1] + A[i][2] * s[2] + k["b"][i] for i in range(3)])
+    Qs = [Q[i][0] * s[0] + Q[i][1] * s[1] + Q[i][2] * s[2] for i in range(3)]
+    h2 = (
+        (s[0] * Qs[0] + s[1] * Qs[1] + s[2] * Qs[2])
+        + (g[0] * s[0] + g[1] * s[1] + g[2] * s[2])
+        + k["c"]
+    )
+    lift = np.sqrt(np.maximum(h2, 0)) * k["n_hat"]
+    return _finish_solve(ps.T, lift.T, h2, status)

@@ -1,0 +1,64 @@
+"""Manolakis' precomputed form: constants once, many range triples."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import roundoff
+from roundoff import Status
+from roundoff.methods import manolakis
+
+ST = np.array([[0.0, 0, 0], [5, 0, 0], [1, 4, 0.5]])
+
+
+def _ranges(n, seed=0):
+    rng = np.random.default_rng(seed)
+    pts = rng.uniform(-3, 3, (n, 3)) + [1, 1, 4]
+    return pts, np.linalg.norm(ST - pts[:, None], axis=2)
+
+
+@pytest.mark.parametrize("dtype", ["float32", "float64"])
+def test_precomputed_solve_matches_the_registered_method(dtype):
+    pts, rg = _ranges(500)
+    k = manolakis.precompute(ST, dtype=dtype)
+    fast = k.solve(rg)
+    slow = roundoff.trilaterate(
+        np.broadcast_to(ST, (500, 3, 3)), rg, method="manolakis", dtype=dtype
+    )
+    assert fast.upper.dtype == np.dtype(dtype) and fast.method == "manolakis"
+    tol = 1e-3 if dtype == "float32" else 1e-11
+    assert np.allclose(fast.upper, slow.upper, rtol=0, atol=tol)
+    assert np.allclose(fast.upper, pts, rtol=0, atol=100 * tol)
+
+
+def test_precomputed_solve_flags_per_fix_problems():
+    _, rg = _ranges(4)
+    rg[1, 0] = np.nan
+    rg[2] = [0.1, 0.1, 0.1]  # spheres do not meet
+    sol = manolakis.precompute(ST).solve(rg)
+    assert sol.status.tolist() == [
+        Status.OK,
+        Status.INVALID_INPUT,
+        Status.NO_REAL_SOLUTION,
+        Status.OK,
+    ]
+    assert np.isnan(sol.upper[1]).all()
+    np.testing.assert_array_equal(sol.upper[2], sol.lower[2])
+
+
+def test_degenerate_stations_flag_every_fix():
+    k = manolakis.precompute([[0, 0, 0], [1, 0, 0], [2, 0, 0]])
+    sol = k.solve(np.ones((3, 3)))
+    assert (sol.status == Status.DEGENERATE_STATIONS).all()
+    assert np.isnan(sol.upper).all()
+
+
+def test_batch_of_station_triples_broadcasts_with_ranges():
+    st = np.stack([ST, ST + 1.0])
+    _, rg = _ranges(2)
+    k = manolakis.precompute(st)
+    sol = k.solve(rg[:, None, :])  # (2, 1, 3) against (2,): (2, 2)
+    assert sol.upper.shape == (2, 2, 3)
+    direct = roundoff.trilaterate(st[1], rg[0], method="manolakis")
+    np.testing.assert_allclose(sol.upper[0, 1], direct.upper, rtol=0, atol=1e-12)
