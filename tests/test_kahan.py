@@ -40,7 +40,7 @@ def _cm36(s: dict[str, Fraction]) -> Fraction:
     return det5(m) / 8
 
 
-def exact_volume(u, v, w, U, V, W) -> tuple[mpmath.mpf | None, float]:
+def exact_volume(u, v, w, U, V, W, with_kappa=True) -> tuple[mpmath.mpf | None, float]:
     """Exact volume of a tetrahedron with these float edge lengths, and the relative
     condition number κ = Σ_i |∂V/∂l_i| l_i / V of the volume in the edge lengths."""
     s = {k: Fraction(x) ** 2 for k, x in zip("uvwUVW", (u, v, w, U, V, W), strict=True)}
@@ -49,7 +49,7 @@ def exact_volume(u, v, w, U, V, W) -> tuple[mpmath.mpf | None, float]:
         return None, float("inf")
     # 36 V² is quadratic in each s_i, so the central difference is its exact derivative.
     kappa = Fraction(0)
-    for key in s:
+    for key in s if with_kappa else ():
         up, dn = dict(s), dict(s)
         up[key] += 1
         dn[key] -= 1
@@ -139,7 +139,7 @@ def random_tetrahedra(rng, count, flat: bool, thin_base: bool):
 def rel_errors(vol, edges, with_kappa=False):
     out, kap = [], []
     for i in range(vol.size):
-        want, kappa = exact_volume(*(float(e[i]) for e in edges))
+        want, kappa = exact_volume(*(float(e[i]) for e in edges), with_kappa=with_kappa)
         if want is None:
             continue
         out.append(abs(float(vol[i]) - float(want)) / float(want))
