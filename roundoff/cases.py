@@ -27,6 +27,10 @@ from roundoff.dtypes import float_dtype
 from roundoff.dyadic import scaled_integers
 
 FloatArray = npt.NDArray[np.float64]
+
+#: Cases per independently seeded block (the unit of work of a sweep).
+BLOCK = 500
+
 Generator = Callable[..., tuple[FloatArray, FloatArray]]
 
 
@@ -90,6 +94,19 @@ def place(
     return st, pt
 
 
+def place_exact(
+    rng: np.random.Generator, local_stations: FloatArray, local_points: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """Orient configurations by a random signed permutation of the axes: exact, so the
+    base plane stays a coordinate plane and the heights stay exactly as built."""
+    count = local_stations.shape[0]
+    perm = np.argsort(rng.uniform(size=(count, 3)), axis=1)
+    sign = np.where(rng.uniform(size=(count, 3)) < 0.5, -1.0, 1.0)
+    st = np.take_along_axis(local_stations, perm[:, None, :], axis=2) * sign[:, None, :]
+    pt = np.take_along_axis(local_points, perm, axis=1) * sign
+    return st, pt
+
+
 def well_shaped_triangles(rng: np.random.Generator, count: int, min_angle_deg: float) -> FloatArray:
     """(count, 3, 3) triangles in the z = 0 plane, longest edge ~1, centred at 0."""
     out = np.empty((0, 3, 3))
@@ -127,6 +144,13 @@ def points_over(
     q = p1 + a[:, None] * (p2 - p1) + b[:, None] * (p3 - p1)
     q[:, 2] = heights
     return q
+
+
+def points_near(rng: np.random.Generator, heights: FloatArray, half_width: float) -> FloatArray:
+    """Points at signed ``heights`` above feet uniform in [-w, w]² of the z = 0 plane."""
+    count = heights.shape[0]
+    xy = rng.uniform(-half_width, half_width, (count, 2))
+    return np.concatenate([xy, heights[:, None]], axis=1)
 
 
 def _signs(rng: np.random.Generator, count: int) -> FloatArray:
@@ -173,6 +197,233 @@ def _near_plane(
     pts = points_over(rng, tri, h, 0.25)
     st, pt = place(rng, tri, pts, offset)
     return st * size, pt * size
+
+
+@generator("needle", size=1.0, offset=0.0)
+def _needle(
+    rng: np.random.Generator, value: float, count: int, *, size: float, offset: float
+) -> tuple[FloatArray, FloatArray]:
+    """Near-collinear needles (Kahan): one edge much shorter than the two others.
+    p3 sits at distance ε from p2 in a random direction; the sweep value is the
+    relative area A/L² (L the longest edge) = ε sin φ / 2 up to a factor 1 + O(ε).
+    Point 0.3–1 L off the plane."""
+    phi = rng.uniform(np.pi / 6, 5 * np.pi / 6, count)
+    eps = 2 * value / np.sin(phi)
+    tri = np.zeros((count, 3, 3))
+    tri[:, 1, 0] = 1.0
+    tri[:, 2, 0] = 1.0 + eps * np.cos(phi)
+    tri[:, 2, 1] = eps * np.sin(phi)
+    tri = _normalise(tri)
+    h = rng.uniform(0.3, 1.0, count) * _signs(rng, count)
+    pts = points_near(rng, h, 0.75)
+    st, pt = place(rng, tri, pts, offset)
+    return st * size, pt * size
+
+
+@generator("cap", size=1.0, offset=0.0)
+def _cap(
+    rng: np.random.Generator, value: float, count: int, *, size: float, offset: float
+) -> tuple[FloatArray, FloatArray]:
+    """Near-collinear caps (Kahan): one angle near 180°, p3 between p1 and p2 at
+    height 2a above their line, so the relative area A/L² equals the sweep value a.
+    Feet anywhere in [-0.75, 0.75]² around the centred triangle."""
+    tri = np.zeros((count, 3, 3))
+    tri[:, 1, 0] = 1.0
+    tri[:, 2, 0] = rng.uniform(0.2, 0.8, count)
+    tri[:, 2, 1] = 2 * value
+    tri = _normalise(tri)
+    h = rng.uniform(0.3, 1.0, count) * _signs(rng, count)
+    pts = points_near(rng, h, 0.75)
+    st, pt = place(rng, tri, pts, offset)
+    return st * size, pt * size
+
+
+@generator("both", size=1.0, offset=0.0)
+def _both(
+    rng: np.random.Generator, value: float, count: int, *, size: float, offset: float
+) -> tuple[FloatArray, FloatArray]:
+    """Both singularities at once: cap-shaped stations of relative area a and the
+    point at relative height a (the sweep value) from the base plane. Oriented by
+    signed axis permutations (exact), since rounding a rotated cap would move its
+    plane by more than the height being studied."""
+    tri = np.zeros((count, 3, 3))
+    tri[:, 1, 0] = 1.0
+    tri[:, 2, 0] = rng.uniform(0.2, 0.8, count)
+    tri[:, 2, 1] = 2 * value
+    tri = _normalise(tri)
+    pts = points_near(rng, value * _signs(rng, count), 0.5)
+    st, pt = place_exact(rng, tri, pts)
+    return st * size + offset, pt * size + offset
+
+
+@generator("far", size=1.0, min_angle=25.0)
+def _far(
+    rng: np.random.Generator, value: float, count: int, *, size: float, min_angle: float
+) -> tuple[FloatArray, FloatArray]:
+    """Generic configurations translated by value × size in a random direction:
+    the sweep value is the offset relative to the configuration's size."""
+    tri = well_shaped_triangles(rng, count, min_angle)
+    h = rng.uniform(0.3, 1.0, size=count) * _signs(rng, count)
+    pts = points_over(rng, tri, h, 0.5)
+    st, pt = place(rng, tri, pts, value)
+    return st * size, pt * size
+
+
+@generator("large", min_angle=25.0)
+def _large(
+    rng: np.random.Generator, value: float, count: int, *, min_angle: float
+) -> tuple[FloatArray, FloatArray]:
+    """Generic configurations of size L = value (lengths 1e6–1e7 overflow the 6th
+    powers of float32 evaluations)."""
+    tri = well_shaped_triangles(rng, count, min_angle)
+    h = rng.uniform(0.3, 1.0, size=count) * _signs(rng, count)
+    pts = points_over(rng, tri, h, 0.5)
+    st, pt = place(rng, tri, pts, 0.0)
+    return st * value, pt * value
+
+
+@generator("foot_near_edge", size=1.0, offset=0.0, min_angle=30.0)
+def _foot_near_edge(
+    rng: np.random.Generator,
+    value: float,
+    count: int,
+    *,
+    size: float,
+    offset: float,
+    min_angle: float,
+) -> tuple[FloatArray, FloatArray]:
+    """Well-shaped stations; the foot point at relative distance δ (the sweep value)
+    from the line p1 p2 or p1 p3 (B2 or B1 → 0), the point 0.3–1 L off the plane."""
+    tri = well_shaped_triangles(rng, count, min_angle)
+    p1, p2, p3 = tri[:, 0], tri[:, 1], tri[:, 2]
+    use3 = rng.uniform(size=count) < 0.5
+    other = np.where(use3[:, None], p3, p2)
+    third = np.where(use3[:, None], p2, p3)
+    t = rng.uniform(-0.5, 1.5, count)
+    along = other - p1
+    # Unit in-plane normal to the chosen line, pointing towards the third station.
+    nrm = np.stack([-along[:, 1], along[:, 0], np.zeros(count)], axis=1)
+    nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
+    nrm *= np.sign(np.einsum("ij,ij->i", nrm, third - p1))[:, None]
+    foot = p1 + t[:, None] * along + value * _signs(rng, count)[:, None] * nrm
+    foot[:, 2] = rng.uniform(0.3, 1.0, count) * _signs(rng, count)
+    st, pt = place(rng, tri, foot, offset)
+    return st * size, pt * size
+
+
+def _grid(count: int, lo: float, hi: float) -> tuple[FloatArray, FloatArray]:
+    """The first ``count`` nodes of a square grid over [lo, hi]² (row by row)."""
+    side = max(int(np.ceil(np.sqrt(count))), 1)
+    axis = np.linspace(lo, hi, side) if side > 1 else np.array([(lo + hi) / 2])
+    gx, gy = np.meshgrid(axis, axis)
+    return gx.ravel()[:count], gy.ravel()[:count]
+
+
+@generator("paper_fig4a", radius=1000.0, height=8000.0, half_width=4000.0)
+def _fig4a(
+    rng: np.random.Generator,
+    value: float,
+    count: int,
+    *,
+    radius: float,
+    height: float,
+    half_width: float,
+) -> tuple[FloatArray, FloatArray]:
+    """Thomas & Ros Fig. 4(a): equilateral stations on a circle of radius 1000 in the
+    XY plane, points on a grid of the square |x|, |y| ≤ 4000 at z = 8000."""
+    ang = np.array([90.0, 210.0, 330.0]) * np.pi / 180
+    st = np.zeros((count, 3, 3))
+    st[:, :, 0] = radius * np.cos(ang)
+    st[:, :, 1] = radius * np.sin(ang)
+    x, y = _grid(count, -half_width, half_width)
+    return st, np.stack([x, y, np.full(count, height)], axis=1)
+
+
+@generator("paper_fig4b", half_span=1000.0, offset_y=50.0, half_width=4000.0)
+def _fig4b(
+    rng: np.random.Generator,
+    value: float,
+    count: int,
+    *,
+    half_span: float,
+    offset_y: float,
+    half_width: float,
+) -> tuple[FloatArray, FloatArray]:
+    """Thomas & Ros Fig. 4(b): stations almost aligned along the X axis, (±1000, 0, 0)
+    and (0, offset_y, 0) (offset_y is our choice), points on a grid of the base plane
+    itself (z = 0), |x|, |y| ≤ 4000."""
+    st = np.zeros((count, 3, 3))
+    st[:, 0, 0] = -half_span
+    st[:, 1, 0] = half_span
+    st[:, 2, 1] = offset_y
+    x, y = _grid(count, -half_width, half_width)
+    return st, np.stack([x, y, np.zeros(count)], axis=1)
+
+
+@generator("uwb", room=10.0, ceiling=3.0, resolution=0.001)
+def _uwb(
+    rng: np.random.Generator,
+    value: float,
+    count: int,
+    *,
+    room: float,
+    ceiling: float,
+    resolution: float,
+) -> tuple[FloatArray, FloatArray]:
+    """Indoor UWB: three anchors near the ceiling of a room, 3–10 m apart, their
+    coordinates surveyed to the millimetre (rounded to ``resolution``); tags at
+    0–2 m height anywhere in the room."""
+    st = np.empty((0, 3, 3))
+    while st.shape[0] < count:
+        c = np.empty((2 * count + 8, 3, 3))
+        c[:, :, :2] = rng.uniform(0, room, (2 * count + 8, 3, 2))
+        c[:, :, 2] = rng.uniform(ceiling - 0.5, ceiling, (2 * count + 8, 3))
+        d = np.linalg.norm(c[:, [1, 2, 2]] - c[:, [0, 0, 1]], axis=2)
+        c = c[((d >= 3) & (d <= 10)).all(axis=1)]
+        st = np.concatenate([st, c])
+    st = np.round(st[:count] / resolution) * resolution
+    pts = np.stack(
+        [rng.uniform(0, room, count), rng.uniform(0, room, count), rng.uniform(0, 2, count)],
+        axis=1,
+    )
+    return st, pts
+
+
+@generator("aeronautical", baseline_min=20e3, baseline_max=60e3, distance=100e3)
+def _aero(
+    rng: np.random.Generator,
+    value: float,
+    count: int,
+    *,
+    baseline_min: float,
+    baseline_max: float,
+    distance: float,
+) -> tuple[FloatArray, FloatArray]:
+    """Long-baseline ranging (Manolakis' setting): ground stations tens of km apart
+    (elevations 0–500 m), aircraft at ~100 km from them, 3–12 km altitude."""
+    st = np.empty((0, 3, 3))
+    while st.shape[0] < count:
+        m = 2 * count + 8
+        ang = rng.uniform(0, 2 * np.pi, (m, 3))
+        rad = rng.uniform(baseline_min, baseline_max, (m, 3)) / np.sqrt(3)
+        c = np.stack([rad * np.cos(ang), rad * np.sin(ang), rng.uniform(0, 500, (m, 3))], axis=2)
+        d = np.linalg.norm(c[:, [1, 2, 2]] - c[:, [0, 0, 1]], axis=2)
+        c = c[((d >= baseline_min) & (d <= baseline_max)).all(axis=1)]
+        st = np.concatenate([st, c])
+    st = st[:count]
+    bearing = rng.uniform(0, 2 * np.pi, count)
+    rho = distance * rng.uniform(0.8, 1.2, count)
+    pts = np.stack(
+        [rho * np.cos(bearing), rho * np.sin(bearing), rng.uniform(3e3, 12e3, count)], axis=1
+    )
+    return st, pts
+
+
+def _normalise(tri: FloatArray) -> FloatArray:
+    """Centre triangles at the origin and scale the longest edge to 1."""
+    e = np.stack([tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0], tri[:, 2] - tri[:, 1]], axis=1)
+    longest = np.linalg.norm(e, axis=2).max(axis=1)
+    return (tri - tri.mean(axis=1, keepdims=True)) / longest[:, None, None]
 
 
 # ---------------------------------------------------------------- exact ranges
@@ -239,30 +490,48 @@ class Family:
     seed: int
     source: str = ""
 
+    def blocks(self, instances: int | None = None) -> list[tuple[int, int, int]]:
+        """The family's work units: (sweep index, block number, case count).
+
+        Each block of at most BLOCK cases has its own seed, so the cases do not
+        depend on how a sweep is chunked or parallelised.
+        """
+        n = self.instances if instances is None else instances
+        return [
+            (i, b, min(BLOCK, n - b * BLOCK))
+            for i in range(len(self.sweep.values))
+            for b in range((n + BLOCK - 1) // BLOCK)
+        ]
+
+    def generate_block(
+        self, dtype: Any, index: int, block: int, count: int, instances: int | None = None
+    ) -> CaseBatch:
+        """The cases of one block, ranges correctly rounded to ``dtype``."""
+        n = self.instances if instances is None else instances
+        spec = _GENERATORS[self.generator]
+        value = self.sweep.values[index]
+        rng = np.random.default_rng([self.seed, index, block])
+        st, pt = spec.func(rng, value, count, **self.parameters)
+        lo = _sub_ulp(rng, pt)
+        ranges = exact_ranges(st, pt, lo, dtype)
+        ids = index * n + block * BLOCK + np.arange(count)
+        return CaseBatch(
+            self.name, self.sweep.parameter, np.full(count, value), st, ranges, pt, ids, self.seed
+        )
+
     def generate(self, dtype: Any, *, instances: int | None = None) -> CaseBatch:
         """All cases of the family with ranges rounded to ``dtype`` (seeded, reproducible)."""
-        spec = _GENERATORS[self.generator]
-        count = self.instances if instances is None else instances
-        st_parts, pt_parts, lo_parts, vals = [], [], [], []
-        for index, value in enumerate(self.sweep.values):
-            rng = np.random.default_rng([self.seed, index])
-            st, pt = spec.func(rng, value, count, **self.parameters)
-            st_parts.append(st)
-            pt_parts.append(pt)
-            lo_parts.append(_sub_ulp(rng, pt))
-            vals.append(np.full(count, value))
-        stations = np.concatenate(st_parts)
-        points = np.concatenate(pt_parts)
-        lo = np.concatenate(lo_parts)
-        ranges = exact_ranges(stations, points, lo, dtype)
+        parts = [
+            self.generate_block(dtype, i, b, c, instances) for i, b, c in self.blocks(instances)
+        ]
         return CaseBatch(
             self.name,
             self.sweep.parameter,
-            np.concatenate(vals),
-            stations,
-            ranges,
-            points,
-            np.arange(stations.shape[0]),
+            np.concatenate([p.values for p in parts]),
+            np.concatenate([p.stations for p in parts]),
+            np.concatenate([p.ranges for p in parts]),
+            np.concatenate([p.points for p in parts]),
+            np.concatenate([p.case_ids for p in parts]),
             self.seed,
         )
 

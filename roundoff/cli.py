@@ -7,48 +7,62 @@ import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any, TextIO
 
 import numpy as np
+import pyarrow as pa
 
-from roundoff import cases, harness, report, truth
+from roundoff import cases, harness, metrics, report, truth
 from roundoff.api import trilaterate
 from roundoff.methods import get_method, method_names
 from roundoff.status import describe
 
-DEFAULT_REPORT_FAMILIES = ("generic", "near_plane")
+#: Where ``roundoff report`` keeps the sweep it reports on (reused when current).
+DEFAULT_RUN_DIR = Path("runs") / "default"
 
 
-def _progress(done: int, total: int, label: str) -> None:
-    width = 30
-    filled = int(width * done / max(total, 1))
-    sys.stderr.write(f"\r[{'#' * filled}{'.' * (width - filled)}] {done}/{total} {label:<30}")
-    if done == total:
-        sys.stderr.write("\n")
-    sys.stderr.flush()
+class ProgressBar:
+    """Cases done / total, rate and time left, on stderr."""
 
+    def __init__(self, label: str, stream: TextIO | None = None) -> None:
+        self.label = label
+        self.stream = stream or sys.stderr
+        self.start = time.perf_counter()
+        self.first: int | None = None
 
-def cmd_report(args: argparse.Namespace) -> int:
-    fams = cases.load_families(args.cases)
-    names = args.family or list(DEFAULT_REPORT_FAMILIES)
-    missing = [n for n in names if n not in fams]
-    if missing:
-        print(
-            f"roundoff report: unknown families {missing}; known: {sorted(fams)}", file=sys.stderr
+    def __call__(self, done: int, total: int) -> None:
+        now = time.perf_counter()
+        if self.first is None:
+            self.first = done  # cases already on disk (resume) do not count for the rate
+        rate = (done - self.first) / max(now - self.start, 1e-9)
+        left = (total - done) / rate if rate > 0 else float("inf")
+        width = 30
+        filled = int(width * done / max(total, 1))
+        eta = f"{left:5.0f} s left" if np.isfinite(left) else "        "
+        self.stream.write(
+            f"\r{self.label} [{'#' * filled}{'.' * (width - filled)}] "
+            f"{done}/{total} cases  {rate:8.0f} cases/s  {eta}"
         )
-        return 2
-    instances = 20 if args.quick else None
-    by_family: dict[str, list[harness.Measurement]] = {}
-    t0 = time.perf_counter()
-    for i, name in enumerate(names):
-        _progress(i, len(names), name)
-        by_family[name] = harness.measure_family(fams[name], instances=instances)
-    _progress(len(names), len(names), "done")
-    command = "roundoff report" + (" --quick" if args.quick else "")
-    text = report.render_markdown(by_family, {n: fams[n].description for n in names}, command)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "README.md").write_text(text, encoding="utf-8")
-    print(f"wrote {out / 'README.md'} in {time.perf_counter() - t0:.1f} s")
+        if done >= total:
+            self.stream.write("\n")
+        self.stream.flush()
+
+
+def _families(args: argparse.Namespace) -> dict[str, cases.Family]:
+    fams = cases.load_families(args.cases)
+    if args.family:
+        missing = [n for n in args.family if n not in fams]
+        if missing:
+            raise SystemExit(f"roundoff: unknown families {missing}; known: {sorted(fams)}")
+        return {n: fams[n] for n in args.family}
+    return fams
+
+
+def cmd_cases(args: argparse.Namespace) -> int:
+    fams = cases.load_families(args.cases)
+    for name, fam in fams.items():
+        n = sum(c for _, _, c in fam.blocks())
+        print(f"{name:<15} {n:>6} cases  {fam.description}")
     return 0
 
 
@@ -58,47 +72,144 @@ def cmd_methods(args: argparse.Namespace) -> int:
     return 0
 
 
+def _sweep(args: argparse.Namespace, fams: dict[str, cases.Family], out: Path) -> pa.Table:
+    return harness.run(
+        list(fams.values()),
+        args.method or None,
+        args.precision or list(harness.PRECISIONS),
+        instances=args.instances,
+        out=out,
+        resume=args.resume,
+        workers=args.workers,
+        progress=ProgressBar("sweep"),
+    )
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    fams = _families(args)
+    t0 = time.perf_counter()
+    table = _sweep(args, fams, Path(args.out))
+    dt = time.perf_counter() - t0
+    print(f"{table.num_rows} rows in {dt:.1f} s -> {Path(args.out) / 'results.parquet'}")
+    print(report.summary_table(table))
+    return 0
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    fams = _families(args)
+    if args.quick:
+        args.instances = args.instances or 20
+    run_dir = (
+        Path(args.run_dir)
+        if args.run_dir
+        else DEFAULT_RUN_DIR / ("quick" if args.quick else "full")
+    )
+    args.resume = True  # reuse every block already measured with this configuration
+    t0 = time.perf_counter()
+    table = _sweep(args, fams, run_dir)
+    command = "roundoff report" + (" --quick" if args.quick else "")
+    text = report.render_markdown(table, {n: f.description for n, f in fams.items()}, command)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "README.md").write_text(text, encoding="utf-8")
+    print(f"wrote {out / 'README.md'} ({table.num_rows} rows) in {time.perf_counter() - t0:.1f} s")
+    return 0
+
+
 def _floats(text: str, count: int, what: str) -> list[float]:
     parts = [p for p in text.replace(";", ",").split(",") if p.strip()]
     if len(parts) != count:
         raise SystemExit(f"roundoff solve: {what} needs {count} comma-separated numbers")
-    return [float(p) for p in parts]
+    try:
+        return [float(p) for p in parts]
+    except ValueError as exc:
+        raise SystemExit(f"roundoff solve: {what}: {exc}") from exc
 
 
 def cmd_solve(args: argparse.Namespace) -> int:
     st = np.array(_floats(args.stations, 9, "--stations")).reshape(3, 3)
     rg = np.array(_floats(args.ranges, 3, "--ranges"))
-    dtype, compute = harness.PRECISIONS[args.precision]
-    ref = truth.solve(st, rg, dtype=dtype)
+    dtype = args.dtype
+    compute = args.compute_dtype or dtype
+    st_r = st.astype(dtype)
+    ref = truth.solve(st_r, rg, dtype=dtype)
+    kappa = float(metrics.condition_number(st_r, rg.astype(dtype), ref))
     ru, rl = ref.to_float64()
-    print(f"exact      upper {ru.tolist()}  lower {rl.tolist()}  [{describe(int(ref.status))}]")
+    print(
+        f"data {dtype}, compute {compute}; exact status {describe(int(ref.status))}, "
+        f"κ = {report.fmt(kappa)}"
+    )
+    head = f"{'method':<10} {'upper':<44} {'lower':<44} {'status':<18} {'e_u':>9} {'bits':>6}"
+    print(head)
+    print("-" * len(head))
+
+    def vec(v: np.ndarray[Any, Any]) -> str:
+        return "(" + ", ".join(f"{x:.9g}" for x in v.tolist()) + ")"
+
+    print(f"{'exact':<10} {vec(ru):<44} {vec(rl):<44} {describe(int(ref.status)):<18}")
     for name in args.method or method_names():
         sol = trilaterate(st, rg, method=name, dtype=dtype, compute_dtype=compute)
+        e_u = float(metrics.error_in_units(sol, ref, st_r))
         print(
-            f"{name:<10} upper {sol.upper.tolist()}  lower {sol.lower.tolist()}  "
-            f"[{describe(int(sol.status))}]"
+            f"{name:<10} {vec(sol.upper):<44} {vec(sol.lower):<44} "
+            f"{describe(int(sol.status)):<18} {report.fmt(e_u):>9} "
+            f"{report.fmt(float(metrics.bits_lost(np.array(e_u)))):>6}"
         )
     return 0
 
 
+def _sweep_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--family", action="append", help="family name (repeatable; default all)")
+    p.add_argument("--method", action="append", help="method name (repeatable; default all)")
+    p.add_argument(
+        "--precision",
+        action="append",
+        choices=list(harness.PRECISIONS),
+        help="precision (repeatable; default all three)",
+    )
+    p.add_argument(
+        "--instances",
+        type=int,
+        default=None,
+        help="cases per sweep point (default: the family file's)",
+    )
+    p.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
+    p.add_argument("--cases", default=None, help="folder of family files (default: cases/)")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="roundoff", description=__doc__)
+    parser = argparse.ArgumentParser(
+        prog="roundoff", description="Round-off in closed-form trilateration, measured."
+    )
     sub = parser.add_subparsers(dest="command", required=True)
 
-    p = sub.add_parser("report", help="measure the default families and write reports/README.md")
-    p.add_argument("--out", default="reports", help="output folder (default: reports)")
-    p.add_argument("--quick", action="store_true", help="20 cases per sweep point")
-    p.add_argument("--family", action="append", help="family name (repeatable)")
+    p = sub.add_parser("cases", help="list the case families")
     p.add_argument("--cases", default=None, help="folder of family files (default: cases/)")
-    p.set_defaults(func=cmd_report)
+    p.set_defaults(func=cmd_cases)
 
     p = sub.add_parser("methods", help="list the registered evaluations")
     p.set_defaults(func=cmd_methods)
 
-    p = sub.add_parser("solve", help="solve one case with every method and the exact truth")
+    p = sub.add_parser("sweep", help="measure families × methods × precisions into a table")
+    _sweep_options(p)
+    p.add_argument("--out", default="runs/sweep", help="output folder (default: runs/sweep)")
+    p.add_argument("--resume", action="store_true", help="keep blocks already measured in --out")
+    p.set_defaults(func=cmd_sweep)
+
+    p = sub.add_parser("report", help="sweep (reusing what is current) and write reports/")
+    _sweep_options(p)
+    p.add_argument("--out", default="reports", help="report folder (default: reports)")
+    p.add_argument("--quick", action="store_true", help="20 cases per sweep point")
+    p.add_argument(
+        "--run-dir", default=None, help="where the sweep is kept (default: runs/default)"
+    )
+    p.set_defaults(func=cmd_report)
+
+    p = sub.add_parser("solve", help="one case: every method's solutions, status and error")
     p.add_argument("--stations", required=True, help="x1,y1,z1,x2,y2,z2,x3,y3,z3")
     p.add_argument("--ranges", required=True, help="r1,r2,r3")
-    p.add_argument("--precision", choices=list(harness.PRECISIONS), default="float64")
+    p.add_argument("--dtype", choices=["float32", "float64"], default="float64")
+    p.add_argument("--compute-dtype", choices=["float32", "float64"], default=None)
     p.add_argument("--method", action="append", help="method name (repeatable; default all)")
     p.set_defaults(func=cmd_solve)
     return parser

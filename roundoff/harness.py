@@ -1,90 +1,276 @@
-"""Measuring evaluations against the exact truth on generated cases.
+"""The measuring instrument: sweeps of families × methods × precisions against the truth.
 
-Pure computation: returns arrays, writes nothing.
+Work is split into blocks of cases (:data:`roundoff.cases.BLOCK`, each with
+its own seed) and run on any ``concurrent.futures.Executor`` — by default a
+process pool over all cores. With an output folder, every finished block is
+written atomically as a Parquet file, so an interrupted sweep continues with
+``resume=True`` and the final table equals an uninterrupted run's.
+
+This module computes and persists tables; it never prints (progress is a
+callback the CLI supplies).
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterable
-from dataclasses import dataclass
+import json
+import os
+from collections.abc import Callable, Iterable, Sequence
+from concurrent.futures import Executor, Future, ProcessPoolExecutor
+from dataclasses import asdict, dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 import numpy.typing as npt
+import pyarrow as pa
+import pyarrow.parquet as pq
 
 from roundoff.api import trilaterate
-from roundoff.cases import CaseBatch, Family
-from roundoff.dtypes import float_dtype, precision_label
+from roundoff.cases import Family, load_families
+from roundoff.dtypes import float_dtype
 from roundoff.methods import method_names
-from roundoff.metrics import bits_lost, bits_of_error, error_in_units
-from roundoff.truth import ExactSolution, solve
+from roundoff.metrics import (
+    bits_lost,
+    bits_of_error,
+    condition_number,
+    error_in_units,
+    stability_ratio,
+)
+from roundoff.truth import solve
 
-#: The three precision schemes: (label, data dtype, compute dtype).
+#: The three precision schemes: label → (data dtype, compute dtype).
 PRECISIONS: dict[str, tuple[str, str]] = {
     "float32": ("float32", "float32"),
     "float64": ("float64", "float64"),
     "mixed": ("float32", "float64"),
 }
 
+#: Columns of a results table, in order.
+SCHEMA = pa.schema(
+    [
+        ("family", pa.string()),
+        ("parameter", pa.string()),
+        ("value", pa.float64()),
+        ("case_id", pa.int64()),
+        ("seed", pa.int64()),
+        ("method", pa.string()),
+        ("precision", pa.string()),
+        ("dtype", pa.string()),
+        ("compute_dtype", pa.string()),
+        ("e_u", pa.float64()),
+        ("bits_lost", pa.float64()),
+        ("bits_of_error", pa.float64()),
+        ("kappa", pa.float64()),
+        ("rho", pa.float64()),
+        ("status", pa.uint8()),
+        ("truth_status", pa.uint8()),
+    ]
+)
+
 
 @dataclass(frozen=True)
-class Measurement:
-    """Per-case measurements of one method at one precision on one batch (arrays (N,))."""
+class Task:
+    """One unit of work: a block of one family, in one data dtype, for the precisions
+    that share it, for every method."""
 
-    family: str
-    method: str
-    precision: str
-    parameter: str
-    values: npt.NDArray[np.float64]
-    e_u: npt.NDArray[np.float64]
-    bits_lost: npt.NDArray[np.float64]
-    bits_of_error: npt.NDArray[np.float64]
-    status: npt.NDArray[np.uint8]
-    truth_status: npt.NDArray[np.uint8]
+    family: Family
+    index: int
+    block: int
+    count: int
+    dtype: str
+    precisions: tuple[str, ...]
+    methods: tuple[str, ...]
+    instances: int | None
+
+    @property
+    def key(self) -> str:
+        """A file-name-safe identifier, unique within a sweep."""
+        return f"{self.family.name}__{self.dtype}__{self.index:04d}__{self.block:05d}"
 
 
-def measure(
-    batch: CaseBatch,
-    truth: ExactSolution,
-    method: str,
-    dtype: Any,
-    compute_dtype: Any,
-) -> Measurement:
-    """Evaluate ``method`` on ``batch`` (ranges already in ``dtype``) and measure it."""
-    dt = float_dtype(dtype, argument="dtype")
-    stations = batch.stations.astype(dt)
-    sol = trilaterate(stations, batch.ranges, method=method, dtype=dt, compute_dtype=compute_dtype)
-    e_u = error_in_units(sol, truth, stations)
-    return Measurement(
-        batch.family,
-        method,
-        precision_label(dt, compute_dtype),
-        batch.parameter,
-        batch.values,
-        e_u,
-        bits_lost(e_u),
-        bits_of_error(sol, truth),
-        sol.status,
-        truth.status,
+def measure_block(task: Task) -> dict[str, npt.NDArray[Any]]:
+    """Rows of one task as columns (numpy arrays): all methods × its precisions."""
+    batch = task.family.generate_block(
+        task.dtype, task.index, task.block, task.count, task.instances
     )
+    dt = float_dtype(task.dtype, argument="dtype")
+    stations = batch.stations.astype(dt)
+    truth = solve(stations, batch.ranges, dtype=dt)
+    kappa = condition_number(stations, batch.ranges, truth)
+    cols: dict[str, list[npt.NDArray[Any]]] = {f.name: [] for f in SCHEMA}
+    n = batch.ranges.shape[0]
+    for precision in task.precisions:
+        compute = PRECISIONS[precision][1]
+        for method in task.methods:
+            sol = trilaterate(
+                stations, batch.ranges, method=method, dtype=dt, compute_dtype=compute
+            )
+            e_u = error_in_units(sol, truth, stations)
+            values = {
+                "family": np.full(n, batch.family, dtype=object),
+                "parameter": np.full(n, batch.parameter, dtype=object),
+                "value": batch.values,
+                "case_id": batch.case_ids.astype(np.int64),
+                "seed": np.full(n, batch.seed, dtype=np.int64),
+                "method": np.full(n, method, dtype=object),
+                "precision": np.full(n, precision, dtype=object),
+                "dtype": np.full(n, str(dt), dtype=object),
+                "compute_dtype": np.full(n, compute, dtype=object),
+                "e_u": e_u,
+                "bits_lost": bits_lost(e_u),
+                "bits_of_error": bits_of_error(sol, truth),
+                "kappa": kappa,
+                "rho": stability_ratio(e_u, kappa),
+                "status": sol.status,
+                "truth_status": truth.status,
+            }
+            for k, v in values.items():
+                cols[k].append(np.asarray(v))
+    return {k: np.concatenate(v) for k, v in cols.items()}
 
 
-def measure_family(
-    family: Family,
-    methods: Iterable[str] | None = None,
-    precisions: Iterable[str] = tuple(PRECISIONS),
+def to_table(columns: dict[str, npt.NDArray[Any]]) -> pa.Table:
+    """A results table (:data:`SCHEMA`) from columns."""
+    return pa.table({f.name: pa.array(columns[f.name], type=f.type) for f in SCHEMA}, schema=SCHEMA)
+
+
+def plan(
+    families: Iterable[Family | str],
+    methods: Sequence[str] | None = None,
+    precisions: Sequence[str] = tuple(PRECISIONS),
     instances: int | None = None,
-) -> list[Measurement]:
-    """Every method × precision on one family; the truth is computed once per data dtype."""
+) -> list[Task]:
+    """The tasks of a sweep, in the deterministic order of the final table."""
+    known = None
+    fams: list[Family] = []
+    for f in families:
+        if isinstance(f, str):
+            known = known or load_families()
+            if f not in known:
+                raise ValueError(f"unknown family {f!r}; known: {', '.join(sorted(known))}")
+            fams.append(known[f])
+        else:
+            fams.append(f)
+    names = tuple(method_names() if methods is None else methods)
+    for m in names:
+        if m not in method_names():
+            raise ValueError(f"unknown method {m!r}; registered: {', '.join(method_names())}")
+    for p in precisions:
+        if p not in PRECISIONS:
+            raise ValueError(f"unknown precision {p!r}; known: {', '.join(PRECISIONS)}")
+    by_dtype: dict[str, list[str]] = {}
+    for p in precisions:
+        by_dtype.setdefault(PRECISIONS[p][0], []).append(p)
+    tasks = []
+    for fam in fams:
+        for dtype, precs in by_dtype.items():
+            for index, block, count in fam.blocks(instances):
+                tasks.append(Task(fam, index, block, count, dtype, tuple(precs), names, instances))
+    return tasks
+
+
+def _write_atomically(table: pa.Table, path: Path) -> None:
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    pq.write_table(table, tmp)
+    os.replace(tmp, path)  # atomic on POSIX: a reader sees the old file or the new one
+
+
+def _manifest(
+    tasks: list[Task], methods: Sequence[str], precisions: Sequence[str]
+) -> dict[str, Any]:
+    return {
+        "families": sorted({json.dumps(asdict(t.family), sort_keys=True) for t in tasks}),
+        "methods": list(methods),
+        "precisions": list(precisions),
+        "instances": tasks[0].instances if tasks else None,
+        "tasks": len(tasks),
+    }
+
+
+Progress = Callable[[int, int], None]
+
+
+def run(
+    families: Iterable[Family | str],
+    methods: Sequence[str] | None = None,
+    precisions: Sequence[str] = tuple(PRECISIONS),
+    *,
+    instances: int | None = None,
+    out: str | Path | None = None,
+    resume: bool = False,
+    executor: Executor | None = None,
+    workers: int | None = None,
+    progress: Progress | None = None,
+) -> pa.Table:
+    """Measure every method × precision on every case of the families.
+
+    Returns one row per case × method × precision (:data:`SCHEMA`). ``out``:
+    folder for per-block Parquet files and the final ``results.parquet``;
+    ``resume``: keep the blocks already there (the sweep's configuration must
+    match). ``executor``: any ``concurrent.futures.Executor`` (e.g. a Dask
+    client's ``get_executor()``); default a process pool of ``workers``
+    processes (all cores), or in-process when ``workers == 1``.
+    ``progress(cases_done, cases_total)`` is called as blocks finish.
+    """
     names = list(method_names() if methods is None else methods)
-    out: list[Measurement] = []
-    cache: dict[str, tuple[CaseBatch, ExactSolution]] = {}
-    for label in precisions:
-        dtype, compute = PRECISIONS[label]
-        if dtype not in cache:
-            batch = family.generate(dtype, instances=instances)
-            cache[dtype] = (batch, solve(batch.stations, batch.ranges, dtype=dtype))
-        batch, truth = cache[dtype]
-        for name in names:
-            out.append(measure(batch, truth, name, dtype, compute))
-    return out
+    tasks = plan(families, names, precisions, instances)
+    total = sum(t.count for t in tasks)
+    chunk_dir: Path | None = None
+    done: dict[str, pa.Table] = {}
+    if out is not None:
+        out_dir = Path(out)
+        chunk_dir = out_dir / "chunks"
+        chunk_dir.mkdir(parents=True, exist_ok=True)
+        manifest = _manifest(tasks, names, precisions)
+        mpath = out_dir / "manifest.json"
+        if resume and mpath.exists():
+            if json.loads(mpath.read_text()) != manifest:
+                raise ValueError(f"{out_dir}: --resume with a different sweep configuration")
+        else:
+            for old in chunk_dir.glob("*.parquet"):
+                old.unlink()
+        mpath.write_text(json.dumps(manifest, indent=1))
+        if resume:
+            for t in tasks:
+                p = chunk_dir / f"{t.key}.parquet"
+                if p.exists():
+                    done[t.key] = pq.read_table(p)
+    pending = [t for t in tasks if t.key not in done]
+    finished = sum(t.count for t in tasks if t.key in done)
+    if progress:
+        progress(finished, total)
+
+    def record(task: Task, columns: dict[str, npt.NDArray[Any]]) -> None:
+        nonlocal finished
+        table = to_table(columns)
+        if chunk_dir is not None:
+            _write_atomically(table, chunk_dir / f"{task.key}.parquet")
+        done[task.key] = table
+        finished += task.count
+        if progress:
+            progress(finished, total)
+
+    if pending:
+        n_workers = workers or os.cpu_count() or 1
+        if executor is None and n_workers == 1:
+            for t in pending:
+                record(t, measure_block(t))
+        else:
+            own = executor is None
+            pool = executor or ProcessPoolExecutor(max_workers=n_workers)
+            try:
+                futures: dict[Future[dict[str, npt.NDArray[Any]]], Task] = {
+                    pool.submit(measure_block, t): t for t in pending
+                }
+                from concurrent.futures import as_completed
+
+                for fut in as_completed(futures):
+                    record(futures[fut], fut.result())
+            finally:
+                if own:
+                    pool.shutdown(wait=True, cancel_futures=True)
+
+    table = pa.concat_tables([done[t.key] for t in tasks]) if tasks else SCHEMA.empty_table()
+    if out is not None:
+        _write_atomically(table, Path(out) / "results.parquet")
+    return table

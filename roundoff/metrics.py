@@ -76,9 +76,58 @@ def bits_of_error(solution: Solution, truth: ExactSolution) -> FloatArray:
         ok = np.isfinite(hat) & np.isfinite(ref)
         a = _ordinal(np.where(ok, hat, 0).astype(solution.dtype))
         b = _ordinal(np.where(ok, ref, 0).astype(solution.dtype))
-        # The difference of two ordinals can overflow int64 only for float64
-        # values of opposite sign far apart; go through float64 for the count.
-        gap = np.abs(a.astype(np.float64) - b.astype(np.float64))
+        # Same-sign ordinals subtract exactly in int64; opposite signs could
+        # overflow, but are then so far apart that a float64 count is exact enough.
+        same = (a >= 0) == (b >= 0)
+        with np.errstate(over="ignore"):
+            exact_gap = np.abs(np.where(same, a - b, 0)).astype(np.float64)
+        gap = np.where(same, exact_gap, np.abs(a.astype(np.float64)) + np.abs(b.astype(np.float64)))
         bits = np.log2(1.0 + gap)
         per_branch.append(np.where(ok, bits, np.nan).max(axis=-1))
     return np.maximum(per_branch[0], per_branch[1])
+
+
+def condition_number(
+    stations: npt.NDArray[Any], ranges: npt.NDArray[Any], truth: ExactSolution
+) -> FloatArray:
+    """κ = max_i Σ_j |∂p4_i/∂x_j| |x_j| / S over the 12 inputs and both branches (DESIGN §7).
+
+    stations (..., 3, 3) and ranges (..., 3) as rounded to the data dtype.
+    Differentiating |p4 - p_j|² = r_j² gives J dp4 = c with J's rows
+    (p4 - p_j)ᵀ and c_j = (p4 - p_j)·dp_j + r_j dr_j, so
+    Σ_inputs |∂p4_i/∂x| |x| = Σ_j |J⁻¹|_ij (Σ_k |p4 - p_j|_k |p_jk| + r_j²).
+    det J = ±sqrt(D4) (the branch's sign) is taken from the exact D4, so κ
+    keeps its digits as p4 approaches the base plane; κ = inf at D4 = 0
+    exactly, NaN where the truth has no real solution (or no answer).
+    """
+    st = np.asarray(stations, dtype=np.float64)
+    rg = np.asarray(ranges, dtype=np.float64)
+    batch = truth.status.shape
+    st = np.broadcast_to(st, (*batch, 3, 3)).reshape(-1, 3, 3)
+    rg = np.broadcast_to(rg, (*batch, 3)).reshape(-1, 3)
+    S = coordinate_scale(st.reshape(*batch, 3, 3), truth).reshape(-1)
+    D4 = truth.D4.reshape(-1)
+    (uh, ul), (lh, ll) = truth.to_float64_pair()
+    worst = np.full(S.shape, -np.inf)
+    with np.errstate(all="ignore"):
+        for hi, lo, sign in ((uh, ul, 1.0), (lh, ll, -1.0)):
+            p4h = hi.reshape(-1, 3)
+            p4l = lo.reshape(-1, 3)
+            rows = (p4h[:, None, :] - st) + p4l[:, None, :]  # (N, 3 stations, 3)
+            a, b, c = rows[:, 0], rows[:, 1], rows[:, 2]
+            # J⁻¹ = adj(J) / det J; the columns of adj(J) are b × c, c × a, a × b.
+            adj = np.stack([np.cross(b, c), np.cross(c, a), np.cross(a, b)], axis=2)
+            det = sign * np.sqrt(D4)
+            weight = (np.abs(rows) * np.abs(st)).sum(axis=2) + rg * rg  # (N, 3)
+            sens = np.einsum("nij,nj->ni", np.abs(adj), weight) / np.abs(det)[:, None]
+            worst = np.fmax(worst, sens.max(axis=1) / S)
+    ok = truth.status.reshape(-1) == 0
+    kappa = np.where(ok, worst, np.nan)
+    kappa = np.where(ok & (D4 == 0), np.inf, kappa)
+    return kappa.reshape(batch)
+
+
+def stability_ratio(e_u: npt.NDArray[Any], kappa: npt.NDArray[Any]) -> FloatArray:
+    """ρ = err / (u κ S) = e_u / κ: of order 1 for a backward-stable evaluation."""
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.asarray(e_u, dtype=np.float64) / np.asarray(kappa, dtype=np.float64)

@@ -1,91 +1,151 @@
-"""The accuracy report: tables computed from measurements (pure; the CLI writes files)."""
+"""The accuracy report: tables computed from a results table (pure; the CLI writes files)."""
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
+import pyarrow as pa
+import pyarrow.compute as pc
 
-from roundoff.harness import Measurement
 from roundoff.status import Status
 
 
-def _q(x: np.ndarray, q: float) -> float:
+def columns(table: pa.Table) -> dict[str, npt.NDArray[Any]]:
+    """The table's columns as numpy arrays."""
+    return {name: table.column(name).to_numpy(zero_copy_only=False) for name in table.column_names}
+
+
+def _q(x: npt.NDArray[Any], q: float) -> float:
     x = x[np.isfinite(x)]
     return float(np.quantile(x, q)) if x.size else float("nan")
 
 
-def _fmt(x: float) -> str:
+def fmt(x: float) -> str:
+    """Three significant digits, scientific outside [0.01, 1e5)."""
     if not np.isfinite(x):
-        return "—"
+        return "—" if np.isnan(x) else ("inf" if x > 0 else "-inf")
     if x == 0 or 1e-2 <= abs(x) < 1e5:
         return f"{x:.3g}"
     return f"{x:.2e}"
 
 
-def summary_table(measurements: Sequence[Measurement]) -> str:
-    """Markdown: family × precision × method → e_u median / p90 / p99 / max, bits lost, statuses."""
+def _groups(
+    cols: dict[str, npt.NDArray[Any]], keys: Sequence[str]
+) -> list[tuple[tuple[Any, ...], npt.NDArray[np.intp]]]:
+    """Row indices per distinct key tuple, in order of first appearance."""
+    order: dict[tuple[Any, ...], list[int]] = {}
+    stacked = list(zip(*(cols[k].tolist() for k in keys), strict=True))
+    for i, key in enumerate(stacked):
+        order.setdefault(key, []).append(i)
+    return [(k, np.asarray(v)) for k, v in order.items()]
+
+
+def summary_rows(table: pa.Table) -> list[dict[str, Any]]:
+    """Per family × precision × method: case count, bits lost (median, p99, max),
+    ρ (median, p99, max), share of non-OK statuses, status disagreements with the truth."""
+    cols = columns(table)
+    rows = []
+    for (family, precision, method), idx in _groups(cols, ["family", "precision", "method"]):
+        bl = cols["bits_lost"][idx]
+        rho = cols["rho"][idx]
+        st = cols["status"][idx]
+        rows.append(
+            {
+                "family": family,
+                "precision": precision,
+                "method": method,
+                "cases": idx.size,
+                "bits_median": _q(bl, 0.5),
+                "bits_p99": _q(bl, 0.99),
+                "bits_max": _q(bl, 1.0),
+                "rho_median": _q(rho, 0.5),
+                "rho_p99": _q(rho, 0.99),
+                "rho_max": _q(rho, 1.0),
+                "not_ok": float(np.mean(st != 0)),
+                "no_real": float(np.mean((st & int(Status.NO_REAL_SOLUTION)) != 0)),
+                "mismatch": int(np.sum(st != cols["truth_status"][idx])),
+            }
+        )
+    return rows
+
+
+def summary_table(table: pa.Table) -> str:
+    """Markdown table of :func:`summary_rows`."""
     lines = [
-        "| family | precision | method | cases | e_u median | e_u p90 | e_u p99 | e_u max "
-        "| bits lost p99 | bits lost max | status ≠ truth | NO_REAL_SOLUTION |",
+        "| family | precision | method | cases | bits lost median | p99 | max "
+        "| ρ median | ρ p99 | ρ max | non-OK | status ≠ truth |",
         "|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
-    for m in measurements:
-        answered = np.isfinite(m.e_u)
-        e = m.e_u[answered]
-        mismatch = int(np.sum(m.status != m.truth_status))
-        no_real = int(np.sum((m.status & int(Status.NO_REAL_SOLUTION)) != 0))
+    for r in summary_rows(table):
         lines.append(
-            f"| {m.family} | {m.precision} | {m.method} | {m.e_u.size} | {_fmt(_q(e, 0.5))} "
-            f"| {_fmt(_q(e, 0.9))} | {_fmt(_q(e, 0.99))} | {_fmt(_q(e, 1.0))} "
-            f"| {_fmt(_q(m.bits_lost, 0.99))} | {_fmt(_q(m.bits_lost, 1.0))} "
-            f"| {mismatch} | {no_real} |"
+            f"| {r['family']} | {r['precision']} | {r['method']} | {r['cases']} "
+            f"| {fmt(r['bits_median'])} | {fmt(r['bits_p99'])} | {fmt(r['bits_max'])} "
+            f"| {fmt(r['rho_median'])} | {fmt(r['rho_p99'])} | {fmt(r['rho_max'])} "
+            f"| {100 * r['not_ok']:.1f}% | {r['mismatch']} |"
         )
     return "\n".join(lines)
 
 
-def sweep_table(measurements: Sequence[Measurement], precision: str) -> str:
+def sweep_table(table: pa.Table, family: str, precision: str) -> str:
     """Markdown: median bits lost per sweep value (rows) and method (columns)."""
-    ms = [m for m in measurements if m.precision == precision]
-    if not ms:
+    cols = columns(table)
+    sel = (cols["family"] == family) & (cols["precision"] == precision)
+    if not sel.any():
         return ""
-    values = list(dict.fromkeys(ms[0].values.tolist()))
-    head = f"| {ms[0].parameter} | " + " | ".join(m.method for m in ms) + " |"
-    lines = [head, "|---:|" + "---:|" * len(ms)]
+    sub = {k: v[sel] for k, v in cols.items()}
+    methods = list(dict.fromkeys(sub["method"].tolist()))
+    values = list(dict.fromkeys(sub["value"].tolist()))
+    head = f"| {sub['parameter'][0]} | " + " | ".join(methods) + " |"
+    lines = [head, "|---:|" + "---:|" * len(methods)]
     for v in values:
-        cells = []
-        for m in ms:
-            sel = m.values == v
-            cells.append(_fmt(_q(m.bits_lost[sel], 0.5)))
+        cells = [
+            fmt(_q(sub["bits_lost"][(sub["value"] == v) & (sub["method"] == m)], 0.5))
+            for m in methods
+        ]
         lines.append(f"| {v:.0e} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 
-def render_markdown(
-    by_family: dict[str, list[Measurement]], descriptions: dict[str, str], command: str
-) -> str:
+def render_markdown(table: pa.Table, descriptions: dict[str, str], command: str) -> str:
     """The report as Markdown."""
+    cols = columns(table)
     out = [
         "# roundoff accuracy report",
         "",
-        f"Generated by `{command}`; every number below is measured, none is typed in.",
+        f"Generated by `{command}` from {table.num_rows} measurements "
+        f"({len(set(cols['case_id'].tolist()))} case ids per family and dtype at most); "
+        "every number below is measured, none is typed in.",
         "",
         "Error metric (DESIGN §7): e_u = max over both branches of ‖p̂ − p*‖₂ / (u·S), "
         "with p* the exact solution of the inputs as rounded to the data dtype, "
-        "u = 2⁻²⁴ (float32 data) or 2⁻⁵³ (float64 data), S the largest coordinate magnitude. "
-        "Bits lost = log2(max(e_u, 1)). Precisions: `float32`, `float64`, and `mixed` "
-        "(float32 data evaluated in float64, measured in float32 units). "
-        "`status ≠ truth` counts cases whose status differs from the exact status.",
+        "u = 2⁻²⁴ (float32 data) or 2⁻⁵³ (float64 data), S the largest coordinate magnitude; "
+        "bits lost = log2(max(e_u, 1)); κ the componentwise condition number of the solution "
+        "in the 12 inputs and ρ = e_u / κ the stability ratio (≈ 1 or below for a "
+        "backward-stable evaluation; undefined where the exact problem has no real "
+        "solution). Precisions: `float32`, `float64`, and `mixed` (float32 data evaluated "
+        "in float64, measured in float32 units).",
         "",
     ]
-    for name, ms in by_family.items():
-        out += [f"## Family `{name}`", "", descriptions.get(name, ""), "", summary_table(ms), ""]
-        if len(set(ms[0].values.tolist())) > 1:
-            for precision in dict.fromkeys(m.precision for m in ms):
+    for family in dict.fromkeys(cols["family"].tolist()):
+        sub = table.filter(pc.equal(table.column("family"), family))
+        out += [
+            f"## Family `{family}`",
+            "",
+            descriptions.get(family, ""),
+            "",
+            summary_table(sub),
+            "",
+        ]
+        scols = columns(sub)
+        if len(set(scols["value"].tolist())) > 1:
+            for precision in dict.fromkeys(scols["precision"].tolist()):
                 out += [
-                    f"Median bits lost against {ms[0].parameter}, {precision}:",
+                    f"Median bits lost against {scols['parameter'][0]}, {precision}:",
                     "",
-                    sweep_table(ms, precision),
+                    sweep_table(sub, family, precision),
                     "",
                 ]
     return "\n".join(out) + "\n"

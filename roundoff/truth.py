@@ -43,16 +43,6 @@ def _to_mpf(num: int, den: int, exp: int, prec: int) -> Any:
 _to_mpf_u = np.frompyfunc(_to_mpf, 4, 1)
 
 
-def _to_rounded(num: int, den: int, exp: int, bits: int) -> float:
-    if den == 0:
-        return float("nan")
-    raw = libmp.mpf_shift(libmp.from_rational(num, den, bits, libmp.round_nearest), exp)
-    return libmp.to_float(raw)
-
-
-_to_rounded_u = np.frompyfunc(_to_rounded, 4, 1)
-
-
 @dataclass(frozen=True)
 class ExactSolution:
     """Exact branches of a batch, held as rationals num / den · 2^exp.
@@ -73,6 +63,8 @@ class ExactSolution:
     batch_shape: tuple[int, ...]
     dtype: np.dtype[np.floating[Any]]
     prec: int
+    D3: npt.NDArray[np.float64]  # exact D3, D4 correctly rounded to float64 (batch shape)
+    D4: npt.NDArray[np.float64]
 
     def _shape(self, a: npt.NDArray[Any]) -> npt.NDArray[Any]:
         return a.reshape(*self.batch_shape, 3)
@@ -96,16 +88,24 @@ class ExactSolution:
 
     def to_float64(self) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
         """(upper, lower) correctly rounded to float64, NaN where there is no answer."""
-        return self._float(self.num_upper), self._float(self.num_lower)
+        (uh, _), (lh, _) = self._pairs
+        return uh, lh
 
-    def _float(self, num: npt.NDArray[np.object_]) -> npt.NDArray[np.float64]:
-        out = np.full(num.shape, np.nan)
-        ok = self.den != 0
-        if ok.any():
-            out[ok] = _to_float(num[ok], self.den[ok, None], self.exp[ok, None]).astype(np.float64)
-        return self._shape(out)
+    @cached_property
+    def _pairs(self) -> tuple[tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]], ...]:
+        return self._compute_pairs()
 
     def to_float64_pair(
+        self,
+    ) -> tuple[tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]], ...]:
+        """((hi, lo) of upper, (hi, lo) of lower): hi + lo carries ~106 bits.
+
+        For measuring errors below one float64 ulp: err = (computed - hi) - lo.
+        hi is the correctly rounded float64 value.
+        """
+        return self._pairs
+
+    def _compute_pairs(
         self,
     ) -> tuple[tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]], ...]:
         """((hi, lo) of upper, (hi, lo) of lower): hi + lo carries ~106 bits.
@@ -124,23 +124,34 @@ class ExactSolution:
             pairs.append((self._shape(hi), self._shape(lo)))
         return tuple(pairs)
 
-    def rounded(self) -> tuple[npt.NDArray[np.floating[Any]], npt.NDArray[np.floating[Any]]]:
-        """(upper, lower) correctly rounded to the data dtype (normal range)."""
+    @cached_property
+    def _rounded(self) -> tuple[npt.NDArray[np.floating[Any]], npt.NDArray[np.floating[Any]]]:
+        (uh, ul), (lh, ll) = self._pairs
         if self.dtype == np.float64:
-            up, lo = self.to_float64()
-            return up, lo
-        bits = np.finfo(self.dtype).nmant + 1
-        out = []
-        ok = self.den != 0
-        for num in (self.num_upper, self.num_lower):
-            r = np.full(num.shape, np.nan)
-            if ok.any():
-                r[ok] = _to_rounded_u(num[ok], self.den[ok, None], self.exp[ok, None], bits).astype(
-                    np.float64
-                )
-            with np.errstate(over="ignore"):
-                out.append(self._shape(r.astype(self.dtype)))
-        return out[0], out[1]
+            return uh, lh
+        return round_pair_to_float32(uh, ul), round_pair_to_float32(lh, ll)
+
+    def rounded(self) -> tuple[npt.NDArray[np.floating[Any]], npt.NDArray[np.floating[Any]]]:
+        """(upper, lower) correctly rounded to the data dtype."""
+        return self._rounded
+
+
+def round_pair_to_float32(
+    hi: npt.NDArray[np.float64], lo: npt.NDArray[np.float64]
+) -> npt.NDArray[np.float32]:
+    """Correctly round hi + lo (hi = the float64 rounding of the value) to float32.
+
+    Rounding hi alone is right except where hi sits exactly on a float32
+    midpoint and lo says on which side the value really lies.
+    """
+    with np.errstate(over="ignore", invalid="ignore"):
+        r = hi.astype(np.float32)
+        diff = hi - r.astype(np.float64)  # exact: r is within one float32 ulp of hi
+        toward = np.nextafter(r, np.where(diff > 0, np.float32(np.inf), np.float32(-np.inf)))
+        tie = (diff != 0) & (np.abs(diff) * 2 == np.abs(toward.astype(np.float64) - r))
+        push = tie & (np.sign(lo) == np.sign(diff))
+        # An exact tie (lo = 0) is already rounded to even by astype.
+        return np.where(push, toward, r)
 
 
 def solve(
@@ -179,34 +190,39 @@ def solve(
     den = np.where(has_answer, den, 0)
     num_upper = np.stack(upper, axis=1)
     num_lower = np.stack(lower, axis=1)
+    kk = k.astype(object)
+    D3f = _to_float(q.D3, np.ones(n, dtype=object), 4 * kk).astype(np.float64)
+    D4f = _to_float(q.F, np.full(n, 4, dtype=object), 6 * kk).astype(np.float64)
     sol = ExactSolution(
-        num_upper,
-        num_lower,
-        den,
-        k.astype(object),
-        status,
-        sign_D3,
-        sign_D4,
-        (n,),
-        dt,
-        prec,
+        num_upper, num_lower, den, kk, status, sign_D3, sign_D4, (n,), dt, prec, D3f, D4f
     )
     # An exact solution beyond the data dtype's range cannot be an evaluation's answer.
+    pairs = sol.to_float64_pair()
+    (up, _), (lo, _) = pairs
     with np.errstate(over="ignore", invalid="ignore"):
-        up, lo = sol.to_float64()
         big = ~np.isfinite(up.astype(dt)).all(axis=1) | ~np.isfinite(lo.astype(dt)).all(axis=1)
     status[has_answer & big] |= int(Status.OVERFLOW)
     no_answer = (status & int(NO_ANSWER)) != 0
     den = np.where(no_answer, 0, den)
-    return ExactSolution(
+    shape = batch.batch_shape
+    final = ExactSolution(
         num_upper,
         num_lower,
         den,
-        sol.exp,
-        status.reshape(batch.batch_shape),
-        sign_D3.reshape(batch.batch_shape),
-        np.where(no_answer, 0, sign_D4).astype(np.int8).reshape(batch.batch_shape),
-        batch.batch_shape,
+        kk,
+        status.reshape(shape),
+        sign_D3.reshape(shape),
+        np.where(no_answer, 0, sign_D4).astype(np.int8).reshape(shape),
+        shape,
         dt,
         prec,
+        np.where(prior, np.nan, D3f).reshape(shape),
+        np.where(no_answer | prior, np.nan, D4f).reshape(shape),
     )
+    # Hand the already converted branches over instead of converting twice.
+    masked = tuple(
+        tuple(np.where(no_answer[:, None], np.nan, a).reshape(*shape, 3) for a in pair)
+        for pair in pairs
+    )
+    final.__dict__["_pairs"] = masked
+    return final

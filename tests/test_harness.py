@@ -1,0 +1,113 @@
+"""Sweeps: schema, reproducibility, interruption and resume, pluggable executors."""
+
+from __future__ import annotations
+
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+from roundoff import harness, method_names
+
+FAMS = ["generic", "near_plane"]
+
+
+def same_table(a, b) -> bool:
+    """Bitwise-equal tables (NaN equal to NaN), same schema, same row order."""
+    if a.schema != b.schema or a.num_rows != b.num_rows:
+        return False
+    for name in a.column_names:
+        x = a.column(name).to_numpy(zero_copy_only=False)
+        y = b.column(name).to_numpy(zero_copy_only=False)
+        if x.dtype.kind == "f":
+            if not np.array_equal(x.view(np.int64), y.view(np.int64)):
+                return False
+        elif not np.array_equal(x, y):
+            return False
+    return True
+
+
+def _run(**kw):
+    return harness.run(FAMS, ["formula12", "kahan"], ["float32", "mixed"], instances=8, **kw)
+
+
+def test_rows_cover_every_case_method_and_precision():
+    t = _run(workers=1)
+    assert t.schema == harness.SCHEMA
+    n_cases = 8 + 16 * 8
+    assert t.num_rows == n_cases * 2 * 2
+    cols = {
+        c: t.column(c).to_numpy(zero_copy_only=False)
+        for c in ("method", "precision", "dtype", "compute_dtype", "kappa", "rho", "e_u")
+    }
+    assert set(cols["method"]) == {"formula12", "kahan"}
+    mixed = cols["precision"] == "mixed"
+    assert set(cols["dtype"][mixed]) == {"float32"} and set(cols["compute_dtype"][mixed]) == {
+        "float64"
+    }
+    finite = np.isfinite(cols["rho"])
+    assert np.allclose(cols["rho"][finite], cols["e_u"][finite] / cols["kappa"][finite])
+
+
+def test_same_seeds_same_numbers_whatever_the_executor(tmp_path):
+    a = _run(workers=1)
+    with ThreadPoolExecutor(max_workers=3) as ex:
+        b = _run(executor=ex)
+    assert same_table(a, b)  # bit for bit, in the same row order
+
+
+def test_interrupted_sweep_resumes_to_the_same_table(tmp_path):
+    full = _run(workers=1)
+    out = tmp_path / "run"
+    calls = {"n": 0}
+
+    def interrupt(done, total):
+        calls["n"] += 1
+        if calls["n"] == 6:  # after a few blocks have been written
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        _run(workers=1, out=out, progress=interrupt)
+    kept = list((out / "chunks").glob("*.parquet"))
+    assert 0 < len(kept) < len(harness.plan(FAMS, ["formula12", "kahan"], ["float32", "mixed"], 8))
+    seen = []
+    resumed = _run(workers=1, out=out, resume=True, progress=lambda d, t: seen.append(d))
+    assert seen[0] > 0  # the kept blocks were not recomputed
+    assert same_table(resumed, full)
+    assert same_table(pq.read_table(out / "results.parquet"), full)
+
+
+def test_resume_refuses_a_different_configuration(tmp_path):
+    harness.run(["generic"], ["naive"], ["float64"], instances=3, out=tmp_path, workers=1)
+    with pytest.raises(ValueError, match="different sweep configuration"):
+        harness.run(
+            ["generic"], ["kahan"], ["float64"], instances=3, out=tmp_path, resume=True, workers=1
+        )
+
+
+def test_unknown_names_are_rejected():
+    with pytest.raises(ValueError, match="unknown family"):
+        harness.plan(["nope"])
+    with pytest.raises(ValueError, match="unknown method"):
+        harness.plan(["generic"], ["nope"])
+    with pytest.raises(ValueError, match="unknown precision"):
+        harness.plan(["generic"], None, ["float16"])
+
+
+def test_default_process_pool_matches_in_process_run():
+    a = harness.run(["generic"], method_names(), ["float64"], instances=40, workers=1)
+    b = harness.run(["generic"], method_names(), ["float64"], instances=40, workers=2)
+    assert same_table(a, b)
+
+
+def test_dask_distributed_executor_runs_the_same_sweep():
+    distributed = pytest.importorskip("distributed")
+    with (
+        distributed.LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+        ) as cluster,
+        distributed.Client(cluster) as client,
+    ):
+        b = _run(executor=client.get_executor())
+    assert same_table(b, _run(workers=1))

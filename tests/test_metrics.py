@@ -1,0 +1,119 @@
+"""Metrics on hand-made cases with known errors, and κ against finite differences."""
+
+from __future__ import annotations
+
+import mpmath
+import numpy as np
+import pytest
+
+from roundoff import cases, metrics, truth
+from roundoff.solution import Solution
+from tests.test_truth import mp_formula12
+
+ST = np.array([[0.0, 0, 0], [4, 0, 0], [0, 4, 0]])
+RG = np.array([3.0, 3.0, 3.0])  # exact solutions (2, 2, ±1), S = 4
+
+
+def _solution(upper, lower, dtype="float64"):
+    dt = np.dtype(dtype)
+    return Solution(np.array(upper, dt), np.array(lower, dt), np.array(0, np.uint8), "hand", dt, dt)
+
+
+def test_error_in_units_of_a_known_displacement():
+    ref = truth.solve(ST, RG)
+    up, lo = ref.to_float64()
+    np.testing.assert_array_equal(up, [2.0, 2.0, 1.0])
+    u = 2.0**-53
+    S = 4.0
+    shifted = _solution(up + [3 * u * S, 0, 0], lo)  # 2 + 3·2⁻⁵¹ is a float
+    assert metrics.error_in_units(shifted, ref, ST) == 3.0  # exact by construction
+    assert metrics.error_in_units(_solution(up, lo), ref, ST) == 0.0
+    assert metrics.bits_lost(np.array([3.0, 0.5, np.nan])).tolist()[:2] == pytest.approx(
+        [np.log2(3.0), 0.0]
+    )
+
+
+def test_bits_of_error_counts_floats_between():
+    ref = truth.solve(ST, RG)
+    up, lo = ref.rounded()
+    x = up.copy()
+    for _ in range(7):  # 7 floats away in the first coordinate
+        x[0] = np.nextafter(x[0], np.inf)
+    sol = _solution(x, lo)
+    assert metrics.bits_of_error(sol, ref) == pytest.approx(3.0)  # log2(1 + 7)
+    assert metrics.bits_of_error(_solution(up, lo), ref) == 0.0
+    f32 = truth.solve(ST, RG, dtype="float32")
+    u32, l32 = f32.rounded()
+    y = u32.copy()
+    y[2] = np.nextafter(y[2], np.float32(-np.inf))
+    assert metrics.bits_of_error(_solution(y, l32, "float32"), f32) == pytest.approx(1.0)
+
+
+def _kappa_fd(st, rg, S):
+    """Finite differences at 300 bits: Σ_j |Δp_i / (δ x_j)| |x_j|, max over i and branches."""
+    x = [float(v) for v in st.ravel()] + [float(v) for v in rg]
+    delta = mpmath.mpf(2) ** -90
+    with mpmath.workprec(400):
+        base = mp_formula12(st, rg, 400)
+        sums = [mpmath.mpf(0)] * 6
+        for j, xj in enumerate(x):
+            if xj == 0:
+                continue
+            # Perturb one input, relatively, through the same mpmath evaluation.
+            step = delta * abs(mpmath.mpf(xj))
+            st2 = [mpmath.mpf(v) for v in x]
+            st2[j] += step
+            pert = _mp_from_list(st2)
+            sums = [s + abs(pv - bv) / delta for s, pv, bv in zip(sums, pert, base, strict=True)]
+        return float(max(sums) / S)
+
+
+def _mp_from_list(vals):
+    with mpmath.workprec(400):
+        p = [vals[0:3], vals[3:6], vals[6:9]]
+        r = vals[9:12]
+        v1 = [p[1][i] - p[0][i] for i in range(3)]
+        v2 = [p[2][i] - p[0][i] for i in range(3)]
+        n = [
+            v1[1] * v2[2] - v1[2] * v2[1],
+            v1[2] * v2[0] - v1[0] * v2[2],
+            v1[0] * v2[1] - v1[1] * v2[0],
+        ]
+        dot = lambda a, b: sum(a[i] * b[i] for i in range(3))  # noqa: E731
+        D3 = dot(n, n)
+        s12, s13, g = dot(v1, v1), dot(v2, v2), dot(v1, v2)
+        e1 = (s12 + r[0] ** 2 - r[1] ** 2) / 2
+        e2 = (s13 + r[0] ** 2 - r[2] ** 2) / 2
+        B2 = s12 * e2 - e1 * g
+        B1 = g * e2 - e1 * s13
+        D4 = r[0] ** 2 * D3 + e1 * B1 - e2 * B2
+        h = mpmath.sqrt(D4)
+        up = [p[0][i] + (-B1 * v1[i] + B2 * v2[i] + h * n[i]) / D3 for i in range(3)]
+        lo = [p[0][i] + (-B1 * v1[i] + B2 * v2[i] - h * n[i]) / D3 for i in range(3)]
+        return up + lo
+
+
+@pytest.mark.parametrize("family", ["generic", "near_plane", "cap", "foot_near_edge", "far"])
+def test_kappa_matches_high_precision_finite_differences(family):
+    fam = cases.load_families()[family]
+    b = fam.generate("float64", instances=2 if len(fam.sweep.values) > 3 else 8)
+    ref = truth.solve(b.stations, b.ranges)
+    kappa = metrics.condition_number(b.stations, b.ranges, ref)
+    S = metrics.coordinate_scale(b.stations, ref)
+    checked = 0
+    for i in range(0, b.ranges.shape[0], max(1, b.ranges.shape[0] // 6)):
+        if ref.status[i] != 0:
+            continue
+        fd = _kappa_fd(b.stations[i], b.ranges[i], S[i])
+        assert kappa[i] == pytest.approx(fd, rel=1e-2), (i, b.values[i])
+        checked += 1
+    assert checked >= 3
+
+
+def test_kappa_is_infinite_on_the_plane_and_nan_without_solution():
+    rg = np.array([[4.0, 5.0, 7.0], [1.0, 1.5, 1.2]])
+    st = np.array([[0.0, 0, 0], [3, 0, 0], [0, -3, 0]])
+    ref = truth.solve(st, rg)
+    k = metrics.condition_number(st, rg, ref)
+    assert np.isinf(k[0]) and np.isnan(k[1])
+    assert metrics.stability_ratio(np.array([2.0]), np.array([4.0]))[0] == 0.5
