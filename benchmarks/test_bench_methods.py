@@ -98,3 +98,15 @@ def test_bench_exact_truth_with_float64_rounding(benchmark):
 
     benchmark.pedantic(run, rounds=3, iterations=1)
     benchmark.extra_info["cases_per_second"] = n / benchmark.stats["min"]
+
+
+def test_bench_harness_all_methods_and_precisions(benchmark):
+    """Harness throughput on one core: cases/s with every method × precision and κ."""
+    from roundoff import harness
+
+    def run():
+        return harness.run(["generic"], None, list(harness.PRECISIONS), instances=2000, workers=1)
+
+    table = benchmark.pedantic(run, rounds=2, iterations=1)
+    benchmark.extra_info["cases_per_second"] = 2000 / benchmark.stats["min"]
+    assert table.num_rows == 2000 * 3 * len(roundoff.method_names())

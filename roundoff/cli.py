@@ -29,9 +29,13 @@ class ProgressBar:
         self.stream = stream or sys.stderr
         self.start = time.perf_counter()
         self.first: int | None = None
+        self.last_draw = 0.0
 
     def __call__(self, done: int, total: int) -> None:
         now = time.perf_counter()
+        if done < total and now - self.last_draw < 0.25:
+            return  # redraw at most four times a second
+        self.last_draw = now
         if self.first is None:
             self.first = done  # cases already on disk (resume) do not count for the rate
         rate = (done - self.first) / max(now - self.start, 1e-9)

@@ -91,3 +91,29 @@ def prepare(stations: Any, ranges: Any, dtype: Any) -> Batch:
     st_r[bad] = _PLACEHOLDER_STATIONS.astype(dt)
     rg_r[bad] = _PLACEHOLDER_RANGES.astype(dt)
     return Batch(st_r, rg_r, status, tuple(batch_shape), dt)
+
+
+def prepare_ranges(
+    ranges: Any, dtype: Any
+) -> tuple[npt.NDArray[np.floating[Any]], npt.NDArray[np.uint8], tuple[int, ...]]:
+    """Check and round range triples alone (..., 3) → (N, 3) in ``dtype``, flags, batch shape.
+
+    For fixed stations (tracking): the same rules as :func:`prepare`.
+    """
+    dt = float_dtype(dtype, argument="dtype")
+    rg = _as_real_array(ranges, "ranges")
+    if rg.ndim < 1 or rg.shape[-1] != 3:
+        raise ValueError(f"ranges must have shape (..., 3), got {rg.shape}")
+    shape = rg.shape[:-1]
+    rg = rg.reshape(-1, 3)
+    with np.errstate(over="ignore", invalid="ignore"):
+        rg_r = rg.astype(dt, copy=False)
+    status = new_status((rg.shape[0],))
+    if np.isfinite(rg_r).all() and not (rg_r < 0).any():
+        return rg_r, status, tuple(shape)
+    invalid = ~np.isfinite(rg).all(axis=1) | (rg < 0).any(axis=1)
+    status[invalid] |= int(Status.INVALID_INPUT)
+    status[~invalid & ~np.isfinite(rg_r).all(axis=1)] |= int(Status.OVERFLOW)
+    rg_r = rg_r.copy()
+    rg_r[status != 0] = _PLACEHOLDER_RANGES.astype(dt)
+    return rg_r, status, tuple(shape)

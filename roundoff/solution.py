@@ -66,8 +66,9 @@ def finish(
     # A case rejected on input was evaluated on a placeholder: keep its input flags only.
     status = np.where(prior != 0, prior, st).astype(prior.dtype)
     with np.errstate(over="ignore", invalid="ignore"):
-        up = upper.astype(dtype)
-        lo = lower.astype(dtype)
+        # The method's arrays are its own fresh results: no copy needed when dtypes agree.
+        up = upper.astype(dtype, copy=False)
+        lo = lower.astype(dtype, copy=False)
     finite = np.isfinite(up).all(axis=1) & np.isfinite(lo).all(axis=1)
     status[~finite & ((status & int(NO_ANSWER)) == 0)] |= int(Status.OVERFLOW)
     blank = (status & int(NO_ANSWER)) != 0

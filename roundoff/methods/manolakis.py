@@ -20,7 +20,7 @@ import numpy as np
 import numpy.typing as npt
 
 from roundoff.dtypes import float_dtype
-from roundoff.inputs import prepare
+from roundoff.inputs import prepare, prepare_ranges
 from roundoff.methods._common import cross, dot, nonfinite, split
 from roundoff.methods._registry import FloatArray, MethodOutput, register
 from roundoff.solution import Solution, finish
@@ -54,18 +54,24 @@ class ManolakisConstants:
 
         With one station triple (batch shape ()), ranges (N, 3) gives N fixes.
         """
+        rg, rstatus, rshape = prepare_ranges(ranges, self.dtype)
+        r = rg.astype(self.compute_dtype, copy=False)
+        if self.batch_shape == ():
+            # One station triple: every fix uses the same constants.
+            out = _solve_fixed(self, r)
+            return finish(out, rstatus, self.dtype, rshape, NAME, self.compute_dtype)
+        try:
+            shape = np.broadcast_shapes(self.batch_shape, rshape)
+        except ValueError as exc:
+            raise ValueError(
+                f"batch shapes of the stations {self.batch_shape} and ranges {rshape} "
+                "do not broadcast"
+            ) from exc
         nb = int(np.prod(self.batch_shape, dtype=np.int64))
-        # Reuse the shared input checks with a dummy station triple per range row.
-        probe = prepare(np.zeros((3, 3)), ranges, self.dtype)
-        shape = np.broadcast_shapes(self.batch_shape, probe.batch_shape)
         idx = np.broadcast_to(np.arange(nb).reshape(self.batch_shape), shape).ravel()
-        rows = np.broadcast_to(
-            np.arange(probe.ranges.shape[0]).reshape(probe.batch_shape), shape
-        ).ravel()
-        r = probe.ranges[rows].astype(self.compute_dtype)
-        out = _solve_flat(self, idx, r)
-        prior = probe.status[rows]
-        return finish(out, prior, self.dtype, tuple(shape), NAME, self.compute_dtype)
+        rows = np.broadcast_to(np.arange(rg.shape[0]).reshape(rshape), shape).ravel()
+        out = _solve_flat(self, idx, r[rows])
+        return finish(out, rstatus[rows], self.dtype, tuple(shape), NAME, self.compute_dtype)
 
 
 def _constants(stations: FloatArray) -> dict[str, Any]:
@@ -146,23 +152,55 @@ def _finish_solve(
     return MethodOutput(ps + lift, ps - lift, status)
 
 
+def _solve_fixed(k: ManolakisConstants, ranges: FloatArray) -> MethodOutput:
+    """Fixes for ranges (N, 3) with the constants of one station triple (tracking)."""
+    n = ranges.shape[0]
+    upper = np.empty_like(ranges)
+    lower = np.empty_like(ranges)
+    h2 = np.empty(n, dtype=ranges.dtype)
+    A, Q, g, b, n_hat, c = k.A[0], k.Q[0], k.g[0], k.b[0], k.n_hat[0], k.c[0]
+    with np.errstate(all="ignore"):
+        # Cache-sized chunks, entry by entry over contiguous columns.
+        for start in range(0, n, _CHUNK):
+            sl = slice(start, start + _CHUNK)
+            r = np.ascontiguousarray(ranges[sl].T)
+            s = r * r
+            Qs = [Q[i, 0] * s[0] + Q[i, 1] * s[1] + Q[i, 2] * s[2] for i in range(3)]
+            q = (
+                (s[0] * Qs[0] + s[1] * Qs[1] + s[2] * Qs[2])
+                + (g[0] * s[0] + g[1] * s[1] + g[2] * s[2])
+                + c
+            )
+            h2[sl] = q
+            root = np.sqrt(np.maximum(q, 0))
+            for i in range(3):
+                p = A[i, 0] * s[0] + A[i, 1] * s[1] + A[i, 2] * s[2] + b[i]
+                lift = root * n_hat[i]
+                upper[sl, i] = p + lift
+                lower[sl, i] = p - lift
+    status = k.status[:1].repeat(n)
+    fine = status == 0
+    status[fine & (h2 < 0)] |= int(Status.NO_REAL_SOLUTION)
+    bad = ~(np.isfinite(h2) & np.isfinite(upper).all(axis=1))
+    status[fine & bad] |= int(Status.OVERFLOW)
+    return MethodOutput(upper, lower, status)
+
+
+#: Fixes per chunk in the tracking path (intermediates stay in cache).
+_CHUNK = 1 << 13
+
+
 def _solve_flat(
     k: ManolakisConstants, idx: npt.NDArray[np.intp], ranges: FloatArray
 ) -> MethodOutput:
     """Fixes for ranges (N, 3) with constants k[idx]; (N, 3) branches."""
     s = ranges * ranges
     with np.errstate(all="ignore"):
-        if k.A.shape[0] == 1:
-            # Fixed stations: plain matrix products, the tracking fast path.
-            ps = s @ k.A[0].T + k.b[0]
-            h2 = ((s @ k.Q[0]) * s).sum(axis=1) + s @ k.g[0] + k.c[0]
-            lift = np.sqrt(np.maximum(h2, 0))[:, None] * k.n_hat[0]
-        else:
-            A, Q = k.A[idx], k.Q[idx]
-            ps = np.einsum("nij,nj->ni", A, s) + k.b[idx]
-            h2 = np.einsum("ni,nij,nj->n", s, Q, s) + np.einsum("ni,ni->n", k.g[idx], s)
-            h2 = h2 + k.c[idx]
-            lift = np.sqrt(np.maximum(h2, 0))[:, None] * k.n_hat[idx]
+        A, Q = k.A[idx], k.Q[idx]
+        ps = np.einsum("nij,nj->ni", A, s) + k.b[idx]
+        h2 = np.einsum("ni,nij,nj->n", s, Q, s) + np.einsum("ni,ni->n", k.g[idx], s)
+        h2 = h2 + k.c[idx]
+        lift = np.sqrt(np.maximum(h2, 0))[:, None] * k.n_hat[idx]
     return _finish_solve(ps, lift, h2, k.status[idx])
 
 
