@@ -9,7 +9,8 @@ import numpy as np
 from roundoff.dtypes import float_dtype
 from roundoff.inputs import prepare
 from roundoff.methods import Method, MethodOutput, get_method
-from roundoff.solution import Solution, finish
+from roundoff.solution import Solution, finish, underflow_risk
+from roundoff.status import Status
 
 #: The evaluation used when none is named.
 DEFAULT_METHOD = "kahan"
@@ -77,7 +78,14 @@ def trilaterate(
     dt = float_dtype(dtype, argument="dtype")
     cdt = dt if compute_dtype is None else float_dtype(compute_dtype, argument="compute_dtype")
     batch = prepare(stations, ranges, dt)
-    out = evaluate_batch(
-        m, batch.stations.astype(cdt, copy=False), batch.ranges.astype(cdt, copy=False)
-    )
+    st = batch.stations.astype(cdt, copy=False)
+    rg = batch.ranges.astype(cdt, copy=False)
+    out = evaluate_batch(m, st, rg)
+    # Only cases with an answer (OK or the foot point) can be silently wrong.
+    answered = (out.status | int(Status.NO_REAL_SOLUTION)) == int(Status.NO_REAL_SOLUTION)
+    tiny = underflow_risk(st, rg, m.degree, cdt) & answered
+    if tiny.any():
+        status = out.status.copy()
+        status[tiny] = int(Status.UNDERFLOW)
+        out = MethodOutput(out.upper, out.lower, status)
     return finish(out, batch.status, dt, batch.batch_shape, m.name, cdt)

@@ -41,6 +41,22 @@ class Solution:
         return self.status == 0
 
 
+def underflow_risk(
+    stations: FloatArray, ranges: FloatArray, degree: int, compute_dtype: np.dtype[Any]
+) -> npt.NDArray[np.bool_]:
+    """True where u · L^degree < the smallest normal number of ``compute_dtype``.
+
+    stations (N, 3, 3), ranges (N, 3); L is the case's largest station
+    separation (∞-norm) or range. There, an evaluation whose intermediates have
+    that degree would lose its answer to underflow without any NaN or inf.
+    """
+    info = np.finfo(compute_dtype)
+    diffs = np.abs(stations[:, [1, 2, 2], :] - stations[:, [0, 0, 1], :]).max(axis=(1, 2))
+    L = np.maximum(diffs, ranges.max(axis=1)).astype(np.float64)
+    with np.errstate(divide="ignore"):
+        return degree * np.log2(L) < np.log2(float(info.tiny)) - np.log2(float(info.eps) / 2)
+
+
 def finish(
     out: MethodOutput,
     prior: npt.NDArray[np.uint8],

@@ -21,6 +21,11 @@ class Status(enum.IntFlag):
     OVERFLOW
         A finite input is not representable in the data dtype, or an
         intermediate or the result overflowed: both branches NaN.
+    UNDERFLOW
+        The case's lengths are so small that the evaluation's highest-degree
+        intermediates (L^k, k the method's degree) fall below the dtype's
+        normal range, where underflow would corrupt the answer silently:
+        both branches NaN.
     """
 
     OK = 0
@@ -28,13 +33,14 @@ class Status(enum.IntFlag):
     DEGENERATE_STATIONS = 2
     INVALID_INPUT = 4
     OVERFLOW = 8
+    UNDERFLOW = 16
 
 
 #: The integer dtype status arrays are stored in.
 STATUS_DTYPE = np.dtype(np.uint8)
 
 #: Statuses whose branches are NaN by convention (no answer at all).
-NO_ANSWER = Status.DEGENERATE_STATIONS | Status.INVALID_INPUT | Status.OVERFLOW
+NO_ANSWER = Status.DEGENERATE_STATIONS | Status.INVALID_INPUT | Status.OVERFLOW | Status.UNDERFLOW
 
 
 def describe(status: int) -> str:

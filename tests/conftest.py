@@ -33,3 +33,23 @@ def generic(request: pytest.FixtureRequest) -> Reference:
 @pytest.fixture(scope="session")
 def generic32() -> Reference:
     return reference("generic", "float32", 3000)
+
+
+# Hypothesis: reproducible in CI (derandomized, no deadline: the exact truth is
+# slow on its first call), randomized locally with HYPOTHESIS_PROFILE=dev.
+# Counterexamples found are kept as explicit @example cases in the tests.
+import os  # noqa: E402
+
+from hypothesis import HealthCheck, settings  # noqa: E402
+
+settings.register_profile(
+    "ci",
+    derandomize=True,
+    deadline=None,
+    max_examples=60,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much],
+)
+settings.register_profile(
+    "dev", deadline=None, max_examples=300, suppress_health_check=[HealthCheck.too_slow]
+)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))

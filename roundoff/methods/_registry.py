@@ -38,18 +38,24 @@ class Method:
     evaluate: Evaluate
     summary: str
     faithful: bool = True  # one of the paper's evaluations as DESIGN §4 defines it
+    #: Degree (in lengths) of the evaluation's highest-degree intermediate; cases
+    #: whose lengths L have u·L^degree below the dtype's smallest normal number
+    #: get the UNDERFLOW status instead of a silently wrong answer.
+    degree: int = 6
 
 
 _REGISTRY: dict[str, Method] = {}
 
 
-def register(name: str, summary: str, *, faithful: bool = True) -> Callable[[Evaluate], Evaluate]:
-    """Decorator registering an evaluation under ``name``."""
+def register(
+    name: str, summary: str, *, faithful: bool = True, degree: int = 6
+) -> Callable[[Evaluate], Evaluate]:
+    """Decorator registering an evaluation under ``name`` (``degree``: see :class:`Method`)."""
 
     def decorate(func: Evaluate) -> Evaluate:
         if name in _REGISTRY:
             raise ValueError(f"method {name!r} is already registered")
-        _REGISTRY[name] = Method(name, func, summary, faithful)
+        _REGISTRY[name] = Method(name, func, summary, faithful, degree)
         return func
 
     return decorate

@@ -14,7 +14,7 @@ from roundoff.methods._registry import FloatArray, MethodOutput, register
 from roundoff.status import Status, new_status
 
 
-@register("frame", "textbook local frame (ex, ey, ez) — baseline", faithful=False)
+@register("frame", "textbook local frame (ex, ey, ez) — baseline", faithful=False, degree=2)
 def evaluate(stations: FloatArray, ranges: FloatArray) -> MethodOutput:
     """Both branches for stations (N, 3, 3) and ranges (N, 3), in their dtype."""
     p1, p2, p3, r = split(stations, ranges)

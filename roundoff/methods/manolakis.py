@@ -204,7 +204,9 @@ def _solve_flat(
     return _finish_solve(ps, lift, h2, k.status[idx])
 
 
-@register(NAME, "Manolakis' matrix form (13): precomputed constants, mat-vec + quadratic form")
+@register(
+    NAME, "Manolakis' matrix form (13): precomputed constants, mat-vec + quadratic form", degree=4
+)
 def evaluate(stations: FloatArray, ranges: FloatArray) -> MethodOutput:
     """Both branches for stations (N, 3, 3) and ranges (N, 3), in their dtype."""
     k = _constants(stations)
