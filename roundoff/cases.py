@@ -489,6 +489,8 @@ class Family:
     instances: int
     seed: int
     source: str = ""
+    #: For the ``replay`` generator: the cases' exact (stations[9], ranges[3]) values.
+    cases: tuple[tuple[tuple[float, ...], tuple[float, ...]], ...] = ()
 
     def blocks(self, instances: int | None = None) -> list[tuple[int, int, int]]:
         """The family's work units: (sweep index, block number, case count).
@@ -496,7 +498,7 @@ class Family:
         Each block of at most BLOCK cases has its own seed, so the cases do not
         depend on how a sweep is chunked or parallelised.
         """
-        n = self.instances if instances is None else instances
+        n = self.instances if instances is None or self.generator == "replay" else instances
         return [
             (i, b, min(BLOCK, n - b * BLOCK))
             for i in range(len(self.sweep.values))
@@ -508,6 +510,8 @@ class Family:
     ) -> CaseBatch:
         """The cases of one block, ranges correctly rounded to ``dtype``."""
         n = self.instances if instances is None else instances
+        if self.generator == "replay":
+            return self._replay_block(dtype, block, count)
         spec = _GENERATORS[self.generator]
         value = self.sweep.values[index]
         rng = np.random.default_rng([self.seed, index, block])
@@ -517,6 +521,25 @@ class Family:
         ids = index * n + block * BLOCK + np.arange(count)
         return CaseBatch(
             self.name, self.sweep.parameter, np.full(count, value), st, ranges, pt, ids, self.seed
+        )
+
+    def _replay_block(self, dtype: Any, block: int, count: int) -> CaseBatch:
+        rows = self.cases[block * BLOCK : block * BLOCK + count]
+        st = np.array([r[0] for r in rows], dtype=np.float64).reshape(-1, 3, 3)
+        rg = np.array([r[1] for r in rows], dtype=np.float64).reshape(-1, 3)
+        dt = float_dtype(dtype, argument="dtype")
+        with np.errstate(over="ignore"):
+            ranges = rg.astype(dt)
+        ids = block * BLOCK + np.arange(len(rows))
+        return CaseBatch(
+            self.name,
+            self.sweep.parameter,
+            np.zeros(len(rows)),
+            st,
+            ranges,
+            np.full((len(rows), 3), np.nan),
+            ids,
+            self.seed,
         )
 
     def generate(self, dtype: Any, *, instances: int | None = None) -> CaseBatch:
@@ -583,6 +606,8 @@ def parse_family(data: dict[str, Any], source: str = "<dict>") -> Family:
         if key not in data:
             raise FamilyError(f"{source}: missing required key '{key}'")
     gen = data["generator"]
+    if gen == "replay":
+        return _parse_replay(data, source)
     if gen not in _GENERATORS:
         raise FamilyError(f"{source}: unknown generator {gen!r}; known: {', '.join(_GENERATORS)}")
     spec = _GENERATORS[gen]
@@ -622,6 +647,55 @@ def parse_family(data: dict[str, Any], source: str = "<dict>") -> Family:
         instances,
         seed,
         source,
+    )
+
+
+def _number(value: Any, where: str) -> float:
+    if isinstance(value, str):
+        try:
+            return float.fromhex(value)
+        except ValueError as exc:
+            raise FamilyError(f"{where}: {value!r} is not a hex float") from exc
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise FamilyError(f"{where}: {value!r} is not a number")
+    return float(value)
+
+
+def _parse_replay(data: dict[str, Any], source: str) -> Family:
+    """A ``replay`` family: explicit cases (hex floats replay bit for bit)."""
+    unknown = set(data) - {
+        "name",
+        "description",
+        "generator",
+        "sweep",
+        "instances",
+        "seed",
+        "cases",
+    }
+    if unknown:
+        raise FamilyError(f"{source}: unknown keys {sorted(unknown)}")
+    rows = data.get("cases")
+    if not isinstance(rows, list) or not rows:
+        raise FamilyError(f"{source}: a replay family needs a non-empty [[cases]] list")
+    parsed = []
+    for i, row in enumerate(rows):
+        where = f"{source}: cases[{i}]"
+        st, rg = row.get("stations"), row.get("ranges")
+        if not isinstance(st, list) or len(st) != 9 or not isinstance(rg, list) or len(rg) != 3:
+            raise FamilyError(f"{where} needs 9 station coordinates and 3 ranges")
+        parsed.append((tuple(_number(v, where) for v in st), tuple(_number(v, where) for v in rg)))
+    if data["instances"] != len(parsed):
+        raise FamilyError(f"{source}: 'instances' must equal the number of cases ({len(parsed)})")
+    return Family(
+        str(data["name"]),
+        str(data["description"]),
+        "replay",
+        {},
+        _sweep(data["sweep"], source),
+        len(parsed),
+        int(data["seed"]),
+        source,
+        tuple(parsed),
     )
 
 

@@ -120,6 +120,56 @@ def cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_fuzz(args: argparse.Namespace) -> int:
+    from roundoff import fuzz
+
+    if args.method not in method_names():
+        raise SystemExit(f"roundoff fuzz: unknown method {args.method!r}")
+    fams = _families(args) if args.family else cases.load_families(args.cases)
+    stream = sys.stderr
+
+    def show(elapsed: float, evaluations: int, best: float) -> None:
+        width = 30
+        filled = min(width, int(width * elapsed / max(args.seconds, 1e-9)))
+        stream.write(
+            f"\rfuzz {args.method}/{args.precision} [{'#' * filled}{'.' * (width - filled)}] "
+            f"{elapsed:5.1f}/{args.seconds:.0f} s  {evaluations} cases  best {best:6.2f} bits lost"
+        )
+        stream.flush()
+
+    found = fuzz.search(
+        args.method,
+        args.precision,
+        seconds=args.seconds,
+        families=list(fams.values()),
+        seed=args.seed,
+        keep=args.keep,
+        progress=show,
+    )
+    stream.write("\n")
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    name = f"found-{args.method}-{args.precision}"
+    where = f"from {', '.join(fams)}" if args.family else "from every family"
+    text = fuzz.to_toml(
+        found,
+        name,
+        f"Worst cases of {args.method} at {args.precision} found by roundoff fuzz "
+        f"({args.seconds:g} s, seed {args.seed}, {where})",
+    )
+    path = out / f"{args.method}-{args.precision}.toml"
+    path.write_text(text, encoding="utf-8")
+    print(
+        f"{found.evaluations} cases in {found.seconds:.1f} s; worst {found.bits[0]:.2f} bits lost"
+    )
+    print(fuzz.describe_case(found.stations[0], found.ranges[0]))
+    print(
+        f"wrote {len(found.bits)} cases to {path} (replay: roundoff sweep --cases {out} "
+        f"--family {name})"
+    )
+    return 0
+
+
 def _floats(text: str, count: int, what: str) -> list[float]:
     parts = [p for p in text.replace(";", ",").split(",") if p.strip()]
     if len(parts) != count:
@@ -208,6 +258,17 @@ def build_parser() -> argparse.ArgumentParser:
         "--run-dir", default=None, help="where the sweep is kept (default: runs/default)"
     )
     p.set_defaults(func=cmd_report)
+
+    p = sub.add_parser("fuzz", help="search for the inputs on which a method loses most bits")
+    p.add_argument("--method", required=True, help="method name")
+    p.add_argument("--precision", choices=list(harness.PRECISIONS), default="float64")
+    p.add_argument("--seconds", type=float, default=60.0, help="time budget (default 60)")
+    p.add_argument("--family", action="append", help="start from this family (default all)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--keep", type=int, default=10, help="worst cases to write (default 10)")
+    p.add_argument("--out", default="cases/found", help="folder for the replayable family file")
+    p.add_argument("--cases", default=None, help="folder of family files (default: cases/)")
+    p.set_defaults(func=cmd_fuzz)
 
     p = sub.add_parser("solve", help="one case: every method's solutions, status and error")
     p.add_argument("--stations", required=True, help="x1,y1,z1,x2,y2,z2,x3,y3,z3")

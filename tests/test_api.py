@@ -196,3 +196,17 @@ def test_large_batches_are_chunked_consistently():
     part = roundoff.trilaterate(st[-100:], rg[-100:], method="formula12")
     np.testing.assert_array_equal(whole.upper[-100:], part.upper)
     np.testing.assert_array_equal(whole.status[-100:], part.status)
+
+
+def test_lengths_too_small_for_an_evaluation_are_flagged_underflow():
+    # Lengths 2⁻¹¹ in float32: Kahan's degree-12 product is below float32's normal
+    # range, while frame's squares are fine.
+    st = np.array([[0.0, 0, 0], [2.0**-11, 0, 0], [2.0**-12, 2.0**-11, 0]])
+    pt = np.array([2.0**-13, 2.0**-13, 2.0**-12])
+    rg = np.linalg.norm(st - pt, axis=1)
+    k = roundoff.trilaterate(st, rg, method="kahan", dtype="float32")
+    assert int(k.status) == Status.UNDERFLOW and np.isnan(k.upper).all()
+    f = roundoff.trilaterate(st, rg, method="frame", dtype="float32")
+    assert int(f.status) == Status.OK
+    assert np.allclose(f.upper, pt, rtol=0, atol=1e-9)
+    assert int(roundoff.trilaterate(st, rg, method="kahan", dtype="float64").status) == Status.OK

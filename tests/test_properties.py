@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import example, given
 from hypothesis import strategies as st
 
 import roundoff
@@ -64,8 +64,11 @@ def _away_from_boundaries(stations, ranges, compute):
 
 
 moderate = st.one_of(
-    strategies.near_plane(), strategies.thin_triangle(), strategies.far_from_origin(),
-    strategies.inconsistent_ranges(), strategies.both_singularities(),
+    strategies.near_plane(),
+    strategies.thin_triangle(),
+    strategies.far_from_origin(),
+    strategies.inconsistent_ranges(),
+    strategies.both_singularities(),
 )
 
 
@@ -124,9 +127,19 @@ KAHAN_C8 = 16.0
 @pytest.mark.parametrize("precision", ["float32", "float64"])
 def test_kahan_within_stated_multiple_plus_identity_8_term(precision):
     @given(well_shaped)
+    # Found by the dev profile: lengths ~2⁻¹¹ in float32 underflow Kahan's degree-12
+    # product; it must come back flagged (UNDERFLOW), not as an answer.
+    @example(
+        (
+            np.array([[0.0, 0, 0], [2.0**-11, 0, 0], [2.0**-12, 2.0**-11, 0]]),
+            np.array([4.88281250e-05, 4.90716583e-04, 5.48094344e-04]),
+        )
+    )
     def check(case):
         e_u, kappa, sol, ref, stations, ranges = _rho(case, "kahan", precision)
-        if not (int(ref.status) == Status.OK and int(sol.status) == Status.OK and np.isfinite(kappa)):
+        if not (
+            int(ref.status) == Status.OK and int(sol.status) == Status.OK and np.isfinite(kappa)
+        ):
             return
         u = float(np.finfo(precision).eps) / 2
         S = float(metrics.coordinate_scale(stations, ref))
@@ -186,9 +199,13 @@ def test_power_of_two_scaling_commutes_exactly(method, precision):
     degree = roundoff.get_method(method).degree
     compute = PRECISIONS[precision][1]
 
-    @given(st.one_of(strategies.near_plane(scale_exponents=(-8, 8)),
-                     strategies.thin_triangle(scale_exponents=(-8, 8))),
-           st.integers(-6, 6))
+    @given(
+        st.one_of(
+            strategies.near_plane(scale_exponents=(-8, 8)),
+            strategies.thin_triangle(scale_exponents=(-8, 8)),
+        ),
+        st.integers(-6, 6),
+    )
     def check(case, k):
         stations, ranges, sol = _solve(case, method, precision)
         if not _normal_range(stations, ranges, degree, compute, k):

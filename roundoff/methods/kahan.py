@@ -92,8 +92,11 @@ def evaluate_with_apex(
     return out
 
 
+# Kahan's tetrahedron product P = (192 uvw V)² has degree 12 in the lengths.
 @register(
-    "kahan", "formula (12) with Kahan's area/volume factorizations, identity (8), robust signs"
+    "kahan",
+    "formula (12) with Kahan's area/volume factorizations, identity (8), robust signs",
+    degree=12,
 )
 def evaluate(stations: FloatArray, ranges: FloatArray) -> MethodOutput:
     """Both branches for stations (N, 3, 3) and ranges (N, 3), in their dtype."""
