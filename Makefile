@@ -14,8 +14,8 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 lint: $(STAMP)
-	$(BIN)/ruff check roundoff tests benchmarks
-	$(BIN)/ruff format --check roundoff tests benchmarks
+	$(BIN)/ruff check roundoff tests benchmarks examples
+	$(BIN)/ruff format --check roundoff tests benchmarks examples
 	$(BIN)/mypy
 
 test: lint

@@ -18,7 +18,7 @@ from .conftest import N, generic_inputs
 
 
 @pytest.mark.parametrize("dtype", ["float32", "float64"])
-@pytest.mark.parametrize("method", roundoff.method_names())
+@pytest.mark.parametrize("method", roundoff.method_names(expensive=False))
 def test_bench_method(benchmark, million, method, dtype):
     st, rg = (a.astype(dtype) for a in million)
     sol = benchmark.pedantic(
@@ -109,4 +109,4 @@ def test_bench_harness_all_methods_and_precisions(benchmark):
 
     table = benchmark.pedantic(run, rounds=2, iterations=1)
     benchmark.extra_info["cases_per_second"] = 2000 / benchmark.stats["min"]
-    assert table.num_rows == 2000 * 3 * len(roundoff.method_names())
+    assert table.num_rows == 2000 * 3 * len(roundoff.method_names(expensive=False))

@@ -76,10 +76,19 @@ def cmd_methods(args: argparse.Namespace) -> int:
     return 0
 
 
+def _methods(args: argparse.Namespace) -> list[str]:
+    """--method names restrict the list; user specs (package.module:function) given
+    alone are measured beside every built-in evaluation."""
+    given = args.method or []
+    if given and all(":" in m for m in given):
+        return method_names(expensive=False) + given
+    return given or method_names(expensive=False)
+
+
 def _sweep(args: argparse.Namespace, fams: dict[str, cases.Family], out: Path) -> pa.Table:
     return harness.run(
         list(fams.values()),
-        args.method or None,
+        _methods(args),
         args.precision or list(harness.PRECISIONS),
         instances=args.instances,
         out=out,
@@ -95,36 +104,146 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     table = _sweep(args, fams, Path(args.out))
     dt = time.perf_counter() - t0
     print(f"{table.num_rows} rows in {dt:.1f} s -> {Path(args.out) / 'results.parquet'}")
-    print(report.summary_table(table))
+    t = report.summary_table(table)
+    print(report.to_markdown([report.Section("summary", [t])]).split("\n", 2)[2])
     return 0
+
+
+def _found_cases(folder: Path) -> list[dict[str, object]]:
+    import tomllib
+
+    out: list[dict[str, object]] = []
+    for path in sorted(folder.glob("*.toml")):
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+        method, _, precision = path.stem.rpartition("-")
+        rows = data.get("cases") or []
+        if not rows:
+            continue
+        first = rows[0]
+        out.append(
+            {
+                "method": method,
+                "precision": precision,
+                "bits_lost": first.get("bits_lost"),
+                "stations": ", ".join(first["stations"]),
+                "ranges": ", ".join(first["ranges"]),
+                "file": str(path),
+            }
+        )
+    return out
 
 
 def cmd_report(args: argparse.Namespace) -> int:
     fams = _families(args)
     if args.quick:
         args.instances = args.instances or 20
-    run_dir = (
-        Path(args.run_dir)
-        if args.run_dir
-        else DEFAULT_RUN_DIR / ("quick" if args.quick else "full")
-    )
+    default_dir = DEFAULT_RUN_DIR / ("quick" if args.quick else "full")
+    run_dir = Path(args.run_dir) if args.run_dir else default_dir
     args.resume = True  # reuse every block already measured with this configuration
     t0 = time.perf_counter()
     table = _sweep(args, fams, run_dir)
+    slow = [m for m in method_names() if get_method(m).expensive and m not in _methods(args)]
+    if slow and args.slow_instances > 0:
+        # Iterative peers are slow: measured on a stated subsample, beside the others.
+        sub = harness.run(
+            list(fams.values()),
+            slow,
+            args.precision or list(harness.PRECISIONS),
+            instances=args.slow_instances if not args.quick else min(args.slow_instances, 3),
+            out=run_dir / "slow",
+            resume=True,
+            workers=args.workers,
+            progress=ProgressBar("sweep (" + ", ".join(slow) + ")"),
+        )
+        table = pa.concat_tables([table, sub])
+    sys.stderr.write("measuring costs...\n")
+    costs = harness.measure_costs(
+        _methods(args) + slow, n=1 << (14 if args.quick else 17), slow_n=1 << 9
+    )
+    found = _found_cases(Path(args.found))
     command = "roundoff report" + (" --quick" if args.quick else "")
-    text = report.render_markdown(table, {n: f.description for n, f in fams.items()}, command)
+    sections = report.build(
+        table, {n: f.description for n, f in fams.items()}, command, costs=costs, found=found
+    )
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "README.md").write_text(text, encoding="utf-8")
-    print(f"wrote {out / 'README.md'} ({table.num_rows} rows) in {time.perf_counter() - t0:.1f} s")
+    figdir = out / "figures"
+    figdir.mkdir(parents=True, exist_ok=True)
+    for old in figdir.glob("*.png"):
+        old.unlink()
+    for sec in sections:
+        for b in sec.blocks:
+            if isinstance(b, report.Figure):
+                (figdir / b.name).write_bytes(b.png)
+    (out / "README.md").write_text(report.to_markdown(sections), encoding="utf-8")
+    (out / "index.html").write_text(report.to_html(sections), encoding="utf-8")
+    print(
+        f"wrote {out / 'README.md'} and {out / 'index.html'} ({table.num_rows} rows) "
+        f"in {time.perf_counter() - t0:.1f} s"
+    )
+    return 0
+
+
+def _points(args: argparse.Namespace, stations: np.ndarray[Any, Any]) -> np.ndarray[Any, Any]:
+    if args.points:
+        try:
+            pts = np.loadtxt(args.points, delimiter=",", ndmin=2)
+        except (OSError, ValueError) as exc:
+            raise SystemExit(f"roundoff recommend: --points: {exc}") from exc
+        if pts.shape[1] != 3:
+            raise SystemExit("roundoff recommend: --points needs x,y,z per line")
+        return pts
+    if args.region:
+        lo_hi = np.array(_floats(args.region, 6, "--region")).reshape(3, 2)
+    else:
+        # Default: the stations' bounding box grown by its size on every side.
+        lo, hi = stations.min(axis=0), stations.max(axis=0)
+        size = float((hi - lo).max())
+        lo_hi = np.stack([lo - size, hi + size], axis=1)
+    rng = np.random.default_rng(args.seed)
+    return rng.uniform(lo_hi[:, 0], lo_hi[:, 1], size=(args.samples, 3))
+
+
+def cmd_recommend(args: argparse.Namespace) -> int:
+    from roundoff import recommend
+
+    st = np.array(_floats(args.stations, 9, "--stations")).reshape(3, 3)
+    pts = _points(args, st)
+    n = pts.shape[0]
+    stations = np.broadcast_to(st, (n, 3, 3)).copy()
+    ranges = cases.exact_ranges(stations, pts, np.zeros_like(pts), args.dtype)
+    batch = cases.CaseBatch(
+        "your geometry", "none", np.zeros(n), stations, ranges, pts, np.arange(n), args.seed
+    )
+    precisions = [args.dtype] + (["mixed"] if args.dtype == "float32" else [])
+    methods = _methods(args)
+    table = harness.to_table(harness.measure_batch(batch, args.dtype, precisions, methods))
+    costs = harness.measure_costs(methods, n=1 << 14)
+    print(f"{n} points; stations {st.tolist()}")
+    for a in recommend.advise(
+        table, {m: c[args.dtype] for m, c in costs.items()}, {"your region": ("your geometry",)}
+    ):
+        print(f"\n{a.precision}:")
+        print(
+            f"{'rank':<5}{'method':<28}{'p99 bits':>9}{'worst':>8}{'p99 rho':>10}"
+            f"{'no answer':>11}{'ns/solve':>10}"
+        )
+        for i, sc in enumerate(a.ranking, 1):
+            print(
+                f"{i:<5}{sc.method:<28}{sc.p99_bits:>9.1f}{sc.max_bits:>8.1f}"
+                f"{report.fmt(sc.p99_rho):>10}{100 * sc.no_answer:>10.1f}%"
+                f"{report.fmt(sc.ns_per_solve or float('nan')):>10}"
+            )
+        print(f"advice: use {a.sentence()}")
     return 0
 
 
 def cmd_fuzz(args: argparse.Namespace) -> int:
     from roundoff import fuzz
 
-    if args.method not in method_names():
-        raise SystemExit(f"roundoff fuzz: unknown method {args.method!r}")
+    try:
+        get_method(args.method)
+    except ValueError as exc:
+        raise SystemExit(f"roundoff fuzz: {exc}") from exc
     fams = _families(args) if args.family else cases.load_families(args.cases)
     stream = sys.stderr
 
@@ -257,7 +376,24 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--run-dir", default=None, help="where the sweep is kept (default: runs/default)"
     )
+    p.add_argument("--found", default="cases/found", help="fuzzing results to include")
+    p.add_argument(
+        "--slow-instances",
+        type=int,
+        default=10,
+        help="cases per sweep point for slow methods such as lsq (default 10; 0 skips them)",
+    )
     p.set_defaults(func=cmd_report)
+
+    p = sub.add_parser("recommend", help="rank every method on your stations and region")
+    p.add_argument("--stations", required=True, help="x1,y1,z1,x2,y2,z2,x3,y3,z3")
+    p.add_argument("--region", default=None, help="xmin,xmax,ymin,ymax,zmin,zmax (a box)")
+    p.add_argument("--points", default=None, help="CSV file of x,y,z points instead of a box")
+    p.add_argument("--dtype", choices=["float32", "float64"], default="float64")
+    p.add_argument("--samples", type=int, default=2000, help="points drawn in the box")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--method", action="append", help="method name or package.module:function")
+    p.set_defaults(func=cmd_recommend)
 
     p = sub.add_parser("fuzz", help="search for the inputs on which a method loses most bits")
     p.add_argument("--method", required=True, help="method name")

@@ -26,9 +26,9 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from roundoff.api import trilaterate
-from roundoff.cases import Family, load_families
+from roundoff.cases import CaseBatch, Family, load_families
 from roundoff.dtypes import float_dtype
-from roundoff.methods import method_names
+from roundoff.methods import get_method, method_names
 from roundoff.metrics import (
     bits_lost,
     bits_of_error,
@@ -93,15 +93,22 @@ def measure_block(task: Task) -> dict[str, npt.NDArray[Any]]:
     batch = task.family.generate_block(
         task.dtype, task.index, task.block, task.count, task.instances
     )
-    dt = float_dtype(task.dtype, argument="dtype")
+    return measure_batch(batch, task.dtype, task.precisions, task.methods)
+
+
+def measure_batch(
+    batch: CaseBatch, dtype: str, precisions: Sequence[str], methods: Sequence[str]
+) -> dict[str, npt.NDArray[Any]]:
+    """Measure every method × precision (all with data ``dtype``) on a batch of cases."""
+    dt = float_dtype(dtype, argument="dtype")
     stations = batch.stations.astype(dt)
     truth = solve(stations, batch.ranges, dtype=dt)
     kappa = condition_number(stations, batch.ranges, truth)
     cols: dict[str, list[npt.NDArray[Any]]] = {f.name: [] for f in SCHEMA}
     n = batch.ranges.shape[0]
-    for precision in task.precisions:
+    for precision in precisions:
         compute = PRECISIONS[precision][1]
-        for method in task.methods:
+        for method in methods:
             sol = trilaterate(
                 stations, batch.ranges, method=method, dtype=dt, compute_dtype=compute
             )
@@ -129,6 +136,38 @@ def measure_block(task: Task) -> dict[str, npt.NDArray[Any]]:
     return {k: np.concatenate(v) for k, v in cols.items()}
 
 
+def measure_costs(
+    methods: Sequence[str],
+    n: int = 1 << 17,
+    repeats: int = 3,
+    seed: int = 0,
+    slow_n: int = 1 << 9,
+) -> dict[str, dict[str, float]]:
+    """Nanoseconds per solve of each method in float32 and float64 (best of ``repeats``)
+    on ``n`` well-shaped cases (``slow_n`` for expensive methods), in this process."""
+    import time
+
+    rng = np.random.default_rng(seed)
+    st = np.zeros((n, 3, 3))
+    st[:, 1, 0] = rng.uniform(0.8, 1.2, n)
+    st[:, 2, :2] = rng.uniform(0.2, 0.8, (n, 2))
+    pt = rng.uniform(0.0, 1.0, (n, 3)) + [0, 0, 0.5]
+    rg = np.linalg.norm(st - pt[:, None, :], axis=2)
+    out: dict[str, dict[str, float]] = {}
+    for m in methods:
+        out[m] = {}
+        k = slow_n if get_method(m).expensive else n
+        for dtype in ("float32", "float64"):
+            s, r = st[:k].astype(dtype), rg[:k].astype(dtype)
+            best = float("inf")
+            for _ in range(repeats):
+                t0 = time.perf_counter()
+                trilaterate(s, r, method=m, dtype=dtype)
+                best = min(best, time.perf_counter() - t0)
+            out[m][dtype] = best / k * 1e9
+    return out
+
+
 def to_table(columns: dict[str, npt.NDArray[Any]]) -> pa.Table:
     """A results table (:data:`SCHEMA`) from columns."""
     return pa.table({f.name: pa.array(columns[f.name], type=f.type) for f in SCHEMA}, schema=SCHEMA)
@@ -151,10 +190,9 @@ def plan(
             fams.append(known[f])
         else:
             fams.append(f)
-    names = tuple(method_names() if methods is None else methods)
+    names = tuple(method_names(expensive=False) if methods is None else methods)
     for m in names:
-        if m not in method_names():
-            raise ValueError(f"unknown method {m!r}; registered: {', '.join(method_names())}")
+        get_method(m)  # raises for unknown names; imports user-supplied ones
     for p in precisions:
         if p not in PRECISIONS:
             raise ValueError(f"unknown precision {p!r}; known: {', '.join(PRECISIONS)}")
@@ -212,7 +250,7 @@ def run(
     processes (all cores), or in-process when ``workers == 1``.
     ``progress(cases_done, cases_total)`` is called as blocks finish.
     """
-    names = list(method_names() if methods is None else methods)
+    names = list(method_names(expensive=False) if methods is None else methods)
     tasks = plan(families, names, precisions, instances)
     total = sum(t.count for t in tasks)
     chunk_dir: Path | None = None

@@ -21,6 +21,10 @@ class Status(enum.IntFlag):
     OVERFLOW
         A finite input is not representable in the data dtype, or an
         intermediate or the result overflowed: both branches NaN.
+    NOT_CONVERGED
+        An iterative solver (the ``lsq`` baseline) stopped without solving the
+        equations: no convergence, or a least-squares point that is no
+        intersection (typically stuck in the base plane). Its answer is kept.
     UNDERFLOW
         The case's lengths are so small that the evaluation's highest-degree
         intermediates (L^k, k the method's degree) fall below the dtype's
@@ -34,6 +38,7 @@ class Status(enum.IntFlag):
     INVALID_INPUT = 4
     OVERFLOW = 8
     UNDERFLOW = 16
+    NOT_CONVERGED = 32
 
 
 #: The integer dtype status arrays are stored in.

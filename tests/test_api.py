@@ -8,7 +8,7 @@ import pytest
 import roundoff
 from roundoff import Status, truth
 
-METHODS = roundoff.method_names()
+METHODS = roundoff.method_names(expensive=False)
 STATIONS = np.array([[0.0, 0, 0], [3, 0, 0], [0, -3, 0]])
 
 
@@ -210,3 +210,18 @@ def test_lengths_too_small_for_an_evaluation_are_flagged_underflow():
     assert int(f.status) == Status.OK
     assert np.allclose(f.upper, pt, rtol=0, atol=1e-9)
     assert int(roundoff.trilaterate(st, rg, method="kahan", dtype="float64").status) == Status.OK
+
+
+def test_lsq_baseline_gets_stuck_in_the_base_plane_and_says_so():
+    pytest.importorskip("scipy")
+    assert "lsq" in roundoff.method_names() and "lsq" not in METHODS
+    assert roundoff.get_method("lsq").expensive
+    st = np.array([[0.0, 0, 0], [4, 0, 0], [0, 4, 0]])
+    sol = roundoff.trilaterate(st, [3.0, 3.0, 3.0], method="lsq")  # exact answer (2, 2, ±1)
+    # From the centroid, in the base plane, the gradient has no normal component.
+    assert int(sol.status) == Status.NOT_CONVERGED
+    assert abs(float(sol.upper[2])) < 1e-9
+    # Started off the plane by the problem itself (a tangent case), it solves it.
+    ok = roundoff.trilaterate(STATIONS, [4.0, 5.0, 7.0], method="lsq")
+    assert int(ok.status) == Status.OK
+    assert np.allclose(ok.upper, [0, 4, 0], atol=1e-6)

@@ -43,12 +43,21 @@ def test_report_quick_writes_measured_numbers(tmp_path, capsys):
     text = (tmp_path / "rep" / "README.md").read_text()
     for name in method_names():
         assert f"| {name} |" in text
-    rows = [line for line in text.splitlines() if line.startswith("| generic | float64 |")]
-    assert len(rows) == len(method_names())
+    rows = [
+        line
+        for line in text.splitlines()
+        if line.startswith("| generic | float64 |") and line.count("|") > 12
+    ]
+    assert len(rows) == len(method_names())  # the summary table: every method, lsq included
     assert all(re.search(r"\| \d", r.split("|", 5)[5]) for r in rows)
-    # A second report reuses the measured blocks: same text.
+    # A second report reuses the measured blocks: same text, but for the timings.
     assert main(args) == 0
-    assert (tmp_path / "rep" / "README.md").read_text() == text
+
+    def measured(t):
+        # The accuracy sections; timings (and ties that cost decides) may vary.
+        return t[t.index("## The paper's claims") : t.index("## Cost")] + t[t.index("## Summary") :]
+
+    assert measured((tmp_path / "rep" / "README.md").read_text()) == measured(text)
 
 
 def test_solve_prints_a_table_with_errors_against_the_truth(capsys):
@@ -58,7 +67,7 @@ def test_solve_prints_a_table_with_errors_against_the_truth(capsys):
     out = capsys.readouterr().out
     assert code == 0
     assert "exact" in out and "κ" in out
-    for name in method_names():
+    for name in method_names(expensive=False):
         line = next(ln for ln in out.splitlines() if ln.startswith(name))
         assert re.search(r"OK\s+[\d.e+-]+\s+[\d.e+-]+$", line), line
 

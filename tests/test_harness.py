@@ -96,8 +96,12 @@ def test_unknown_names_are_rejected():
 
 
 def test_default_process_pool_matches_in_process_run():
-    a = harness.run(["generic"], method_names(), ["float64"], instances=40, workers=1)
-    b = harness.run(["generic"], method_names(), ["float64"], instances=40, workers=2)
+    a = harness.run(
+        ["generic"], method_names(expensive=False), ["float64"], instances=40, workers=1
+    )
+    b = harness.run(
+        ["generic"], method_names(expensive=False), ["float64"], instances=40, workers=2
+    )
     assert same_table(a, b)
 
 

@@ -52,7 +52,7 @@ def test_kahan_generic_error_bounded_by_identity_8_conditioning(generic):
     assert np.max(e_u[cos2 < 0.01]) > 4 * GENERIC_BOUND["formula12"]
 
 
-@pytest.mark.parametrize("method", roundoff.method_names())
+@pytest.mark.parametrize("method", roundoff.method_names(expensive=False))
 @pytest.mark.parametrize("dtype", ["float32", "float64"])
 def test_outputs_are_in_the_data_dtype(method, dtype):
     st = np.array([[0, 0, 0], [3, 0, 0], [0, 4, 0.0]])
@@ -65,7 +65,7 @@ def test_outputs_are_in_the_data_dtype(method, dtype):
     assert mixed.upper.dtype == np.float32 and mixed.precision == "mixed"
 
 
-@pytest.mark.parametrize("method", roundoff.method_names())
+@pytest.mark.parametrize("method", roundoff.method_names(expensive=False))
 def test_float32_evaluation_really_runs_in_float32(generic32, method):
     """Float32 results must differ from the float64 evaluation of the same float32 data
     rounded to float32 on many cases, and be clearly less accurate — a path that
@@ -82,7 +82,7 @@ def test_float32_evaluation_really_runs_in_float32(generic32, method):
     assert np.median(e32) > 2 * np.median(e64)
 
 
-@pytest.mark.parametrize("method", roundoff.method_names())
+@pytest.mark.parametrize("method", roundoff.method_names(expensive=False))
 def test_float32_data_in_float64_within_one_float32_ulp_of_exact(generic32, method):
     ref = generic32
     sol = roundoff.trilaterate(
@@ -104,7 +104,7 @@ def _well_conditioned():
     return st, rg
 
 
-@pytest.mark.parametrize("method", roundoff.method_names())
+@pytest.mark.parametrize("method", roundoff.method_names(expensive=False))
 def test_permuting_stations_permutes_nothing_in_the_solution_set(method):
     st, rg = _well_conditioned()
     base = roundoff.trilaterate(st, rg, method=method)
@@ -118,7 +118,7 @@ def test_permuting_stations_permutes_nothing_in_the_solution_set(method):
         assert np.allclose(b, base.lower, rtol=0, atol=scale)
 
 
-@pytest.mark.parametrize("method", roundoff.method_names())
+@pytest.mark.parametrize("method", roundoff.method_names(expensive=False))
 def test_translation_by_representable_offset_commutes(method):
     st, rg = _well_conditioned()
     st = np.round(st * 2**20) / 2**20  # so that adding 2**10 stays exact
@@ -132,7 +132,7 @@ def test_translation_by_representable_offset_commutes(method):
 # numpy_det is excluded on purpose: its bordered matrices mix the unscaled
 # border (ones) with scaled squared distances, so LU's pivot choices and
 # roundings change with the scale (test below).
-SCALE_EXACT = [m for m in roundoff.method_names() if m != "numpy_det"]
+SCALE_EXACT = [m for m in roundoff.method_names(expensive=False) if m != "numpy_det"]
 
 
 @pytest.mark.parametrize("method", SCALE_EXACT)
@@ -161,6 +161,6 @@ def test_truth_agrees_with_every_method_on_an_integer_case():
     st = np.array([[0, 0, 0], [4, 0, 0], [0, 4, 0.0]])
     rg = np.array([3.0, np.sqrt(17.0), np.sqrt(9.0)])
     ref = truth.solve(st, rg).to_float64()[0]
-    for m in roundoff.method_names():
+    for m in roundoff.method_names(expensive=False):
         sol = roundoff.trilaterate(st, rg, method=m)
         assert np.allclose(sol.upper, ref, atol=1e-14), m

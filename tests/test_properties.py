@@ -16,7 +16,7 @@ from roundoff import Status, metrics, strategies, truth
 from roundoff.harness import PRECISIONS
 from roundoff.signs import _filtered
 
-METHODS = roundoff.method_names()
+METHODS = roundoff.method_names(expensive=False)
 PRECS = list(PRECISIONS)
 
 
@@ -184,11 +184,14 @@ SCALE_EXACT = [m for m in METHODS if m != "numpy_det"]  # LU pivoting is not sca
 
 
 def _normal_range(stations, ranges, degree, compute, k):
-    """The smallest intermediate, ~|D4| L^(degree-6), stays normal before and after scaling."""
+    """The smallest intermediates, ~|D4| L^(degree-6) and D3 L^(degree-4), stay normal
+    before and after scaling."""
     ref = truth.solve(stations, ranges, dtype=stations.dtype)
     L = float(np.abs(stations[[1, 2, 2]] - stations[[0, 0, 1]]).max())
     info = np.finfo(compute)
-    small = abs(float(ref.D4)) * L ** (degree - 6) * 2.0 ** (degree * min(k, 0))
+    # The small quantities near the singularities: D4 (≈ h² L⁴) and D3 (≈ area² L⁰ ...).
+    small = min(abs(float(ref.D4)) * L ** (degree - 6), float(ref.D3) * L ** (degree - 4))
+    small *= 2.0 ** (degree * min(k, 0))
     big = L**degree * 2.0 ** (degree * max(k, 0))
     return small > float(info.tiny) * 2**30 and big < float(info.max) / 2**30
 

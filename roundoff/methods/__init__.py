@@ -13,6 +13,7 @@ from roundoff.methods import manolakis
 from roundoff.methods import kahan
 from roundoff.methods import frame
 from roundoff.methods import numpy_det
+from roundoff.methods import lsq  # registers only where scipy is installed
 
 __all__ = [
     "Method",
@@ -21,6 +22,7 @@ __all__ = [
     "frame",
     "get_method",
     "kahan",
+    "lsq",
     "manolakis",
     "method_names",
     "naive",

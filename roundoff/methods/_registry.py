@@ -42,37 +42,96 @@ class Method:
     #: whose lengths L have u·L^degree below the dtype's smallest normal number
     #: get the UNDERFLOW status instead of a silently wrong answer.
     degree: int = 6
+    #: Too slow for full sweeps: the report measures it on a stated subsample.
+    expensive: bool = False
 
 
 _REGISTRY: dict[str, Method] = {}
 
 
 def register(
-    name: str, summary: str, *, faithful: bool = True, degree: int = 6
+    name: str, summary: str, *, faithful: bool = True, degree: int = 6, expensive: bool = False
 ) -> Callable[[Evaluate], Evaluate]:
     """Decorator registering an evaluation under ``name`` (``degree``: see :class:`Method`)."""
 
     def decorate(func: Evaluate) -> Evaluate:
         if name in _REGISTRY:
             raise ValueError(f"method {name!r} is already registered")
-        _REGISTRY[name] = Method(name, func, summary, faithful, degree)
+        _REGISTRY[name] = Method(name, func, summary, faithful, degree, expensive)
         return func
 
     return decorate
 
 
-def method_names() -> list[str]:
-    """Names of every registered evaluation, in registration order."""
-    return list(_REGISTRY)
+def method_names(*, expensive: bool = True) -> list[str]:
+    """Names of the registered evaluations, in registration order
+    (``expensive=False`` leaves out those too slow for full sweeps)."""
+    return [n for n, m in _REGISTRY.items() if expensive or not m.expensive]
 
 
 def get_method(method: str | Method) -> Method:
-    """Look a method up by name (a :class:`Method` passes through)."""
+    """Look a method up by name (a :class:`Method` passes through).
+
+    A name ``"package.module:function"`` imports a user-supplied evaluation
+    with the common signature and registers it under that name (see
+    :func:`register_callable`).
+    """
     if isinstance(method, Method):
         return method
     if not isinstance(method, str):
         raise TypeError(f"method must be a name or a Method, got {type(method).__name__}")
+    if method not in _REGISTRY and ":" in method:
+        return register_callable(method)
     try:
         return _REGISTRY[method]
     except KeyError:
-        raise ValueError(f"unknown method {method!r}; registered: {', '.join(_REGISTRY)}") from None
+        raise ValueError(
+            f"unknown method {method!r}; registered: {', '.join(_REGISTRY)} "
+            "(or give package.module:function)"
+        ) from None
+
+
+def register_callable(spec: str) -> Method:
+    """Import ``package.module:function`` and register it as an evaluation named ``spec``.
+
+    The function takes stations (N, 3, 3) and ranges (N, 3) in the compute
+    dtype and returns (upper, lower, status) — (N, 3), (N, 3) in that dtype
+    and (N,) integer flags of :class:`roundoff.Status` (0 where it has an
+    answer). The current directory is importable. An attribute ``degree`` on
+    the function enables the UNDERFLOW check (see :class:`Method`).
+    """
+    import importlib
+    import os
+    import sys
+
+    module_name, _, attr = spec.partition(":")
+    if not module_name or not attr:
+        raise ValueError(f"method {spec!r}: expected package.module:function")
+    if os.getcwd() not in sys.path:
+        sys.path.insert(0, os.getcwd())
+    try:
+        func = getattr(importlib.import_module(module_name), attr)
+    except (ImportError, AttributeError) as exc:
+        raise ValueError(f"method {spec!r}: cannot import it ({exc})") from exc
+    if not callable(func):
+        raise TypeError(f"method {spec!r} is not callable")
+
+    def evaluate(stations: FloatArray, ranges: FloatArray) -> MethodOutput:
+        upper, lower, status = func(stations, ranges)
+        n = stations.shape[0]
+        upper, lower = np.asarray(upper), np.asarray(lower)
+        if upper.shape != (n, 3) or lower.shape != (n, 3):
+            raise ValueError(
+                f"method {spec!r} returned branches of shape {upper.shape}, {lower.shape}; "
+                f"expected ({n}, 3)"
+            )
+        st = np.asarray(status)
+        if st.shape != (n,):
+            raise ValueError(
+                f"method {spec!r} returned status of shape {st.shape}; expected ({n},)"
+            )
+        return MethodOutput(upper, lower, st.astype(np.uint8))
+
+    m = Method(spec, evaluate, f"user-supplied {spec}", False, int(getattr(func, "degree", 0)))
+    _REGISTRY[spec] = m
+    return m
