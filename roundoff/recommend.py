@@ -93,7 +93,9 @@ class Advice:
         )
 
 
-def _cols(table: pa.Table) -> dict[str, npt.NDArray[Any]]:
+def _cols(table: pa.Table | dict[str, npt.NDArray[Any]]) -> dict[str, npt.NDArray[Any]]:
+    if isinstance(table, dict):
+        return table
     return {n: table.column(n).to_numpy(zero_copy_only=False) for n in table.column_names}
 
 
@@ -165,7 +167,7 @@ def rank(scores: Sequence[Score]) -> tuple[list[Score], bool, float]:
 
 
 def advise(
-    table: pa.Table,
+    table: pa.Table | dict[str, npt.NDArray[Any]],
     costs: Mapping[str, float] | None = None,
     regimes: Mapping[str, Sequence[str]] | None = None,
 ) -> list[Advice]:

@@ -28,9 +28,19 @@ SINGULAR_FAMILIES = ("near_plane", "needle", "cap", "both", "foot_near_edge", "f
 HEATMAP_FAMILIES = ("paper_fig4a", "paper_fig4b")
 
 
-def columns(table: pa.Table) -> dict[str, npt.NDArray[Any]]:
-    """The table's columns as numpy arrays."""
+Cols = dict[str, npt.NDArray[Any]]
+
+
+def columns(table: pa.Table | Cols) -> Cols:
+    """The table's columns as numpy arrays (a dict of columns passes through)."""
+    if isinstance(table, dict):
+        return table
     return {name: table.column(name).to_numpy(zero_copy_only=False) for name in table.column_names}
+
+
+def select(cols: Cols, mask: npt.NDArray[np.bool_]) -> Cols:
+    """The rows where ``mask`` holds."""
+    return {k: v[mask] for k, v in cols.items()}
 
 
 def _q(x: npt.NDArray[Any], q: float) -> float:
@@ -78,17 +88,30 @@ def _groups(
     keys: Sequence[str],
     sel: npt.NDArray[np.bool_] | None = None,
 ) -> list[tuple[tuple[Any, ...], npt.NDArray[np.intp]]]:
+    """Row indices per distinct key tuple, in order of first appearance."""
     idx_all = np.arange(len(cols[keys[0]])) if sel is None else np.flatnonzero(sel)
-    order: dict[tuple[Any, ...], list[int]] = {}
-    for i in idx_all.tolist():
-        order.setdefault(tuple(cols[k][i] for k in keys), []).append(i)
-    return [(k, np.asarray(v)) for k, v in order.items()]
+    codes = []
+    uniques = []
+    for k in keys:
+        u, first, inv = np.unique(cols[k][idx_all], return_index=True, return_inverse=True)
+        codes.append(inv.ravel())
+        uniques.append((u, first))
+    combined = np.zeros(idx_all.size, dtype=np.int64)
+    for (u, _), c in zip(uniques, codes, strict=True):
+        combined = combined * len(u) + c
+    _, first, inv = np.unique(combined, return_index=True, return_inverse=True)
+    out = []
+    for g in np.argsort(first, kind="stable"):
+        members = idx_all[inv.ravel() == g]
+        row = members[0]
+        out.append((tuple(cols[k][row] for k in keys), members))
+    return out
 
 
 _STATUS_NAMES = [s for s in Status if s.value]
 
 
-def summary_table(table: pa.Table) -> Table:
+def summary_table(table: pa.Table | Cols) -> Table:
     """family × precision × method → bits lost median / p99 / max, ρ p99, statuses."""
     cols = columns(table)
     head = [
@@ -125,12 +148,14 @@ def summary_table(table: pa.Table) -> Table:
     return Table(head, rows)
 
 
-def sweep_table(table: pa.Table, family: str, precision: str) -> Table | None:
+def sweep_table(table: pa.Table | Cols, family: str, precision: str) -> Table | None:
     """Median bits lost per sweep value (rows) and method (columns)."""
     cols = columns(table)
     sel = (cols["family"] == family) & (cols["precision"] == precision)
     if not sel.any():
         return None
+    cols = select(cols, sel)
+    sel = np.ones(cols["family"].size, dtype=bool)
     methods = list(dict.fromkeys(cols["method"][sel].tolist()))
     values = list(dict.fromkeys(cols["value"][sel].tolist()))
     rows = []
@@ -164,14 +189,16 @@ def _plt() -> Any:
     return plt
 
 
-def sweep_figure(table: pa.Table, family: str) -> Figure | None:
+def sweep_figure(table: pa.Table | Cols, family: str) -> Figure | None:
     """e_u and ρ against the sweep parameter: median line, p90 band, max dotted;
     one panel per precision."""
     cols = columns(table)
     fsel = cols["family"] == family
     if not fsel.any():
         return None
-    values = np.array(sorted({v for v in cols["value"][fsel].tolist() if v > 0}))
+    cols = select(cols, fsel)
+    fsel = np.ones(cols["family"].size, dtype=bool)
+    values = np.array(sorted({v for v in cols["value"].tolist() if v > 0}))
     if values.size < 2:
         return None
     plt = _plt()
@@ -185,10 +212,11 @@ def sweep_figure(table: pa.Table, family: str) -> Figure | None:
         for row, metric, label in ((0, "e_u", "e_u = err / (u S)"), (1, "rho", "ρ = e_u / κ")):
             ax = axes[row][j]
             for k, m in enumerate(methods):
-                sel = fsel & (cols["precision"] == precision) & (cols["method"] == m)
+                sel = (cols["precision"] == precision) & (cols["method"] == m)
+                vals, x_all = cols["value"][sel], cols[metric][sel]
                 med, p90, mx = [], [], []
                 for v in values:
-                    x = cols[metric][sel & (cols["value"] == v)]
+                    x = x_all[vals == v]
                     med.append(_q(x, 0.5))
                     p90.append(_q(x, 0.9))
                     mx.append(_q(x, 1.0))
@@ -218,12 +246,14 @@ def sweep_figure(table: pa.Table, family: str) -> Figure | None:
     )
 
 
-def heatmap_figure(table: pa.Table, family: str) -> Figure | None:
+def heatmap_figure(table: pa.Table | Cols, family: str) -> Figure | None:
     """Bits lost per method over the acquisition grid, float32 and float64."""
     cols = columns(table)
     fsel = cols["family"] == family
     if not fsel.any():
         return None
+    cols = select(cols, fsel)
+    fsel = np.ones(cols["family"].size, dtype=bool)
     methods = list(dict.fromkeys(cols["method"][fsel].tolist()))
     precisions = [p for p in ("float32", "float64") if (fsel & (cols["precision"] == p)).any()]
     n = int(cols["case_id"][fsel].max()) + 1
@@ -270,7 +300,7 @@ def _p99(cols: Mapping[str, npt.NDArray[Any]], family: str, precision: str, meth
     return _q(cols["bits_lost"][sel], 0.99) if sel.any() else float("nan")
 
 
-def claim_kahan(table: pa.Table) -> tuple[str, Table]:
+def claim_kahan(table: pa.Table | Cols) -> tuple[str, Table]:
     """Claim: Kahan's factorizations reduce round-off near the singularities.
 
     Rule: per singularity family and precision, compare kahan's p99 bits lost
@@ -310,7 +340,7 @@ def claim_kahan(table: pa.Table) -> tuple[str, Table]:
     )
 
 
-def claim_mixed(table: pa.Table) -> tuple[str, Table]:
+def claim_mixed(table: pa.Table | Cols) -> tuple[str, Table]:
     """Claim: float32 data evaluated in float64 gives fine results with any formulation.
 
     Rule: "fine" = p99 bits lost ≤ 1 (within rounding to float32) on a family.
@@ -341,7 +371,7 @@ def claim_mixed(table: pa.Table) -> tuple[str, Table]:
     )
 
 
-def stability_findings(table: pa.Table) -> tuple[str, Table]:
+def stability_findings(table: pa.Table | Cols) -> tuple[str, Table]:
     """Where an evaluation's p99 ρ exceeds 10: its own fault, not the problem's."""
     cols = columns(table)
     rows = []
@@ -373,12 +403,13 @@ def build(
 ) -> list[Section]:
     """All sections of the report."""
     cols = columns(table)
+    n_rows = cols["family"].size
     families = list(dict.fromkeys(cols["family"].tolist()))
     n_cases = len(set(zip(cols["family"].tolist(), cols["case_id"].tolist(), strict=True)))
     intro = Section(
         "roundoff accuracy report",
         [
-            f"Generated by `{command}` from {table.num_rows} measurements on {n_cases} cases "
+            f"Generated by `{command}` from {n_rows} measurements on {n_cases} cases "
             f"({len(families)} families). Every number is measured; every verdict follows a stated "
             "rule applied to the measurements.",
             "Metrics (DESIGN §7): e_u = max over both branches of ‖p̂ − p*‖₂ / (u·S), p* the exact "
@@ -394,7 +425,7 @@ def build(
     sections = [intro]
 
     costs_by_method = {m: c.get("float64", float("nan")) for m, c in (costs or {}).items()}
-    advice = recommend.advise(table, costs_by_method or None)
+    advice = recommend.advise(cols, costs_by_method or None)
     rec = Section(
         "Recommendation",
         [
@@ -437,7 +468,7 @@ def build(
     sections.append(rec)
 
     claims = Section("The paper's claims, measured")
-    s, t = claim_kahan(table)
+    s, t = claim_kahan(cols)
     claims.blocks += [
         "**Kahan's factorizations reduce round-off near the singularities** "
         "(Thomas & Ros 2005, Section V). Rule: kahan's p99 bits lost against the "
@@ -445,14 +476,14 @@ def build(
         s,
         t,
     ]
-    s, t = claim_mixed(table)
+    s, t = claim_mixed(cols)
     claims.blocks += [
         "**Single-precision data evaluated in double precision gives fine results "
         "with any formulation.** Rule: p99 bits lost ≤ 1 in float32 units.",
         s,
         t,
     ]
-    s, t = stability_findings(table)
+    s, t = stability_findings(cols)
     claims.blocks += ["**What the paper does not say: where each evaluation is at fault.**", s, t]
     sections.append(claims)
 
@@ -485,25 +516,26 @@ def build(
         [
             "Status columns: share of cases with each flag; 'status ≠ truth' counts disagreements "
             "with the exact status (expected within rounding of a boundary).",
-            summary_table(table),
+            summary_table(cols),
         ],
     )
     sections.append(summ)
 
     for family in families:
+        fcols = select(cols, cols["family"] == family)
         sec = Section(f"Family `{family}`", [descriptions.get(family, "")])
         if figures and family in HEATMAP_FAMILIES:
-            f = heatmap_figure(table, family)
+            f = heatmap_figure(fcols, family)
             if f:
                 sec.blocks.append(f)
         if figures:
-            f = sweep_figure(table, family)
+            f = sweep_figure(fcols, family)
             if f:
                 sec.blocks.append(f)
         fsel = cols["family"] == family
         if len(set(cols["value"][fsel].tolist())) > 1:
             for precision in dict.fromkeys(cols["precision"][fsel].tolist()):
-                t2 = sweep_table(table, family, precision)
+                t2 = sweep_table(fcols, family, precision)
                 if t2:
                     sec.blocks += [f"Median bits lost, {precision}:", t2]
         sections.append(sec)
