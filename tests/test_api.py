@@ -13,7 +13,7 @@ STATIONS = np.array([[0.0, 0, 0], [3, 0, 0], [0, -3, 0]])
 
 
 def test_registry_lists_design_methods_in_order():
-    assert METHODS == ["naive", "formula12", "manolakis", "kahan", "frame", "numpy_det"]
+    assert METHODS == ["naive", "formula12", "manolakis", "kahan", "frame", "numpy_det", "stable"]
     assert roundoff.DEFAULT_METHOD in METHODS
 
 
@@ -97,7 +97,8 @@ def test_bad_cases_in_a_batch_leave_the_others_untouched(method):
             np.testing.assert_array_equal(sol.lower[i], clean.lower[i])
 
 
-# Evaluations whose 4th or 6th powers overflow float32 at lengths ~1e12.
+# Evaluations whose 4th or 6th powers overflow float32 at lengths ~1e12 (frame squares
+# only; stable scales every length by a power of two first).
 POWER_OVERFLOW = ["naive", "formula12", "manolakis", "kahan", "numpy_det"]
 
 

@@ -13,7 +13,14 @@ from roundoff.methods.formula12 import gram_quantities
 # cases/generic.toml), times ~1.4 for margin. Measured maxima, float32 / float64:
 # naive 46 / 40, formula12 112 / 94, manolakis 65 / 67, frame 31 / 24,
 # numpy_det 13 / 30. kahan is bounded separately (identity (8), below).
-GENERIC_BOUND = {"naive": 64, "formula12": 160, "manolakis": 96, "frame": 48, "numpy_det": 48}
+GENERIC_BOUND = {
+    "naive": 64,
+    "formula12": 160,
+    "manolakis": 96,
+    "frame": 48,
+    "numpy_det": 48,
+    "stable": 24,  # measured max 13.2 (float32), 13.4 (float64) on 20 000 cases
+}
 # kahan: identity (8) computes |B| as the square root of a difference that
 # cancels as cos θ → 0 (θ: angle between the base plane and the plane through
 # the station edge and p4), so e_u grows like 1/cos²θ. Measured max of

@@ -180,6 +180,35 @@ def test_frame_within_stated_multiple_everywhere(precision):
     check()
 
 
+# stable (ours): measured max ρ 1.25 (float32) and 1.01 (float64) over 400
+# examples each of near_plane, far_from_origin, thin_triangle and
+# both_singularities; the bound is that maximum with margin.
+STABLE_RHO = 4.0
+
+
+@pytest.mark.parametrize("precision", ["float32", "float64"])
+def test_stable_within_stated_multiple_everywhere(precision):
+    @given(st.one_of(well_shaped, strategies.thin_triangle(), strategies.both_singularities()))
+    def check(case):
+        e_u, kappa, sol, ref, *_ = _rho(case, "stable", precision)
+        if int(ref.status) == Status.OK and int(sol.status) == Status.OK and np.isfinite(kappa):
+            assert e_u <= STABLE_RHO * kappa
+
+    check()
+
+
+@pytest.mark.parametrize("precision", ["float32", "float64"])
+def test_stable_never_overflows_or_underflows_where_the_solution_is_representable(precision):
+    @given(strategies.extreme_magnitudes(dtype=_data_dtype(precision)))
+    def check(case):
+        stations, ranges, sol = _solve(case, "stable", precision)
+        ref = truth.solve(stations, ranges, dtype=stations.dtype)
+        if int(ref.status) in (Status.OK, Status.NO_REAL_SOLUTION):
+            assert int(sol.status) & (Status.OVERFLOW | Status.UNDERFLOW) == 0
+
+    check()
+
+
 SCALE_EXACT = [m for m in METHODS if m != "numpy_det"]  # LU pivoting is not scale-free
 
 

@@ -13,6 +13,7 @@ from roundoff.methods import manolakis
 from roundoff.methods import kahan
 from roundoff.methods import frame
 from roundoff.methods import numpy_det
+from roundoff.methods import stable
 from roundoff.methods import lsq  # registers only where scipy is installed
 
 __all__ = [
@@ -28,4 +29,5 @@ __all__ = [
     "naive",
     "numpy_det",
     "register",
+    "stable",
 ]
