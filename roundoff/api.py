@@ -12,8 +12,9 @@ from roundoff.methods import Method, MethodOutput, get_method
 from roundoff.solution import Solution, finish, underflow_risk
 from roundoff.status import Status
 
-#: The evaluation used when none is named.
-DEFAULT_METHOD = "kahan"
+#: The evaluation used when none is named: the one the committed report recommends
+#: for general use (float64, overall); tests/test_report.py keeps the two consistent.
+DEFAULT_METHOD = "stable"
 
 #: Cases per chunk: small enough for the intermediates to stay in cache.
 CHUNK = 1 << 14

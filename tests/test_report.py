@@ -154,3 +154,18 @@ def test_user_method_appears_in_sweep_report_and_recommendation(tmp_path, capsys
     )
     out = capsys.readouterr().out
     assert spec in out and "advice: use" in out
+
+
+def test_default_method_is_the_committed_reports_general_recommendation():
+    from pathlib import Path
+
+    import roundoff
+
+    text = (Path(__file__).resolve().parent.parent / "reports" / "README.md").read_text()
+    row = next(
+        line
+        for line in text.splitlines()
+        if line.startswith("| float64 | overall (worst regime) |")
+    )
+    recommended = row.split("|")[3].strip().strip("*")
+    assert roundoff.DEFAULT_METHOD == recommended
