@@ -13,7 +13,16 @@ STATIONS = np.array([[0.0, 0, 0], [3, 0, 0], [0, -3, 0]])
 
 
 def test_registry_lists_design_methods_in_order():
-    assert METHODS == ["naive", "formula12", "manolakis", "kahan", "frame", "numpy_det", "stable"]
+    assert METHODS == [
+        "naive",
+        "formula12",
+        "manolakis",
+        "kahan",
+        "frame",
+        "numpy_det",
+        "stable",
+        "compensated",
+    ]
     assert roundoff.DEFAULT_METHOD in METHODS
 
 

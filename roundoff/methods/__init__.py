@@ -14,11 +14,13 @@ from roundoff.methods import kahan
 from roundoff.methods import frame
 from roundoff.methods import numpy_det
 from roundoff.methods import stable
+from roundoff.methods import compensated
 from roundoff.methods import lsq  # registers only where scipy is installed
 
 __all__ = [
     "Method",
     "MethodOutput",
+    "compensated",
     "formula12",
     "frame",
     "get_method",
