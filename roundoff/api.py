@@ -14,7 +14,7 @@ from roundoff.status import Status
 
 #: The evaluation used when none is named: the one the committed report recommends
 #: for general use (float64, overall); tests/test_report.py keeps the two consistent.
-DEFAULT_METHOD = "stable"
+DEFAULT_METHOD = "compensated"
 
 #: Cases per chunk: small enough for the intermediates to stay in cache.
 CHUNK = 1 << 14

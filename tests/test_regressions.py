@@ -1,0 +1,33 @@
+"""Regression cases: each family's worst case of stable and compensated in the default
+sweep (tests/data/worst-*.toml, exact hex floats) must not get worse."""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from roundoff import cases, harness
+
+DATA = Path(__file__).resolve().parent / "data"
+FILES = sorted(DATA.glob("worst-*.toml"))
+
+
+@pytest.mark.parametrize("path", FILES, ids=[p.stem for p in FILES])
+def test_worst_case_per_family_does_not_regress(path):
+    _, method, precision = path.stem.split("-")
+    fam = cases.load_family(path)
+    recorded = np.array([row["bits_lost"] for row in tomllib.loads(path.read_text())["cases"]])
+    table = harness.run([fam], [method], [precision], workers=1)
+    bits = table.column("bits_lost").to_numpy()
+    assert bits.shape == recorded.shape
+    assert np.all(bits <= recorded + 1e-9), (bits, recorded)
+
+
+def test_regression_files_cover_both_new_methods_and_precisions():
+    stems = {p.stem for p in FILES}
+    for m in ("stable", "compensated"):
+        for p in ("float32", "float64"):
+            assert f"worst-{m}-{p}" in stems
