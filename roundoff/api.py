@@ -23,13 +23,20 @@ CHUNK = 1 << 14
 def evaluate_batch(
     method: Method, stations: np.ndarray[Any, Any], ranges: np.ndarray[Any, Any]
 ) -> MethodOutput:
-    """Run a method over N cases in cache-sized chunks, floating-point warnings off."""
+    """Run a method over N cases in cache-sized chunks, floating-point warnings off.
+
+    Cases whose lengths are too small for the method's degree (see
+    :class:`roundoff.methods.Method`) get the UNDERFLOW status instead of an answer.
+    """
     n = stations.shape[0]
     parts: list[MethodOutput] = []
     with np.errstate(all="ignore"):
         for start in range(0, max(n, 1), CHUNK):
             sl = slice(start, start + CHUNK)
-            parts.append(method.evaluate(stations[sl], ranges[sl]))
+            out = method.evaluate(stations[sl], ranges[sl])
+            if method.degree > 0:
+                out = _flag_underflow(out, stations[sl], ranges[sl], method.degree)
+            parts.append(out)
     if len(parts) == 1:
         return parts[0]
     return MethodOutput(
@@ -37,6 +44,19 @@ def evaluate_batch(
         np.concatenate([p.lower for p in parts]),
         np.concatenate([p.status for p in parts]),
     )
+
+
+def _flag_underflow(
+    out: MethodOutput, stations: np.ndarray[Any, Any], ranges: np.ndarray[Any, Any], degree: int
+) -> MethodOutput:
+    # Only cases with an answer (OK or the foot point) can be silently wrong.
+    answered = (out.status | int(Status.NO_REAL_SOLUTION)) == int(Status.NO_REAL_SOLUTION)
+    tiny = underflow_risk(stations, ranges, degree, stations.dtype) & answered
+    if not tiny.any():
+        return out
+    status = out.status.copy()
+    status[tiny] = int(Status.UNDERFLOW)
+    return MethodOutput(out.upper, out.lower, status)
 
 
 def trilaterate(
@@ -82,11 +102,4 @@ def trilaterate(
     st = batch.stations.astype(cdt, copy=False)
     rg = batch.ranges.astype(cdt, copy=False)
     out = evaluate_batch(m, st, rg)
-    # Only cases with an answer (OK or the foot point) can be silently wrong.
-    answered = (out.status | int(Status.NO_REAL_SOLUTION)) == int(Status.NO_REAL_SOLUTION)
-    tiny = underflow_risk(st, rg, m.degree, cdt) & answered
-    if tiny.any():
-        status = out.status.copy()
-        status[tiny] = int(Status.UNDERFLOW)
-        out = MethodOutput(out.upper, out.lower, status)
     return finish(out, batch.status, dt, batch.batch_shape, m.name, cdt)

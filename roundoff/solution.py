@@ -51,8 +51,12 @@ def underflow_risk(
     that degree would lose its answer to underflow without any NaN or inf.
     """
     info = np.finfo(compute_dtype)
-    diffs = np.abs(stations[:, [1, 2, 2], :] - stations[:, [0, 0, 1], :]).max(axis=(1, 2))
-    L = np.maximum(diffs, ranges.max(axis=1)).astype(np.float64)
+    # max_ij |p_i - p_j|_∞ is the largest per-coordinate spread of the three stations.
+    a, b, c = stations[:, 0], stations[:, 1], stations[:, 2]
+    spread = np.maximum(np.maximum(a, b), c) - np.minimum(np.minimum(a, b), c)
+    L = np.maximum(np.maximum(spread[:, 0], spread[:, 1]), spread[:, 2])
+    L = np.maximum(L, np.maximum(np.maximum(ranges[:, 0], ranges[:, 1]), ranges[:, 2]))
+    L = L.astype(np.float64)
     with np.errstate(divide="ignore"):
         return degree * np.log2(L) < np.log2(float(info.tiny)) - np.log2(float(info.eps) / 2)
 

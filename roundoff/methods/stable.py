@@ -44,13 +44,15 @@ def evaluate(stations: FloatArray, ranges: FloatArray) -> MethodOutput:
     """Both branches for stations (N, 3, 3) and ranges (N, 3), in their dtype."""
     p1, p2, p3, r = split(stations, ranges)
     # Stage 1: scale coordinates so that their differences cannot overflow.
-    big = np.maximum(np.abs(stations).max(axis=(1, 2)), np.abs(ranges).max(axis=1))
+    # Reductions over the leading axis of component-major arrays run along memory.
+    big = np.maximum(np.abs(np.stack([p1, p2, p3])).reshape(9, -1).max(axis=0), r.max(axis=0))
     s1 = _pow2_scale(big)
     v1 = (p2 * s1) - (p1 * s1)
     v2 = (p3 * s1) - (p1 * s1)
     rr = r * s1
     # Stage 2: scale the configuration's lengths to about 1, exactly.
-    size = np.maximum(np.maximum(np.abs(v1).max(axis=0), np.abs(v2).max(axis=0)), rr.max(axis=0))
+    size = np.abs(np.concatenate([v1, v2])).max(axis=0)
+    size = np.maximum(size, rr.max(axis=0))
     s2 = _pow2_scale(size)
     v1 = v1 * s2
     v2 = v2 * s2
