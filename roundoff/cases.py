@@ -160,6 +160,16 @@ def _signs(rng: np.random.Generator, count: int) -> FloatArray:
 # ---------------------------------------------------------------- generators
 
 
+def _well_shaped_configs(
+    rng: np.random.Generator, count: int, min_angle: float, offset: float
+) -> tuple[FloatArray, FloatArray]:
+    """Well-shaped triangles, points 0.3–1 L off the plane, random orientation and offset."""
+    tri = well_shaped_triangles(rng, count, min_angle)
+    h = rng.uniform(0.3, 1.0, size=count) * _signs(rng, count)
+    pts = points_over(rng, tri, h, 0.5)
+    return place(rng, tri, pts, offset)
+
+
 @generator("generic", size=1.0, offset=0.0, min_angle=25.0)
 def _generic(
     rng: np.random.Generator,
@@ -173,10 +183,7 @@ def _generic(
     """Well-shaped station triangles (every angle ≥ min_angle degrees), the point at
     0.3–1 × size from the base plane, foot anywhere near the triangle; random
     orientation. The sweep value is unused (a single point)."""
-    tri = well_shaped_triangles(rng, count, min_angle)
-    h = rng.uniform(0.3, 1.0, size=count) * _signs(rng, count)
-    pts = points_over(rng, tri, h, 0.5)
-    st, pt = place(rng, tri, pts, offset)
+    st, pt = _well_shaped_configs(rng, count, min_angle, offset)
     return st * size, pt * size
 
 
@@ -262,10 +269,7 @@ def _far(
 ) -> tuple[FloatArray, FloatArray]:
     """Generic configurations translated by value × size in a random direction:
     the sweep value is the offset relative to the configuration's size."""
-    tri = well_shaped_triangles(rng, count, min_angle)
-    h = rng.uniform(0.3, 1.0, size=count) * _signs(rng, count)
-    pts = points_over(rng, tri, h, 0.5)
-    st, pt = place(rng, tri, pts, value)
+    st, pt = _well_shaped_configs(rng, count, min_angle, value)
     return st * size, pt * size
 
 
@@ -275,10 +279,7 @@ def _large(
 ) -> tuple[FloatArray, FloatArray]:
     """Generic configurations of size L = value (lengths 1e6–1e7 overflow the 6th
     powers of float32 evaluations)."""
-    tri = well_shaped_triangles(rng, count, min_angle)
-    h = rng.uniform(0.3, 1.0, size=count) * _signs(rng, count)
-    pts = points_over(rng, tri, h, 0.5)
-    st, pt = place(rng, tri, pts, 0.0)
+    st, pt = _well_shaped_configs(rng, count, min_angle, 0.0)
     return st * value, pt * value
 
 

@@ -27,6 +27,18 @@ def split(
     return P[0], P[1], P[2], R
 
 
+def squared_distances(
+    stations: FloatArray, ranges: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray, tuple[FloatArray, ...]]:
+    """p1, v1, v2 ((3, N)) and the six squared distances (s12, s13, s14, s23, s24, s34)."""
+    p1, p2, p3, r = split(stations, ranges)
+    v1 = p2 - p1
+    v2 = p3 - p1
+    v3 = p3 - p2
+    s = (dot(v1, v1), dot(v2, v2), r[0] * r[0], dot(v3, v3), r[1] * r[1], r[2] * r[2])
+    return p1, v1, v2, s
+
+
 def dot(a: FloatArray, b: FloatArray) -> FloatArray:
     """Per-case dot product of (3, N) vectors, summed left to right."""
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]

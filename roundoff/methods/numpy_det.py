@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from roundoff.methods._common import assemble_formula12, cross, dot, split
+from roundoff.methods._common import assemble_formula12, cross, squared_distances
 from roundoff.methods._registry import FloatArray, MethodOutput, register
 
 
@@ -29,17 +29,17 @@ def _bordered(blocks: list[list[FloatArray | int]], n: int, dt: np.dtype[Any]) -
 )
 def evaluate(stations: FloatArray, ranges: FloatArray) -> MethodOutput:
     """Both branches for stations (N, 3, 3) and ranges (N, 3), in their dtype."""
-    p1, p2, p3, r = split(stations, ranges)
-    v1 = p2 - p1
-    v2 = p3 - p1
-    v3 = p3 - p2
-    s12, s13, s23 = dot(v1, v1), dot(v2, v2), dot(v3, v3)
-    s14, s24, s34 = r[0] * r[0], r[1] * r[1], r[2] * r[2]
+    p1, v1, v2, (s12, s13, s14, s23, s24, s34) = squared_distances(stations, ranges)
     n, dt = s12.shape[0], s12.dtype
     det = np.linalg.det
     D3 = det(_bordered([[0, s12, s13], [s12, 0, s23], [s13, s23, 0]], n, dt)) * -0.25
     B2 = det(_bordered([[0, s12, s14], [s12, 0, s24], [s13, s23, s34]], n, dt)) * -0.25
     B1 = det(_bordered([[0, s13, s14], [s12, s23, s24], [s13, 0, s34]], n, dt)) * -0.25
-    full = [[0, s12, s13, s14], [s12, 0, s23, s24], [s13, s23, 0, s34], [s14, s24, s34, 0]]
+    full: list[list[FloatArray | int]] = [
+        [0, s12, s13, s14],
+        [s12, 0, s23, s24],
+        [s13, s23, 0, s34],
+        [s14, s24, s34, 0],
+    ]
     D4 = det(_bordered(full, n, dt)) * 0.125
     return assemble_formula12(p1, v1, v2, cross(v1, v2), D3, B1, B2, D4)
