@@ -23,6 +23,7 @@ test: lint
 
 report: $(STAMP)
 	$(BIN)/roundoff report --out reports
+	$(BIN)/roundoff errors --out reports/errors
 
 bench: $(STAMP)
 	$(BIN)/python -m pytest benchmarks -q --benchmark-columns=min,median,ops --benchmark-sort=name

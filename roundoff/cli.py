@@ -237,6 +237,27 @@ def cmd_recommend(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_errors(args: argparse.Namespace) -> int:
+    from roundoff import errors_report
+
+    t0 = time.perf_counter()
+    sys.stderr.write("error propagation: closed forms and Monte Carlo...\n")
+    sections, headline = errors_report.build(n=args.grid, samples=args.samples)
+    out = Path(args.out)
+    figdir = out / "figures"
+    figdir.mkdir(parents=True, exist_ok=True)
+    for sec in sections:
+        for b in sec.blocks:
+            if isinstance(b, report.Figure):
+                (figdir / b.name).write_bytes(b.png)
+    (out / "README.md").write_text(report.to_markdown(sections), encoding="utf-8")
+    (out / "index.html").write_text(report.to_html(sections), encoding="utf-8")
+    for key, (analytic, mc) in headline.items():
+        print(f"{key}: analytic {analytic:.6g}, Monte Carlo {mc}")
+    print(f"wrote {out / 'README.md'} in {time.perf_counter() - t0:.1f} s")
+    return 0
+
+
 def cmd_fuzz(args: argparse.Namespace) -> int:
     from roundoff import fuzz
 
@@ -394,6 +415,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--method", action="append", help="method name or package.module:function")
     p.set_defaults(func=cmd_recommend)
+
+    p = sub.add_parser(
+        "errors", help="error propagation: the paper's Figs. 4 and 5 with Monte Carlo"
+    )
+    p.add_argument("--out", default="reports/errors", help="output folder (default reports/errors)")
+    p.add_argument("--grid", type=int, default=81, help="grid points per side (default 81)")
+    p.add_argument("--samples", type=int, default=200_000, help="Monte Carlo samples per point")
+    p.set_defaults(func=cmd_errors)
 
     p = sub.add_parser("fuzz", help="search for the inputs on which a method loses most bits")
     p.add_argument("--method", required=True, help="method name")

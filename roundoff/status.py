@@ -25,6 +25,9 @@ class Status(enum.IntFlag):
         An iterative solver (the ``lsq`` baseline) stopped without solving the
         equations: no convergence, or a least-squares point that is no
         intersection (typically stuck in the base plane). Its answer is kept.
+    ON_BASE_PLANE
+        Error propagation only (:mod:`roundoff.propagation`): the point lies on
+        the base plane, where first-order propagation diverges (values inf).
     UNDERFLOW
         The case's lengths are so small that the evaluation's highest-degree
         intermediates (L^k, k the method's degree) fall below the dtype's
@@ -39,6 +42,7 @@ class Status(enum.IntFlag):
     OVERFLOW = 8
     UNDERFLOW = 16
     NOT_CONVERGED = 32
+    ON_BASE_PLANE = 64
 
 
 #: The integer dtype status arrays are stored in.
