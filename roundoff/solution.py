@@ -61,6 +61,17 @@ def underflow_risk(
         return degree * np.log2(L) < np.log2(float(info.tiny)) - np.log2(float(info.eps) / 2)
 
 
+def _rows_finite(a: FloatArray) -> npt.NDArray[np.bool_]:
+    """Per row of an (N, 3) array: all entries finite (fast path through the row sum)."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        ok = np.isfinite(a[:, 0] + a[:, 1] + a[:, 2])
+    # A finite sum means finite entries; a non-finite one may be an overflowing sum.
+    if not ok.all():
+        bad = ~ok
+        ok[bad] = np.isfinite(a[bad]).all(axis=1)
+    return ok
+
+
 def finish(
     out: MethodOutput,
     prior: npt.NDArray[np.uint8],
@@ -89,7 +100,7 @@ def finish(
         # The method's arrays are its own fresh results: no copy needed when dtypes agree.
         up = upper.astype(dtype, copy=False)
         lo = lower.astype(dtype, copy=False)
-    finite = np.isfinite(up).all(axis=1) & np.isfinite(lo).all(axis=1)
+    finite = _rows_finite(up) & _rows_finite(lo)
     status[~finite & ((status & int(NO_ANSWER)) == 0)] |= int(Status.OVERFLOW)
     blank = (status & int(NO_ANSWER)) != 0
     if blank.any():
