@@ -320,6 +320,30 @@ def _floats(text: str, count: int, what: str) -> list[float]:
         raise SystemExit(f"roundoff solve: {what}: {exc}") from exc
 
 
+def _print_trace(
+    st: np.ndarray[Any, Any],
+    rg: np.ndarray[Any, Any],
+    name: str,
+    dtype: str,
+    compute: str,
+    ref: truth.ExactSolution,
+    st_r: np.ndarray[Any, Any],
+) -> None:
+    from roundoff import trace as tr
+
+    traced = tr.trace(st, rg, method=name, dtype=dtype, compute_dtype=compute)
+    exact = tr.exact_intermediates(ref)
+    scale = metrics.coordinate_scale(st_r, ref)
+    lost = tr.bits_lost(traced, exact, compute, scale=scale)
+    for key, value in traced.items():
+        v = np.asarray(value).reshape(-1)
+        x = np.asarray(exact.get(key, np.nan)).reshape(-1)
+        shown = ", ".join(f"{a:.9g}" for a in v.tolist())
+        want = ", ".join(f"{a:.9g}" for a in x.tolist())
+        b = float(np.asarray(lost.get(key, np.nan)).reshape(-1)[0])
+        print(f"    {key:<7} {shown:<40} exact {want:<40} bits lost {b:5.1f}")
+
+
 def cmd_solve(args: argparse.Namespace) -> int:
     st = np.array(_floats(args.stations, 9, "--stations")).reshape(3, 3)
     rg = np.array(_floats(args.ranges, 3, "--ranges"))
@@ -349,6 +373,8 @@ def cmd_solve(args: argparse.Namespace) -> int:
             f"{describe(int(sol.status)):<18} {report.fmt(e_u):>9} "
             f"{report.fmt(float(metrics.bits_lost(np.array(e_u)))):>6}"
         )
+        if args.trace:
+            _print_trace(st, rg, name, dtype, compute, ref, st_r)
     return 0
 
 
@@ -441,6 +467,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--dtype", choices=["float32", "float64"], default="float64")
     p.add_argument("--compute-dtype", choices=["float32", "float64"], default=None)
     p.add_argument("--method", action="append", help="method name (repeatable; default all)")
+    p.add_argument(
+        "--trace",
+        action="store_true",
+        help="print each method's named intermediates and their errors",
+    )
     p.set_defaults(func=cmd_solve)
     return parser
 

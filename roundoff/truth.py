@@ -9,7 +9,7 @@ float64's resolution. Exact signs of D3 and D4 give the exact status.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Any
 
@@ -65,6 +65,9 @@ class ExactSolution:
     prec: int
     D3: npt.NDArray[np.float64]  # exact D3, D4 correctly rounded to float64 (batch shape)
     D4: npt.NDArray[np.float64]
+    #: Exact named intermediates (DESIGN §2), correctly rounded to float64, batch shape:
+    #: D3, D4, B1, B2, D124 = D(p1,p2,p4), D134 = D(p1,p3,p4). NaN where there is no answer.
+    intermediates: dict[str, npt.NDArray[np.float64]] = field(default_factory=dict)
 
     def _shape(self, a: npt.NDArray[Any]) -> npt.NDArray[Any]:
         return a.reshape(*self.batch_shape, 3)
@@ -193,6 +196,15 @@ def solve(
     kk = k.astype(object)
     D3f = _to_float(q.D3, np.ones(n, dtype=object), 4 * kk).astype(np.float64)
     D4f = _to_float(q.F, np.full(n, 4, dtype=object), 6 * kk).astype(np.float64)
+    two, four = np.full(n, 2, dtype=object), np.full(n, 4, dtype=object)
+    exact_named = {
+        "D3": D3f,
+        "D4": D4f,
+        "B1": _to_float(q.b1, two, 4 * kk).astype(np.float64),
+        "B2": _to_float(q.b2, two, 4 * kk).astype(np.float64),
+        "D124": _to_float(q.D124x4, four, 4 * kk).astype(np.float64),
+        "D134": _to_float(q.D134x4, four, 4 * kk).astype(np.float64),
+    }
     sol = ExactSolution(
         num_upper, num_lower, den, kk, status, sign_D3, sign_D4, (n,), dt, prec, D3f, D4f
     )
@@ -218,6 +230,7 @@ def solve(
         prec,
         np.where(prior, np.nan, D3f).reshape(shape),
         np.where(no_answer | prior, np.nan, D4f).reshape(shape),
+        {k: np.where(prior, np.nan, v).reshape(shape) for k, v in exact_named.items()},
     )
     # Hand the already converted branches over instead of converting twice.
     masked = tuple(

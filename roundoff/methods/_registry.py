@@ -48,6 +48,25 @@ class Method:
 
 _REGISTRY: dict[str, Method] = {}
 
+#: Optional per-method functions returning named intermediates (see roundoff.trace).
+Tracer = Callable[[FloatArray, FloatArray], dict[str, FloatArray]]
+_TRACERS: dict[str, Tracer] = {}
+
+
+def register_tracer(name: str) -> Callable[[Tracer], Tracer]:
+    """Decorator registering ``func(stations, ranges) -> {name: (N,) array}`` for a method."""
+
+    def decorate(func: Tracer) -> Tracer:
+        _TRACERS[name] = func
+        return func
+
+    return decorate
+
+
+def tracer(name: str) -> Tracer | None:
+    """The method's tracer, if it has one."""
+    return _TRACERS.get(name)
+
 
 def register(
     name: str, summary: str, *, faithful: bool = True, degree: int = 6, expensive: bool = False

@@ -10,7 +10,7 @@ from __future__ import annotations
 from typing import NamedTuple
 
 from roundoff.methods._common import assemble_formula12, cross, dot, split
-from roundoff.methods._registry import FloatArray, MethodOutput, register
+from roundoff.methods._registry import FloatArray, MethodOutput, register, register_tracer
 
 
 class GramQuantities(NamedTuple):
@@ -50,3 +50,10 @@ def gram_quantities(stations: FloatArray, ranges: FloatArray) -> GramQuantities:
 def evaluate(stations: FloatArray, ranges: FloatArray) -> MethodOutput:
     """Both branches for stations (N, 3, 3) and ranges (N, 3), in their dtype."""
     return assemble_formula12(*gram_quantities(stations, ranges))
+
+
+@register_tracer("formula12")
+def trace(stations: FloatArray, ranges: FloatArray) -> dict[str, FloatArray]:
+    """D3, D4, B1, B2 as this evaluation computes them, (N,) each."""
+    q = gram_quantities(stations, ranges)
+    return {"D3": q.D3, "D4": q.D4, "B1": q.B1, "B2": q.B2}

@@ -23,7 +23,7 @@ import numpy.typing as npt
 
 from roundoff.kahan import tetrahedron_kahan_factors, triangle_16_area_squared
 from roundoff.methods._common import assemble_formula12, cross, dot, split
-from roundoff.methods._registry import FloatArray, MethodOutput, register
+from roundoff.methods._registry import FloatArray, MethodOutput, register, register_tracer
 from roundoff.methods.formula12 import gram_quantities
 from roundoff.signs import robust_signs
 from roundoff.status import Status
@@ -65,6 +65,8 @@ def kahan_quantities(
     B1 = B1_abs * sign_B1
     B2 = B2_abs * sign_B2
     return {
+        "D124": D124,
+        "D134": D134,
         "p1": p1,
         "v1": v1,
         "v2": v2,
@@ -101,3 +103,10 @@ def evaluate_with_apex(
 def evaluate(stations: FloatArray, ranges: FloatArray) -> MethodOutput:
     """Both branches for stations (N, 3, 3) and ranges (N, 3), in their dtype."""
     return evaluate_with_apex(stations, ranges, "stable")
+
+
+@register_tracer("kahan")
+def trace(stations: FloatArray, ranges: FloatArray) -> dict[str, FloatArray]:
+    """D3, D4, B1, B2 and the areas of identity (8), D124 = D(p1,p2,p4), D134, (N,) each."""
+    q = kahan_quantities(stations, ranges)
+    return {k: q[k] for k in ("D3", "D4", "B1", "B2", "D124", "D134")}

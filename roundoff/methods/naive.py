@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from roundoff.cayley_menger import cm_B1, cm_B2, cm_tetrahedron, cm_triangle
 from roundoff.methods._common import assemble_formula12, cross, squared_distances
-from roundoff.methods._registry import FloatArray, MethodOutput, register
+from roundoff.methods._registry import FloatArray, MethodOutput, register, register_tracer
 
 
 @register("naive", "formula (12), Cayley–Menger determinants by cofactor expansion")
@@ -23,3 +23,15 @@ def evaluate(stations: FloatArray, ranges: FloatArray) -> MethodOutput:
     B1 = cm_B1(*s)
     B2 = cm_B2(*s)
     return assemble_formula12(p1, v1, v2, cross(v1, v2), D3, B1, B2, D4)
+
+
+@register_tracer("naive")
+def trace(stations: FloatArray, ranges: FloatArray) -> dict[str, FloatArray]:
+    """D3, D4, B1, B2 as this evaluation computes them, (N,) each."""
+    _, _, _, s = squared_distances(stations, ranges)
+    return {
+        "D3": cm_triangle(s[0], s[1], s[3]),
+        "D4": cm_tetrahedron(*s),
+        "B1": cm_B1(*s),
+        "B2": cm_B2(*s),
+    }

@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 
 from roundoff.methods._common import assemble_formula12, cross, squared_distances
-from roundoff.methods._registry import FloatArray, MethodOutput, register
+from roundoff.methods._registry import FloatArray, MethodOutput, register, register_tracer
 
 
 def _bordered(blocks: list[list[FloatArray | int]], n: int, dt: np.dtype[Any]) -> FloatArray:
@@ -24,11 +24,10 @@ def _bordered(blocks: list[list[FloatArray | int]], n: int, dt: np.dtype[Any]) -
     return m
 
 
-@register(
-    "numpy_det", "formula (12), numpy.linalg.det on bordered matrices — baseline", faithful=False
-)
-def evaluate(stations: FloatArray, ranges: FloatArray) -> MethodOutput:
-    """Both branches for stations (N, 3, 3) and ranges (N, 3), in their dtype."""
+def _determinants(
+    stations: FloatArray, ranges: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray, dict[str, FloatArray]]:
+    """p1, v1, v2 and D3, D4, B1, B2 by numpy.linalg.det of the bordered matrices."""
     p1, v1, v2, (s12, s13, s14, s23, s24, s34) = squared_distances(stations, ranges)
     n, dt = s12.shape[0], s12.dtype
     det = np.linalg.det
@@ -42,4 +41,19 @@ def evaluate(stations: FloatArray, ranges: FloatArray) -> MethodOutput:
         [s14, s24, s34, 0],
     ]
     D4 = det(_bordered(full, n, dt)) * 0.125
-    return assemble_formula12(p1, v1, v2, cross(v1, v2), D3, B1, B2, D4)
+    return p1, v1, v2, {"D3": D3, "D4": D4, "B1": B1, "B2": B2}
+
+
+@register(
+    "numpy_det", "formula (12), numpy.linalg.det on bordered matrices — baseline", faithful=False
+)
+def evaluate(stations: FloatArray, ranges: FloatArray) -> MethodOutput:
+    """Both branches for stations (N, 3, 3) and ranges (N, 3), in their dtype."""
+    p1, v1, v2, q = _determinants(stations, ranges)
+    return assemble_formula12(p1, v1, v2, cross(v1, v2), q["D3"], q["B1"], q["B2"], q["D4"])
+
+
+@register_tracer("numpy_det")
+def trace(stations: FloatArray, ranges: FloatArray) -> dict[str, FloatArray]:
+    """D3, D4, B1, B2 as this evaluation computes them, (N,) each."""
+    return _determinants(stations, ranges)[3]
