@@ -133,6 +133,20 @@ def _found_cases(folder: Path) -> list[dict[str, object]]:
     return out
 
 
+def _write_sections(sections: list[report.Section], out: Path) -> None:
+    """README.md, index.html and figures/*.png (old figures removed) into ``out``."""
+    figdir = out / "figures"
+    figdir.mkdir(parents=True, exist_ok=True)
+    for old in figdir.glob("*.png"):
+        old.unlink()
+    for sec in sections:
+        for b in sec.blocks:
+            if isinstance(b, report.Figure):
+                (figdir / b.name).write_bytes(b.png)
+    (out / "README.md").write_text(report.to_markdown(sections), encoding="utf-8")
+    (out / "index.html").write_text(report.to_html(sections), encoding="utf-8")
+
+
 def cmd_report(args: argparse.Namespace) -> int:
     fams = _families(args)
     if args.quick:
@@ -166,16 +180,7 @@ def cmd_report(args: argparse.Namespace) -> int:
         table, {n: f.description for n, f in fams.items()}, command, costs=costs, found=found
     )
     out = Path(args.out)
-    figdir = out / "figures"
-    figdir.mkdir(parents=True, exist_ok=True)
-    for old in figdir.glob("*.png"):
-        old.unlink()
-    for sec in sections:
-        for b in sec.blocks:
-            if isinstance(b, report.Figure):
-                (figdir / b.name).write_bytes(b.png)
-    (out / "README.md").write_text(report.to_markdown(sections), encoding="utf-8")
-    (out / "index.html").write_text(report.to_html(sections), encoding="utf-8")
+    _write_sections(sections, out)
     print(
         f"wrote {out / 'README.md'} and {out / 'index.html'} ({table.num_rows} rows) "
         f"in {time.perf_counter() - t0:.1f} s"
@@ -244,14 +249,7 @@ def cmd_errors(args: argparse.Namespace) -> int:
     sys.stderr.write("error propagation: closed forms and Monte Carlo...\n")
     sections, headline = errors_report.build(n=args.grid, samples=args.samples)
     out = Path(args.out)
-    figdir = out / "figures"
-    figdir.mkdir(parents=True, exist_ok=True)
-    for sec in sections:
-        for b in sec.blocks:
-            if isinstance(b, report.Figure):
-                (figdir / b.name).write_bytes(b.png)
-    (out / "README.md").write_text(report.to_markdown(sections), encoding="utf-8")
-    (out / "index.html").write_text(report.to_html(sections), encoding="utf-8")
+    _write_sections(sections, out)
     for key, (analytic, mc) in headline.items():
         print(f"{key}: analytic {analytic:.6g}, Monte Carlo {mc}")
     print(f"wrote {out / 'README.md'} in {time.perf_counter() - t0:.1f} s")
