@@ -87,3 +87,64 @@ def bits_lost(
                 rel = np.where(err == 0, 0.0, err / mag)
             out[name] = np.log2(np.fmax(rel / u, 1.0))
     return out
+
+
+#: The intermediates of formula (12) that an attribution can replace.
+REPLACEABLE = ("D3", "D4", "B1", "B2")
+
+
+def attribution(
+    stations: Any,
+    ranges: Any,
+    *,
+    method: str,
+    dtype: Any = "float64",
+    compute_dtype: Any = None,
+) -> dict[str, FloatArray]:
+    """Share of the final error explained by each of D3, D4, B1, B2 (formula-(12) methods).
+
+    The evaluation is re-assembled (formula (12) from its own intermediates)
+    once as computed and once per intermediate with that one replaced by its
+    exact value rounded to the compute dtype; the share is
+    1 - e_u(replaced) / e_u(as computed), per case (near 1: that intermediate
+    is the culprit; near 0: it is not). Raises ValueError for methods that do
+    not expose these intermediates.
+    """
+    from roundoff.methods._common import assemble_formula12, cross, split
+    from roundoff.metrics import error_in_units
+    from roundoff.solution import finish
+    from roundoff.truth import solve
+
+    tr = tracer(get_method(method).name)
+    dt = float_dtype(dtype, argument="dtype")
+    cdt = dt if compute_dtype is None else float_dtype(compute_dtype, argument="compute_dtype")
+    batch = prepare(stations, ranges, dt)
+    st = batch.stations.astype(cdt)
+    rg = batch.ranges.astype(cdt)
+    with np.errstate(all="ignore"):
+        q = tr(st, rg) if tr is not None else {}
+    if not all(k in q for k in REPLACEABLE):
+        raise ValueError(f"method {method!r} does not expose D3, D4, B1, B2")
+    exact = solve(batch.stations, batch.ranges, dtype=dt)
+    p1, p2, p3, _ = split(st, rg)
+    v1, v2 = p2 - p1, p3 - p1
+    n = cross(v1, v2)
+    shape = batch.batch_shape
+
+    def e_u(values: dict[str, npt.NDArray[Any]], exact_root: bool) -> FloatArray:
+        root = None if exact_root or "sqrt_D4" not in values else values["sqrt_D4"]
+        with np.errstate(all="ignore"):
+            out = assemble_formula12(
+                p1, v1, v2, n, values["D3"], values["B1"], values["B2"], values["D4"], root
+            )
+        sol = finish(out, batch.status, dt, shape, method, cdt)
+        return error_in_units(sol, exact, batch.stations.reshape(*shape, 3, 3))
+
+    base = e_u(q, exact_root=False)
+    shares: dict[str, FloatArray] = {}
+    for name in REPLACEABLE:
+        replaced = dict(q)
+        replaced[name] = exact.intermediates[name].reshape(-1).astype(cdt)
+        with np.errstate(all="ignore"):
+            shares[name] = 1 - e_u(replaced, exact_root=name == "D4") / base
+    return shares

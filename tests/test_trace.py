@@ -67,3 +67,20 @@ def test_solve_trace_prints_intermediates_with_errors(capsys):
     out = capsys.readouterr().out
     d3 = next(line for line in out.splitlines() if line.strip().startswith("D3"))
     assert float(d3.split("bits lost")[1]) > 30
+
+
+def test_attribution_names_identity_8_near_a_station_line():
+    st = np.array([[0.0, 0, 0], [4, 0, 0], [1, 3, 0]])
+    rg = np.linalg.norm(st - [2.0, 1e-6, 1.5], axis=1)
+    shares = {
+        k: float(np.asarray(v).reshape(-1)[0])
+        for k, v in trace.attribution(st, rg, method="kahan").items()
+    }
+    # Replacing B2 by its exact value removes (nearly) all of kahan's error; nothing else does.
+    assert shares["B2"] > 0.9
+    assert all(abs(shares[k]) < 0.2 for k in ("D3", "D4", "B1"))
+
+
+def test_attribution_refuses_methods_without_these_intermediates():
+    with pytest.raises(ValueError, match="does not expose"):
+        trace.attribution(NEEDLE, [1.0, 1.0, 1.0], method="frame")

@@ -107,6 +107,7 @@ def evaluate(stations: FloatArray, ranges: FloatArray) -> MethodOutput:
 
 @register_tracer("kahan")
 def trace(stations: FloatArray, ranges: FloatArray) -> dict[str, FloatArray]:
-    """D3, D4, B1, B2 and the areas of identity (8), D124 = D(p1,p2,p4), D134, (N,) each."""
+    """D3, D4, B1, B2, the areas of identity (8) D124 = D(p1,p2,p4) and D134, and
+    sqrt_D4 = 6V from the tetrahedron formula; (N,) each."""
     q = kahan_quantities(stations, ranges)
-    return {k: q[k] for k in ("D3", "D4", "B1", "B2", "D124", "D134")}
+    return {k: q[k] for k in ("D3", "D4", "B1", "B2", "D124", "D134", "sqrt_D4")}
