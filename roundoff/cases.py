@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 import tomllib
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -573,7 +573,6 @@ class CaseBatch:
     points: FloatArray
     case_ids: npt.NDArray[np.int64]
     seed: int
-    extra: dict[str, Any] = field(default_factory=dict)
 
 
 class FamilyError(ValueError):

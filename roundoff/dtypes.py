@@ -5,12 +5,9 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-import numpy.typing as npt
 
 #: Accepted spellings are anything ``numpy.dtype`` understands for these two.
 FLOAT_DTYPES = (np.dtype(np.float32), np.dtype(np.float64))
-
-DTypeLike = npt.DTypeLike
 
 
 def float_dtype(value: Any, *, argument: str) -> np.dtype[np.floating[Any]]:

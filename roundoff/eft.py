@@ -94,7 +94,7 @@ def scale(x: DW, k: Array | float) -> DW:
 
 
 def div(x: DW, y: DW) -> DW:
-    """x / y, by three correction steps of the single-word quotient."""
+    """x / y: the single-word quotient and two corrections from the exact remainders."""
     q1: Array = x[0] / y[0]
     r = sub(x, mul(dw(q1), y))
     q2: Array = r[0] / y[0]

@@ -83,11 +83,6 @@ def quantities(p1: Vec, p2: Vec, p3: Vec, r: Vec) -> Quantities:
     return Quantities(p1, v1, v2, n, s12, s13, s23, g, E1, E2, D3, b1, b2, F, D124x4, D134x4)
 
 
-def sign(x: int) -> int:
-    """-1, 0 or 1."""
-    return (x > 0) - (x < 0)
-
-
 def sqrt_floor(F: int, frac_bits: int) -> int:
     """⌊sqrt(F) · 2^frac_bits⌋ for F ≥ 0, and 0 for F < 0 (height clamped)."""
     return isqrt(F << (2 * frac_bits)) if F > 0 else 0

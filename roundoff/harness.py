@@ -15,7 +15,7 @@ from __future__ import annotations
 import json
 import os
 from collections.abc import Callable, Iterable, Sequence
-from concurrent.futures import Executor, Future, ProcessPoolExecutor
+from concurrent.futures import Executor, Future, ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -300,8 +300,6 @@ def run(
                 futures: dict[Future[dict[str, npt.NDArray[Any]]], Task] = {
                     pool.submit(measure_block, t): t for t in pending
                 }
-                from concurrent.futures import as_completed
-
                 for fut in as_completed(futures):
                     record(futures[fut], fut.result())
             finally:

@@ -19,7 +19,6 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 import pyarrow as pa
-import pyarrow.compute as pc
 
 from roundoff import recommend
 from roundoff.status import Status
@@ -41,6 +40,12 @@ def columns(table: pa.Table | Cols) -> Cols:
 def select(cols: Cols, mask: npt.NDArray[np.bool_]) -> Cols:
     """The rows where ``mask`` holds."""
     return {k: v[mask] for k, v in cols.items()}
+
+
+def _family_rows(cols: Cols, family: str) -> Cols | None:
+    """The rows of one family, or None if it has none."""
+    mask = cols["family"] == family
+    return select(cols, mask) if mask.any() else None
 
 
 def _q(x: npt.NDArray[Any], q: float) -> float:
@@ -192,18 +197,16 @@ def _plt() -> Any:
 def sweep_figure(table: pa.Table | Cols, family: str) -> Figure | None:
     """e_u and ρ against the sweep parameter: median line, p90 band, max dotted;
     one panel per precision."""
-    cols = columns(table)
-    fsel = cols["family"] == family
-    if not fsel.any():
+    rows = _family_rows(columns(table), family)
+    if rows is None:
         return None
-    cols = select(cols, fsel)
-    fsel = np.ones(cols["family"].size, dtype=bool)
+    cols = rows
     values = np.array(sorted({v for v in cols["value"].tolist() if v > 0}))
     if values.size < 2:
         return None
     plt = _plt()
-    precisions = list(dict.fromkeys(cols["precision"][fsel].tolist()))
-    methods = list(dict.fromkeys(cols["method"][fsel].tolist()))
+    precisions = list(dict.fromkeys(cols["precision"].tolist()))
+    methods = list(dict.fromkeys(cols["method"].tolist()))
     fig, axes = plt.subplots(
         2, len(precisions), figsize=(4.2 * len(precisions), 6.4), squeeze=False, sharex=True
     )
@@ -235,28 +238,26 @@ def sweep_figure(table: pa.Table | Cols, family: str) -> Figure | None:
             if j == 0:
                 ax.set_ylabel(label)
             if row == 1:
-                ax.set_xlabel(str(cols["parameter"][fsel][0]))
+                ax.set_xlabel(str(cols["parameter"][0]))
                 ax.axhline(1.0, color="k", lw=0.6)
     axes[0][0].legend(fontsize=7)
     return Figure(
         f"{family}.png",
         f"{family}: e_u (top) and ρ (bottom) against "
-        f"{cols['parameter'][fsel][0]}; line median, band to p90, dotted max.",
+        f"{cols['parameter'][0]}; line median, band to p90, dotted max.",
         _png(fig),
     )
 
 
 def heatmap_figure(table: pa.Table | Cols, family: str) -> Figure | None:
     """Bits lost per method over the acquisition grid, float32 and float64."""
-    cols = columns(table)
-    fsel = cols["family"] == family
-    if not fsel.any():
+    rows = _family_rows(columns(table), family)
+    if rows is None:
         return None
-    cols = select(cols, fsel)
-    fsel = np.ones(cols["family"].size, dtype=bool)
-    methods = list(dict.fromkeys(cols["method"][fsel].tolist()))
-    precisions = [p for p in ("float32", "float64") if (fsel & (cols["precision"] == p)).any()]
-    n = int(cols["case_id"][fsel].max()) + 1
+    cols = rows
+    methods = list(dict.fromkeys(cols["method"].tolist()))
+    precisions = [p for p in ("float32", "float64") if (cols["precision"] == p).any()]
+    n = int(cols["case_id"].max()) + 1
     side = round(np.sqrt(n))
     if side * side != n:
         return None
@@ -270,7 +271,7 @@ def heatmap_figure(table: pa.Table | Cols, family: str) -> Figure | None:
     for i, precision in enumerate(precisions):
         vmax = {"float32": 24, "float64": 53}[precision]
         for j, m in enumerate(methods):
-            sel = fsel & (cols["precision"] == precision) & (cols["method"] == m)
+            sel = (cols["precision"] == precision) & (cols["method"] == m)
             grid = np.full(n, np.nan)
             grid[cols["case_id"][sel].astype(int)] = cols["bits_lost"][sel]
             ax = axes[i][j]
@@ -628,8 +629,3 @@ def to_html(sections: Sequence[Section]) -> str:
         "<!DOCTYPE html><html><head><meta charset='utf-8'><title>roundoff accuracy report"
         f"</title><style>{style}</style></head><body>{''.join(body)}</body></html>\n"
     )
-
-
-def filter_family(table: pa.Table, family: str) -> pa.Table:
-    """Rows of one family."""
-    return table.filter(pc.equal(table.column("family"), family))

@@ -8,7 +8,7 @@ import pytest
 
 from roundoff import cases, metrics, truth
 from roundoff.solution import Solution
-from tests.test_truth import mp_formula12
+from tests.test_truth import mp_formula12, mp_formula12_values
 
 ST = np.array([[0.0, 0, 0], [4, 0, 0], [0, 4, 0]])
 RG = np.array([3.0, 3.0, 3.0])  # exact solutions (2, 2, ±1), S = 4
@@ -63,34 +63,9 @@ def _kappa_fd(st, rg, S):
             step = delta * abs(mpmath.mpf(xj))
             st2 = [mpmath.mpf(v) for v in x]
             st2[j] += step
-            pert = _mp_from_list(st2)
+            pert = mp_formula12_values(st2, 400)
             sums = [s + abs(pv - bv) / delta for s, pv, bv in zip(sums, pert, base, strict=True)]
         return float(max(sums) / S)
-
-
-def _mp_from_list(vals):
-    with mpmath.workprec(400):
-        p = [vals[0:3], vals[3:6], vals[6:9]]
-        r = vals[9:12]
-        v1 = [p[1][i] - p[0][i] for i in range(3)]
-        v2 = [p[2][i] - p[0][i] for i in range(3)]
-        n = [
-            v1[1] * v2[2] - v1[2] * v2[1],
-            v1[2] * v2[0] - v1[0] * v2[2],
-            v1[0] * v2[1] - v1[1] * v2[0],
-        ]
-        dot = lambda a, b: sum(a[i] * b[i] for i in range(3))  # noqa: E731
-        D3 = dot(n, n)
-        s12, s13, g = dot(v1, v1), dot(v2, v2), dot(v1, v2)
-        e1 = (s12 + r[0] ** 2 - r[1] ** 2) / 2
-        e2 = (s13 + r[0] ** 2 - r[2] ** 2) / 2
-        B2 = s12 * e2 - e1 * g
-        B1 = g * e2 - e1 * s13
-        D4 = r[0] ** 2 * D3 + e1 * B1 - e2 * B2
-        h = mpmath.sqrt(D4)
-        up = [p[0][i] + (-B1 * v1[i] + B2 * v2[i] + h * n[i]) / D3 for i in range(3)]
-        lo = [p[0][i] + (-B1 * v1[i] + B2 * v2[i] - h * n[i]) / D3 for i in range(3)]
-        return up + lo
 
 
 @pytest.mark.parametrize("family", ["generic", "near_plane", "cap", "foot_near_edge", "far"])

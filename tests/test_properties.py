@@ -163,15 +163,23 @@ def test_kahan_within_stated_multiple_plus_identity_8_term(precision):
     check()
 
 
-# frame (the textbook local frame) turned out stable on every strategy:
-# measured max ρ 2.95 (float32) and 57 (float64) over 400 examples each of
-# near_plane, far_from_origin, thin_triangle and both_singularities.
-FRAME_RHO = 128.0
+# frame (the textbook local frame) is stable away from the base plane: measured max ρ
+# 1.66 (far_from_origin), 4.89 (thin_triangle) and 3.12 (both_singularities) over 1500
+# examples each per dtype. Near the plane no constant holds: ρ is heavy-tailed there
+# (max 61 in float32 and 55 in float64 over 1500 examples, 754 in one run of 400), so
+# near_plane is deliberately not in this property.
+FRAME_RHO = 16.0
 
 
 @pytest.mark.parametrize("precision", ["float32", "float64"])
-def test_frame_within_stated_multiple_everywhere(precision):
-    @given(st.one_of(well_shaped, strategies.thin_triangle(), strategies.both_singularities()))
+def test_frame_within_stated_multiple_away_from_the_base_plane(precision):
+    @given(
+        st.one_of(
+            strategies.far_from_origin(),
+            strategies.thin_triangle(),
+            strategies.both_singularities(),
+        )
+    )
     def check(case):
         e_u, kappa, sol, ref, *_ = _rho(case, "frame", precision)
         if int(ref.status) == Status.OK and int(sol.status) == Status.OK and np.isfinite(kappa):
@@ -180,8 +188,8 @@ def test_frame_within_stated_multiple_everywhere(precision):
     check()
 
 
-# stable (ours): measured max ρ 1.25 (float32) and 1.01 (float64) over 400
-# examples each of near_plane, far_from_origin, thin_triangle and
+# stable (ours): measured max ρ 1.11 (float32) and 1.62 (float64, near_plane) over
+# 1500 examples each of near_plane, far_from_origin, thin_triangle and
 # both_singularities; the bound is that maximum with margin.
 STABLE_RHO = 4.0
 

@@ -13,8 +13,15 @@ from roundoff.dyadic import scaled_integers
 def mp_formula12(st: np.ndarray, rg: np.ndarray, prec: int) -> list[mpmath.mpf]:
     """Formula (12) in mpmath at ``prec`` bits on the exact float inputs; 6 coordinates."""
     with mpmath.workprec(prec):
-        p = [[mpmath.mpf(float(x)) for x in row] for row in st]
-        r = [mpmath.mpf(float(x)) for x in rg]
+        values = [mpmath.mpf(float(x)) for x in np.ravel(st)] + [mpmath.mpf(float(x)) for x in rg]
+    return mp_formula12_values(values, prec)
+
+
+def mp_formula12_values(values: list, prec: int) -> list[mpmath.mpf]:
+    """Formula (12) at ``prec`` bits on 12 mpmath inputs (9 station coordinates, 3 ranges)."""
+    with mpmath.workprec(prec):
+        p = [values[0:3], values[3:6], values[6:9]]
+        r = values[9:12]
         v1 = [p[1][i] - p[0][i] for i in range(3)]
         v2 = [p[2][i] - p[0][i] for i in range(3)]
         dot = lambda a, b: a[0] * b[0] + a[1] * b[1] + a[2] * b[2]  # noqa: E731

@@ -16,7 +16,7 @@ from roundoff import eft
 from roundoff.eft import DW
 from roundoff.methods._common import output, split
 from roundoff.methods._registry import FloatArray, MethodOutput, register
-from roundoff.methods.stable import _pow2_scale
+from roundoff.methods.stable import coordinate_scale, length_scale
 from roundoff.status import Status, new_status
 
 Vec = tuple[DW, DW, DW]
@@ -64,19 +64,12 @@ def _vwhere(c: np.ndarray, a: Vec, b: Vec) -> Vec:
 def evaluate(stations: FloatArray, ranges: FloatArray) -> MethodOutput:
     """Both branches for stations (N, 3, 3) and ranges (N, 3), in their dtype."""
     p1, p2, p3, r = split(stations, ranges)
-    big = np.maximum(np.abs(stations).max(axis=(1, 2)), np.abs(ranges).max(axis=1))
-    s1 = _pow2_scale(big)
+    s1 = coordinate_scale(p1, p2, p3, r)
     q1, q2, q3, rr = p1 * s1, p2 * s1, p3 * s1, r * s1
     v1 = _vsub(q2, q1)
     v2 = _vsub(q3, q1)
     v3 = _vsub(q3, q2)
-    size = np.maximum(np.maximum(np.abs(v1[0][0]), np.abs(v1[1][0])), np.abs(v1[2][0]))
-    for v in (v2,):
-        size = np.maximum(
-            size, np.maximum(np.maximum(np.abs(v[0][0]), np.abs(v[1][0])), np.abs(v[2][0]))
-        )
-    size = np.maximum(size, rr.max(axis=0))
-    s2 = _pow2_scale(size)
+    s2 = length_scale(np.stack([c[0] for c in v1]), np.stack([c[0] for c in v2]), rr)
     v1, v2, v3 = _vscale(v1, s2), _vscale(v2, s2), _vscale(v3, s2)
     r1, r2, r3 = (eft.dw(rr[k] * s2) for k in range(3))
 
@@ -126,7 +119,7 @@ def evaluate(stations: FloatArray, ranges: FloatArray) -> MethodOutput:
 
     status = new_status(d[0].shape)
     degenerate = ~(d[0] > 0) | ~(nn[0] > 0)
-    overflow = ~np.isfinite(big) | ~(np.isfinite(z2[0]) | degenerate)
+    overflow = ~(np.isfinite(z2[0]) | degenerate)  # inputs are finite by contract
     status[degenerate] |= int(Status.DEGENERATE_STATIONS)
     status[overflow & ~degenerate] |= int(Status.OVERFLOW)
     status[~degenerate & ~overflow & (z2[0] < 0)] |= int(Status.NO_REAL_SOLUTION)

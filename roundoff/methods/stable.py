@@ -9,7 +9,8 @@ What the measurements showed (reports/README.md):
 - identity (8)'s square root of a difference loses half the digits as the foot
   point approaches a station line;
 - the textbook local frame was the one evaluation whose stability ratio stayed
-  of order 1 on every family, but it overflows or underflows with the data.
+  of order 1 at p99 on every family (with a heavy tail near the base plane), but
+  it overflows or underflows with the data.
 
 So: an orthonormal frame whose normal is v1 × v2 from the coordinates (no
 Gram–Schmidt on a nearly parallel v2), in-plane coordinates from the frame,
@@ -34,6 +35,19 @@ def _pow2_scale(m: FloatArray) -> FloatArray:
     return np.ldexp(np.ones_like(m), -e)
 
 
+def coordinate_scale(p1: FloatArray, p2: FloatArray, p3: FloatArray, r: FloatArray) -> FloatArray:
+    """Stage 1 (exact): 2^-e bringing every coordinate and range below 1, so that
+    differences of coordinates cannot overflow. Arguments (3, N); result (N,)."""
+    # Reductions over the leading axis of component-major arrays run along memory.
+    big = np.abs(np.stack([p1, p2, p3])).reshape(9, -1).max(axis=0)
+    return _pow2_scale(np.maximum(big, r.max(axis=0)))
+
+
+def length_scale(v1: FloatArray, v2: FloatArray, r: FloatArray) -> FloatArray:
+    """Stage 2 (exact): 2^-e bringing the configuration's lengths to about 1."""
+    return _pow2_scale(np.maximum(np.abs(np.concatenate([v1, v2])).max(axis=0), r.max(axis=0)))
+
+
 @register(
     "stable",
     "orthonormal frame from v1 × v2, products of sums and differences, power-of-two scaling (ours)",
@@ -43,17 +57,11 @@ def _pow2_scale(m: FloatArray) -> FloatArray:
 def evaluate(stations: FloatArray, ranges: FloatArray) -> MethodOutput:
     """Both branches for stations (N, 3, 3) and ranges (N, 3), in their dtype."""
     p1, p2, p3, r = split(stations, ranges)
-    # Stage 1: scale coordinates so that their differences cannot overflow.
-    # Reductions over the leading axis of component-major arrays run along memory.
-    big = np.maximum(np.abs(np.stack([p1, p2, p3])).reshape(9, -1).max(axis=0), r.max(axis=0))
-    s1 = _pow2_scale(big)
+    s1 = coordinate_scale(p1, p2, p3, r)
     v1 = (p2 * s1) - (p1 * s1)
     v2 = (p3 * s1) - (p1 * s1)
     rr = r * s1
-    # Stage 2: scale the configuration's lengths to about 1, exactly.
-    size = np.abs(np.concatenate([v1, v2])).max(axis=0)
-    size = np.maximum(size, rr.max(axis=0))
-    s2 = _pow2_scale(size)
+    s2 = length_scale(v1, v2, rr)
     v1 = v1 * s2
     v2 = v2 * s2
     rr = rr * s2
@@ -95,7 +103,7 @@ def evaluate(stations: FloatArray, ranges: FloatArray) -> MethodOutput:
 
     status = new_status(d.shape)
     degenerate = ~(d > 0) | ~(nn > 0)
-    overflow = ~np.isfinite(big) | ~(np.isfinite(z2) | degenerate)
+    overflow = ~(np.isfinite(z2) | degenerate)  # inputs are finite by contract
     status[degenerate] |= int(Status.DEGENERATE_STATIONS)
     status[overflow & ~degenerate] |= int(Status.OVERFLOW)
     status[~degenerate & ~overflow & (z2 < 0)] |= int(Status.NO_REAL_SOLUTION)
