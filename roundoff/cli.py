@@ -85,7 +85,12 @@ def _methods(args: argparse.Namespace) -> list[str]:
     return given or method_names(expensive=False)
 
 
-def _sweep(args: argparse.Namespace, fams: dict[str, cases.Family], out: Path) -> pa.Table:
+def _sweep(
+    args: argparse.Namespace,
+    fams: dict[str, cases.Family],
+    out: Path,
+    restart_if_changed: bool = False,
+) -> pa.Table:
     return harness.run(
         list(fams.values()),
         _methods(args),
@@ -95,6 +100,8 @@ def _sweep(args: argparse.Namespace, fams: dict[str, cases.Family], out: Path) -
         resume=args.resume,
         workers=args.workers,
         progress=ProgressBar("sweep"),
+        localize_errors=args.localize,
+        restart_if_changed=restart_if_changed,
     )
 
 
@@ -154,8 +161,9 @@ def cmd_report(args: argparse.Namespace) -> int:
     default_dir = DEFAULT_RUN_DIR / ("quick" if args.quick else "full")
     run_dir = Path(args.run_dir) if args.run_dir else default_dir
     args.resume = True  # reuse every block already measured with this configuration
+    args.localize = True  # the report's "where the bits go" needs the localization
     t0 = time.perf_counter()
-    table = _sweep(args, fams, run_dir)
+    table = _sweep(args, fams, run_dir, restart_if_changed=True)
     slow = [m for m in method_names() if get_method(m).expensive and m not in _methods(args)]
     if slow and args.slow_instances > 0:
         # Iterative peers are slow: measured on a stated subsample, beside the others.
@@ -168,6 +176,8 @@ def cmd_report(args: argparse.Namespace) -> int:
             resume=True,
             workers=args.workers,
             progress=ProgressBar("sweep (" + ", ".join(slow) + ")"),
+            localize_errors=True,
+            restart_if_changed=True,
         )
         table = pa.concat_tables([table, sub])
     sys.stderr.write("measuring costs...\n")
@@ -333,13 +343,22 @@ def _print_trace(
     exact = tr.exact_intermediates(ref)
     scale = metrics.coordinate_scale(st_r, ref)
     lost = tr.bits_lost(traced, exact, compute, scale=scale)
+    loc = tr.localize(st, rg, method=name, dtype=dtype, compute_dtype=compute, truth=ref)
     for key, value in traced.items():
         v = np.asarray(value).reshape(-1)
         x = np.asarray(exact.get(key, np.nan)).reshape(-1)
         shown = ", ".join(f"{a:.9g}" for a in v.tolist())
         want = ", ".join(f"{a:.9g}" for a in x.tolist())
         b = float(np.asarray(lost.get(key, np.nan)).reshape(-1)[0])
-        print(f"    {key:<7} {shown:<40} exact {want:<40} bits lost {b:5.1f}")
+        fix = ""
+        if key in loc.fixed:
+            fix = f"  fixing it recovers {float(loc.recovered(key)):5.1f} bits"
+        print(f"    {key:<7} {shown:<40} exact {want:<40} bits lost {b:5.1f}{fix}")
+    for key in tr.GROUPS:
+        if key in loc.fixed:
+            label = "D3 D4 B1 B2" if key == "CM" else key
+            gain = float(loc.recovered(key))
+            print(f"    {label:<7} all exact: fixing them recovers {gain:.1f} bits")
 
 
 def cmd_solve(args: argparse.Namespace) -> int:
@@ -412,6 +431,11 @@ def build_parser() -> argparse.ArgumentParser:
     _sweep_options(p)
     p.add_argument("--out", default="runs/sweep", help="output folder (default: runs/sweep)")
     p.add_argument("--resume", action="store_true", help="keep blocks already measured in --out")
+    p.add_argument(
+        "--localize",
+        action="store_true",
+        help="also record each named intermediate's bits lost and the error with it exact",
+    )
     p.set_defaults(func=cmd_sweep)
 
     p = sub.add_parser("report", help="sweep (reusing what is current) and write reports/")

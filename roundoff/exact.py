@@ -88,6 +88,18 @@ def sqrt_floor(F: int, frac_bits: int) -> int:
     return isqrt(F << (2 * frac_bits)) if F > 0 else 0
 
 
+def sqrt_quotient(num: int, den: int, bits: int) -> tuple[int, int]:
+    """(q, e) with q = ⌊sqrt(num / den) · 2^e⌋ holding at least ``bits`` significant bits.
+
+    num ≥ 0, den > 0; (0, 0) where num is 0 or negative. The shift adapts to
+    the sizes of num and den, so tiny quotients keep their digits too.
+    """
+    if num <= 0:
+        return 0, 0
+    e = max(0, (den.bit_length() - num.bit_length() + 2 * bits) // 2 + 1)
+    return isqrt((num << (2 * e)) // den), e
+
+
 def solve_rational(q: Quantities, root: Int, frac_bits: int) -> tuple[list[Int], list[Int], Int]:
     """Formula (12) on exact quantities: numerators of both branches and their denominator.
 

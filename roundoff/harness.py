@@ -36,6 +36,7 @@ from roundoff.metrics import (
     error_in_units,
     stability_ratio,
 )
+from roundoff.trace import FIXABLE, MEASURED, localize
 from roundoff.truth import solve
 
 #: The three precision schemes: label → (data dtype, compute dtype).
@@ -67,6 +68,14 @@ SCHEMA = pa.schema(
     ]
 )
 
+#: Columns a localized sweep adds (:func:`roundoff.trace.localize`): bits lost by each
+#: named intermediate, and the final e_u with that intermediate exact; NaN where the
+#: evaluation does not have it.
+WHERE_FIELDS = [pa.field(f"bits_{k}", pa.float32()) for k in MEASURED] + [
+    pa.field(f"fixed_{k}", pa.float32()) for k in FIXABLE
+]
+LOCALIZED_SCHEMA = pa.schema([*SCHEMA, *WHERE_FIELDS])
+
 
 @dataclass(frozen=True)
 class Task:
@@ -81,6 +90,7 @@ class Task:
     precisions: tuple[str, ...]
     methods: tuple[str, ...]
     instances: int | None
+    localize: bool = False
 
     @property
     def key(self) -> str:
@@ -93,18 +103,26 @@ def measure_block(task: Task) -> dict[str, npt.NDArray[Any]]:
     batch = task.family.generate_block(
         task.dtype, task.index, task.block, task.count, task.instances
     )
-    return measure_batch(batch, task.dtype, task.precisions, task.methods)
+    return measure_batch(batch, task.dtype, task.precisions, task.methods, task.localize)
 
 
 def measure_batch(
-    batch: CaseBatch, dtype: str, precisions: Sequence[str], methods: Sequence[str]
+    batch: CaseBatch,
+    dtype: str,
+    precisions: Sequence[str],
+    methods: Sequence[str],
+    localize_errors: bool = False,
 ) -> dict[str, npt.NDArray[Any]]:
-    """Measure every method × precision (all with data ``dtype``) on a batch of cases."""
+    """Measure every method × precision (all with data ``dtype``) on a batch of cases.
+
+    ``localize_errors``: also the columns of :data:`WHERE_FIELDS`.
+    """
     dt = float_dtype(dtype, argument="dtype")
     stations = batch.stations.astype(dt)
     truth = solve(stations, batch.ranges, dtype=dt)
     kappa = condition_number(stations, batch.ranges, truth)
-    cols: dict[str, list[npt.NDArray[Any]]] = {f.name: [] for f in SCHEMA}
+    schema = LOCALIZED_SCHEMA if localize_errors else SCHEMA
+    cols: dict[str, list[npt.NDArray[Any]]] = {f.name: [] for f in schema}
     n = batch.ranges.shape[0]
     for precision in precisions:
         compute = PRECISIONS[precision][1]
@@ -131,6 +149,21 @@ def measure_batch(
                 "status": sol.status,
                 "truth_status": truth.status,
             }
+            if localize_errors:
+                loc = localize(
+                    stations,
+                    batch.ranges,
+                    method=method,
+                    dtype=dt,
+                    compute_dtype=compute,
+                    truth=truth,
+                    solution=sol,
+                )
+                nan = np.full(n, np.nan, dtype=np.float32)
+                for k in MEASURED:
+                    values[f"bits_{k}"] = loc.bits.get(k, nan).astype(np.float32)
+                for k in FIXABLE:
+                    values[f"fixed_{k}"] = loc.fixed.get(k, nan).astype(np.float32)
             for k, v in values.items():
                 cols[k].append(np.asarray(v))
     return {k: np.concatenate(v) for k, v in cols.items()}
@@ -169,8 +202,10 @@ def measure_costs(
 
 
 def to_table(columns: dict[str, npt.NDArray[Any]]) -> pa.Table:
-    """A results table (:data:`SCHEMA`) from columns."""
-    return pa.table({f.name: pa.array(columns[f.name], type=f.type) for f in SCHEMA}, schema=SCHEMA)
+    """A results table (:data:`SCHEMA`, or :data:`LOCALIZED_SCHEMA` when the columns
+    have the localization) from columns."""
+    schema = LOCALIZED_SCHEMA if WHERE_FIELDS[0].name in columns else SCHEMA
+    return pa.table({f.name: pa.array(columns[f.name], type=f.type) for f in schema}, schema=schema)
 
 
 def plan(
@@ -178,6 +213,7 @@ def plan(
     methods: Sequence[str] | None = None,
     precisions: Sequence[str] = tuple(PRECISIONS),
     instances: int | None = None,
+    localize_errors: bool = False,
 ) -> list[Task]:
     """The tasks of a sweep, in the deterministic order of the final table."""
     known = None
@@ -203,7 +239,19 @@ def plan(
     for fam in fams:
         for dtype, precs in by_dtype.items():
             for index, block, count in fam.blocks(instances):
-                tasks.append(Task(fam, index, block, count, dtype, tuple(precs), names, instances))
+                tasks.append(
+                    Task(
+                        fam,
+                        index,
+                        block,
+                        count,
+                        dtype,
+                        tuple(precs),
+                        names,
+                        instances,
+                        localize_errors,
+                    )
+                )
     return tasks
 
 
@@ -221,6 +269,9 @@ def _manifest(
         "methods": list(methods),
         "precisions": list(precisions),
         "instances": tasks[0].instances if tasks else None,
+        "localize": tasks[0].localize if tasks else False,
+        # Blocks written by a version with other columns are not current.
+        "columns": (LOCALIZED_SCHEMA if tasks and tasks[0].localize else SCHEMA).names,
         "tasks": len(tasks),
     }
 
@@ -239,6 +290,8 @@ def run(
     executor: Executor | None = None,
     workers: int | None = None,
     progress: Progress | None = None,
+    localize_errors: bool = False,
+    restart_if_changed: bool = False,
 ) -> pa.Table:
     """Measure every method × precision on every case of the families.
 
@@ -249,9 +302,13 @@ def run(
     client's ``get_executor()``); default a process pool of ``workers``
     processes (all cores), or in-process when ``workers == 1``.
     ``progress(cases_done, cases_total)`` is called as blocks finish.
+    ``localize_errors``: also record where each error comes from
+    (:data:`LOCALIZED_SCHEMA`, see :func:`roundoff.trace.localize`).
+    ``restart_if_changed``: with ``resume``, a folder holding another sweep's blocks
+    is emptied and measured anew instead of raising ValueError (a cache's behaviour).
     """
     names = list(method_names(expensive=False) if methods is None else methods)
-    tasks = plan(families, names, precisions, instances)
+    tasks = plan(families, names, precisions, instances, localize_errors)
     total = sum(t.count for t in tasks)
     chunk_dir: Path | None = None
     done: dict[str, pa.Table] = {}
@@ -261,14 +318,15 @@ def run(
         chunk_dir.mkdir(parents=True, exist_ok=True)
         manifest = _manifest(tasks, names, precisions)
         mpath = out_dir / "manifest.json"
-        if resume and mpath.exists():
-            if json.loads(mpath.read_text()) != manifest:
-                raise ValueError(f"{out_dir}: --resume with a different sweep configuration")
-        else:
+        previous = json.loads(mpath.read_text()) if resume and mpath.exists() else None
+        current = previous == manifest
+        if previous is not None and not current and not restart_if_changed:
+            raise ValueError(f"{out_dir}: --resume with a different sweep configuration")
+        if not current:
             for old in chunk_dir.glob("*.parquet"):
                 old.unlink()
         mpath.write_text(json.dumps(manifest, indent=1))
-        if resume:
+        if current:
             for t in tasks:
                 p = chunk_dir / f"{t.key}.parquet"
                 if p.exists():
@@ -306,7 +364,8 @@ def run(
                 if own:
                     pool.shutdown(wait=True, cancel_futures=True)
 
-    table = pa.concat_tables([done[t.key] for t in tasks]) if tasks else SCHEMA.empty_table()
+    empty = (LOCALIZED_SCHEMA if localize_errors else SCHEMA).empty_table()
+    table = pa.concat_tables([done[t.key] for t in tasks]) if tasks else empty
     if out is not None:
         _write_atomically(table, Path(out) / "results.parquet")
     return table

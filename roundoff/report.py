@@ -301,12 +301,21 @@ def _p99(cols: Mapping[str, npt.NDArray[Any]], family: str, precision: str, meth
     return _q(cols["bits_lost"][sel], 0.99) if sel.any() else float("nan")
 
 
-def claim_kahan(table: pa.Table | Cols) -> tuple[str, Table]:
+def _cite(found: Sequence[Any], family: str, precision: str, method: str) -> str:
+    """The "where the bits go" verdict of one group, for a claims table."""
+    from roundoff.where import find
+
+    c = find(found, family, precision, method)
+    return f"{method}: {c.brief()}" if c else f"{method}: no loss to localize"
+
+
+def claim_kahan(table: pa.Table | Cols, found: Sequence[Any] = ()) -> tuple[str, Table]:
     """Claim: Kahan's factorizations reduce round-off near the singularities.
 
     Rule: per singularity family and precision, compare kahan's p99 bits lost
     with the better of naive and formula12; "holds" where kahan is at least
     0.5 bit better, "fails" where at least 0.5 bit worse, else "no difference".
+    ``found``: :func:`roundoff.where.culprits`, cited per row when given.
     """
     cols = columns(table)
     rows, verdicts = [], []
@@ -321,7 +330,10 @@ def claim_kahan(table: pa.Table | Cols) -> tuple[str, Table]:
             d = base - k
             v = "holds" if d >= 0.5 else ("fails" if d <= -0.5 else "no difference")
             verdicts.append(v)
-            rows.append([family, precision, fmt(k), fmt(base), f"{d:+.1f}", v])
+            row = [family, precision, fmt(k), fmt(base), f"{d:+.1f}", v]
+            if found:
+                row.append(_cite(found, family, precision, "kahan"))
+            rows.append(row)
     n_hold = verdicts.count("holds")
     summary = (
         f"Measured verdict: the claim holds in {n_hold} of {len(verdicts)} "
@@ -336,15 +348,17 @@ def claim_kahan(table: pa.Table | Cols) -> tuple[str, Table]:
             "best of naive/formula12",
             "kahan gain (bits)",
             "verdict",
+            *(["why: where kahan's bits go"] if found else []),
         ],
         rows,
     )
 
 
-def claim_mixed(table: pa.Table | Cols) -> tuple[str, Table]:
+def claim_mixed(table: pa.Table | Cols, found: Sequence[Any] = ()) -> tuple[str, Table]:
     """Claim: float32 data evaluated in float64 gives fine results with any formulation.
 
     Rule: "fine" = p99 bits lost ≤ 1 (within rounding to float32) on a family.
+    ``found``: :func:`roundoff.where.culprits`, cited for the worst family when given.
     """
     cols = columns(table)
     sel = cols["precision"] == "mixed"
@@ -357,7 +371,10 @@ def claim_mixed(table: pa.Table | Cols) -> tuple[str, Table]:
                 worst, worst_family = p, family
             if p > 1.0:
                 bad.append((method, family, p))
-        rows.append([method, fmt(worst), worst_family, fmt(_q(cols["bits_lost"][idx], 1.0))])
+        row = [method, fmt(worst), worst_family, fmt(_q(cols["bits_lost"][idx], 1.0))]
+        if found:
+            row.append(_cite(found, worst_family, "mixed", str(method)) if worst > 1 else "—")
+        rows.append(row)
     if not bad:
         summary = "Measured verdict: holds — every method's p99 bits lost is ≤ 1 on every family."
     else:
@@ -368,12 +385,20 @@ def claim_mixed(table: pa.Table | Cols) -> tuple[str, Table]:
             + "."
         )
     return summary, Table(
-        ["method", "worst p99 bits lost (mixed)", "on family", "max bits lost"], rows
+        [
+            "method",
+            "worst p99 bits lost (mixed)",
+            "on family",
+            "max bits lost",
+            *(["why: where the bits go there"] if found else []),
+        ],
+        rows,
     )
 
 
-def stability_findings(table: pa.Table | Cols) -> tuple[str, Table]:
-    """Where an evaluation's p99 ρ exceeds 10: its own fault, not the problem's."""
+def stability_findings(table: pa.Table | Cols, found: Sequence[Any] = ()) -> tuple[str, Table]:
+    """Where an evaluation's p99 ρ exceeds 10: its own fault, not the problem's
+    (with ``found``, :func:`roundoff.where.culprits`, cited per row)."""
     cols = columns(table)
     rows = []
     for (family, precision, method), idx in _groups(cols, ["family", "precision", "method"]):
@@ -381,14 +406,59 @@ def stability_findings(table: pa.Table | Cols) -> tuple[str, Table]:
             continue
         r = _q(cols["rho"][idx], 0.99)
         if np.isfinite(r) and r > 10:
-            rows.append([family, precision, method, fmt(r), fmt(_q(cols["rho"][idx], 1.0))])
+            row = [family, precision, method, fmt(r), fmt(_q(cols["rho"][idx], 1.0))]
+            if found:
+                row.append(_cite(found, family, precision, method))
+            rows.append(row)
     stable = sorted({m for m in dict.fromkeys(cols["method"].tolist())} - {r[2] for r in rows})
     text = (
         "Rule: an evaluation is at fault where its p99 ρ exceeds 10 (it loses more than the "
         "problem's conditioning explains). Methods never at fault on any family and "
         f"precision: {', '.join(stable) if stable else 'none'}."
     )
-    return text, Table(["family", "precision", "method", "p99 ρ", "max ρ"], rows)
+    header = ["family", "precision", "method", "p99 ρ", "max ρ"]
+    return text, Table(header + (["where the bits go"] if found else []), rows)
+
+
+# ---------------------------------------------------------------- where the bits go
+
+
+def where_section(cols: Cols, found: Sequence[Any], figures: bool = True) -> Section:
+    """The "where the bits go" section from a localized table (see :mod:`roundoff.where`)."""
+    from roundoff import where
+
+    sec = Section(
+        "Where the bits go",
+        [
+            "Every answer is p± = foot ± height · normal, and formula (12) builds foot and "
+            "height from D3, D4, B1, B2 (DESIGN §2). For every case the harness re-assembled "
+            "the answer with one intermediate replaced by its exact value rounded to the "
+            "compute dtype and measured the final error again (`roundoff.trace.localize`). "
+            "A case's culprit is the intermediate whose fixing recovers the most bits (within "
+            f"{where.TIE_BITS} bit a Cayley–Menger quantity is named before foot or height: "
+            "the cause before the symptom).",
+            f"Per family and evaluation, over the cases that lose at least {where.LOSS_BITS:g} "
+            "bits: the culprits and the share of cases each is the culprit of; the median bits "
+            "recovered by fixing each case's culprit alone; the median share 1 − e_u(fixed)/e_u "
+            "of the error that removes; and the bits recovered by making D3, D4, B1, B2 exact "
+            f"all at once. **Bold**: fixing one intermediate recovers at least "
+            f"{where.EXPLAINS:.0%} of the median bits lost. Otherwise the verdict is: the four "
+            "quantities together (correlated errors); none, when the loss is spread over "
+            f"foot, height and normal and the median ρ ≤ {where.RHO_FAULT:g} (in units of the "
+            "compute dtype: the problem's "
+            "conditioning, not the evaluation's fault); formula (12) itself (with the "
+            "quantities correctly rounded it still loses: its basis v1, v2 is nearly parallel); "
+            "or spread. Groups with fewer than 20 losing cases (or 1%) are left out.",
+        ],
+    )
+    if figures:
+        f = where.where_figure(cols, "float64")
+        if f:
+            sec.blocks.append(f)
+    for precision in ("float64", "float32", "mixed"):
+        if any(c.precision == precision for c in found):
+            sec.blocks += [f"**{precision}**", where.where_table(found, precision)]
+    return sec
 
 
 # ---------------------------------------------------------------- assembly
@@ -468,8 +538,17 @@ def build(
     )
     sections.append(rec)
 
+    # where imports this module's blocks: imported here, not at the top.
+    from roundoff import where
+
+    found_where = where.culprits(cols) if where.localized(cols) else []
     claims = Section("The paper's claims, measured")
-    s, t = claim_kahan(cols)
+    if found_where:
+        claims.blocks.append(
+            "Each verdict cites *Where the bits go* (below): the intermediate that "
+            "dominates the loss and how many bits fixing it alone recovers."
+        )
+    s, t = claim_kahan(cols, found_where)
     claims.blocks += [
         "**Kahan's factorizations reduce round-off near the singularities** "
         "(Thomas & Ros 2005, Section V). Rule: kahan's p99 bits lost against the "
@@ -477,16 +556,18 @@ def build(
         s,
         t,
     ]
-    s, t = claim_mixed(cols)
+    s, t = claim_mixed(cols, found_where)
     claims.blocks += [
         "**Single-precision data evaluated in double precision gives fine results "
         "with any formulation.** Rule: p99 bits lost ≤ 1 in float32 units.",
         s,
         t,
     ]
-    s, t = stability_findings(cols)
+    s, t = stability_findings(cols, found_where)
     claims.blocks += ["**What the paper does not say: where each evaluation is at fault.**", s, t]
     sections.append(claims)
+    if found_where:
+        sections.append(where_section(cols, found_where, figures))
 
     if costs:
         acc = {(a.precision, a.best) for a in advice}

@@ -1,15 +1,23 @@
-"""Named intermediates of an evaluation and their errors against the exact values.
+"""Named intermediates of an evaluation, their errors, and where the final error comes from.
 
-Every evaluation exposes ``foot`` (the foot point, the mean of its two branches)
-and ``height`` (half their distance); evaluations built on formula (12) also
-expose the Cayley–Menger quantities they computed, under the names of DESIGN
-§2 (``D3``, ``D4``, ``B1``, ``B2``; ``kahan`` also ``D124``, ``D134``), the
-same name for the same quantity whichever way it was computed. Nothing is
-computed unless asked for. Pure computation.
+Every evaluation's answer is p± = foot ± height · normal, so every evaluation
+(a user's too) exposes ``foot`` (the mean of its two branches), ``height``
+(half their distance) and ``normal`` (the unit vector from p- to p+).
+Evaluations built on formula (12) also expose the Cayley–Menger quantities
+they computed, under the names of DESIGN §2 (``D3``, ``D4``, ``B1``, ``B2``;
+``kahan`` also ``D124``, ``D134`` — the areas of identity (8) — and
+``sqrt_D4`` = 6V), the same name for the same quantity whichever way it was
+computed. Nothing is computed unless asked for. Pure computation.
+
+:func:`localize` attributes the final error by replacement: the answer is
+re-assembled with one intermediate replaced by its exact value (rounded to
+the compute dtype), and the error that disappears is that intermediate's
+share.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -19,10 +27,38 @@ from roundoff.api import trilaterate
 from roundoff.dtypes import float_dtype, unit_roundoff
 from roundoff.inputs import prepare
 from roundoff.methods import get_method
-from roundoff.methods._registry import tracer
-from roundoff.truth import ExactSolution
+from roundoff.methods._common import assemble_formula12, cross, split
+from roundoff.methods._registry import MethodOutput, tracer
+from roundoff.metrics import absolute_error, coordinate_scale, error_in_units
+from roundoff.solution import Solution, finish
+from roundoff.truth import ExactSolution, solve
 
 FloatArray = npt.NDArray[np.float64]
+
+#: Intermediates whose own error the harness records (``bits_<name>`` columns).
+MEASURED = ("foot", "height", "normal", "D3", "D4", "B1", "B2", "D124", "D134", "sqrt_D4")
+#: Replacements the harness records (``fixed_<name>`` columns).
+FIXABLE = ("foot", "height", "normal", "D3", "D4", "B1", "B2", "B1+B2", "CM")
+
+#: The parts every answer decomposes into: p± = foot ± height · normal.
+GEOMETRIC = ("foot", "height", "normal")
+#: The intermediates of formula (12) that an attribution can replace.
+REPLACEABLE = ("D3", "D4", "B1", "B2")
+#: Groups replaced together: identity (8)'s pair, and all four (what is left is
+#: formula (12)'s own assembly).
+GROUPS = {"B1+B2": ("B1", "B2"), "CM": REPLACEABLE}
+
+
+def _decompose(
+    upper: npt.NDArray[Any], lower: npt.NDArray[Any]
+) -> tuple[npt.NDArray[Any], npt.NDArray[Any], npt.NDArray[Any]]:
+    """foot (..., 3), height (...), normal (..., 3; NaN where the height is 0), in their dtype."""
+    with np.errstate(all="ignore"):
+        foot = (upper + lower) * 0.5
+        offset = (upper - lower) * 0.5
+        height = np.sqrt((offset * offset).sum(axis=-1))
+        normal = np.where(height[..., None] > 0, offset / height[..., None], np.nan)
+    return foot, height, normal.astype(upper.dtype, copy=False)
 
 
 def trace(
@@ -36,10 +72,9 @@ def trace(
     st = batch.stations.astype(cdt)
     rg = batch.ranges.astype(cdt)
     sol = trilaterate(st, rg, method=method, dtype=cdt)
-    out: dict[str, npt.NDArray[Any]] = {
-        "foot": (sol.upper + sol.lower) * 0.5,
-        "height": np.linalg.norm(sol.upper - sol.lower, axis=-1) * 0.5,
-    }
+    out: dict[str, npt.NDArray[Any]] = dict(
+        zip(GEOMETRIC, _decompose(sol.upper, sol.lower), strict=True)
+    )
     tr = tracer(get_method(method).name)
     if tr is not None:
         with np.errstate(all="ignore"):
@@ -49,13 +84,8 @@ def trace(
 
 
 def exact_intermediates(truth: ExactSolution) -> dict[str, FloatArray]:
-    """The same names' exact values (float64, correctly rounded; foot and height from the
-    exact branches)."""
-    up, lo = truth.to_float64()
-    out = dict(truth.intermediates)
-    out["foot"] = (up + lo) / 2
-    out["height"] = np.linalg.norm(up - lo, axis=-1) / 2
-    return out
+    """The same names' exact values in float64 (see ``ExactSolution.intermediates``)."""
+    return dict(truth.intermediates)
 
 
 def bits_lost(
@@ -66,8 +96,12 @@ def bits_lost(
 ) -> dict[str, FloatArray]:
     """Bits lost by each intermediate: log2(max(relative error / u, 1)).
 
-    Scalars are compared relative to their exact value; ``foot`` and ``height``
-    relative to ``scale`` (S, the coordinates' magnitude) when given, like e_u.
+    u is the unit roundoff of ``dtype`` (the dtype the intermediates were
+    computed in). Scalars are compared relative to their exact value. With
+    ``scale`` (S, the coordinates' magnitude) given, ``foot``, ``height`` and
+    ``normal`` are measured by the part of the answer's error they carry, like
+    e_u: |Δfoot| / S, |Δheight| / S and height · |Δnormal| / S; without it, the
+    normal (a unit vector) absolutely.
     """
     u = unit_roundoff(dtype)
     out: dict[str, FloatArray] = {}
@@ -77,11 +111,19 @@ def bits_lost(
                 continue
             ref = np.asarray(exact[name], dtype=np.float64)
             err = np.abs(np.asarray(value, dtype=np.float64) - ref)
-            vector = name == "foot"
+            vector = name in ("foot", "normal")
             if vector:
                 err = err.max(axis=-1)
             if name in ("foot", "height") and scale is not None:
                 rel = err / np.reshape(scale, err.shape)
+            elif name == "normal":
+                # What the direction's error does to the answer: height · |Δnormal| (of S).
+                # The normal of a nearly flat answer is ill-determined and matters not.
+                if scale is not None and "height" in exact:
+                    h = np.asarray(exact["height"], dtype=np.float64)
+                    rel = err * h / np.reshape(scale, err.shape)
+                else:
+                    rel = err
             else:
                 mag = np.abs(ref).max(axis=-1) if vector else np.abs(ref)
                 rel = np.where(err == 0, 0.0, err / mag)
@@ -89,8 +131,132 @@ def bits_lost(
     return out
 
 
-#: The intermediates of formula (12) that an attribution can replace.
-REPLACEABLE = ("D3", "D4", "B1", "B2")
+@dataclass(frozen=True)
+class Localization:
+    """Where an evaluation's error comes from, per case (arrays of the batch shape).
+
+    ``e_u``: the final error as computed (DESIGN §7); ``bits[name]``: bits lost
+    by that intermediate itself (:func:`bits_lost`, in units of the compute
+    dtype); ``fixed[name]``: the final e_u with that one intermediate replaced
+    by its exact value rounded to the compute dtype (NaN where it cannot be
+    replaced or there is no answer).
+    """
+
+    e_u: FloatArray
+    bits: dict[str, FloatArray]
+    fixed: dict[str, FloatArray]
+
+    def share(self, name: str) -> FloatArray:
+        """1 - e_u(fixed) / e_u: the share of the error that fixing ``name`` removes
+        (1: all of it; 0: none; negative: fixing it alone makes things worse)."""
+        with np.errstate(all="ignore"):
+            return np.where(self.e_u > 0, 1 - self.fixed[name] / self.e_u, np.nan)
+
+    def recovered(self, name: str) -> FloatArray:
+        """Bits lost as computed minus bits lost with ``name`` exact."""
+        with np.errstate(all="ignore"):
+            return np.log2(np.fmax(self.e_u, 1)) - np.log2(np.fmax(self.fixed[name], 1))
+
+
+def localize(
+    stations: Any,
+    ranges: Any,
+    *,
+    method: str,
+    dtype: Any = "float64",
+    compute_dtype: Any = None,
+    truth: ExactSolution | None = None,
+    solution: Solution | None = None,
+) -> Localization:
+    """Bits lost by each named intermediate and the final error with each one fixed.
+
+    stations (..., 3, 3), ranges (..., 3). Every method is attributed over
+    foot, height and normal (its answer taken apart as foot ± height · normal);
+    methods whose tracer gives D3, D4, B1 and B2 are also re-assembled by
+    formula (12) with each of those exact (this reproduces their own answer bit
+    for bit). ``truth`` and ``solution`` (of these inputs, this method, dtype
+    and compute dtype) may be passed to avoid computing them again.
+    """
+    dt = float_dtype(dtype, argument="dtype")
+    cdt = dt if compute_dtype is None else float_dtype(compute_dtype, argument="compute_dtype")
+    name = get_method(method).name
+    batch = prepare(stations, ranges, dt)
+    shape = batch.batch_shape
+    n = batch.stations.shape[0]
+    st_dt = batch.stations.reshape((*shape, 3, 3))
+    rg_dt = batch.ranges.reshape((*shape, 3))
+    if truth is None:
+        truth = solve(st_dt, rg_dt, dtype=dt)
+    if solution is None:
+        solution = trilaterate(st_dt, rg_dt, method=name, dtype=dt, compute_dtype=cdt)
+    st = batch.stations.astype(cdt)
+    rg = batch.ranges.astype(cdt)
+    # The answer in the compute dtype, before it is rounded to the data dtype.
+    sol_c = solution if dt == cdt else trilaterate(st, rg, method=name, dtype=cdt)
+    up = sol_c.upper.reshape(n, 3)
+    lo = sol_c.lower.reshape(n, 3)
+    status = sol_c.status.reshape(n).astype(np.uint8)
+    tb = len(truth.batch_shape)
+    exact = {k: v.reshape((n, *v.shape[tb:])) for k, v in truth.intermediates.items()}
+    S = coordinate_scale(st_dt, truth).reshape(n)
+
+    uS = unit_roundoff(dt) * S.reshape(shape)
+
+    def e_u_of(upper: npt.NDArray[Any], lower: npt.NDArray[Any], st_: Any) -> FloatArray:
+        sol = finish(MethodOutput(upper, lower, st_), batch.status, dt, shape, name, cdt)
+        with np.errstate(all="ignore"):
+            return absolute_error(sol, truth) / uS
+
+    foot, height, normal = _decompose(up, lo)
+    traced: dict[str, npt.NDArray[Any]] = {"foot": foot, "height": height, "normal": normal}
+    with np.errstate(all="ignore"):
+        F = exact["foot"].astype(cdt)
+        H = exact["height"].astype(cdt)
+        N = exact["normal"].astype(cdt)
+        offset = (up - lo) * 0.5
+        direction = np.where(height[:, None] > 0, normal, N)
+        lift = height[:, None] * N
+        fixed = {
+            "foot": e_u_of(F + offset, F - offset, status),
+            "height": e_u_of(foot + H[:, None] * direction, foot - H[:, None] * direction, status),
+            "normal": e_u_of(foot + lift, foot - lift, status),
+        }
+    tr = tracer(name)
+    if tr is not None:
+        with np.errstate(all="ignore"):
+            q = tr(st, rg)
+        traced.update(q)
+        if all(k in q for k in REPLACEABLE):
+            p1, p2, p3, _ = split(st, rg)
+            v1, v2 = p2 - p1, p3 - p1
+            nv = cross(v1, v2)
+            for key in (*REPLACEABLE, *GROUPS):
+                values = dict(q)
+                group = GROUPS.get(key, (key,))
+                for k in group:
+                    values[k] = exact[k].astype(cdt)
+                # With D4 exact, its root is taken from it too.
+                root = None if "D4" in group or "sqrt_D4" not in values else values["sqrt_D4"]
+                with np.errstate(all="ignore"):
+                    out = assemble_formula12(
+                        p1,
+                        v1,
+                        v2,
+                        nv,
+                        values["D3"],
+                        values["B1"],
+                        values["B2"],
+                        values["D4"],
+                        root,
+                    )
+                fixed[key] = e_u_of(out.upper, out.lower, out.status).reshape(n)
+    lost = bits_lost(traced, exact, cdt, scale=S)
+    e_u = error_in_units(solution, truth, st_dt)
+    return Localization(
+        np.asarray(e_u, dtype=np.float64),
+        {k: v.reshape(shape) for k, v in lost.items()},
+        {k: np.asarray(v, dtype=np.float64).reshape(shape) for k, v in fixed.items()},
+    )
 
 
 def attribution(
@@ -101,50 +267,12 @@ def attribution(
     dtype: Any = "float64",
     compute_dtype: Any = None,
 ) -> dict[str, FloatArray]:
-    """Share of the final error explained by each of D3, D4, B1, B2 (formula-(12) methods).
+    """Share of the final error explained by each replaceable intermediate, per case.
 
-    The evaluation is re-assembled (formula (12) from its own intermediates)
-    once as computed and once per intermediate with that one replaced by its
-    exact value rounded to the compute dtype; the share is
-    1 - e_u(replaced) / e_u(as computed), per case (near 1: that intermediate
-    is the culprit; near 0: it is not). Raises ValueError for methods that do
-    not expose these intermediates.
+    The keys are foot, height, normal for every method, and D3, D4, B1, B2 for
+    formula-(12) methods: ``share = 1 - e_u(that one exact) / e_u(as computed)``
+    (near 1: that intermediate is the culprit; near 0: it is not). See
+    :func:`localize`.
     """
-    from roundoff.methods._common import assemble_formula12, cross, split
-    from roundoff.metrics import error_in_units
-    from roundoff.solution import finish
-    from roundoff.truth import solve
-
-    tr = tracer(get_method(method).name)
-    dt = float_dtype(dtype, argument="dtype")
-    cdt = dt if compute_dtype is None else float_dtype(compute_dtype, argument="compute_dtype")
-    batch = prepare(stations, ranges, dt)
-    st = batch.stations.astype(cdt)
-    rg = batch.ranges.astype(cdt)
-    with np.errstate(all="ignore"):
-        q = tr(st, rg) if tr is not None else {}
-    if not all(k in q for k in REPLACEABLE):
-        raise ValueError(f"method {method!r} does not expose D3, D4, B1, B2")
-    exact = solve(batch.stations, batch.ranges, dtype=dt)
-    p1, p2, p3, _ = split(st, rg)
-    v1, v2 = p2 - p1, p3 - p1
-    n = cross(v1, v2)
-    shape = batch.batch_shape
-
-    def e_u(values: dict[str, npt.NDArray[Any]], exact_root: bool) -> FloatArray:
-        root = None if exact_root or "sqrt_D4" not in values else values["sqrt_D4"]
-        with np.errstate(all="ignore"):
-            out = assemble_formula12(
-                p1, v1, v2, n, values["D3"], values["B1"], values["B2"], values["D4"], root
-            )
-        sol = finish(out, batch.status, dt, shape, method, cdt)
-        return error_in_units(sol, exact, batch.stations.reshape(*shape, 3, 3))
-
-    base = e_u(q, exact_root=False)
-    shares: dict[str, FloatArray] = {}
-    for name in REPLACEABLE:
-        replaced = dict(q)
-        replaced[name] = exact.intermediates[name].reshape(-1).astype(cdt)
-        with np.errstate(all="ignore"):
-            shares[name] = 1 - e_u(replaced, exact_root=name == "D4") / base
-    return shares
+    loc = localize(stations, ranges, method=method, dtype=dtype, compute_dtype=compute_dtype)
+    return {k: loc.share(k) for k in loc.fixed}

@@ -30,6 +30,7 @@ DEFAULT_PREC = 192
 _isqrt_shifted = np.frompyfunc(exact.sqrt_floor, 2, 1)
 _to_float = np.frompyfunc(exact.rational_to_float, 3, 1)
 _to_float_pair = np.frompyfunc(exact.rational_to_float_pair, 3, 2)
+_sqrt_quotient = np.frompyfunc(exact.sqrt_quotient, 3, 2)
 
 
 def _to_mpf(num: int, den: int, exp: int, prec: int) -> Any:
@@ -65,8 +66,12 @@ class ExactSolution:
     prec: int
     D3: npt.NDArray[np.float64]  # exact D3, D4 correctly rounded to float64 (batch shape)
     D4: npt.NDArray[np.float64]
-    #: Exact named intermediates (DESIGN §2), correctly rounded to float64, batch shape:
-    #: D3, D4, B1, B2, D124 = D(p1,p2,p4), D134 = D(p1,p3,p4). NaN where there is no answer.
+    #: Exact named intermediates (DESIGN §2) in float64, batch shape (vectors (..., 3)):
+    #: D3, D4, B1, B2, D124 = D(p1,p2,p4), D134 = D(p1,p3,p4) correctly rounded; the
+    #: geometric parts p± = foot ± height · normal: ``foot`` correctly rounded, ``height``
+    #: = sqrt(D4/D3), ``sqrt_D4`` (= 6V) and the unit ``normal`` (v1 × v2)/|v1 × v2|
+    #: within an ulp or two.
+    #: NaN where there is no answer.
     intermediates: dict[str, npt.NDArray[np.float64]] = field(default_factory=dict)
 
     def _shape(self, a: npt.NDArray[Any]) -> npt.NDArray[Any]:
@@ -157,6 +162,41 @@ def round_pair_to_float32(
         return np.where(push, toward, r)
 
 
+def _geometric_parts(
+    q: exact.Quantities,
+    num_upper: npt.NDArray[np.object_],
+    num_lower: npt.NDArray[np.object_],
+    den: npt.NDArray[np.object_],
+    k: npt.NDArray[np.object_],
+    ok: npt.NDArray[np.bool_],
+) -> dict[str, npt.NDArray[np.float64]]:
+    """foot (N, 3), height (N,), normal (N, 3) and sqrt_D4 (N,; 0 where D4 < 0) of the
+    exact solution (NaN where not ok)."""
+    n = ok.shape[0]
+    foot = np.full((n, 3), np.nan)
+    height = np.full(n, np.nan)
+    normal = np.full((n, 3), np.nan)
+    sqrt_D4 = np.full(n, np.nan)
+    if ok.any():
+        kk = k[ok]
+        # The branches are (foot ± lift) / den: their sum is twice the foot, exactly.
+        foot[ok] = _to_float(num_upper[ok] + num_lower[ok], 2 * den[ok, None], kk[:, None]).astype(
+            np.float64
+        )
+        # height = sqrt(4 D4 / D3) / 2, in the integer units 2^k of the inputs.
+        hq, he = _sqrt_quotient(q.F[ok], q.D3[ok], 64)
+        height[ok] = _to_float(hq, np.full(hq.shape, 2, dtype=object), kk - he).astype(np.float64)
+        # sqrt(D4) = sqrt(4 D4) / 2 = 6V, Kahan's tetrahedron volume, in units 2^(3k).
+        vq, ve = _sqrt_quotient(q.F[ok], np.ones(hq.shape, dtype=object), 64)
+        sqrt_D4[ok] = _to_float(vq, np.full(vq.shape, 2, dtype=object), 3 * kk - ve).astype(
+            np.float64
+        )
+        rq, re = _sqrt_quotient(q.D3[ok], np.ones(hq.shape, dtype=object), 64)
+        for i in range(3):
+            normal[ok, i] = _to_float(q.n[i][ok], rq, re).astype(np.float64)
+    return {"foot": foot, "height": height, "normal": normal, "sqrt_D4": sqrt_D4}
+
+
 def solve(
     stations: Any, ranges: Any, *, dtype: Any = "float64", prec: int = DEFAULT_PREC
 ) -> ExactSolution:
@@ -205,6 +245,7 @@ def solve(
         "D124": _to_float(q.D124x4, four, 4 * kk).astype(np.float64),
         "D134": _to_float(q.D134x4, four, 4 * kk).astype(np.float64),
     }
+    exact_named.update(_geometric_parts(q, num_upper, num_lower, den, kk, has_answer))
     sol = ExactSolution(
         num_upper, num_lower, den, kk, status, sign_D3, sign_D4, (n,), dt, prec, D3f, D4f
     )
@@ -230,7 +271,12 @@ def solve(
         prec,
         np.where(prior, np.nan, D3f).reshape(shape),
         np.where(no_answer | prior, np.nan, D4f).reshape(shape),
-        {k: np.where(prior, np.nan, v).reshape(shape) for k, v in exact_named.items()},
+        {
+            k: np.where(prior.reshape(-1, *[1] * (v.ndim - 1)), np.nan, v).reshape(
+                (*shape, *v.shape[1:])
+            )
+            for k, v in exact_named.items()
+        },
     )
     # Hand the already converted branches over instead of converting twice.
     masked = tuple(

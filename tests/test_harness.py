@@ -21,7 +21,8 @@ def same_table(a, b) -> bool:
         x = a.column(name).to_numpy(zero_copy_only=False)
         y = b.column(name).to_numpy(zero_copy_only=False)
         if x.dtype.kind == "f":
-            if not np.array_equal(x.view(np.int64), y.view(np.int64)):
+            bits = np.int64 if x.dtype.itemsize == 8 else np.int32
+            if not np.array_equal(x.view(bits), y.view(bits)):
                 return False
         elif not np.array_equal(x, y):
             return False
@@ -115,3 +116,58 @@ def test_dask_distributed_executor_runs_the_same_sweep():
     ):
         b = _run(executor=client.get_executor())
     assert same_table(b, _run(workers=1))
+
+
+def test_localized_sweep_adds_columns_and_changes_nothing_else():
+    fams, methods = ["near_plane"], ["naive", "kahan", "frame"]
+    plain = harness.run(fams, methods, ["float32", "float64"], instances=6, workers=1)
+    loc = harness.run(
+        fams, methods, ["float32", "float64"], instances=6, workers=1, localize_errors=True
+    )
+    assert loc.schema == harness.LOCALIZED_SCHEMA
+    assert same_table(loc.select(harness.SCHEMA.names), plain)
+    cols = {n: loc.column(n).to_numpy(zero_copy_only=False) for n in loc.column_names}
+    assert all(cols[f.name].dtype == np.float32 for f in harness.WHERE_FIELDS)
+    ok = np.isfinite(cols["e_u"])
+    frame = cols["method"] == "frame"
+    kahan = cols["method"] == "kahan"
+    # Every method is attributed over foot, height, normal; only formula-(12) methods
+    # over D3, D4, B1, B2 (and only kahan has the areas of identity (8)).
+    assert np.isfinite(cols["fixed_height"][ok]).all()
+    assert np.isnan(cols["fixed_D4"][frame]).all()
+    assert np.isfinite(cols["fixed_D4"][ok & ~frame]).all()
+    assert np.isfinite(cols["bits_D124"][ok & kahan]).all()
+    assert np.isnan(cols["bits_D124"][~kahan]).all()
+    # Near the base plane the height (D4 for formula (12)) holds nearly all of the loss.
+    big = ok & (cols["bits_lost"] > 8)
+    assert big.sum() > 10
+    fixed = np.where(frame, cols["fixed_height"], cols["fixed_D4"])[big]
+    assert np.median(1 - fixed / cols["e_u"][big]) > 0.99
+
+
+def test_a_cache_restarts_when_the_configuration_changed(tmp_path):
+    harness.run(["generic"], ["naive"], ["float64"], instances=3, out=tmp_path, workers=1)
+    with pytest.raises(ValueError, match="different sweep configuration"):
+        harness.run(
+            ["generic"],
+            ["naive"],
+            ["float64"],
+            instances=3,
+            out=tmp_path,
+            resume=True,
+            workers=1,
+            localize_errors=True,
+        )
+    again = harness.run(
+        ["generic"],
+        ["naive"],
+        ["float64"],
+        instances=3,
+        out=tmp_path,
+        resume=True,
+        workers=1,
+        localize_errors=True,
+        restart_if_changed=True,
+    )
+    assert again.schema == harness.LOCALIZED_SCHEMA
+    assert same_table(pq.read_table(tmp_path / "results.parquet"), again)

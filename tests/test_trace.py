@@ -66,7 +66,10 @@ def test_solve_trace_prints_intermediates_with_errors(capsys):
     )
     out = capsys.readouterr().out
     d3 = next(line for line in out.splitlines() if line.strip().startswith("D3"))
-    assert float(d3.split("bits lost")[1]) > 30
+    lost = float(d3.split("bits lost")[1].split()[0])
+    recovered = float(d3.split("recovers")[1].split()[0])
+    # D3 of the determinant expansion is far off on a needle, and fixing it pays.
+    assert lost > 30 and recovered > 15
 
 
 def test_attribution_names_identity_8_near_a_station_line():
@@ -81,6 +84,88 @@ def test_attribution_names_identity_8_near_a_station_line():
     assert all(abs(shares[k]) < 0.2 for k in ("D3", "D4", "B1"))
 
 
-def test_attribution_refuses_methods_without_these_intermediates():
-    with pytest.raises(ValueError, match="does not expose"):
-        trace.attribution(NEEDLE, [1.0, 1.0, 1.0], method="frame")
+def test_every_method_is_attributed_over_foot_height_and_normal():
+    # Near the base plane the height is the whole story, whichever evaluation.
+    st = np.array([[0.0, 0, 0], [4, 0, 0], [1, 3, 0]])
+    rg = np.linalg.norm(st - [1.5, 1.0, 1e-7], axis=1)
+    for method in ("frame", "stable", "manolakis"):
+        shares = trace.attribution(st, rg, method=method)
+        assert set(shares) == {"foot", "height", "normal"}
+        loc = trace.localize(st, rg, method=method)
+        assert float(loc.e_u) > 2**10  # the loss is real
+        assert float(shares["height"]) > 0.99
+        assert abs(float(shares["foot"])) < 0.1
+        assert float(loc.recovered("height")) > float(np.log2(loc.e_u)) - 2
+
+
+@pytest.mark.parametrize("method", ["naive", "formula12", "kahan", "numpy_det"])
+def test_D4_is_the_culprit_near_the_base_plane(method):
+    st = np.array([[0.0, 0, 0], [4, 0, 0], [1, 3, 0]])
+    rg = np.linalg.norm(st - [1.5, 1.0, 1e-7], axis=1)
+    loc = trace.localize(st, rg, method=method)
+    assert float(loc.e_u) > 2**10
+    assert float(loc.share("D4")) > 0.99
+    for other in ("D3", "B1", "B2"):
+        assert abs(float(loc.share(other))) < 0.1
+
+
+def test_naive_D3_is_the_culprit_on_a_needle_without_real_solution():
+    # Ranges of the CLI test: the spheres miss (NO_REAL_SOLUTION), the answer is the foot
+    # point p1 + (-B1 v1 + B2 v2) / D3, and naive's D3 (a bordered 4x4 expansion of a
+    # tiny area) is the one quantity whose fixing pays.
+    st = NEEDLE
+    rg = np.array([1.2, 0.9, 1.3])
+    naive = trace.localize(st, rg, method="naive")
+    assert float(naive.bits["D3"]) > 30
+    d3 = float(naive.recovered("D3"))
+    assert d3 > 15
+    assert all(d3 > float(naive.recovered(k)) + 10 for k in ("D4", "B1", "B2"))
+    f12 = trace.localize(st, rg, method="formula12")
+    assert float(f12.bits["D3"]) < 2 and abs(float(f12.recovered("D3"))) < 1
+
+
+def test_correlated_errors_need_all_four_quantities_at_once():
+    # A needle with a real solution: naive's D3, D4, B1, B2 all lose > 20 bits, but
+    # their errors are correlated: fixing any one alone recovers almost nothing,
+    # fixing all four recovers more than 20 bits.
+    rg = np.linalg.norm(NEEDLE - [0.7, 0.4, 0.9], axis=1)
+    loc = trace.localize(NEEDLE, rg, method="naive")
+    assert float(np.log2(loc.e_u)) > 40
+    assert all(float(loc.bits[k]) > 20 for k in ("D3", "D4", "B1", "B2"))
+    assert all(float(loc.recovered(k)) < 3 for k in ("D3", "D4", "B1", "B2", "B1+B2"))
+    assert float(loc.recovered("CM")) > 20
+
+
+def test_identity_8_pair_and_the_stable_method_on_a_needle():
+    rg = np.linalg.norm(NEEDLE - [0.7, 0.4, 0.9], axis=1)
+    # stable: backward stable, so its loss is the problem's; no part alone holds it.
+    loc = trace.localize(NEEDLE, rg, method="stable")
+    assert float(loc.e_u) > 2**15
+    assert all(float(loc.recovered(k)) < 3 for k in ("foot", "height", "normal"))
+
+
+@pytest.mark.parametrize("dtype, compute", [("float32", None), ("float32", "float64")])
+def test_localization_runs_in_the_working_precision(dtype, compute):
+    # finish() raises TypeError if a re-assembled answer left the compute dtype.
+    st = np.array([[0.0, 0, 0], [4, 0, 0], [1, 3, 0]])
+    rg = np.linalg.norm(st - [2.0, 1e-3, 1.5], axis=1).astype(np.float32).astype(np.float64)
+    loc32 = trace.localize(st, rg, method="kahan", dtype=dtype, compute_dtype=compute)
+    traced = trace.trace(st, rg, method="kahan", dtype=dtype, compute_dtype=compute)
+    assert traced["B2"].dtype == np.dtype(compute or dtype)
+    traced64 = trace.trace(st, rg, method="kahan", dtype="float64")
+    loc64 = trace.localize(st, rg, method="kahan", dtype="float64")
+    assert set(loc32.fixed) == set(loc64.fixed)
+    # B2 by identity (8) on the same (float32-representable) data: float32 rounding
+    # shows far above float64's, unless the compute dtype is float64.
+    rel = abs(float(traced["B2"]) - float(traced64["B2"])) / abs(float(traced64["B2"]))
+    assert (rel > 2**-40) == (compute is None)
+
+
+def test_no_answer_cases_are_nan_not_numbers():
+    st = np.array([[[0.0, 0, 0], [1, 0, 0], [2, 0, 0]], [[0.0, 0, 0], [4, 0, 0], [1, 3, 0]]])
+    rg = np.array([[1.0, 1.0, 1.0], [2.5, 2.5, 2.5]])
+    loc = trace.localize(st, rg, method="formula12")
+    assert np.isnan(loc.e_u[0]) and np.isfinite(loc.e_u[1])
+    for k, v in loc.fixed.items():
+        assert np.isnan(v[0]), k
+        assert np.isfinite(v[1]), k

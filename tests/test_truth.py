@@ -149,3 +149,54 @@ def test_truth_inputs_are_rounded_to_the_dtype_first():
 def test_prec_below_design_minimum_is_refused():
     with pytest.raises(ValueError, match="prec"):
         truth.solve(np.eye(3), [1, 1, 1], prec=100)
+
+
+def _mp_parts(st, rg, prec=400):
+    """foot, height, normal, sqrt(D4) by mpmath at ``prec`` bits."""
+    up_lo = mp_formula12(st, rg, prec)
+    with mpmath.workprec(prec):
+        up, lo = up_lo[:3], up_lo[3:]
+        foot = [(a + b) / 2 for a, b in zip(up, lo, strict=True)]
+        d = [(a - b) / 2 for a, b in zip(up, lo, strict=True)]
+        h = mpmath.sqrt(sum(x * x for x in d))
+        p = [[mpmath.mpf(float(x)) for x in row] for row in st]
+        v1 = [p[1][i] - p[0][i] for i in range(3)]
+        v2 = [p[2][i] - p[0][i] for i in range(3)]
+        n = [
+            v1[1] * v2[2] - v1[2] * v2[1],
+            v1[2] * v2[0] - v1[0] * v2[2],
+            v1[0] * v2[1] - v1[1] * v2[0],
+        ]
+        nn = mpmath.sqrt(sum(x * x for x in n))
+        # D4 = height² · D3 = (height · |n|)².
+        return foot, h, [x / nn for x in n], h * nn
+
+
+@pytest.mark.parametrize("dtype", ["float32", "float64"])
+def test_exact_foot_height_normal_and_volume_match_mpmath(dtype):
+    for st, rg in _near_singular_cases(dtype):
+        ref = truth.solve(st, rg, dtype=dtype)
+        if ref.status & ~Status.NO_REAL_SOLUTION:
+            continue
+        foot, h, normal, root = _mp_parts(st, rg)
+        got = ref.intermediates
+        scale = max(float(abs(x)) for x in foot) or 1.0
+        for i in range(3):
+            # foot: correctly rounded; the others within a few float64 ulps.
+            assert abs(got["foot"][i] - float(foot[i])) <= 2**-52 * scale
+            assert abs(got["normal"][i] - float(normal[i])) <= 2**-50
+        if ref.status & Status.NO_REAL_SOLUTION:
+            assert got["height"] == 0.0 and got["sqrt_D4"] == 0.0  # exactness is the point
+        else:
+            assert abs(got["height"] - float(h)) <= 2**-50 * float(h)
+            assert abs(got["sqrt_D4"] - float(root)) <= 2**-50 * float(root)
+
+
+def test_sqrt_quotient_keeps_its_digits_for_tiny_and_huge_quotients():
+    # The height is sqrt(4 D4 / D3) / 2 in integer units: the quotient can be far below 1.
+    for num, den, want in ((1, 10**400, mpmath.mpf(10) ** -200), (10**401, 10, 10**200)):
+        q, e = exact.sqrt_quotient(num, den, 64)
+        assert q.bit_length() >= 64
+        assert abs(mpmath.mpf(q) / mpmath.mpf(2) ** e / want - 1) < mpmath.mpf(2) ** -62
+    assert exact.sqrt_quotient(0, 5, 64) == (0, 0)
+    assert exact.sqrt_quotient(-3, 5, 64) == (0, 0)

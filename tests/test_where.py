@@ -1,0 +1,79 @@
+"""Where the bits go: the report's verdicts per family × evaluation from a localized sweep."""
+
+from __future__ import annotations
+
+import pytest
+
+from roundoff import harness, report, where
+
+PNG = b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.fixture(scope="module")
+def localized():
+    table = harness.run(
+        ["near_plane", "needle", "foot_near_edge"],
+        ["naive", "formula12", "kahan", "stable"],
+        ["float64"],
+        instances=24,
+        workers=1,
+        localize_errors=True,
+    )
+    return table, where.culprits(report.columns(table))
+
+
+def test_near_the_base_plane_D4_or_the_height_holds_the_loss(localized):
+    _, found = localized
+    for method, name in (("naive", "D4"), ("kahan", "D4"), ("stable", "height")):
+        c = where.find(found, "near_plane", "float64", method)
+        assert c is not None
+        assert c.names[0][0] == name and c.names[0][1] > 0.8
+        assert c.explained and c.recovered > 0.8 * c.median_bits
+        assert c.share > 0.99
+
+
+def test_identity_8_holds_kahans_loss_near_a_station_line(localized):
+    _, found = localized
+    c = where.find(found, "foot_near_edge", "float64", "kahan")
+    assert c is not None and c.explained
+    assert c.cm_recovered > 0.9 * c.median_bits
+    # The foot is where it shows; B1, B2 (alone or as the pair) are where it comes from.
+    assert {n for n, f in c.names if f >= 0.2} & {"B1", "B2", "B1+B2"}
+    # formula12 computes B1, B2 as polynomials: nothing to localize on this family.
+    assert where.find(found, "foot_near_edge", "float64", "formula12") is None
+
+
+def test_a_backward_stable_evaluation_has_no_culprit_on_needles(localized):
+    _, found = localized
+    c = where.find(found, "needle", "float64", "stable")
+    assert c is not None and not c.explained
+    assert c.median_rho <= where.RHO_FAULT
+    assert c.diagnosis.startswith("none")
+    # formula12 on needles: at fault (ρ ≫ 10), and not for its quantities alone.
+    f12 = where.find(found, "needle", "float64", "formula12")
+    assert f12 is not None and f12.median_rho > 100
+    assert f12.diagnosis.startswith("formula (12) itself")
+    assert f12.cm_recovered < 0.5 * f12.median_bits
+
+
+def test_report_gains_the_section_and_cites_it_in_the_claims(localized):
+    table, found = localized
+    sections = report.build(table, {}, "test")
+    titles = [s.title for s in sections]
+    assert "Where the bits go" in titles
+    sec = sections[titles.index("Where the bits go")]
+    figs = [b for b in sec.blocks if isinstance(b, report.Figure)]
+    assert [f.name for f in figs] == ["where_float64.png"]
+    assert figs[0].png.startswith(PNG)
+    tables = [b for b in sec.blocks if isinstance(b, report.Table)]
+    assert len(tables) == 1 and len(tables[0].rows) == len(found)
+    claims = sections[titles.index("The paper's claims, measured")]
+    kahan_claim = next(b for b in claims.blocks if isinstance(b, report.Table))
+    assert kahan_claim.header[-1] == "why: where kahan's bits go"
+    assert any("alone recovers" in row[-1] for row in kahan_claim.rows)
+
+
+def test_an_unlocalized_table_gets_no_section():
+    table = harness.run(["generic"], ["naive"], ["float64"], instances=4, workers=1)
+    titles = [s.title for s in report.build(table, {}, "test", figures=False)]
+    assert "Where the bits go" not in titles
