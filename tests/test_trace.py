@@ -169,3 +169,25 @@ def test_no_answer_cases_are_nan_not_numbers():
     for k, v in loc.fixed.items():
         assert np.isnan(v[0]), k
         assert np.isfinite(v[1]), k
+
+
+@pytest.mark.parametrize("method", ["naive", "formula12", "kahan", "numpy_det"])
+def test_formula_12_reassembly_reproduces_the_method_bit_for_bit(method):
+    # What localize replaces in is the method's own answer: with nothing replaced, the
+    # re-assembly from the traced D3, D4, B1, B2 (and kahan's 6V) is the same answer.
+    from roundoff import cases, trilaterate
+    from roundoff.methods._common import assemble_formula12, cross, split
+    from roundoff.methods._registry import tracer
+
+    b = cases.load_families()["needle"].generate_block("float64", 6, 0, 64)
+    q = tracer(method)(b.stations, b.ranges)
+    p1, p2, p3, _ = split(b.stations, b.ranges)
+    v1, v2 = p2 - p1, p3 - p1
+    out = assemble_formula12(
+        p1, v1, v2, cross(v1, v2), q["D3"], q["B1"], q["B2"], q["D4"], q.get("sqrt_D4")
+    )
+    sol = trilaterate(b.stations, b.ranges, method=method)
+    ok = sol.status == 0
+    assert ok.sum() > 32
+    assert np.array_equal(out.upper[ok], sol.upper[ok])  # exactness is the point
+    assert np.array_equal(out.lower[ok], sol.lower[ok])
