@@ -335,15 +335,13 @@ def _print_trace(
     dtype: str,
     compute: str,
     ref: truth.ExactSolution,
-    st_r: np.ndarray[Any, Any],
 ) -> None:
     from roundoff import trace as tr
 
     traced = tr.trace(st, rg, method=name, dtype=dtype, compute_dtype=compute)
     exact = tr.exact_intermediates(ref)
-    scale = metrics.coordinate_scale(st_r, ref)
-    lost = tr.bits_lost(traced, exact, compute, scale=scale)
     loc = tr.localize(st, rg, method=name, dtype=dtype, compute_dtype=compute, truth=ref)
+    lost = loc.bits
     for key, value in traced.items():
         v = np.asarray(value).reshape(-1)
         x = np.asarray(exact.get(key, np.nan)).reshape(-1)
@@ -391,7 +389,7 @@ def cmd_solve(args: argparse.Namespace) -> int:
             f"{report.fmt(float(metrics.bits_lost(np.array(e_u)))):>6}"
         )
         if args.trace:
-            _print_trace(st, rg, name, dtype, compute, ref, st_r)
+            _print_trace(st, rg, name, dtype, compute, ref)
     return 0
 
 

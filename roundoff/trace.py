@@ -29,7 +29,7 @@ from roundoff.inputs import prepare
 from roundoff.methods import get_method
 from roundoff.methods._common import assemble_formula12, cross, split
 from roundoff.methods._registry import MethodOutput, tracer
-from roundoff.metrics import absolute_error, coordinate_scale, error_in_units
+from roundoff.metrics import absolute_error, coordinate_scale
 from roundoff.solution import Solution, finish
 from roundoff.truth import ExactSolution, solve
 
@@ -199,7 +199,6 @@ def localize(
     tb = len(truth.batch_shape)
     exact = {k: v.reshape((n, *v.shape[tb:])) for k, v in truth.intermediates.items()}
     S = coordinate_scale(st_dt, truth).reshape(n)
-
     uS = unit_roundoff(dt) * S.reshape(shape)
 
     def e_u_of(upper: npt.NDArray[Any], lower: npt.NDArray[Any], st_: Any) -> FloatArray:
@@ -210,6 +209,8 @@ def localize(
     foot, height, normal = _decompose(up, lo)
     traced: dict[str, npt.NDArray[Any]] = {"foot": foot, "height": height, "normal": normal}
     with np.errstate(all="ignore"):
+        # Exact values are held correctly rounded to float64; for float32 this second
+        # rounding is off by at most one float32 ulp, and only at exact midpoints.
         F = exact["foot"].astype(cdt)
         H = exact["height"].astype(cdt)
         N = exact["normal"].astype(cdt)
@@ -251,9 +252,10 @@ def localize(
                     )
                 fixed[key] = e_u_of(out.upper, out.lower, out.status).reshape(n)
     lost = bits_lost(traced, exact, cdt, scale=S)
-    e_u = error_in_units(solution, truth, st_dt)
+    with np.errstate(all="ignore"):
+        e_u = absolute_error(solution, truth) / uS
     return Localization(
-        np.asarray(e_u, dtype=np.float64),
+        e_u,
         {k: v.reshape(shape) for k, v in lost.items()},
         {k: np.asarray(v, dtype=np.float64).reshape(shape) for k, v in fixed.items()},
     )

@@ -25,7 +25,8 @@ LOSS_BITS = 4.0
 #: Intermediates a verdict can name, Cayley–Menger quantities first: within
 #: :data:`TIE_BITS` of each other the cause (D4) is named before its symptom (height),
 #: and one of B1, B2 before the pair (B1+B2: identity (8)'s two square roots).
-SINGLE = ("D3", "D4", "B1", "B2", "B1+B2", "foot", "height", "normal")
+QUANTITIES = ("D3", "D4", "B1", "B2", "B1+B2")
+SINGLE = (*QUANTITIES, "foot", "height", "normal")
 TIE_BITS = 0.5
 #: A culprit must recover at least this fraction of the median bits lost.
 EXPLAINS = 0.5
@@ -57,7 +58,7 @@ class Culprit:
     @property
     def name(self) -> str:
         """The most frequent culprit, with the next ones as frequent as a fifth of the cases."""
-        return " / ".join(n for n, f in self.names if f >= 0.2) or self.names[0][0]
+        return _frequent(self.names)
 
     @property
     def explained(self) -> bool:
@@ -76,11 +77,16 @@ class Culprit:
             f"{self.culprit_text()}: {fix} recovers {self.recovered:.1f} of "
             f"{self.median_bits:.1f} bits (median)"
         )
-        if np.isfinite(self.cm_recovered) and not set(self.name.split(" / ")) <= set(SINGLE[:5]):
+        if np.isfinite(self.cm_recovered) and not set(self.name.split(" / ")) <= set(QUANTITIES):
             head += f"; D3, D4, B1, B2 all exact: {self.cm_recovered:.1f}"
         if self.explained:
             return head
         return f"{self.diagnosis} — best: {head}"
+
+
+def _frequent(names: Sequence[tuple[str, float]]) -> str:
+    """The culprits of at least a fifth of the cases (the most frequent one if none is)."""
+    return " / ".join(n for n, f in names if f >= 0.2) or names[0][0]
 
 
 def _recovered(e_u: npt.NDArray[Any], fixed: npt.NDArray[Any]) -> npt.NDArray[np.float64]:
@@ -141,7 +147,7 @@ def culprits(cols: Cols, min_cases: int = 20, min_fraction: float = 0.01) -> lis
         )
         rho = _median(cols["rho"][lose] * ratio)
         if recovered >= EXPLAINS * med_bits:
-            diagnosis = " / ".join(n for n, f in freq if f >= 0.2) or freq[0][0]
+            diagnosis = _frequent(freq)
         elif np.isfinite(cm) and cm >= EXPLAINS * med_bits:
             diagnosis = "D3, D4, B1, B2 together (correlated errors; no single one)"
         elif np.isfinite(rho) and rho <= RHO_FAULT:

@@ -146,28 +146,11 @@ def test_localized_sweep_adds_columns_and_changes_nothing_else():
 
 
 def test_a_cache_restarts_when_the_configuration_changed(tmp_path):
-    harness.run(["generic"], ["naive"], ["float64"], instances=3, out=tmp_path, workers=1)
+    args = (["generic"], ["naive"], ["float64"])
+    kw = {"instances": 3, "out": tmp_path, "workers": 1}
+    harness.run(*args, **kw)
     with pytest.raises(ValueError, match="different sweep configuration"):
-        harness.run(
-            ["generic"],
-            ["naive"],
-            ["float64"],
-            instances=3,
-            out=tmp_path,
-            resume=True,
-            workers=1,
-            localize_errors=True,
-        )
-    again = harness.run(
-        ["generic"],
-        ["naive"],
-        ["float64"],
-        instances=3,
-        out=tmp_path,
-        resume=True,
-        workers=1,
-        localize_errors=True,
-        restart_if_changed=True,
-    )
+        harness.run(*args, **kw, resume=True, localize_errors=True)
+    again = harness.run(*args, **kw, resume=True, localize_errors=True, restart_if_changed=True)
     assert again.schema == harness.LOCALIZED_SCHEMA
     assert same_table(pq.read_table(tmp_path / "results.parquet"), again)
