@@ -7,8 +7,9 @@ from typing import Any
 import numpy as np
 
 from roundoff.dtypes import float_dtype
-from roundoff.inputs import prepare
+from roundoff.inputs import Batch, prepare
 from roundoff.methods import Method, MethodOutput, get_method
+from roundoff.signs import exactly_degenerate
 from roundoff.solution import Solution, finish, underflow_risk
 from roundoff.status import Status
 
@@ -49,9 +50,10 @@ def evaluate_batch(
 def _flag_underflow(
     out: MethodOutput, stations: np.ndarray[Any, Any], ranges: np.ndarray[Any, Any], degree: int
 ) -> MethodOutput:
-    # Only cases with an answer (OK or the foot point) can be silently wrong.
-    answered = (out.status | int(Status.NO_REAL_SOLUTION)) == int(Status.NO_REAL_SOLUTION)
-    tiny = underflow_risk(stations, ranges, degree, stations.dtype) & answered
+    # Whatever the method concluded there (an answer, the foot point, degenerate
+    # stations from a D3 that underflowed to 0) rests on intermediates below the
+    # normal range. Exactly degenerate stations keep their own flag (``trilaterate``).
+    tiny = underflow_risk(stations, ranges, degree, stations.dtype)
     if not tiny.any():
         return out
     status = out.status.copy()
@@ -102,4 +104,15 @@ def trilaterate(
     st = batch.stations.astype(cdt, copy=False)
     rg = batch.ranges.astype(cdt, copy=False)
     out = evaluate_batch(m, st, rg)
-    return finish(out, batch.status, dt, batch.batch_shape, m.name, cdt)
+    return finish(out, input_status(batch), dt, batch.batch_shape, m.name, cdt)
+
+
+def input_status(batch: Batch) -> np.ndarray[Any, np.dtype[np.uint8]]:
+    """Flags decided by the input alone, (N,): INVALID_INPUT and OVERFLOW from
+    checking, DEGENERATE_STATIONS where the stations as rounded to the data dtype
+    are exactly collinear or coincident (for every method alike)."""
+    status = batch.status.copy()
+    fine = status == 0
+    degenerate = exactly_degenerate(batch.stations[fine] if not fine.all() else batch.stations)
+    status[np.flatnonzero(fine)[degenerate]] = int(Status.DEGENERATE_STATIONS)
+    return status

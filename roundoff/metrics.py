@@ -12,20 +12,34 @@ import numpy.typing as npt
 
 from roundoff.dtypes import unit_roundoff
 from roundoff.solution import Solution
+from roundoff.status import Status
 from roundoff.truth import ExactSolution
 
 FloatArray = npt.NDArray[np.float64]
 
 
 def coordinate_scale(stations: npt.NDArray[Any], truth: ExactSolution) -> FloatArray:
-    """S = max(‖p±*‖∞, max |station coordinate|), per case (batch shape).
+    """S = max(‖p±*‖∞, max |station coordinate|, tiny), per case (batch shape).
 
-    stations: (..., 3, 3) as rounded to the data dtype.
+    stations: (..., 3, 3) as rounded to the data dtype. ``tiny`` is the data
+    dtype's smallest normal number: below it the dtype stores coordinates on the
+    fixed subnormal grid of spacing 2u·tiny, so u·tiny is the finest absolute
+    resolution any answer can have (all-subnormal cases are measured against it,
+    not against a resolution the dtype does not have).
     """
     up, lo = truth.to_float64()
     st = np.abs(np.asarray(stations, dtype=np.float64)).max(axis=(-2, -1))
     with np.errstate(invalid="ignore"):
-        return np.fmax(st, np.fmax(np.abs(up).max(axis=-1), np.abs(lo).max(axis=-1)))
+        S = np.fmax(st, np.fmax(np.abs(up).max(axis=-1), np.abs(lo).max(axis=-1)))
+    return np.fmax(S, float(np.finfo(truth.dtype).tiny))
+
+
+def _norm(d: FloatArray) -> FloatArray:
+    """Euclidean norm over the last axis, without overflow or underflow of the squares."""
+    m = np.abs(d).max(axis=-1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        scaled = d / np.where((m > 0) & np.isfinite(m), m, 1.0)[..., None]
+        return np.where(np.isfinite(m), m * np.sqrt((scaled * scaled).sum(axis=-1)), m)
 
 
 def absolute_error(solution: Solution, truth: ExactSolution) -> FloatArray:
@@ -35,9 +49,10 @@ def absolute_error(solution: Solution, truth: ExactSolution) -> FloatArray:
     (hi + lo), so errors below one float64 ulp are measured, not rounded away.
     """
     (uh, ul), (lh, ll) = truth.to_float64_pair()
-    du = (solution.upper.astype(np.float64) - uh) - ul
-    dl = (solution.lower.astype(np.float64) - lh) - ll
-    return np.maximum(np.linalg.norm(du, axis=-1), np.linalg.norm(dl, axis=-1))
+    with np.errstate(invalid="ignore", over="ignore"):
+        du = (solution.upper.astype(np.float64) - uh) - ul
+        dl = (solution.lower.astype(np.float64) - lh) - ll
+    return np.maximum(_norm(du), _norm(dl))
 
 
 def error_in_units(
@@ -96,9 +111,11 @@ def condition_number(
     Differentiating |p4 - p_j|² = r_j² gives J dp4 = c with J's rows
     (p4 - p_j)ᵀ and c_j = (p4 - p_j)·dp_j + r_j dr_j, so
     Σ_inputs |∂p4_i/∂x| |x| = Σ_j |J⁻¹|_ij (Σ_k |p4 - p_j|_k |p_jk| + r_j²).
-    det J = ±sqrt(D4) (the branch's sign) is taken from the exact D4, so κ
-    keeps its digits as p4 approaches the base plane; κ = inf at D4 = 0
-    exactly, NaN where the truth has no real solution (or no answer).
+    det J = ±sqrt(D4) = ±sqrt(D3) h (the branch's sign) is taken from the exact
+    D3 and height h, so κ keeps its digits as p4 approaches the base plane;
+    κ = inf at D4 = 0 exactly, NaN where the truth has no real solution (or no
+    answer). Every length is divided by S first, so that no product overflows
+    or underflows at the ends of the float64 range.
     """
     st = np.asarray(stations, dtype=np.float64)
     rg = np.asarray(ranges, dtype=np.float64)
@@ -110,17 +127,27 @@ def condition_number(
     (uh, ul), (lh, ll) = truth.to_float64_pair()
     worst = np.full(S.shape, -np.inf)
     with np.errstate(all="ignore"):
+        sn = st / S[:, None, None]
+        rn = rg / S[:, None]
+        # sqrt(D3) / S²: from the exact D3 where it is a normal float64, else from the
+        # cross product of the normalised edges (a few digits suffice for κ).
+        D3 = truth.D3.reshape(-1)
+        D3n = (D3 / S**2) / S**2
+        normal = np.isfinite(D3) & (D3 > np.finfo(np.float64).tiny * 2.0**60)
+        cr = np.cross(sn[:, 1] - sn[:, 0], sn[:, 2] - sn[:, 0])
+        root_D3n = np.where(normal, np.sqrt(D3n), _norm(cr))
+        h = np.asarray(truth.intermediates["height"], dtype=np.float64).reshape(-1) / S
         for hi, lo, sign in ((uh, ul, 1.0), (lh, ll, -1.0)):
-            p4h = hi.reshape(-1, 3)
-            p4l = lo.reshape(-1, 3)
-            rows = (p4h[:, None, :] - st) + p4l[:, None, :]  # (N, 3 stations, 3)
+            p4h = hi.reshape(-1, 3) / S[:, None]
+            p4l = lo.reshape(-1, 3) / S[:, None]
+            rows = (p4h[:, None, :] - sn) + p4l[:, None, :]  # (N, 3 stations, 3)
             a, b, c = rows[:, 0], rows[:, 1], rows[:, 2]
             # J⁻¹ = adj(J) / det J; the columns of adj(J) are b × c, c × a, a × b.
             adj = np.stack([np.cross(b, c), np.cross(c, a), np.cross(a, b)], axis=2)
-            det = sign * np.sqrt(D4)
-            weight = (np.abs(rows) * np.abs(st)).sum(axis=2) + rg * rg  # (N, 3)
+            det = sign * root_D3n * h
+            weight = (np.abs(rows) * np.abs(sn)).sum(axis=2) + rn * rn  # (N, 3)
             sens = np.einsum("nij,nj->ni", np.abs(adj), weight) / np.abs(det)[:, None]
-            worst = np.fmax(worst, sens.max(axis=1) / S)
+            worst = np.fmax(worst, sens.max(axis=1))
     ok = truth.status.reshape(-1) == 0
     kappa = np.where(ok, worst, np.nan)
     kappa = np.where(ok & (D4 == 0), np.inf, kappa)
@@ -128,6 +155,46 @@ def condition_number(
 
 
 def stability_ratio(e_u: npt.NDArray[Any], kappa: npt.NDArray[Any]) -> FloatArray:
-    """ρ = err / (u κ S) = e_u / κ: of order 1 for a backward-stable evaluation."""
+    """ρ = err / (u max(κ, 1) S) = e_u / max(κ, 1): of order 1 for a backward-stable
+    evaluation.
+
+    The floor at 1 is the final rounding of the answer to the data dtype, which
+    costs up to about one unit whatever the conditioning (it matters where κ < 1:
+    all-subnormal cases, measured against the subnormal grid).
+    """
     with np.errstate(invalid="ignore", divide="ignore"):
-        return np.asarray(e_u, dtype=np.float64) / np.asarray(kappa, dtype=np.float64)
+        k = np.asarray(kappa, dtype=np.float64)
+        return np.asarray(e_u, dtype=np.float64) / np.where(k < 1, 1.0, k)
+
+
+#: The band of DESIGN §7 within which a status may disagree with the exact one:
+#: κ·√u ≥ BAND_KAPPA_SQRT_U for a real solution (about: height or area within
+#: 16 √u relative of the boundary) ...
+BAND_KAPPA_SQRT_U = 1.0 / 16.0
+#: ... and, for inconsistent ranges, |D4| / (D3 L²) ≤ BAND_HEIGHT2 · u · (S / L) / sin θ,
+#: θ the station triangle's largest angle (rounding the coordinates at u·S moves the
+#: squared height by about u S L, amplified by 1/sin θ through the foot point).
+BAND_HEIGHT2 = 256.0
+
+
+def near_boundary(
+    truth: ExactSolution, kappa: npt.NDArray[Any], ranges: npt.NDArray[Any], S: npt.NDArray[Any]
+) -> npt.NDArray[np.bool_]:
+    """True where the exact problem is within rounding of a status boundary (batch shape).
+
+    ``kappa`` from :func:`condition_number`, ``ranges`` (..., 3) as rounded,
+    ``S`` from :func:`coordinate_scale`. For a real solution: κ·√u ≥
+    :data:`BAND_KAPPA_SQRT_U`; for inconsistent ranges (exact D4 < 0): the
+    imaginary height is as small as :data:`BAND_HEIGHT2` says. Exactly
+    degenerate stations and invalid inputs are never in the band: a method must
+    agree with the truth there.
+    """
+    u = unit_roundoff(truth.dtype)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        L = np.asarray(ranges, dtype=np.float64).max(axis=-1)
+        d4_rel = np.abs(truth.intermediates["D4_rel"])
+        shape = truth.intermediates["shape"]
+        real = (truth.status == 0) & (np.asarray(kappa) * np.sqrt(u) >= BAND_KAPPA_SQRT_U)
+        close = d4_rel * shape <= BAND_HEIGHT2 * u * S / L
+    imaginary = (truth.status == int(Status.NO_REAL_SOLUTION)) & close
+    return np.asarray(real | imaginary | ((truth.status == 0) & close), dtype=bool)

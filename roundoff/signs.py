@@ -113,3 +113,49 @@ def robust_signs(
         s2[need] = np.where(ok2[need], s2[need], _int_sign(q.b2))
         sF[need] = np.where(okF[need], sF[need], _int_sign(q.F))
     return s1, s2, sF, need
+
+
+def _cross_component_certain(s: FloatArray, i: int, j: int) -> npt.NDArray[np.bool_]:
+    """Where the (i, j) component of (p2 - p1) × (p3 - p1) is certainly nonzero,
+    for stations s (N, 3, 3) in their float dtype (filter of depth 3: difference,
+    product, difference, with margin)."""
+    # One-dimensional (strided) views only: numpy loops over a length-3 inner axis slowly.
+    xi, xj = [s[:, k, i] for k in range(3)], [s[:, k, j] for k in range(3)]
+    with np.errstate(all="ignore"):
+        c = (xi[1] - xi[0]) * (xj[2] - xj[0]) - (xj[1] - xj[0]) * (xi[2] - xi[0])
+        ai = [np.abs(x) for x in xi]
+        aj = [np.abs(x) for x in xj]
+        m = (ai[1] + ai[0]) * (aj[2] + aj[0]) + (aj[1] + aj[0]) * (ai[2] + ai[0])
+    return _trusted(m, c, 4)
+
+
+def exactly_degenerate(stations: FloatArray) -> npt.NDArray[np.bool_]:
+    """True where the three stations are exactly collinear or coincident.
+
+    stations: (N, 3, 3) finite floats (any float dtype), taken as the exact
+    binary numbers they hold. The test is (p2 - p1) × (p3 - p1) = 0, decided
+    by a floating-point filter with a rigorous bound, one component at a time on the
+    cases still undecided, and exactly in integers where the filter cannot
+    decide — a property of the input, not of any method.
+    """
+    st = np.asarray(stations)
+    if st.dtype not in (np.float32, np.float64):
+        st = st.astype(np.float64)
+    # The filter runs in the data's own dtype (its bound holds in any precision).
+    undecided = np.flatnonzero(~_cross_component_certain(st, 0, 1))
+    for i, j in ((1, 2), (2, 0)):
+        if not undecided.size:
+            break
+        undecided = undecided[~_cross_component_certain(st[undecided], i, j)]
+    out = np.zeros(st.shape[0], dtype=bool)
+    if undecided.size:
+        k = undecided.size
+        ints, _ = scaled_integers(st[undecided].astype(np.float64).reshape(k, 9))
+        q = [tuple(ints[:, 3 * p + r] for r in range(3)) for p in range(3)]
+        w1 = tuple(q[1][r] - q[0][r] for r in range(3))
+        w2 = tuple(q[2][r] - q[0][r] for r in range(3))
+        zero = np.ones(k, dtype=bool)
+        for i, j in ((1, 2), (2, 0), (0, 1)):
+            zero &= np.asarray(w1[i] * w2[j] - w1[j] * w2[i] == 0, dtype=bool)
+        out[undecided] = zero
+    return out

@@ -162,6 +162,25 @@ def round_pair_to_float32(
         return np.where(push, toward, r)
 
 
+def _boundary_measures(q: exact.Quantities, r: tuple[Any, ...]) -> dict[str, Any]:
+    """Dimensionless distances to the two boundaries, correctly rounded to float64:
+    ``D4_rel`` = D4 / (D3 L²) (signed squared relative height, L the largest
+    range) and ``shape`` = sin of the station triangle's largest angle,
+    sqrt(D3) / (ℓ_a ℓ_b) with ℓ_a, ℓ_b its two longest edges (0: collinear)."""
+    n = len(q.D3)
+    zero_exp = np.zeros(n, dtype=object)
+    rmax = np.maximum(np.maximum(r[0], r[1]), r[2])
+    den = 4 * q.D3 * rmax * rmax
+    with np.errstate(invalid="ignore"):
+        d4_rel = np.asarray(_to_float(q.F, np.where(den == 0, 1, den), zero_exp), np.float64)
+    d4_rel = np.where(np.asarray(den == 0, dtype=bool), np.nan, d4_rel)
+    sq = np.stack([q.s12, q.s13, q.s23], axis=1)
+    sq.sort(axis=1)
+    prod = sq[:, 1] * sq[:, 2]
+    sin2 = np.asarray(_to_float(q.D3, np.where(prod == 0, 1, prod), zero_exp), np.float64)
+    return {"D4_rel": d4_rel, "shape": np.sqrt(np.where(np.asarray(prod == 0, bool), 0.0, sin2))}
+
+
 def _geometric_parts(
     q: exact.Quantities,
     num_upper: npt.NDArray[np.object_],
@@ -246,6 +265,7 @@ def solve(
         "D134": _to_float(q.D134x4, four, 4 * kk).astype(np.float64),
     }
     exact_named.update(_geometric_parts(q, num_upper, num_lower, den, kk, has_answer))
+    exact_named.update(_boundary_measures(q, r))
     sol = ExactSolution(
         num_upper, num_lower, den, kk, status, sign_D3, sign_D4, (n,), dt, prec, D3f, D4f
     )

@@ -23,6 +23,7 @@ from roundoff.dtypes import float_dtype
 from roundoff.inputs import prepare, prepare_ranges
 from roundoff.methods._common import cross, dot, nonfinite, split
 from roundoff.methods._registry import FloatArray, MethodOutput, register
+from roundoff.signs import exactly_degenerate
 from roundoff.solution import Solution, finish
 from roundoff.status import Status, new_status
 
@@ -121,9 +122,12 @@ def _station_status(k: dict[str, Any], prior: npt.NDArray[np.uint8]) -> npt.NDAr
     det = k["det"]
     status = new_status(det.shape)
     flat = [x for row in k["A"] + k["Q"] for x in row] + list(k["g"])
-    overflow = nonfinite(det, k["b"], k["c"], k["n_hat"], *flat) & (det > 0)
+    # A finite, non-positive det G means degenerate stations; anything else that is
+    # not finite (det G = inf or NaN from inf - inf included) is an overflow.
+    degenerate = np.isfinite(det) & ~(det > 0)
+    overflow = nonfinite(det, k["b"], k["c"], k["n_hat"], *flat) & ~degenerate
     status[overflow] |= int(Status.OVERFLOW)
-    status[~(det > 0) & ~overflow] |= int(Status.DEGENERATE_STATIONS)
+    status[degenerate] |= int(Status.DEGENERATE_STATIONS)
     return np.where(prior != 0, prior, status).astype(status.dtype)
 
 
@@ -134,9 +138,11 @@ def precompute(
     dt = float_dtype(dtype, argument="dtype")
     cdt = dt if compute_dtype is None else float_dtype(compute_dtype, argument="compute_dtype")
     batch = prepare(stations, np.zeros(3), dt)
+    prior = batch.status.copy()
+    prior[(prior == 0) & exactly_degenerate(batch.stations)] = int(Status.DEGENERATE_STATIONS)
     with np.errstate(all="ignore"):
         k = _constants(batch.stations.astype(cdt))
-    status = _station_status(k, batch.status)
+    status = _station_status(k, prior)
     A, b, Q, g, c, n_hat = _stack(k)
     return ManolakisConstants(A, b, Q, g, c, n_hat, status, batch.batch_shape, dt, cdt)
 
