@@ -31,7 +31,9 @@ FloatArray = npt.NDArray[np.float64]
 #: Cases per independently seeded block (the unit of work of a sweep).
 BLOCK = 500
 
-Generator = Callable[..., tuple[FloatArray, FloatArray]]
+#: A generator returns (stations, points) — or (stations, points, nudges) for an exact
+#: construction whose ranges are then moved by ``nudges`` (N, 3) ulps of the data dtype.
+Generator = Callable[..., tuple[FloatArray, ...]]
 
 
 @dataclass(frozen=True)
@@ -436,6 +438,16 @@ def _sub_ulp(rng: np.random.Generator, points: FloatArray) -> FloatArray:
     return rng.uniform(-0.5, 0.5, size=points.shape) * ulp
 
 
+def _nudge(ranges: npt.NDArray[np.floating[Any]], ulps: FloatArray) -> npt.NDArray[Any]:
+    """Each range moved by ``ulps`` (integers, either sign) steps of its own dtype."""
+    out = ranges.copy()
+    steps = np.asarray(ulps, dtype=np.int64)
+    for k in range(int(np.abs(steps).max(initial=0))):
+        up, down = steps > k, steps < -k
+        out = np.where(up, np.nextafter(out, np.inf), np.where(down, np.nextafter(out, 0), out))
+    return out.astype(ranges.dtype)
+
+
 def _round_sqrt(d2: int, k: int, bits: int) -> float:
     # mpmath's square root is correctly rounded at the requested precision.
     root = libmp.mpf_sqrt(libmp.from_int(d2), bits, libmp.round_nearest)
@@ -490,6 +502,8 @@ class Family:
     instances: int
     seed: int
     source: str = ""
+    #: The data dtypes the family is meant for (a float64 range end overflows float32).
+    dtypes: tuple[str, ...] = ("float32", "float64")
     #: For the ``replay`` generator: the cases' exact (stations[9], ranges[3]) values.
     cases: tuple[tuple[tuple[float, ...], tuple[float, ...]], ...] = ()
 
@@ -516,9 +530,13 @@ class Family:
         spec = _GENERATORS[self.generator]
         value = self.sweep.values[index]
         rng = np.random.default_rng([self.seed, index, block])
-        st, pt = spec.func(rng, value, count, **self.parameters)
-        lo = _sub_ulp(rng, pt)
-        ranges = exact_ranges(st, pt, lo, dtype)
+        made = spec.func(rng, value, count, **self.parameters)
+        st, pt = made[0], made[1]
+        if len(made) == 3:
+            # An exact construction: the point as given, then the ranges nudged.
+            ranges = _nudge(exact_ranges(st, pt, np.zeros_like(pt), dtype), made[2])
+        else:
+            ranges = exact_ranges(st, pt, _sub_ulp(rng, pt), dtype)
         ids = index * n + block * BLOCK + np.arange(count)
         return CaseBatch(
             self.name, self.sweep.parameter, np.full(count, value), st, ranges, pt, ids, self.seed
@@ -635,6 +653,7 @@ def parse_family(data: dict[str, Any], source: str = "<dict>") -> Family:
         "sweep",
         "instances",
         "seed",
+        "dtypes",
     }
     if unknown:
         raise FamilyError(f"{source}: unknown keys {sorted(unknown)}")
@@ -647,7 +666,15 @@ def parse_family(data: dict[str, Any], source: str = "<dict>") -> Family:
         instances,
         seed,
         source,
+        _dtypes(data.get("dtypes", ["float32", "float64"]), source),
     )
+
+
+def _dtypes(value: Any, source: str) -> tuple[str, ...]:
+    known = ("float32", "float64")
+    if not isinstance(value, list) or not value or not all(v in known for v in value):
+        raise FamilyError(f"{source}: 'dtypes' must be a non-empty list of {', '.join(known)}")
+    return tuple(dict.fromkeys(str(v) for v in value))
 
 
 def _number(value: Any, where: str) -> float:
@@ -726,3 +753,7 @@ def load_families(directory: str | Path | None = None) -> dict[str, Family]:
             )
         fams[fam.name] = fam
     return fams
+
+
+# The edge-of-the-input-space generators register themselves on import.
+from roundoff import edge_generators  # noqa: E402, F401

@@ -238,6 +238,8 @@ def plan(
     tasks = []
     for fam in fams:
         for dtype, precs in by_dtype.items():
+            if dtype not in fam.dtypes:
+                continue
             for index, block, count in fam.blocks(instances):
                 tasks.append(
                     Task(

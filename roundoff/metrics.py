@@ -61,7 +61,8 @@ def error_in_units(
     """e_u = err / (u · S), u the unit roundoff of the data dtype. NaN where no answer."""
     u = unit_roundoff(solution.dtype)
     with np.errstate(invalid="ignore", divide="ignore"):
-        return absolute_error(solution, truth) / (u * coordinate_scale(stations, truth))
+        # (err / S) / u: u·S itself would underflow for all-subnormal float64 cases.
+        return (absolute_error(solution, truth) / coordinate_scale(stations, truth)) / u
 
 
 def bits_lost(e_u: npt.NDArray[Any]) -> FloatArray:
@@ -123,7 +124,6 @@ def condition_number(
     st = np.broadcast_to(st, (*batch, 3, 3)).reshape(-1, 3, 3)
     rg = np.broadcast_to(rg, (*batch, 3)).reshape(-1, 3)
     S = coordinate_scale(st.reshape(*batch, 3, 3), truth).reshape(-1)
-    D4 = truth.D4.reshape(-1)
     (uh, ul), (lh, ll) = truth.to_float64_pair()
     worst = np.full(S.shape, -np.inf)
     with np.errstate(all="ignore"):
@@ -150,7 +150,8 @@ def condition_number(
             worst = np.fmax(worst, sens.max(axis=1))
     ok = truth.status.reshape(-1) == 0
     kappa = np.where(ok, worst, np.nan)
-    kappa = np.where(ok & (D4 == 0), np.inf, kappa)
+    # The exact sign, not the float64 value of D4 (which underflows at the range's ends).
+    kappa = np.where(ok & (truth.sign_D4.reshape(-1) == 0), np.inf, kappa)
     return kappa.reshape(batch)
 
 
@@ -167,13 +168,14 @@ def stability_ratio(e_u: npt.NDArray[Any], kappa: npt.NDArray[Any]) -> FloatArra
         return np.asarray(e_u, dtype=np.float64) / np.where(k < 1, 1.0, k)
 
 
-#: The band of DESIGN §7 within which a status may disagree with the exact one:
-#: κ·√u ≥ BAND_KAPPA_SQRT_U for a real solution (about: height or area within
-#: 16 √u relative of the boundary) ...
-BAND_KAPPA_SQRT_U = 1.0 / 16.0
-#: ... and, for inconsistent ranges, |D4| / (D3 L²) ≤ BAND_HEIGHT2 · u · (S / L) / sin θ,
-#: θ the station triangle's largest angle (rounding the coordinates at u·S moves the
-#: squared height by about u S L, amplified by 1/sin θ through the foot point).
+#: The band of DESIGN §7 within which a status may disagree with the exact one. For a
+#: real solution: its height h ≤ BAND · κ · u · S — perturbing the inputs at their
+#: rounding level moves the point, and its height, by about κ u S, so such a height can
+#: round to zero or below (near-degenerate stations, with κ u ≳ 1/BAND, are inside too).
+BAND = 16.0
+#: For inconsistent ranges: |D4| / (D3 L²) ≤ BAND_HEIGHT2 · u · (S / L) / sin θ, θ the
+#: station triangle's largest angle (rounding the coordinates at u·S moves the squared
+#: height by about u S L, amplified by 1/sin θ through the foot point).
 BAND_HEIGHT2 = 256.0
 
 
@@ -183,9 +185,9 @@ def near_boundary(
     """True where the exact problem is within rounding of a status boundary (batch shape).
 
     ``kappa`` from :func:`condition_number`, ``ranges`` (..., 3) as rounded,
-    ``S`` from :func:`coordinate_scale`. For a real solution: κ·√u ≥
-    :data:`BAND_KAPPA_SQRT_U`; for inconsistent ranges (exact D4 < 0): the
-    imaginary height is as small as :data:`BAND_HEIGHT2` says. Exactly
+    ``S`` from :func:`coordinate_scale`. For a real solution: h ≤ :data:`BAND` κ u S;
+    for inconsistent ranges (exact D4 < 0): the imaginary height is as small as
+    :data:`BAND_HEIGHT2` says. Exactly
     degenerate stations and invalid inputs are never in the band: a method must
     agree with the truth there.
     """
@@ -194,7 +196,8 @@ def near_boundary(
         L = np.asarray(ranges, dtype=np.float64).max(axis=-1)
         d4_rel = np.abs(truth.intermediates["D4_rel"])
         shape = truth.intermediates["shape"]
-        real = (truth.status == 0) & (np.asarray(kappa) * np.sqrt(u) >= BAND_KAPPA_SQRT_U)
+        height = np.asarray(truth.intermediates["height"], dtype=np.float64)
+        real = (truth.status == 0) & (height / S <= BAND * np.asarray(kappa) * u)
         close = d4_rel * shape <= BAND_HEIGHT2 * u * S / L
     imaginary = (truth.status == int(Status.NO_REAL_SOLUTION)) & close
-    return np.asarray(real | imaginary | ((truth.status == 0) & close), dtype=bool)
+    return np.asarray(real | imaginary, dtype=bool)

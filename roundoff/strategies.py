@@ -234,6 +234,70 @@ def inconsistent_ranges(draw: st.DrawFn, *, dtype: Any = "float64") -> Case:
     return good[0]
 
 
+def _from_generator(name: str, value: float, seed: int, dtype: Any, **params: float) -> Case:
+    """One case of a registered family generator (:mod:`roundoff.edge_generators`),
+    ranges the exact distances correctly rounded to ``dtype``."""
+    from roundoff import cases
+
+    dt = float_dtype(dtype, argument="dtype")
+    spec = cases._GENERATORS[name]
+    made = spec.func(np.random.default_rng(seed), value, 1, **{**spec.defaults, **params})
+    stations, points = made[0], made[1]
+    ranges = cases.exact_ranges(stations, points, np.zeros_like(points), dt)
+    if len(made) == 3:
+        ranges = cases._nudge(ranges, made[2])
+    with np.errstate(over="ignore"):
+        return stations[0].astype(dt), ranges[0]
+
+
+_seeds = st.integers(0, 2**32 - 1)
+
+
+@st.composite
+def far_apex(draw: st.DrawFn, *, dtype: Any = "float64") -> Case:
+    """One station 10^4..10^14 times farther than the other two are apart, the point
+    near the pair; station order shuffled."""
+    return _from_generator("far_apex", 10.0 ** draw(st.floats(4.0, 14.0)), draw(_seeds), dtype)
+
+
+@st.composite
+def mixed_magnitudes(draw: st.DrawFn, *, dtype: Any = "float64") -> Case:
+    """Every coordinate log-uniform over up to 12 decades (1e-6..1e6), random signs."""
+    return _from_generator("mixed_magnitudes", draw(st.floats(1.0, 12.0)), draw(_seeds), dtype)
+
+
+@st.composite
+def range_ends(draw: st.DrawFn, *, dtype: Any = "float64") -> Case:
+    """Well-shaped cases at the ends of ``dtype``'s range: near overflow, all-subnormal,
+    or normal coordinates 2^-120 (2^-1000) from the origin with subnormal spacing."""
+    dt = float_dtype(dtype, argument="dtype")
+    info = np.finfo(dt)
+    top, bottom = int(info.maxexp), int(info.minexp)  # 128 / 1024, -125 / -1021
+    kind = draw(st.sampled_from(["overflow", "subnormal", "spacing"]))
+    seed = draw(_seeds)
+    if kind == "overflow":
+        return _from_generator("binary_scale", draw(st.integers(top - 4, top)), seed, dt)
+    if kind == "subnormal":
+        value = draw(st.integers(bottom - info.nmant + 8, bottom - 1))
+        return _from_generator("binary_scale", value, seed, dt)
+    offset = bottom + 5 + (0 if dt == np.float32 else 16)
+    value = draw(st.integers(bottom - info.nmant // 2, bottom - 2))
+    return _from_generator("tiny_spacing", value, seed, dt, offset_log2=float(offset))
+
+
+@st.composite
+def exact_tangency(draw: st.DrawFn, *, dtype: Any = "float64") -> Case:
+    """D4 = 0 exactly (integer Pythagorean stations around a point in their plane), then
+    every range moved by -1, 0 or +1 ulp; station order shuffled."""
+    return _from_generator("tangent", float(draw(st.integers(-1, 1))), draw(_seeds), dtype)
+
+
+@st.composite
+def exact_collinear(draw: st.DrawFn, *, dtype: Any = "float64") -> Case:
+    """Exactly collinear or coincident integer stations scaled by 2^k, in any order."""
+    return _from_generator("collinear", float(draw(st.integers(-30, 30))), draw(_seeds), dtype)
+
+
 def any_case(dtype: Any = "float64") -> st.SearchStrategy[Case]:
     """Any of the strategies above, for the given dtype."""
     return st.one_of(
@@ -244,4 +308,9 @@ def any_case(dtype: Any = "float64") -> st.SearchStrategy[Case]:
         extreme_magnitudes(dtype=dtype),
         exact_degeneracy(dtype=dtype),
         inconsistent_ranges(dtype=dtype),
+        far_apex(dtype=dtype),
+        mixed_magnitudes(dtype=dtype),
+        range_ends(dtype=dtype),
+        exact_tangency(dtype=dtype),
+        exact_collinear(dtype=dtype),
     )

@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from roundoff.api import trilaterate
+from roundoff.api import input_status, trilaterate
 from roundoff.dtypes import float_dtype, unit_roundoff
 from roundoff.inputs import prepare
 from roundoff.methods import get_method
@@ -199,12 +199,14 @@ def localize(
     tb = len(truth.batch_shape)
     exact = {k: v.reshape((n, *v.shape[tb:])) for k, v in truth.intermediates.items()}
     S = coordinate_scale(st_dt, truth).reshape(n)
-    uS = unit_roundoff(dt) * S.reshape(shape)
+    prior = input_status(batch)
+    u = unit_roundoff(dt)
+    S_ = S.reshape(shape)
 
     def e_u_of(upper: npt.NDArray[Any], lower: npt.NDArray[Any], st_: Any) -> FloatArray:
-        sol = finish(MethodOutput(upper, lower, st_), batch.status, dt, shape, name, cdt)
+        sol = finish(MethodOutput(upper, lower, st_), prior, dt, shape, name, cdt)
         with np.errstate(all="ignore"):
-            return absolute_error(sol, truth) / uS
+            return (absolute_error(sol, truth) / S_) / u
 
     foot, height, normal = _decompose(up, lo)
     traced: dict[str, npt.NDArray[Any]] = {"foot": foot, "height": height, "normal": normal}
@@ -253,7 +255,7 @@ def localize(
                 fixed[key] = e_u_of(out.upper, out.lower, out.status).reshape(n)
     lost = bits_lost(traced, exact, cdt, scale=S)
     with np.errstate(all="ignore"):
-        e_u = absolute_error(solution, truth) / uS
+        e_u = (absolute_error(solution, truth) / S_) / u
     return Localization(
         e_u,
         {k: v.reshape(shape) for k, v in lost.items()},

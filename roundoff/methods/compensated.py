@@ -58,7 +58,15 @@ class DoubleWordArithmetic:
         return np.where(cond, a[0], b[0]), np.where(cond, a[1], b[1])
 
     def scale(self, a: DW, f: _frame.Pow2) -> DW:
-        return (a[0] * f[0]) * f[1], (a[1] * f[0]) * f[1]
+        hi = (a[0] * f[0]) * f[1]
+        lo = (a[1] * f[0]) * f[1]
+        # Scaled into the subnormal range each part would round to the fixed grid on
+        # its own (two roundings); round the pair first, then scale (one rounding).
+        sub = np.abs(hi) < np.finfo(hi.dtype).tiny
+        if sub.any():
+            hi = np.where(sub, ((a[0] + a[1]) * f[0]) * f[1], hi)
+            lo = np.where(sub, 0, lo)
+        return hi, lo
 
     def neg(self, a: DW) -> DW:
         return eft.neg(a)
