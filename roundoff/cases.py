@@ -722,7 +722,7 @@ def _parse_replay(data: dict[str, Any], source: str) -> Family:
         len(parsed),
         int(data["seed"]),
         source,
-        tuple(parsed),
+        cases=tuple(parsed),
     )
 
 

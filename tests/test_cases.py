@@ -112,7 +112,63 @@ def test_every_required_family_is_shipped():
         "paper_fig4b",
         "uwb",
         "aeronautical",
+        "far_apex",
+        "mixed_magnitudes",
+        "near_overflow_f32",
+        "near_overflow_f64",
+        "all_subnormal_f32",
+        "all_subnormal_f64",
+        "subnormal_spacing_f32",
+        "subnormal_spacing_f64",
+        "tangent",
+        "collinear",
     }
+
+
+def test_far_apex_puts_one_station_value_times_farther_than_the_pair_in_any_order():
+    b = FAMS["far_apex"].generate("float64", instances=200)
+    d = np.linalg.norm(b.stations[:, [0, 0, 1]] - b.stations[:, [1, 2, 2]], axis=2)
+    ratio = d.max(axis=1) / d.min(axis=1)
+    # far / pair = value / (pair length 0.5–1), up to the pair's offset from the origin.
+    assert np.all((ratio / b.values > 0.9) & (ratio / b.values < 2.5))
+    # The far station is not always p1 (the order is shuffled per case).
+    far = np.argmax(np.linalg.norm(b.stations, axis=2), axis=1)
+    assert set(far.tolist()) == {0, 1, 2}
+
+
+def test_range_end_families_reach_the_ends_of_their_dtypes():
+    top = FAMS["near_overflow_f32"].generate("float32", instances=50)
+    assert np.isfinite(top.ranges).all() and top.ranges.max() > 2.0**126
+    sub = FAMS["all_subnormal_f32"].generate("float32", instances=50)
+    assert np.abs(sub.stations.astype(np.float32)).max() < np.finfo(np.float32).tiny
+    assert sub.ranges.max() < np.finfo(np.float32).tiny
+    assert FAMS["all_subnormal_f64"].dtypes == ("float64",)
+    spacing = FAMS["subnormal_spacing_f64"].generate("float64", instances=50)
+    assert np.abs(spacing.stations).min(axis=(1, 2)).max() > 2.0**-1010
+    assert spacing.ranges.max() < 2.0**-1019
+
+
+def test_tangent_family_is_exactly_tangent_at_zero_ulps_and_straddles_it_at_one():
+    from roundoff import truth
+
+    for dtype in ("float32", "float64"):
+        b = FAMS["tangent"].generate(dtype, instances=100)
+        ref = truth.solve(b.stations.astype(dtype), b.ranges, dtype=dtype)
+        signs = {v: set(ref.sign_D4[b.values == v].tolist()) for v in (-1.0, 0.0, 1.0)}
+        assert signs[0.0] == {0}
+        # One ulp either way always leaves the tangency, to either side (it depends on
+        # the geometry which ranges' growth opens the intersection).
+        assert signs[-1.0] == {-1, 1} and signs[1.0] == {-1, 1}
+
+
+def test_collinear_family_is_exactly_degenerate_after_rounding():
+    from roundoff import truth
+    from roundoff.status import Status
+
+    for dtype in ("float32", "float64"):
+        b = FAMS["collinear"].generate(dtype, instances=100)
+        ref = truth.solve(b.stations.astype(dtype), b.ranges, dtype=dtype)
+        assert (ref.status == int(Status.DEGENERATE_STATIONS)).all()
 
 
 def test_near_plane_heights_match_the_sweep_values():

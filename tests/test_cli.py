@@ -20,7 +20,10 @@ def test_cases_lists_every_family_with_a_description(capsys):
     assert main(["cases"]) == 0
     out = capsys.readouterr().out.splitlines()
     names = [line.split()[0] for line in out]
-    assert "near_plane" in names and "paper_fig4a" in names and len(names) == 12
+    from roundoff.cases import load_families
+
+    assert "near_plane" in names and "paper_fig4a" in names
+    assert sorted(names) == sorted(load_families())
     assert all(len(line.split()) > 3 for line in out)
 
 

@@ -101,7 +101,7 @@ PERMUTATIONS = [(0, 1, 2), (1, 2, 0), (2, 0, 1), (1, 0, 2), (0, 2, 1), (2, 1, 0)
 def test_reported_reproducers_answer_ok_within_targets_in_every_station_order(name, perm):
     stations, ranges, dtype = REPRODUCERS[name]
     for method in OURS:
-        sol, ref, e_u, rho, kappa, band = _measure(stations, ranges, dtype, method, perm)
+        sol, ref, e_u, rho, kappa, _ = _measure(stations, ranges, dtype, method, perm)
         assert int(ref.status) == 0
         assert int(sol.status) == 0, (method, Status(int(sol.status)))
         assert sol.upper.dtype == np.dtype(dtype)
