@@ -504,6 +504,10 @@ class Family:
     source: str = ""
     #: The data dtypes the family is meant for (a float64 range end overflows float32).
     dtypes: tuple[str, ...] = ("float32", "float64")
+    #: The regime a user recognises, for the report's recommendation (default: the name).
+    regime: str = ""
+    #: What the report uses the family for (:data:`ROLES`).
+    roles: tuple[str, ...] = ()
     #: For the ``replay`` generator: the cases' exact (stations[9], ranges[3]) values.
     cases: tuple[tuple[tuple[float, ...], tuple[float, ...]], ...] = ()
 
@@ -593,6 +597,12 @@ class CaseBatch:
     seed: int
 
 
+#: Roles a family file may give its family in the report: "heatmap" (drawn over its
+#: acquisition grid), "kahan_claim" (a singularity the claim on Kahan's factorizations is
+#: judged on), "where_figure" (a panel of the where-the-bits-go figure).
+ROLES = ("heatmap", "kahan_claim", "where_figure")
+
+
 class FamilyError(ValueError):
     """A family file is malformed (names the file and the problem)."""
 
@@ -654,6 +664,8 @@ def parse_family(data: dict[str, Any], source: str = "<dict>") -> Family:
         "instances",
         "seed",
         "dtypes",
+        "regime",
+        "roles",
     }
     if unknown:
         raise FamilyError(f"{source}: unknown keys {sorted(unknown)}")
@@ -667,7 +679,21 @@ def parse_family(data: dict[str, Any], source: str = "<dict>") -> Family:
         seed,
         source,
         _dtypes(data.get("dtypes", ["float32", "float64"]), source),
+        _text(data.get("regime", data["name"]), "regime", source),
+        _roles(data.get("roles", []), source),
     )
+
+
+def _text(value: Any, key: str, source: str) -> str:
+    if not isinstance(value, str) or not value.strip():
+        raise FamilyError(f"{source}: '{key}' must be a non-empty string")
+    return value
+
+
+def _roles(value: Any, source: str) -> tuple[str, ...]:
+    if not isinstance(value, list) or not all(v in ROLES for v in value):
+        raise FamilyError(f"{source}: 'roles' must be a list of {', '.join(ROLES)}")
+    return tuple(value)
 
 
 def _dtypes(value: Any, source: str) -> tuple[str, ...]:

@@ -12,7 +12,7 @@ from typing import Any, TextIO
 import numpy as np
 import pyarrow as pa
 
-from roundoff import cases, harness, metrics, report, truth
+from roundoff import cases, cost, harness, metrics, report, truth
 from roundoff.api import trilaterate
 from roundoff.methods import get_method, method_names
 from roundoff.status import describe
@@ -140,7 +140,9 @@ def _found_cases(folder: Path) -> list[dict[str, object]]:
     return out
 
 
-def _write_sections(sections: list[report.Section], out: Path) -> None:
+def _write_sections(
+    sections: list[report.Section], out: Path, meta: dict[str, str] | None = None
+) -> None:
     """README.md, index.html and figures/*.png (old figures removed) into ``out``."""
     figdir = out / "figures"
     figdir.mkdir(parents=True, exist_ok=True)
@@ -151,7 +153,7 @@ def _write_sections(sections: list[report.Section], out: Path) -> None:
             if isinstance(b, report.Figure):
                 (figdir / b.name).write_bytes(b.png)
     (out / "README.md").write_text(report.to_markdown(sections), encoding="utf-8")
-    (out / "index.html").write_text(report.to_html(sections), encoding="utf-8")
+    (out / "index.html").write_text(report.to_html(sections, meta), encoding="utf-8")
 
 
 def cmd_report(args: argparse.Namespace) -> int:
@@ -180,22 +182,74 @@ def cmd_report(args: argparse.Namespace) -> int:
             restart_if_changed=True,
         )
         table = pa.concat_tables([table, sub])
-    sys.stderr.write("measuring costs...\n")
-    costs = harness.measure_costs(
-        _methods(args) + slow, n=1 << (14 if args.quick else 17), slow_n=1 << 9
-    )
-    found = _found_cases(Path(args.found))
+    all_methods = _methods(args) + slow
+    sys.stderr.write("counting operations per solve (deterministic)...\n")
+    ops = cost.operation_counts(all_methods)
+    n_timing = 1 << (14 if args.quick else 17)
+    sys.stderr.write(f"timing each method on {n_timing} cases (information only)...\n")
+    timings = harness.measure_costs(all_methods, n=n_timing, slow_n=1 << 9)
+    found = _replayed(_found_cases(Path(args.found)), args)
     command = "roundoff report" + (" --quick" if args.quick else "")
-    sections = report.build(
-        table, {n: f.description for n, f in fams.items()}, command, costs=costs, found=found
-    )
+    meta = _report_meta(fams, table, n_timing)
+    sys.stderr.write("building the report...\n")
+    sections = report.build(table, fams, command, ops=ops, timings=timings, found=found, meta=meta)
     out = Path(args.out)
-    _write_sections(sections, out)
+    _write_sections(sections, out, meta)
     print(
         f"wrote {out / 'README.md'} and {out / 'index.html'} ({table.num_rows} rows) "
         f"in {time.perf_counter() - t0:.1f} s"
     )
     return 0
+
+
+def _replayed(found: list[dict[str, object]], args: argparse.Namespace) -> list[dict[str, object]]:
+    """Each fuzzing result with its worst case's bits lost under the current code."""
+    out = []
+    for f in found:
+        fam = cases.load_family(str(f["file"]))
+        method, precision = str(f["method"]), str(f["precision"])
+        try:
+            get_method(method)
+        except (ValueError, TypeError):
+            continue
+        t = harness.run([fam], [method], [precision], workers=1)
+        bits = t.column("bits_lost").to_numpy()
+        out.append({**f, "replayed": float(np.nanmax(bits)) if np.isfinite(bits).any() else 0.0})
+    return out
+
+
+def _report_meta(fams: dict[str, cases.Family], table: pa.Table, n_timing: int) -> dict[str, str]:
+    """The page header: version, commit, seeds, counts (no timestamps: reproducible)."""
+    import subprocess
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        ver = version("roundoff")
+    except PackageNotFoundError:  # pragma: no cover - running from a bare checkout
+        ver = "unknown"
+    try:
+        head = subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=True
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--", "roundoff", "cases"],
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout.strip()
+        commit = head + (" (with uncommitted changes)" if dirty else "")
+    except (OSError, subprocess.CalledProcessError):
+        commit = "not a git checkout"
+    fam_names = list(dict.fromkeys(table.column("family").to_pylist()))
+    seeds = ", ".join(f"{n} {fams[n].seed}" for n in fam_names if n in fams)
+    return {
+        "roundoff version": ver,
+        "commit": commit,
+        "rows": str(table.num_rows),
+        "families": str(len(fam_names)),
+        "seeds": seeds,
+        "timing batch": f"batches of {n_timing} generic cases",
+    }
 
 
 def _points(args: argparse.Namespace, stations: np.ndarray[Any, Any]) -> np.ndarray[Any, Any]:
@@ -232,23 +286,21 @@ def cmd_recommend(args: argparse.Namespace) -> int:
     precisions = [args.dtype] + (["mixed"] if args.dtype == "float32" else [])
     methods = _methods(args)
     table = harness.to_table(harness.measure_batch(batch, args.dtype, precisions, methods))
-    costs = harness.measure_costs(methods, n=1 << 14)
+    ops = cost.operation_counts(methods)
     print(f"{n} points; stations {st.tolist()}")
-    for a in recommend.advise(
-        table, {m: c[args.dtype] for m, c in costs.items()}, {"your region": ("your geometry",)}
-    ):
+    for a in recommend.advise(table, ops, {"your geometry": "your region"}):
         print(f"\n{a.precision}:")
         print(
             f"{'rank':<5}{'method':<28}{'p99 bits':>9}{'worst':>8}{'p99 rho':>10}"
-            f"{'no answer':>11}{'ns/solve':>10}"
+            f"{'no answer':>11}{'ops/solve':>10}"
         )
-        for i, sc in enumerate(a.ranking, 1):
+        for i, sc in enumerate(a.scores, 1):
             print(
                 f"{i:<5}{sc.method:<28}{sc.p99_bits:>9.1f}{sc.max_bits:>8.1f}"
                 f"{report.fmt(sc.p99_rho):>10}{100 * sc.no_answer:>10.1f}%"
-                f"{report.fmt(sc.ns_per_solve or float('nan')):>10}"
+                f"{report.fmt(sc.ops):>10}"
             )
-        print(f"advice: use {a.sentence()}")
+        print(f"advice: {a.sentence()}")
     return 0
 
 
@@ -386,7 +438,7 @@ def cmd_solve(args: argparse.Namespace) -> int:
         print(
             f"{name:<10} {vec(sol.upper):<44} {vec(sol.lower):<44} "
             f"{describe(int(sol.status)):<18} {report.fmt(e_u):>9} "
-            f"{report.fmt(float(metrics.bits_lost(np.array(e_u)))):>6}"
+            f"{report.fmt(float(metrics.bits_lost(e_u, metrics.precision_bits(dtype)))):>6}"
         )
         if args.trace:
             _print_trace(st, rg, name, dtype, compute, ref)
@@ -438,7 +490,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("report", help="sweep (reusing what is current) and write reports/")
     _sweep_options(p)
-    p.add_argument("--out", default="reports", help="report folder (default: reports)")
+    p.add_argument(
+        "--out",
+        default="runs/report",
+        help="report folder (default: runs/report; `make report` writes the tracked reports/)",
+    )
     p.add_argument("--quick", action="store_true", help="20 cases per sweep point")
     p.add_argument(
         "--run-dir", default=None, help="where the sweep is kept (default: runs/default)"

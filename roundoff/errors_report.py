@@ -63,8 +63,10 @@ def build(
                 "Closed forms of `roundoff.propagation` (first-order covariance; second-order "
                 "biases) "
                 "against Monte Carlo (antithetic pairs, re-solved in float64 with `compensated`). "
-                f"Grids of {n} × {n} points over x, y ∈ [-4000, 4000]; Monte Carlo with {samples} "
-                "samples at the grid's maximum, minimum, centre and two corners."
+                f"Fig. 4(a) and Fig. 5 on grids of {n} × {n} points, Fig. 4(b) on "
+                f"{max(n // 3, 9)} × {max(n // 3, 9)}, over x, y ∈ [-4000, 4000]; Monte Carlo "
+                f"with {samples} samples at the grid's maximum, minimum, centre and two corners "
+                "— the distinct ones among them (where two coincide, fewer rows are shown)."
             ],
         )
     ]

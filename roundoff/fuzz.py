@@ -21,7 +21,7 @@ import numpy.typing as npt
 from roundoff.api import trilaterate
 from roundoff.cases import Family, load_families
 from roundoff.harness import PRECISIONS
-from roundoff.metrics import bits_lost, error_in_units
+from roundoff.metrics import bits_lost, error_in_units, precision_bits
 from roundoff.truth import solve
 
 FloatArray = npt.NDArray[np.float64]
@@ -45,13 +45,14 @@ class Found:
 def measure_bits(
     stations: FloatArray, ranges: FloatArray, method: str, precision: str
 ) -> FloatArray:
-    """Bits lost of ``method`` at ``precision`` on each case; -inf where it gave no answer."""
+    """Bits lost of ``method`` at ``precision`` on each case, capped at the data precision;
+    -inf where it gave no answer (the search is for wrong answers, not for statuses)."""
     dtype, compute = PRECISIONS[precision]
     st = stations.astype(dtype)
     rg = ranges.astype(dtype)
     ref = solve(st, rg, dtype=dtype)
     sol = trilaterate(st, rg, method=method, dtype=dtype, compute_dtype=compute)
-    bits = bits_lost(error_in_units(sol, ref, st))
+    bits = bits_lost(error_in_units(sol, ref, st), precision_bits(dtype))
     return np.where(np.isfinite(bits), bits, -np.inf)
 
 

@@ -30,11 +30,11 @@ from roundoff.cases import CaseBatch, Family, load_families
 from roundoff.dtypes import float_dtype
 from roundoff.methods import get_method, method_names
 from roundoff.metrics import (
-    bits_lost,
     bits_of_error,
     condition_number,
-    error_in_units,
-    stability_ratio,
+    coordinate_scale,
+    judge,
+    near_boundary,
 )
 from roundoff.trace import FIXABLE, MEASURED, localize
 from roundoff.truth import solve
@@ -65,6 +65,10 @@ SCHEMA = pa.schema(
         ("rho", pa.float64()),
         ("status", pa.uint8()),
         ("truth_status", pa.uint8()),
+        # DESIGN §7's rule: no answer where the exact problem has one (a total loss).
+        ("lost", pa.bool_()),
+        # The exact problem lies within rounding of a status boundary (metrics.near_boundary).
+        ("in_band", pa.bool_()),
     ]
 )
 
@@ -121,6 +125,7 @@ def measure_batch(
     stations = batch.stations.astype(dt)
     truth = solve(stations, batch.ranges, dtype=dt)
     kappa = condition_number(stations, batch.ranges, truth)
+    band = near_boundary(truth, kappa, batch.ranges, coordinate_scale(stations, truth))
     schema = LOCALIZED_SCHEMA if localize_errors else SCHEMA
     cols: dict[str, list[npt.NDArray[Any]]] = {f.name: [] for f in schema}
     n = batch.ranges.shape[0]
@@ -130,7 +135,8 @@ def measure_batch(
             sol = trilaterate(
                 stations, batch.ranges, method=method, dtype=dt, compute_dtype=compute
             )
-            e_u = error_in_units(sol, truth, stations)
+            j = judge(sol, truth, stations, kappa, band)
+            herbie_bits = np.where(j.lost, 8.0 * sol.dtype.itemsize, bits_of_error(sol, truth))
             values = {
                 "family": np.full(n, batch.family, dtype=object),
                 "parameter": np.full(n, batch.parameter, dtype=object),
@@ -141,24 +147,28 @@ def measure_batch(
                 "precision": np.full(n, precision, dtype=object),
                 "dtype": np.full(n, str(dt), dtype=object),
                 "compute_dtype": np.full(n, compute, dtype=object),
-                "e_u": e_u,
-                "bits_lost": bits_lost(e_u),
-                "bits_of_error": bits_of_error(sol, truth),
+                "e_u": j.e_u,
+                "bits_lost": j.bits_lost,
+                "bits_of_error": np.where(j.by_status, np.nan, herbie_bits),
                 "kappa": kappa,
-                "rho": stability_ratio(e_u, kappa),
+                "rho": j.rho,
                 "status": sol.status,
                 "truth_status": truth.status,
+                "lost": j.lost,
+                "in_band": band,
             }
             if localize_errors:
-                loc = localize(
-                    stations,
-                    batch.ranges,
-                    method=method,
-                    dtype=dt,
-                    compute_dtype=compute,
-                    truth=truth,
-                    solution=sol,
-                )
+                # Replacements at the ends of the range overflow by design: flagged, not warned.
+                with np.errstate(all="ignore"):
+                    loc = localize(
+                        stations,
+                        batch.ranges,
+                        method=method,
+                        dtype=dt,
+                        compute_dtype=compute,
+                        truth=truth,
+                        solution=sol,
+                    )
                 nan = np.full(n, np.nan, dtype=np.float32)
                 for k in MEASURED:
                     values[f"bits_{k}"] = loc.bits.get(k, nan).astype(np.float32)
@@ -263,6 +273,36 @@ def _write_atomically(table: pa.Table, path: Path) -> None:
     os.replace(tmp, path)  # atomic on POSIX: a reader sees the old file or the new one
 
 
+#: Modules whose code does not change a measurement (reading and rendering results).
+_NOT_MEASURING = {
+    "cli.py",
+    "cost.py",
+    "errors_report.py",
+    "fuzz.py",
+    "propagation.py",
+    "recommend.py",
+    "results.py",
+    "strategies.py",
+    "where.py",
+}
+
+
+def code_fingerprint() -> str:
+    """A hash of the source of every module a measurement depends on: blocks written by
+    other code are not current, whatever their configuration (no stale numbers)."""
+    import hashlib
+
+    root = Path(__file__).resolve().parent
+    h = hashlib.sha256()
+    for p in sorted(root.rglob("*.py")):
+        rel = p.relative_to(root)
+        if rel.parts[0] == "report" or str(rel) in _NOT_MEASURING:
+            continue
+        h.update(str(rel).encode())
+        h.update(p.read_bytes())
+    return h.hexdigest()[:16]
+
+
 def _manifest(
     tasks: list[Task], methods: Sequence[str], precisions: Sequence[str]
 ) -> dict[str, Any]:
@@ -275,6 +315,7 @@ def _manifest(
         # Blocks written by a version with other columns are not current.
         "columns": (LOCALIZED_SCHEMA if tasks and tasks[0].localize else SCHEMA).names,
         "tasks": len(tasks),
+        "code": code_fingerprint(),
     }
 
 

@@ -5,6 +5,7 @@ Pure functions of arrays: no I/O.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -65,10 +66,78 @@ def error_in_units(
         return (absolute_error(solution, truth) / coordinate_scale(stations, truth)) / u
 
 
-def bits_lost(e_u: npt.NDArray[Any]) -> FloatArray:
-    """log2(max(e_u, 1)): bits of the working precision lost (NaN stays NaN)."""
-    with np.errstate(invalid="ignore"):
-        return np.log2(np.fmax(e_u, 1.0)) if np.ndim(e_u) else np.log2(max(float(e_u), 1.0))
+def precision_bits(dtype: Any) -> int:
+    """Bits of the data dtype's significand: 24 (float32) or 53 (float64)."""
+    return int(np.finfo(np.dtype(dtype)).nmant) + 1
+
+
+def bits_lost(e_u: npt.NDArray[Any] | float, bits: float | None = None) -> FloatArray:
+    """log2(max(e_u, 1)): bits of the working precision lost.
+
+    NaN stays NaN (a row judged by its status has no accuracy to report). With
+    ``bits`` (the data precision, :func:`precision_bits`) the result is capped
+    there and e_u = inf (no answer) counts as all of them: an error of S or more
+    loses everything, however large it is.
+    """
+    x = np.asarray(e_u, dtype=np.float64)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out = np.where(np.isnan(x), np.nan, np.log2(np.where(x > 1.0, x, 1.0)))
+    if bits is not None:
+        out = np.where(np.isnan(out), np.nan, np.minimum(out, float(bits)))
+    return out
+
+
+@dataclass(frozen=True)
+class Judgement:
+    """One rule for the cases that went wrong (DESIGN §7), per case (batch shape).
+
+    - the exact problem has a real solution and the method gives none (NaN, or any
+      non-OK status): a total loss — ``e_u`` = ``rho`` = inf, ``bits_lost`` = the data
+      precision's bits (``lost``). The one exception is the band of :func:`near_boundary`,
+      where a NO_REAL_SOLUTION is allowed: its foot point is measured as the answer;
+    - the exact problem has no real solution (or no answer at all): judged by its
+      status alone (``by_status``; ``e_u``, ``bits_lost``, ``rho`` NaN), right or
+      wrong in ``status_right``;
+    - otherwise the measured error, bits lost capped at the precision.
+    """
+
+    e_u: FloatArray
+    bits_lost: FloatArray
+    rho: FloatArray
+    lost: npt.NDArray[np.bool_]
+    by_status: npt.NDArray[np.bool_]
+    status_right: npt.NDArray[np.bool_]
+
+
+def judge(
+    solution: Solution,
+    truth: ExactSolution,
+    stations: npt.NDArray[Any],
+    kappa: npt.NDArray[Any],
+    in_band: npt.NDArray[Any] | bool = False,
+) -> Judgement:
+    """Apply the failure rule of :class:`Judgement` to a solution against the truth.
+
+    stations (..., 3, 3) as rounded to the data dtype; ``kappa`` from
+    :func:`condition_number`; ``in_band`` from :func:`near_boundary`.
+    """
+    e_u = error_in_units(solution, truth, stations)
+    real = truth.status == 0
+    # Within the band a NO_REAL_SOLUTION is allowed (DESIGN §7): its foot point is an
+    # answer within rounding of the exact one, and is measured as such.
+    allowed = (solution.status == int(Status.NO_REAL_SOLUTION)) & np.asarray(in_band, dtype=bool)
+    lost = real & (((solution.status != 0) & ~allowed) | ~np.isfinite(e_u))
+    by_status = ~real
+    e_u = np.where(lost, np.inf, np.where(by_status, np.nan, e_u))
+    rho = np.where(lost, np.inf, stability_ratio(e_u, kappa))
+    return Judgement(
+        e_u,
+        bits_lost(e_u, precision_bits(solution.dtype)),
+        rho,
+        np.asarray(lost, dtype=bool),
+        np.asarray(by_status, dtype=bool),
+        np.asarray(solution.status == truth.status, dtype=bool),
+    )
 
 
 def _ordinal(x: npt.NDArray[Any]) -> npt.NDArray[np.int64]:

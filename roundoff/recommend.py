@@ -1,53 +1,48 @@
 """Which evaluation to use, derived from a results table — never hand-written.
 
-Ranking rule (accuracy first, cost second):
+The rule, stated once (and printed with the advice):
 
-1. a case where the method gives no answer (NaN: overflow, underflow,
-   degenerate) although the exact problem has one counts as a total loss
-   (all the precision's bits), and bits lost are capped there (an error of
-   S or more is a total loss however large);
-2. methods are ranked by p99 bits lost;
-3. methods within ``NOISE_BITS`` of the best p99 are tied on bits lost; among
-   them the p99 stability ratio ρ decides (in whole bits), then the worst
-   case, then cost (ns per solve, when given, and only beyond a factor 1.5) —
-   and the advice says it was a tie. Where the problem's conditioning costs
-   every method the same bits, ρ is what tells the evaluations apart.
+1. Every row is scored in bits lost of the data precision P (24 or 53), by the
+   failure rule of :class:`roundoff.metrics.Judgement`: an answered case by its
+   measured bits (capped at P), a case without an answer where the exact problem
+   has one by P (a total loss), a case whose exact problem has no real solution by
+   its status: 0 when it is right or the problem lies within rounding of the
+   boundary (``in_band``), P when it is wrong.
+2. Per method: the p99 of those bits over the regime's cases.
+3. **Most accurate**: every method within :data:`NOISE_BITS` of the best p99 — a
+   tie is reported as a tie ("any of A, B"), listed by cost, then name.
+4. **Cost** is deterministic: floating-point operations per solve
+   (:mod:`roundoff.cost`), never a timing taken during the run. **Use** (the
+   cost-aware choice): the cheapest method within :data:`WITHIN_BITS` of the best
+   p99; methods of equal cost are a tie.
+5. The **Pareto front** of p99 bits lost against cost: the methods no other
+   method beats on both.
+6. **Overall**: per precision, the same over each method's worst regime.
 
-Confidence is reported as the number of cases behind each figure and the
-margin (in bits) to the runner-up.
+Nothing here depends on timings or on registration order, so two runs on the
+same table give the same advice.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 import pyarrow as pa
 
-from roundoff.status import Status
+from roundoff.results import PRECISION_BITS, Cols, columns, quantile
 
-#: p99 differences below this many bits are within noise.
+#: p99 differences below this many bits are ties.
 NOISE_BITS = 0.5
-
-#: Bits of each data precision (a lost answer loses all of them).
-PRECISION_BITS = {"float32": 24.0, "float64": 53.0, "mixed": 24.0}
-
-#: Families grouped into the regimes a user recognises.
-REGIMES: dict[str, tuple[str, ...]] = {
-    "generic": ("generic", "far", "large", "uwb", "aeronautical", "paper_fig4a"),
-    "near the base plane": ("near_plane", "paper_fig4b"),
-    "near-collinear stations": ("needle", "cap"),
-    "both singularities": ("both",),
-    "foot point near a station line": ("foot_near_edge",),
-}
+#: The cost-aware choice may lose this many bits at p99 against the most accurate.
+WITHIN_BITS = 1.0
 
 
 @dataclass(frozen=True)
 class Score:
-    """One method's accuracy (and cost) on a set of cases."""
+    """One method's accuracy and cost on a set of cases."""
 
     method: str
     cases: int
@@ -55,184 +50,233 @@ class Score:
     max_bits: float
     p99_rho: float
     no_answer: float  # share of cases without an answer where the truth has one
-    ns_per_solve: float | None
+    wrong_status: float  # share of status-judged cases flagged wrongly (outside the band)
+    ops: float  # floating-point operations per solve (NaN: not counted)
+    real_cases: int = 0  # cases whose exact problem has a real solution
 
 
 @dataclass(frozen=True)
 class Advice:
-    """The ranking for one (precision, regime) and what it says."""
+    """The advice for one (precision, regime)."""
 
     precision: str
     regime: str
-    ranking: list[Score]
-    tie: bool
-    margin_bits: float
+    scores: list[Score]  # by p99 bits, then cost, then name
+
+    def _by(self, names: Sequence[str]) -> list[Score]:
+        return [s for s in self.scores if s.method in names]
 
     @property
-    def best(self) -> str:
-        return self.ranking[0].method
+    def answering(self) -> list[Score]:
+        """Methods with at least one answered case (not everything lost)."""
+        return [s for s in self.scores if np.isfinite(s.p99_bits)]
 
-    def sentence(self) -> str:
-        """The advice in words, with its confidence."""
-        if not self.ranking:
-            return "no data"
-        b = self.ranking[0]
-        if len(self.ranking) == 1:
-            return f"{b.method} (only method measured; {b.cases} cases)"
-        r = self.ranking[1]
-        if self.tie:
-            return (
-                f"{b.method}, tied with {r.method} on bits lost (p99 {b.p99_bits:.1f} vs "
-                f"{r.p99_bits:.1f}, within the {NOISE_BITS}-bit noise margin), first on the "
-                f"tie-break (p99 ρ {b.p99_rho:.3g} vs {r.p99_rho:.3g}, worst {b.max_bits:.1f} vs "
-                f"{r.max_bits:.1f} bits); {b.cases} cases"
+    @property
+    def best_bits(self) -> float:
+        return min((s.p99_bits for s in self.answering), default=float("nan"))
+
+    @property
+    def most_accurate(self) -> list[str]:
+        """Every method within NOISE_BITS of the best p99 (a tie is a list)."""
+        return [s.method for s in self.answering if s.p99_bits - self.best_bits < NOISE_BITS]
+
+    @property
+    def use(self) -> list[str]:
+        """The cheapest method(s) within WITHIN_BITS of the best p99 (equal cost: a tie)."""
+        near = [
+            s
+            for s in self.answering
+            if s.p99_bits - self.best_bits <= WITHIN_BITS and np.isfinite(s.ops)
+        ]
+        if not near:
+            return self.most_accurate
+        cheapest = min(s.ops for s in near)
+        return [s.method for s in near if s.ops == cheapest]
+
+    @property
+    def pareto(self) -> list[str]:
+        """Methods not beaten on both p99 bits and cost by another (cost order)."""
+        pts = [s for s in self.answering if np.isfinite(s.ops)]
+        front = [
+            s
+            for s in pts
+            if not any(
+                (o.p99_bits <= s.p99_bits and o.ops <= s.ops)
+                and (o.p99_bits < s.p99_bits or o.ops < s.ops)
+                for o in pts
             )
+        ]
+        return [s.method for s in sorted(front, key=lambda s: (s.ops, s.method))]
+
+    @property
+    def no_solution(self) -> bool:
+        """No case of the regime has a real solution (every case judged by status)."""
+        return all(s.real_cases == 0 for s in self.scores)
+
+    @property
+    def nobody_answers(self) -> bool:
+        """No method can answer here: no case has a real solution, or every method lost
+        every case that has one."""
         return (
-            f"{b.method}: p99 {b.p99_bits:.1f} bits lost (worst {b.max_bits:.1f}), "
-            f"{self.margin_bits:.1f} bits better than {r.method} at p99; {b.cases} cases"
+            not self.answering
+            or self.no_solution
+            or all(s.no_answer == 1.0 for s in self.answering)
         )
 
+    @property
+    def rightly_flagged(self) -> list[str]:
+        """Methods whose status is never wrong outside the band (for status-only regimes)."""
+        return [s.method for s in self.scores if s.wrong_status == 0.0]
 
-def _cols(table: pa.Table | dict[str, npt.NDArray[Any]]) -> dict[str, npt.NDArray[Any]]:
-    if isinstance(table, dict):
-        return table
-    return {n: table.column(n).to_numpy(zero_copy_only=False) for n in table.column_names}
+    def score(self, method: str) -> Score:
+        return next(s for s in self.scores if s.method == method)
+
+    def sentence(self) -> str:
+        """The advice in words, every number from the scores."""
+        if not self.scores:
+            return "no data"
+        if not self.answering or (self.nobody_answers and not self.no_solution):
+            return "no method answers: every case is a total loss for every method"
+        if self.no_solution:
+            right = ", ".join(self.rightly_flagged) or "none"
+            return (
+                "no method answers: no case here has a solution; judged by status alone, "
+                f"{right} flag every case rightly; {self.scores[0].cases} cases"
+            )
+        acc = self.most_accurate
+        use = self.use
+        head = " or ".join(use) if len(use) > 1 else use[0]
+        b = self.score(use[0])
+        parts = [
+            f"use {head} ({b.p99_bits:.1f} bits lost at p99, {b.ops:.0f} operations per solve)"
+            if np.isfinite(b.ops)
+            else f"use {head} ({b.p99_bits:.1f} bits lost at p99; cost not counted)"
+        ]
+        if set(acc) != set(use):
+            a = self.score(acc[0])
+            tie = "any of " + ", ".join(acc) if len(acc) > 1 else acc[0]
+            parts.append(f"most accurate: {tie} ({a.p99_bits:.1f} bits at p99)")
+        elif len(acc) > 1:
+            parts.append("a tie on accuracy and cost")
+        if b.no_answer > 0:
+            parts.append(f"{100 * b.no_answer:.1f}% of its cases unanswered")
+        return "; ".join(parts) + f"; {b.cases} cases"
 
 
-def _score(
-    cols: Mapping[str, npt.NDArray[Any]],
+def _row_bits(cols: Mapping[str, npt.NDArray[np.generic]], sel: npt.NDArray[np.bool_], p: float):  # type: ignore[no-untyped-def]
+    bits = cols["bits_lost"][sel].astype(np.float64)
+    by_status = cols["truth_status"][sel] != 0
+    right = (cols["status"][sel] == cols["truth_status"][sel]) | cols["in_band"][sel]
+    return np.where(by_status, np.where(right, 0.0, p), bits), by_status, right
+
+
+def score(
+    cols: Mapping[str, npt.NDArray[np.generic]],
     sel: npt.NDArray[np.bool_],
     method: str,
     precision: str,
-    costs: Mapping[str, float] | None,
+    ops: float,
 ) -> Score:
-    bits = cols["bits_lost"][sel].astype(np.float64)
-    truth_answered = (
-        cols["truth_status"][sel] & int(Status.DEGENERATE_STATIONS | Status.INVALID_INPUT)
-    ) == 0
-    lost = ~np.isfinite(bits) & truth_answered
-    total = PRECISION_BITS.get(precision, 53.0)
-    # An error of S or more is a total loss, however many bits beyond it.
-    bits = np.minimum(np.where(lost, total, bits), total)
-    bits = bits[np.isfinite(bits)]
-    rho = cols["rho"][sel].astype(np.float64)
-    rho = np.where(lost, np.inf, rho)
-    rho = rho[~np.isnan(rho)]
+    """The :class:`Score` of ``method`` on the rows ``sel`` (one precision)."""
+    p = PRECISION_BITS.get(precision, 53.0)
+    bits, by_status, right = _row_bits(cols, sel, p)
+    real = ~by_status
+    lost = cols["lost"][sel]
     return Score(
         method,
         int(sel.sum()),
-        float(np.quantile(bits, 0.99)) if bits.size else float("nan"),
-        float(bits.max()) if bits.size else float("nan"),
-        float(np.quantile(rho, 0.99)) if rho.size else float("nan"),
-        float(lost.mean()) if lost.size else 0.0,
-        None if costs is None else costs.get(method),
+        quantile(bits, 0.99),
+        float(np.nanmax(bits)) if np.isfinite(bits).any() else float("nan"),
+        quantile(cols["rho"][sel][real], 0.99) if real.any() else float("nan"),
+        float(lost[real].mean()) if real.any() else 0.0,
+        float((~right[by_status]).mean()) if by_status.any() else 0.0,
+        ops,
+        int(real.sum()),
     )
 
 
-def rank(scores: Sequence[Score]) -> tuple[list[Score], bool, float]:
-    """Ranked scores, whether the first place is a tie on p99 bits lost, and the margin.
+def _ordered(scores: list[Score]) -> list[Score]:
+    def key(s: Score) -> tuple[float, float, str]:
+        bits = s.p99_bits if np.isfinite(s.p99_bits) else np.inf
+        return (round(bits, 6), s.ops if np.isfinite(s.ops) else np.inf, s.method)
 
-    Methods within ``NOISE_BITS`` of the best p99 bits lost form the leading
-    group; inside it the p99 stability ratio decides (in whole bits, so that ρ
-    noise does not), then the worst case, then cost. This separates the
-    evaluation's fault from the problem's where every method loses the same
-    bits to conditioning.
-    """
-    ordered = sorted(scores, key=lambda s: (s.p99_bits, s.max_bits))
-    if len(ordered) < 2:
-        return ordered, False, float("inf")
-    best = ordered[0].p99_bits
-    lead = [s for s in ordered if s.p99_bits - best < NOISE_BITS]
-    rest = [s for s in ordered if s.p99_bits - best >= NOISE_BITS]
-
-    def accuracy(s: Score) -> tuple[float, float]:
-        rho_bits = float(np.floor(np.log2(max(s.p99_rho, 1.0)))) if np.isfinite(s.p99_rho) else 1e9
-        return (rho_bits, float(np.round(s.max_bits)))
-
-    lead.sort(key=accuracy)
-    # Among the methods equal on accuracy, cost decides only beyond a factor 1.5
-    # (timing noise must not reorder them); otherwise registration order stays.
-    top = [x for x in lead if accuracy(x) == accuracy(lead[0])]
-    costs = [x.ns_per_solve for x in top if x.ns_per_solve]
-    if costs:
-        cheapest = min(costs)
-        top.sort(
-            key=lambda x: (
-                0 if not x.ns_per_solve or x.ns_per_solve <= 1.5 * cheapest else x.ns_per_solve
-            )
-        )
-    lead = top + [x for x in lead if x not in top]
-    ordered = lead + rest
-    return ordered, len(lead) > 1, ordered[1].p99_bits - ordered[0].p99_bits
+    return sorted(scores, key=key)
 
 
 def advise(
-    table: pa.Table | dict[str, npt.NDArray[Any]],
-    costs: Mapping[str, float] | None = None,
-    regimes: Mapping[str, Sequence[str]] | None = None,
+    table: pa.Table | Cols,
+    ops: Mapping[str, Mapping[str, float]] | None = None,
+    regimes: Mapping[str, str] | None = None,
 ) -> list[Advice]:
     """Advice per (precision, regime) present in the table, then per precision overall.
 
-    ``costs``: ns per solve by method (one dtype), used only to break ties.
-    ``regimes``: family groups (default :data:`REGIMES`; families not listed
-    form their own regime).
+    ``ops``: operations per solve by method and dtype (:func:`roundoff.cost.operation_counts`;
+    mixed uses float64's). ``regimes``: family → regime (a family file's ``regime``);
+    families not named form their own regime.
     """
-    cols = _cols(table)
-    groups = dict(REGIMES if regimes is None else regimes)
-    fams = list(dict.fromkeys(cols["family"].tolist()))
-    listed = {f for fs in groups.values() for f in fs}
-    for f in fams:
-        if f not in listed:
-            groups[f] = (f,)
+    cols = columns(table)
+    fam_regime = {f: (regimes or {}).get(f, f) for f in dict.fromkeys(cols["family"].tolist())}
+    regime_of = np.array([fam_regime[f] for f in cols["family"].tolist()], dtype=object)
     out: list[Advice] = []
     for precision in dict.fromkeys(cols["precision"].tolist()):
         psel = cols["precision"] == precision
-        methods = list(dict.fromkeys(cols["method"][psel].tolist()))
-        per_regime: list[list[Score]] = []
-        for regime, members in groups.items():
-            rsel = psel & np.isin(cols["family"], list(members))
-            if not rsel.any():
-                continue
+        methods = sorted(dict.fromkeys(cols["method"][psel].tolist()))
+        dtype = "float32" if precision == "float32" else "float64"
+        per_regime: list[Advice] = []
+        for regime in dict.fromkeys(regime_of[psel].tolist()):
+            rsel = psel & (regime_of == regime)
             scores = [
-                _score(cols, rsel & (cols["method"] == m), m, precision, costs) for m in methods
+                score(
+                    cols,
+                    rsel & (cols["method"] == m),
+                    m,
+                    precision,
+                    float((ops or {}).get(m, {}).get(dtype, np.nan)),
+                )
+                for m in methods
             ]
-            per_regime.append(scores)
-            ranking, tie, margin = rank(scores)
-            out.append(Advice(precision, regime, ranking, tie, margin))
+            per_regime.append(Advice(precision, str(regime), _ordered(scores)))
+        out += per_regime
         if len(per_regime) > 1:
-            # Overall: the method whose worst regime is best (minimax over regimes).
             overall = []
-            for i, m in enumerate(methods):
-                rs = [scores[i] for scores in per_regime]
+            for m in methods:
+                rs = [a.score(m) for a in per_regime]
+                answered = [r for r in rs if np.isfinite(r.p99_bits)]
                 overall.append(
                     Score(
                         m,
                         sum(r.cases for r in rs),
-                        max(r.p99_bits for r in rs),
-                        max(r.max_bits for r in rs),
-                        max(r.p99_rho for r in rs),
+                        max((r.p99_bits for r in answered), default=float("nan")),
+                        max((r.max_bits for r in answered), default=float("nan")),
+                        max((r.p99_rho for r in rs if np.isfinite(r.p99_rho)), default=np.nan),
                         max(r.no_answer for r in rs),
-                        rs[0].ns_per_solve,
+                        max(r.wrong_status for r in rs),
+                        rs[0].ops,
+                        sum(r.real_cases for r in rs),
                     )
                 )
-            ranking, tie, margin = rank(overall)
-            out.append(Advice(precision, "overall (worst regime)", ranking, tie, margin))
+            out.append(Advice(precision, "overall (worst regime)", _ordered(overall)))
     return out
 
 
-def advice_table(advice: Sequence[Advice]) -> str:
-    """Markdown: one row per (precision, regime): the recommendation and its evidence."""
-    lines = [
-        "| precision | regime | use | p99 bits lost | worst | p99 ρ | runner-up | margin (bits) "
-        "| cases | tie? |",
-        "|---|---|---|---:|---:|---:|---|---:|---:|---|",
-    ]
-    for a in advice:
-        b = a.ranking[0]
-        r = a.ranking[1].method if len(a.ranking) > 1 else "—"
-        lines.append(
-            f"| {a.precision} | {a.regime} | **{b.method}** | {b.p99_bits:.1f} | {b.max_bits:.1f} "
-            f"| {b.p99_rho:.3g} | {r} | {a.margin_bits:.1f} | {b.cases} "
-            f"| {'yes' if a.tie else 'no'} |"
+def mixed_advice(advice: Sequence[Advice]) -> str | None:
+    """Float32 data on float64 hardware: the mixed scheme's overall advice against
+    pure float32's, in one sentence (None if the table has no mixed rows)."""
+    by = {(a.precision, a.regime): a for a in advice}
+    key = "overall (worst regime)"
+    mixed, f32 = by.get(("mixed", key)), by.get(("float32", key))
+    if mixed is None or not mixed.answering:
+        return None
+    m = mixed.score(mixed.use[0])
+    text = (
+        f"Float32 data on float64 hardware (mixed): use {' or '.join(mixed.use)} — "
+        f"{m.p99_bits:.1f} float32 bits lost at p99 in its worst regime, "
+        f"{m.ops:.0f} float64 operations per solve"
+    )
+    if f32 is not None and f32.answering:
+        s = f32.score(f32.use[0])
+        text += (
+            f"; in float32 throughout the choice would be {' or '.join(f32.use)} "
+            f"({s.p99_bits:.1f} bits at p99, {s.ops:.0f} float32 operations)"
         )
-    return "\n".join(lines)
+    return text + "."

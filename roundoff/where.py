@@ -17,7 +17,7 @@ import numpy as np
 import numpy.typing as npt
 
 from roundoff.dtypes import unit_roundoff
-from roundoff.report import Cols, Figure, Table, _groups, _plt, _png, _q, fmt
+from roundoff.results import Cols, groups
 
 #: A case "loses" when it loses at least this many bits; only those are localized
 #: (below it, the shares are ratios of rounding noise).
@@ -123,9 +123,11 @@ def culprits(cols: Cols, min_cases: int = 20, min_fraction: float = 0.01) -> lis
     """One :class:`Culprit` per family × precision × evaluation with enough losing cases
     (at least ``min_cases`` and ``min_fraction`` of the group)."""
     out = []
-    for (family, precision, method), idx in _groups(cols, ["family", "precision", "method"]):
+    for (family, precision, method), idx in groups(cols, ["family", "precision", "method"]):
         bits = cols["bits_lost"][idx]
-        lose = idx[np.isfinite(bits) & (bits >= LOSS_BITS)]
+        # Only answered cases have an error to localize (a lost one has no answer at all).
+        answered = np.isfinite(cols["e_u"][idx].astype(np.float64))
+        lose = idx[answered & np.isfinite(bits) & (bits >= LOSS_BITS)]
         if lose.size < max(min_cases, min_fraction * idx.size):
             continue
         e_u = cols["e_u"][lose]
@@ -187,105 +189,3 @@ def find(found: Sequence[Culprit], family: str, precision: str, method: str) -> 
         if (c.family, c.precision, c.method) == (family, precision, method):
             return c
     return None
-
-
-def where_table(found: Sequence[Culprit], precision: str) -> Table:
-    """Per family × evaluation: the dominant intermediate and what fixing it recovers."""
-    rows = [
-        [
-            c.family,
-            c.method,
-            f"{c.cases} / {c.total}",
-            f"{c.median_bits:.1f}",
-            fmt(c.median_rho),
-            f"**{c.culprit_text()}**" if c.explained else c.culprit_text(),
-            f"{c.recovered:.1f}",
-            f"{c.share:.2f}",
-            "—" if not np.isfinite(c.cm_recovered) else f"{c.cm_recovered:.1f}",
-            c.diagnosis,
-        ]
-        for c in found
-        if c.precision == precision
-    ]
-    return Table(
-        [
-            "family",
-            "method",
-            f"cases losing ≥ {LOSS_BITS:g} bits",
-            "median bits lost",
-            "median ρ (compute units)",
-            "dominant (share of cases)",
-            "bits recovered fixing it",
-            "share of error removed",
-            "bits recovered, D3 D4 B1 B2 all exact",
-            "verdict",
-        ],
-        rows,
-    )
-
-
-#: (family, methods) drawn in the figure: one family per singularity.
-FIGURE_PANELS = (
-    ("near_plane", ("naive", "formula12", "kahan", "stable")),
-    ("needle", ("naive", "formula12", "kahan", "stable")),
-    ("foot_near_edge", ("naive", "formula12", "kahan", "stable")),
-)
-_DRAWN = ("D3", "D4", "B1", "B2", "foot", "height", "normal")
-
-
-def where_figure(cols: Cols, precision: str = "float64") -> Figure | None:
-    """Median bits lost by each intermediate (and the final answer) against the distance
-    to the singularity, for each family of :data:`FIGURE_PANELS`."""
-    panels = [
-        (f, m)
-        for f, ms in FIGURE_PANELS
-        for m in ms
-        if ((cols["family"] == f) & (cols["method"] == m) & (cols["precision"] == precision)).any()
-    ]
-    if not panels:
-        return None
-    plt = _plt()
-    fams = list(dict.fromkeys(f for f, _ in panels))
-    width = max(len(ms) for _, ms in FIGURE_PANELS)
-    fig, axes = plt.subplots(
-        len(fams), width, figsize=(3.3 * width, 3.1 * len(fams)), squeeze=False, sharey=True
-    )
-    fig.subplots_adjust(hspace=0.5)
-    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
-    for i, family in enumerate(fams):
-        methods = [m for f, m in panels if f == family]
-        for j in range(width):
-            ax = axes[i][j]
-            if j >= len(methods):
-                ax.set_visible(False)
-                continue
-            m = methods[j]
-            sel = (cols["family"] == family) & (cols["method"] == m)
-            sel &= cols["precision"] == precision
-            vals = cols["value"][sel]
-            xs = np.array(sorted({v for v in vals.tolist() if v > 0}))
-            for k, name in enumerate(_DRAWN):
-                y = cols[f"bits_{name}"][sel]
-                if not np.isfinite(y).any():
-                    continue
-                med = [_q(y[vals == v], 0.5) for v in xs]
-                ax.plot(xs, med, color=colours[k % len(colours)], lw=1.1, label=name)
-            final = [_q(cols["bits_lost"][sel][vals == v], 0.5) for v in xs]
-            ax.plot(xs, final, color="k", lw=2.2, label="answer")
-            ax.set_xscale("log")
-            ax.grid(True, alpha=0.3)
-            ax.set_title(f"{family} — {m}", fontsize=9)
-            if j == 0:
-                ax.set_ylabel(f"median bits lost ({precision})")
-            ax.set_xlabel(str(cols["parameter"][sel][0]), fontsize=8)
-    axes[0][0].legend(fontsize=7, ncol=2)
-    return Figure(
-        f"where_{precision}.png",
-        f"Bits lost by each named intermediate (D3, D4, B1, B2 relative to their own exact "
-        f"values; foot, height and height·normal relative to S) and by the answer (black), "
-        f"median over "
-        f"the cases of each sweep point, {precision}; a part whose line is hidden lies under "
-        f"the black one. An intermediate's own loss is not its blame: the table's 'bits "
-        f"recovered' is.",
-        _png(fig),
-    )

@@ -8,6 +8,7 @@ import pytest
 
 from roundoff import cases, metrics, truth
 from roundoff.solution import Solution
+from roundoff.status import Status
 from tests.test_truth import mp_formula12, mp_formula12_values
 
 ST = np.array([[0.0, 0, 0], [4, 0, 0], [0, 4, 0]])
@@ -28,9 +29,34 @@ def test_error_in_units_of_a_known_displacement():
     shifted = _solution(up + [3 * u * S, 0, 0], lo)  # 2 + 3·2⁻⁵¹ is a float
     assert metrics.error_in_units(shifted, ref, ST) == 3.0  # exact by construction
     assert metrics.error_in_units(_solution(up, lo), ref, ST) == 0.0
-    assert metrics.bits_lost(np.array([3.0, 0.5, np.nan])).tolist()[:2] == pytest.approx(
-        [np.log2(3.0), 0.0]
-    )
+    bits = metrics.bits_lost(np.array([3.0, 0.5, np.nan]))
+    assert bits[:2].tolist() == pytest.approx([np.log2(3.0), 0.0])
+    assert np.isnan(bits[2])  # no accuracy to report is not a perfect answer
+
+
+def test_bits_lost_are_capped_at_the_precision_and_no_answer_loses_all_of_them():
+    e_u = np.array([2.0**10, 2.0**70, np.inf, np.nan])
+    for dtype, p in (("float32", 24), ("float64", 53)):
+        bits = metrics.bits_lost(e_u, metrics.precision_bits(dtype))
+        assert bits[:3].tolist() == [10.0, p, p]
+        assert np.isnan(bits[3])
+
+
+def test_judge_makes_a_missing_answer_a_total_loss_and_status_cases_status_only():
+    st = np.array([ST, ST, [[0.0, 0, 0], [1, 0, 0], [2, 0, 0]]])
+    rg = np.array([RG, RG, [1.0, 1.0, 1.0]])
+    ref = truth.solve(st, rg)
+    up, lo = ref.rounded()
+    up, lo = up.copy(), lo.copy()
+    up[1] = np.nan
+    status = np.array([0, int(Status.OVERFLOW), int(Status.DEGENERATE_STATIONS)], np.uint8)
+    sol = Solution(up, lo, status, "x", np.dtype(np.float64), np.dtype(np.float64))
+    kappa = metrics.condition_number(st, rg, ref)
+    j = metrics.judge(sol, ref, st, kappa)
+    assert j.lost.tolist() == [False, True, False]
+    assert j.bits_lost[0] == 0.0 and j.bits_lost[1] == 53.0 and np.isnan(j.bits_lost[2])
+    assert np.isinf(j.e_u[1]) and np.isinf(j.rho[1])
+    assert j.by_status.tolist() == [False, False, True] and j.status_right[2]
 
 
 def test_bits_of_error_counts_floats_between():

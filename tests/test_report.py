@@ -1,21 +1,29 @@
-"""The report and the recommendation: sections, images, rules, user methods."""
+"""The report and the recommendation: one failure rule, verdicts that follow from the
+numbers, a reproducible cost-aware recommendation, a real web page."""
 
 from __future__ import annotations
+
+import re
+from html.parser import HTMLParser
+from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
 import pytest
 
-from roundoff import harness, method_names, recommend, report
+from roundoff import cases, cost, harness, method_names, recommend, report
 from roundoff.cli import main
+from roundoff.report.context import Context
+from roundoff.report.sections import claims
 
 PNG = b"\x89PNG\r\n\x1a\n"
+FAMILIES = cases.load_families()
 
 
 @pytest.fixture(scope="module")
 def small_table():
     return harness.run(
-        ["near_plane", "paper_fig4a", "generic"],
+        ["near_plane", "paper_fig4a", "generic", "collinear"],
         None,
         list(harness.PRECISIONS),
         instances=9,
@@ -23,46 +31,79 @@ def small_table():
     )
 
 
-def test_report_has_every_section_and_valid_images(small_table):
-    costs = {m: {"float32": 10.0, "float64": 20.0} for m in method_names(expensive=False)}
+@pytest.fixture(scope="module")
+def ops():
+    return cost.operation_counts(method_names(expensive=False))
+
+
+def test_report_has_every_section_and_valid_images(small_table, ops):
+    timings = {m: {"float32": 10.0, "float64": 20.0} for m in method_names(expensive=False)}
     found = [
         {
             "method": "naive",
             "precision": "float32",
-            "bits_lost": 14.2,
+            "bits_lost": 70.3,  # recorded uncapped by an older version: shown capped
+            "replayed": 12.0,
             "stations": "0x1p0",
             "ranges": "0x1p0",
             "file": "cases/found/naive-float32.toml",
         }
     ]
-    sections = report.build(small_table, {}, "test", costs=costs, found=found)
+    sections = report.build(small_table, FAMILIES, "test", ops=ops, timings=timings, found=found)
     titles = [s.title for s in sections]
     for needed in (
         "Recommendation",
         "The paper's claims, measured",
-        "Cost",
         "Summary by family",
         "Family `near_plane`",
         "Family `paper_fig4a`",
+        "Family `generic`",
         "Worst cases found by fuzzing",
     ):
         assert needed in titles
+    assert any(t.startswith("Cost") for t in titles)
     figs = [b for s in sections for b in s.blocks if isinstance(b, report.Figure)]
     names = {f.name for f in figs}
-    assert {"near_plane.png", "paper_fig4a_heatmap.png"} <= names
+    assert {"near_plane.png", "paper_fig4a_heatmap.png", "cost_accuracy.png"} <= names
     assert all(f.png.startswith(PNG) and len(f.png) > 5000 for f in figs)
     md = report.to_markdown(sections)
     page = report.to_html(sections)
     assert "](figures/near_plane.png)" in md
     assert page.count("data:image/png;base64,") == len(figs)
     assert "Measured verdict" in md and "Measured verdict" in page
+    # Every family section says what its inputs span, single-point families included.
+    generic = next(s for s in sections if s.title == "Family `generic`")
+    assert any(isinstance(b, str) and b.startswith("Inputs:") for b in generic.blocks)
+    assert any(isinstance(b, report.Table) for b in generic.blocks)
+    # The fuzzing table caps what an older version recorded beyond the precision.
+    fuzz = next(s for s in sections if s.title == "Worst cases found by fuzzing")
+    row = next(b for b in fuzz.blocks if isinstance(b, report.Table)).rows[0]
+    assert row[2] == "24" and row[3] == "12"
 
 
-def _synthetic(bits: dict[str, float], rho: dict[str, float], n: int = 200) -> pa.Table:
+def test_no_table_shows_fewer_bits_than_the_precision_for_a_lost_case(small_table):
+    cols = report.columns(small_table)
+    lost = cols["lost"]
+    assert lost.any()  # collinear-free near_plane in float32 loses some answers
+    p = np.where(cols["dtype"] == "float32", 24.0, 53.0)
+    np.testing.assert_array_equal(cols["bits_lost"][lost], p[lost])
+    assert np.all(np.isinf(cols["rho"][lost])) and np.all(np.isinf(cols["e_u"][lost]))
+    # Bits lost never exceed the precision, and status-judged rows carry none.
+    assert np.nanmax(cols["bits_lost"] - p) <= 0
+    assert np.isnan(cols["bits_lost"][cols["truth_status"] != 0]).all()
+
+
+def _synthetic(
+    bits: dict[str, float], lost: dict[str, float] | None = None, n: int = 200
+) -> pa.Table:
     rng = np.random.default_rng(0)
-    cols = {f.name: [] for f in harness.SCHEMA}
+    cols: dict[str, list] = {f.name: [] for f in harness.SCHEMA}
     for m, b in bits.items():
-        x = b + 0.05 * rng.normal(size=n)
+        x = np.minimum(b + 0.05 * rng.normal(size=n), 53.0)
+        k = int(n * (lost or {}).get(m, 0.0))
+        gone = np.zeros(n, dtype=bool)
+        gone[:k] = True
+        x = np.where(gone, 53.0, x)
         cols["family"] += ["generic"] * n
         cols["parameter"] += ["none"] * n
         cols["value"] += [0.0] * n
@@ -72,40 +113,163 @@ def _synthetic(bits: dict[str, float], rho: dict[str, float], n: int = 200) -> p
         cols["precision"] += ["float64"] * n
         cols["dtype"] += ["float64"] * n
         cols["compute_dtype"] += ["float64"] * n
-        cols["e_u"] += list(2.0**x)
+        cols["e_u"] += list(np.where(gone, np.inf, 2.0**x))
         cols["bits_lost"] += list(x)
         cols["bits_of_error"] += list(x)
         cols["kappa"] += [1.0] * n
-        cols["rho"] += [rho[m]] * n
-        cols["status"] += [0] * n
+        cols["rho"] += list(np.where(gone, np.inf, 1.0))
+        cols["status"] += list(np.where(gone, 8, 0))
         cols["truth_status"] += [0] * n
+        cols["lost"] += list(gone)
+        cols["in_band"] += [False] * n
     return harness.to_table({k: np.array(v) for k, v in cols.items()})
 
 
-def test_recommendation_follows_the_table():
-    t = _synthetic({"a": 9.0, "b": 3.0, "c": 6.0}, {"a": 1, "b": 1, "c": 1})
-    adv = recommend.advise(t)
-    assert adv[0].best == "b" and not adv[0].tie
-    assert [s.method for s in adv[0].ranking] == ["b", "c", "a"]
-    assert adv[0].margin_bits == pytest.approx(3.0, abs=0.3)
+OPS = {"a": {"float64": 100.0}, "b": {"float64": 400.0}, "c": {"float64": 50.0}}
 
 
-def test_recommendation_says_when_two_tie_within_noise():
-    t = _synthetic({"a": 5.0, "b": 5.1, "c": 9.0}, {"a": 40.0, "b": 1.0, "c": 1.0})
-    adv = recommend.advise(t)[0]
-    assert adv.tie
-    assert adv.best == "b"  # tied on bits; ρ breaks the tie
-    assert "tied with a" in adv.sentence()
+def test_recommendation_ranks_by_bits_and_picks_the_cheapest_within_one_bit():
+    t = _synthetic({"a": 3.6, "b": 3.0, "c": 9.0})
+    adv = recommend.advise(t, OPS)[0]
+    assert adv.most_accurate == ["b"]
+    assert adv.use == ["a"]  # 0.6 bit worse than b at p99, four times cheaper
+    assert adv.pareto == ["c", "a", "b"]
+    assert "most accurate: b" in adv.sentence()
 
 
-def test_lost_answers_count_as_total_loss():
-    t = _synthetic({"a": 2.0, "b": 3.0}, {"a": 1, "b": 1})
-    cols = {n: t.column(n).to_numpy(zero_copy_only=False).copy() for n in t.column_names}
-    a = cols["method"] == "a"
-    cols["bits_lost"][np.flatnonzero(a)[:10]] = np.nan  # 5% of a's cases without an answer
-    adv = recommend.advise(harness.to_table(cols))[0]
-    assert adv.best == "b"
-    assert adv.ranking[1].no_answer == pytest.approx(0.05)
+def test_ties_are_reported_as_ties_and_never_decided_by_order():
+    t = _synthetic({"a": 5.0, "b": 5.1, "c": 9.0})
+    same_cost = {m: {"float64": 100.0} for m in "abc"}
+    adv = recommend.advise(t, same_cost)[0]
+    assert set(adv.most_accurate) == {"a", "b"} and set(adv.use) == {"a", "b"}
+    assert "a or b" in adv.sentence() or "b or a" in adv.sentence()
+    # The same table with its rows in another order gives the same advice.
+    cols = report.columns(t)
+    order = np.argsort(cols["method"])[::-1]
+    shuffled = harness.to_table({k: v[order] for k, v in cols.items()})
+    again = recommend.advise(shuffled, same_cost)[0]
+    assert again.most_accurate == adv.most_accurate and again.use == adv.use
+
+
+def test_lost_answers_count_as_total_loss_in_the_recommendation():
+    t = _synthetic({"a": 2.0, "b": 3.0}, lost={"a": 0.05})
+    adv = recommend.advise(t, OPS)[0]
+    assert adv.most_accurate == ["b"]
+    assert adv.score("a").p99_bits == pytest.approx(53.0)
+    assert adv.score("a").no_answer == pytest.approx(0.05)
+
+
+def test_recommend_says_no_method_answers_on_collinear_stations(capsys):
+    args = ["recommend", "--stations", "0,0,0,1,0,0,2,0,0", "--samples", "50"]
+    assert main(args) == 0
+    out = capsys.readouterr().out
+    assert "no method answers" in out
+    assert "advice: use" not in out
+
+
+def _claims_ctx(bits: dict[str, float]) -> Context:
+    t = _synthetic(bits)
+    cols = report.columns(t)
+    cols["family"] = np.full(cols["family"].size, "needle", dtype=object)
+    return Context(cols, FAMILIES, figures=False)
+
+
+def test_kahan_verdict_is_both_fail_when_both_sides_lose_every_bit():
+    ctx = _claims_ctx({"kahan": 52.9, "naive": 53.0, "formula12": 53.0})
+    _, table = claims.kahan_claim(ctx)
+    assert table.rows and table.rows[0][8] == "both fail"
+    ctx = _claims_ctx({"kahan": 20.0, "naive": 30.0, "formula12": 31.0})
+    _, table = claims.kahan_claim(ctx)
+    assert table.rows[0][8].startswith("holds")
+
+
+class _Page(HTMLParser):
+    def __init__(self) -> None:
+        super().__init__()
+        self.ids: set[str] = set()
+        self.links: list[str] = []
+        self.stack: list[str] = []
+        self.tables_outside_scroll = 0
+        self.errors: list[str] = []
+
+    def handle_starttag(self, tag, attrs):
+        a = dict(attrs)
+        if "id" in a:
+            self.ids.add(a["id"])
+        if tag == "a" and a.get("href", "").startswith("#"):
+            self.links.append(a["href"][1:])
+        if tag == "table" and not any(t.startswith("div.scroll") for t in self.stack):
+            self.tables_outside_scroll += 1
+        if tag not in ("meta", "img", "br"):
+            self.stack.append(f"{tag}.{a.get('class', '')}" if tag == "div" else tag)
+
+    def handle_endtag(self, tag):
+        if not self.stack or self.stack[-1].split(".")[0] != tag:
+            self.errors.append(f"unbalanced </{tag}> after {self.stack[-3:]}")
+            return
+        self.stack.pop()
+
+
+def _check_page(text: str) -> _Page:
+    page = _Page()
+    page.feed(text)
+    assert not page.errors, page.errors[:3]
+    assert not page.stack
+    assert page.links and set(page.links) <= page.ids
+    assert page.tables_outside_scroll == 0
+    return page
+
+
+def test_html_page_has_a_working_table_of_contents_and_scrolling_tables(small_table):
+    sections = report.build(small_table, FAMILIES, "test", figures=False)
+    page = _check_page(report.to_html(sections, {"commit": "abc123", "seeds": "generic 1001"}))
+    assert "recommendation" in page.ids and "summary-by-family" in page.ids
+    html = report.to_html(sections, {"commit": "abc123"})
+    assert "<nav>" in html and "text-align:left" in html and "abc123" in html
+    assert "Reproduce:" in html
+    assert "<i>Where the bits go</i>" not in html or "*Where" not in html
+
+
+def _report(tmp_path: Path, name: str) -> Path:
+    out = tmp_path / name
+    args = [
+        "report",
+        "--quick",
+        "--instances",
+        "6",
+        "--family",
+        "generic",
+        "--family",
+        "needle",
+        "--family",
+        "collinear",
+        "--workers",
+        "1",
+        "--slow-instances",
+        "0",
+        "--found",
+        str(tmp_path / "no-found"),
+        "--out",
+        str(out),
+        "--run-dir",
+        str(tmp_path / "run"),
+    ]
+    assert main(args) == 0
+    return out
+
+
+def _without_cost(md: str) -> str:
+    return re.sub(r"\n## Cost.*?(?=\n## |\Z)", "\n", md, flags=re.S)
+
+
+def test_two_report_runs_agree_outside_the_cost_section(tmp_path, capsys):
+    a = (_report(tmp_path, "a") / "README.md").read_text()
+    b = (_report(tmp_path, "b") / "README.md").read_text()
+    assert "## Cost" in a
+    assert _without_cost(a) == _without_cost(b)
+    html = (tmp_path / "a" / "index.html").read_text()
+    _check_page(html)
+    capsys.readouterr()
 
 
 def test_user_method_appears_in_sweep_report_and_recommendation(tmp_path, capsys):
@@ -123,6 +287,8 @@ def test_user_method_appears_in_sweep_report_and_recommendation(tmp_path, capsys
         "near_plane",
         "--workers",
         "1",
+        "--slow-instances",
+        "0",
         "--out",
         str(tmp_path / "rep"),
         "--run-dir",
@@ -157,8 +323,6 @@ def test_user_method_appears_in_sweep_report_and_recommendation(tmp_path, capsys
 
 
 def test_default_method_is_the_committed_reports_general_recommendation():
-    from pathlib import Path
-
     import roundoff
 
     text = (Path(__file__).resolve().parent.parent / "reports" / "README.md").read_text()
@@ -167,5 +331,19 @@ def test_default_method_is_the_committed_reports_general_recommendation():
         for line in text.splitlines()
         if line.startswith("| float64 | overall (worst regime) |")
     )
-    recommended = row.split("|")[3].strip().strip("*")
-    assert roundoff.DEFAULT_METHOD == recommended
+    use = row.split("|")[5].strip().strip("*")
+    assert roundoff.DEFAULT_METHOD in use.split(" or ")
+
+
+def test_page_in_a_real_browser_fits_1400px_and_its_contents_links_resolve(small_table, tmp_path):
+    from tests.browser import probe_page
+
+    sections = report.build(small_table, FAMILIES, "test")
+    html = report.to_html(sections, {"commit": "abc123"})
+    found, shot = probe_page(html, tmp_path)
+    assert found["viewport"] == 1400
+    assert found["page_width"] <= 1400, found
+    assert found["wide_tables"] == [] and found["broken_links"] == []
+    assert found["links"] >= 5 and found["paragraph_align"] in ("left", "start")
+    assert found["figures"] >= 3 and found["images_loaded"]
+    assert shot.exists() and shot.read_bytes().startswith(PNG) and shot.stat().st_size > 20000

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from roundoff import harness, report, where
+from roundoff import cases, harness, report, where
 
 PNG = b"\x89PNG\r\n\x1a\n"
 
@@ -60,7 +60,8 @@ def test_a_backward_stable_evaluation_has_no_culprit_on_needles(localized):
 
 def test_report_gains_the_section_and_cites_it_in_the_claims(localized):
     table, found = localized
-    sections = report.build(table, {}, "test")
+    # The figure's panels are the families whose files give them the "where_figure" role.
+    sections = report.build(table, cases.load_families(), "test")
     titles = [s.title for s in sections]
     assert "Where the bits go" in titles
     sec = sections[titles.index("Where the bits go")]

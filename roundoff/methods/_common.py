@@ -22,8 +22,9 @@ def split(
     stations: FloatArray, ranges: FloatArray
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
     """p1, p2, p3 as (3, N) arrays and the ranges as (3, N), from (N, 3, 3) and (N, 3)."""
-    P = np.ascontiguousarray(np.moveaxis(stations, 0, -1))  # (3 stations, 3 coords, N)
-    R = np.ascontiguousarray(ranges.T)
+    # .copy() (C order) rather than ascontiguousarray: it keeps array subclasses (roundoff.cost).
+    P = np.moveaxis(stations, 0, -1).copy()  # (3 stations, 3 coords, N)
+    R = ranges.T.copy()
     return P[0], P[1], P[2], R
 
 

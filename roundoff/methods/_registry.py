@@ -138,7 +138,7 @@ def register_callable(spec: str) -> Method:
     def evaluate(stations: FloatArray, ranges: FloatArray) -> MethodOutput:
         upper, lower, status = func(stations, ranges)
         n = stations.shape[0]
-        upper, lower = np.asarray(upper), np.asarray(lower)
+        upper, lower = np.asanyarray(upper), np.asanyarray(lower)
         if upper.shape != (n, 3) or lower.shape != (n, 3):
             raise ValueError(
                 f"method {spec!r} returned branches of shape {upper.shape}, {lower.shape}; "

@@ -169,7 +169,7 @@ def _solve_fixed(k: ManolakisConstants, ranges: FloatArray) -> MethodOutput:
         # Cache-sized chunks, entry by entry over contiguous columns.
         for start in range(0, n, _CHUNK):
             sl = slice(start, start + _CHUNK)
-            r = np.ascontiguousarray(ranges[sl].T)
+            r = ranges[sl].T.copy()
             s = r * r
             Qs = [Q[i, 0] * s[0] + Q[i, 1] * s[1] + Q[i, 2] * s[2] for i in range(3)]
             q = (
@@ -217,7 +217,7 @@ def evaluate(stations: FloatArray, ranges: FloatArray) -> MethodOutput:
     """Both branches for stations (N, 3, 3) and ranges (N, 3), in their dtype."""
     k = _constants(stations)
     status = _station_status(k, new_status((stations.shape[0],)))
-    r = np.ascontiguousarray(ranges.T)
+    r = ranges.T.copy()
     s = r * r
     A, Q, g = k["A"], k["Q"], k["g"]
     # p = A s + b ± sqrt(sᵀ Q s + gᵀ s + c) n̂, entry by entry.

@@ -1,0 +1,120 @@
+"""A deterministic cost per solve: floating-point operations counted, not timed.
+
+Timings vary from run to run and from machine to machine; a recommendation that
+depended on them would not be reproducible (DESIGN §7). So the decisions use
+the number of elementwise numpy operations an evaluation performs per case —
+every application of a ufunc to one element (+, -, ×, /, sqrt, comparisons,
+abs, frexp, ...), counted by running the method on an array type that tallies
+them, on a fixed seeded batch of well-shaped cases. Data movement (stack,
+where, take) is not counted; ``numpy.linalg.det`` of an n × n matrix counts
+the 2n³/3 operations of its LU factorization. An evaluation whose arrays leave
+the counting type (a compiled user solver, scipy) is "not counted" (NaN).
+
+Pure computation: no I/O.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from roundoff.methods import get_method
+
+#: Cases of the counting batch (branch-free evaluations count the same per case for any).
+COUNT_CASES = 64
+
+
+class _Tally:
+    def __init__(self) -> None:
+        self.ops = 0.0
+        self.escaped = False
+
+
+_current: list[_Tally] = []
+
+
+class CountingArray(np.ndarray):
+    """An ndarray that adds the elements of every ufunc it takes part in to the tally."""
+
+    def __array_ufunc__(self, ufunc: Any, method: str, *inputs: Any, **kwargs: Any) -> Any:
+        args = [np.asarray(x) if isinstance(x, CountingArray) else x for x in inputs]
+        if "out" in kwargs:
+            kwargs["out"] = tuple(
+                np.asarray(o) if isinstance(o, CountingArray) else o for o in kwargs["out"]
+            )
+        out = getattr(ufunc, method)(*args, **kwargs)
+        if _current:
+            if method == "__call__":
+                first = out[0] if isinstance(out, tuple) else out
+                _current[-1].ops += float(np.size(first)) * max(ufunc.nout, 1)
+            elif method in ("reduce", "accumulate"):
+                _current[-1].ops += float(np.size(args[0]))
+        return _wrap(out)
+
+    def __array_function__(self, func: Any, types: Any, args: Any, kwargs: Any) -> Any:
+        out = super().__array_function__(func, tuple(np.ndarray for _ in types), args, kwargs)
+        return _wrap(out)
+
+
+def _wrap(x: Any) -> Any:
+    if isinstance(x, tuple):
+        return tuple(_wrap(v) for v in x)
+    if isinstance(x, list):
+        return [_wrap(v) for v in x]
+    if isinstance(x, np.ndarray) and not isinstance(x, CountingArray) and x.dtype.kind == "f":
+        return x.view(CountingArray)
+    return x
+
+
+def counting_batch(dtype: Any, n: int = COUNT_CASES, seed: int = 0) -> tuple[Any, Any]:
+    """The fixed batch the counts are taken on: stations (n, 3, 3), ranges (n, 3)."""
+    rng = np.random.default_rng(seed)
+    st = np.zeros((n, 3, 3))
+    st[:, 1, 0] = rng.uniform(0.8, 1.2, n)
+    st[:, 2, :2] = rng.uniform(0.2, 0.8, (n, 2))
+    pt = rng.uniform(0.0, 1.0, (n, 3)) + [0, 0, 0.5]
+    rg = np.linalg.norm(st - pt[:, None, :], axis=2)
+    return st.astype(dtype), rg.astype(dtype)
+
+
+def operation_count(method: str, dtype: Any = "float64") -> float:
+    """Elementwise floating-point operations per solve of ``method`` in ``dtype``
+    (NaN where the method's arithmetic escapes the counting array)."""
+    m = get_method(method)
+    st, rg = counting_batch(dtype)
+    tally = _Tally()
+    _current.append(tally)
+    det = np.linalg.det
+
+    def counted_det(a: Any) -> Any:
+        # LU of each n × n matrix: 2n³/3 operations (numpy's det is one gufunc call).
+        arr = np.asarray(a)
+        n = arr.shape[-1]
+        tally.ops += float(arr.size // (n * n)) * 2.0 * n**3 / 3.0
+        return _wrap(det(arr))
+
+    np.linalg.det = counted_det
+    try:
+        with np.errstate(all="ignore"):
+            out = m.evaluate(st.view(CountingArray), rg.view(CountingArray))
+    finally:
+        np.linalg.det = det
+        _current.pop()
+    upper = out[0]
+    if not isinstance(upper, CountingArray) or tally.ops == 0:
+        return float("nan")
+    return tally.ops / st.shape[0]
+
+
+def operation_counts(
+    methods: list[str], dtypes: tuple[str, ...] = ("float32", "float64")
+) -> dict[str, dict[str, float]]:
+    """:func:`operation_count` for each method and dtype."""
+    return {m: {d: operation_count(m, d) for d in dtypes} for m in methods}
+
+
+def as_array(counts: dict[str, dict[str, float]], dtype: str) -> npt.NDArray[np.float64]:
+    """The counts of one dtype in the methods' order."""
+    return np.array([c[dtype] for c in counts.values()], dtype=np.float64)

@@ -1,0 +1,97 @@
+"""The accuracy report: sections built from a results table, rendered as Markdown and as
+one static HTML page (pure: returns text and PNG bytes; the CLI writes the files).
+
+The parts: :mod:`roundoff.results` (reading the table), :mod:`.blocks` (Table, Figure,
+Section), :mod:`.render` (Markdown, HTML), :mod:`.figures`, and one module per section in
+:mod:`.sections`. :data:`SECTIONS` is the report: a new section is one function and one
+entry there. Every number comes from the table (or the costs and fuzzing results the CLI
+passes in); verdicts follow stated rules, never typed in.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+
+from roundoff.report.blocks import Figure, Section, Table
+from roundoff.report.context import Context
+from roundoff.report.figures import plt_module as _plt
+from roundoff.report.figures import png as _png
+from roundoff.report.render import to_html, to_markdown
+from roundoff.report.sections import (
+    claims,
+    costs,
+    families,
+    fuzzing,
+    intro,
+    recommendation,
+    summary,
+    where_bits,
+)
+from roundoff.report.sections.summary import summary_table
+from roundoff.results import columns, fmt
+
+SectionBuilder = Callable[[Context], list[Section]]
+
+#: The report, in order; the Cost section is the only one whose numbers vary by machine.
+SECTIONS: list[SectionBuilder] = [
+    intro.build,
+    recommendation.build,
+    claims.build,
+    where_bits.build,
+    summary.build,
+    families.build,
+    costs.build,
+    fuzzing.build,
+]
+
+
+def build(
+    table: pa.Table | Mapping[str, Any],
+    families: Mapping[str, Any] | None = None,
+    command: str = "roundoff report",
+    *,
+    ops: Mapping[str, Mapping[str, float]] | None = None,
+    timings: Mapping[str, Mapping[str, float]] | None = None,
+    found: Sequence[Mapping[str, Any]] = (),
+    meta: Mapping[str, str] | None = None,
+    figures: bool = True,
+) -> list[Section]:
+    """All sections of the report (see :class:`Context` for the arguments)."""
+    ctx = Context(
+        columns(table),
+        families or {},
+        command,
+        ops or {},
+        timings,
+        found,
+        meta or {},
+        figures,
+    )
+    out: list[Section] = []
+    # Log axes over values up to 2^53 and inf (no answer) overflow inside matplotlib's
+    # transforms by design; the figures draw them in the top band.
+    with np.errstate(all="ignore"):
+        for builder in SECTIONS:
+            out += builder(ctx)
+    return out
+
+
+__all__ = [
+    "SECTIONS",
+    "Context",
+    "Figure",
+    "Section",
+    "Table",
+    "_plt",
+    "_png",
+    "build",
+    "columns",
+    "fmt",
+    "summary_table",
+    "to_html",
+    "to_markdown",
+]

@@ -1,0 +1,101 @@
+"""What every section builder reads: the results, the families, the costs, the culprits."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import Any
+
+import numpy as np
+
+from roundoff import recommend, where
+from roundoff.results import Cols, groups, quantile
+
+#: The report's commands, for the "Reproduce" lines.
+REPORT_COMMAND = "roundoff report"
+
+
+@dataclass
+class Context:
+    """Inputs of a report build.
+
+    cols: the results table's columns (:func:`roundoff.results.columns`);
+    families: the :class:`roundoff.cases.Family` objects by name (regime, roles,
+    description, sweep); command: how the report was made; ops: operations per
+    solve by method and dtype (deterministic); timings: ns per solve measured on
+    this machine (information only: shown in the Cost section, never decisive);
+    found: fuzzing results (method, precision, recorded and replayed bits, case,
+    file); meta: version, commit, seeds, counts for the header; figures: draw them.
+    """
+
+    cols: Cols
+    families: Mapping[str, Any]
+    command: str = REPORT_COMMAND
+    ops: Mapping[str, Mapping[str, float]] = field(default_factory=dict)
+    timings: Mapping[str, Mapping[str, float]] | None = None
+    found: Sequence[Mapping[str, Any]] = ()
+    meta: Mapping[str, str] = field(default_factory=dict)
+    figures: bool = True
+
+    @cached_property
+    def family_names(self) -> list[str]:
+        return list(dict.fromkeys(self.cols["family"].tolist()))
+
+    def regime(self, family: str) -> str:
+        fam = self.families.get(family)
+        regime = getattr(fam, "regime", None) if fam is not None else None
+        return str(regime) if regime else family
+
+    def with_role(self, role: str) -> list[str]:
+        """The measured families whose file gives them ``role``."""
+        return [
+            f
+            for f in self.family_names
+            if f in self.families and role in getattr(self.families[f], "roles", ())
+        ]
+
+    @cached_property
+    def advice(self) -> list[recommend.Advice]:
+        return recommend.advise(self.cols, self.ops, {f: self.regime(f) for f in self.family_names})
+
+    @cached_property
+    def culprits(self) -> list[where.Culprit]:
+        return where.culprits(self.cols) if where.localized(self.cols) else []
+
+    def group_rows(self, keys: Sequence[str], sel: Any = None) -> list[tuple[tuple[Any, ...], Any]]:
+        return groups(self.cols, keys, sel)
+
+    def p99_bits(self, family: str, precision: str, method: str) -> float:
+        sel = (
+            (self.cols["family"] == family)
+            & (self.cols["precision"] == precision)
+            & (self.cols["method"] == method)
+        )
+        return quantile(self.cols["bits_lost"][sel], 0.99) if sel.any() else float("nan")
+
+    def p99_rho(self, family: str, precision: str, method: str) -> float:
+        """p99 ρ over the cases away from a status boundary (lost ones count as inf)."""
+        c = self.cols
+        sel = (c["family"] == family) & (c["precision"] == precision) & (c["method"] == method)
+        sel &= (c["truth_status"] == 0) & ~c["in_band"]
+        return quantile(c["rho"][sel], 0.99) if sel.any() else float("nan")
+
+    def lost_share(self, family: str, precision: str, method: str) -> float:
+        c = self.cols
+        sel = (c["family"] == family) & (c["precision"] == precision) & (c["method"] == method)
+        sel &= c["truth_status"] == 0
+        return float(c["lost"][sel].mean()) if sel.any() else float("nan")
+
+
+def total_cases(cols: Cols) -> int:
+    """Distinct (family, data dtype, case id) in the table."""
+    keys = set(
+        zip(cols["family"].tolist(), cols["dtype"].tolist(), cols["case_id"].tolist(), strict=True)
+    )
+    return len(keys)
+
+
+def pct(x: float) -> str:
+    """A share as a percentage with one decimal ("—" for NaN)."""
+    return "—" if not np.isfinite(x) else f"{100 * x:.1f}%"

@@ -1,0 +1,152 @@
+"""Markdown and HTML renderings of a list of sections (pure: returns text)."""
+
+from __future__ import annotations
+
+import base64
+import html
+import re
+from collections.abc import Mapping, Sequence
+
+from roundoff.report.blocks import Figure, Section, Table
+
+
+def _unique_anchors(sections: Sequence[Section]) -> list[str]:
+    seen: dict[str, int] = {}
+    out = []
+    for s in sections:
+        a = s.anchor
+        seen[a] = seen.get(a, 0) + 1
+        out.append(a if seen[a] == 1 else f"{a}-{seen[a]}")
+    return out
+
+
+def to_markdown(sections: Sequence[Section], figure_dir: str = "figures") -> str:
+    """The report as Markdown (figures referenced as files in ``figure_dir``)."""
+    out: list[str] = []
+    anchors = _unique_anchors(sections)
+    for i, sec in enumerate(sections):
+        out += ["#" * sec.level + " " + sec.title, ""]
+        if i == 0 and len(sections) > 1:
+            out += ["Contents:", ""]
+            for s, a in zip(sections[1:], anchors[1:], strict=True):
+                out.append("  " * (s.level - 2) + f"- [{s.title.replace('`', '')}](#{a})")
+            out.append("")
+        for b in sec.blocks:
+            if isinstance(b, Table):
+                out.append("| " + " | ".join(b.header) + " |")
+                out.append("|" + "---|" * len(b.header))
+                out += ["| " + " | ".join(r) + " |" for r in b.rows]
+                if b.command:
+                    out += ["", f"Reproduce: `{b.command}`"]
+            elif isinstance(b, Figure):
+                out.append(f"![{b.caption}]({figure_dir}/{b.name})")
+                out += ["", f"*{b.caption}*"]
+                if b.command:
+                    out += ["", f"Reproduce: `{b.command}`"]
+            else:
+                out.append(b)
+            out.append("")
+    return "\n".join(out)
+
+
+def inline(text: str) -> str:
+    """HTML of a line of the Markdown subset the blocks use: `code`, **bold**, *italic*."""
+    t = html.escape(text)
+    parts = t.split("`")
+    t = "".join(f"<code>{p}</code>" if i % 2 else _emph(p) for i, p in enumerate(parts))
+    return t
+
+
+_BOLD = re.compile(r"\*\*(?=\S)(.+?)(?<=\S)\*\*")
+# A single star opens emphasis only at a word's start and closes at a word's end, so the
+# star of p* (the exact solution) or of a product stays a star.
+_ITALIC = re.compile(r"(?<![\w*])\*(?=[^\s*])(.+?)(?<=[^\s*])\*(?![\w*])")
+
+
+def _emph(t: str) -> str:
+    return _ITALIC.sub(r"<i>\1</i>", _BOLD.sub(r"<b>\1</b>", t))
+
+
+_STYLE = (
+    "body{font-family:system-ui,sans-serif;max-width:1320px;margin:auto;padding:1em 2em;"
+    "line-height:1.45;text-align:left;color:#222}"
+    "header{border-bottom:1px solid #ccc;margin-bottom:1em}"
+    "header dl{display:grid;grid-template-columns:max-content auto;gap:0 1em;font-size:13px}"
+    "nav{background:#f6f6f6;padding:0.5em 1em;border-radius:4px;font-size:14px}"
+    "nav ul{margin:0.2em 0;padding-left:1.2em}"
+    ".scroll{max-width:100%;overflow-x:auto;margin:0.5em 0}"
+    "table{border-collapse:collapse;font-size:12px}"
+    "td,th{border:1px solid #ccc;padding:2px 6px;text-align:left;white-space:nowrap}"
+    "th{background:#eee;position:sticky;top:0}"
+    "figure{margin:1em 0}img{max-width:100%;height:auto}"
+    "figcaption{font-size:13px;color:#444}"
+    ".repro{font-size:12px;color:#555}code{font-size:12px}"
+)
+
+
+def to_html(sections: Sequence[Section], meta: Mapping[str, str] | None = None) -> str:
+    """The report as one self-contained static HTML page: a header with ``meta``, a
+    table of contents, sections with anchors, scrollable tables, captioned figures
+    (embedded as data URIs) and the command that reproduces each table and figure."""
+    anchors = _unique_anchors(sections)
+    body: list[str] = []
+    if sections:
+        body.append(f"<header><h1 id='{anchors[0]}'>{inline(sections[0].title)}</h1>")
+        if meta:
+            rows = "".join(
+                f"<dt>{html.escape(k)}</dt><dd>{inline(v)}</dd>" for k, v in meta.items()
+            )
+            body.append(f"<dl>{rows}</dl>")
+        body.append("</header>")
+        items: list[str] = []
+        depth = 2
+        for s, a in zip(sections[1:], anchors[1:], strict=True):
+            while s.level > depth:
+                items.append("<ul>")
+                depth += 1
+            while s.level < depth:
+                items.append("</ul>")
+                depth -= 1
+            items.append(f"<li><a href='#{a}'>{inline(s.title)}</a></li>")
+        items += ["</ul>"] * (depth - 2)
+        body.append("<nav><b>Contents</b><ul>" + "".join(items) + "</ul></nav>")
+    for i, (sec, a) in enumerate(zip(sections, anchors, strict=True)):
+        if i > 0:
+            body.append(f"<h{sec.level} id='{a}'>{inline(sec.title)}</h{sec.level}>")
+        for b in sec.blocks:
+            if isinstance(b, Table):
+                head = "".join(f"<th>{inline(h)}</th>" for h in b.header)
+                rows = "".join(
+                    "<tr>" + "".join(f"<td>{inline(c)}</td>" for c in r) + "</tr>" for r in b.rows
+                )
+                body.append(
+                    f"<div class='scroll'><table><thead><tr>{head}</tr></thead>"
+                    f"<tbody>{rows}</tbody></table></div>"
+                )
+                if b.command:
+                    body.append(f"<p class='repro'>Reproduce: {inline('`' + b.command + '`')}</p>")
+            elif isinstance(b, Figure):
+                data = base64.b64encode(b.png).decode("ascii")
+                repro = (
+                    f"<br><span class='repro'>Reproduce: {inline('`' + b.command + '`')}</span>"
+                    if b.command
+                    else ""
+                )
+                body.append(
+                    f"<figure><img alt='{html.escape(b.caption, quote=True)}' "
+                    f"src='data:image/png;base64,{data}'><figcaption>"
+                    f"{inline(b.caption)}{repro}</figcaption></figure>"
+                )
+            elif b.startswith("- "):
+                lis = "".join(f"<li>{inline(line[2:])}</li>" for line in b.splitlines())
+                body.append(f"<ul>{lis}</ul>")
+            else:
+                body.append(f"<p>{inline(b)}</p>")
+    title = html.escape(sections[0].title if sections else "report")
+    return (
+        "<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>"
+        "<meta name='viewport' content='width=device-width, initial-scale=1'>"
+        f"<title>{title}</title><style>{_STYLE}</style></head><body>"
+        + "".join(body)
+        + "</body></html>\n"
+    )

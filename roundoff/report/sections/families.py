@@ -1,0 +1,132 @@
+"""One subsection per family: what it contains, its table, its figures."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from roundoff.report import figures
+from roundoff.report.blocks import Block, Section, Table
+from roundoff.report.context import Context, pct
+from roundoff.results import Cols, fmt, groups, quantile, select
+
+
+def input_ranges(family: Any) -> str:
+    """What the family's inputs span: its sweep, parameters, and (from its first block of
+    each sweep value, float64) the coordinates' and ranges' magnitudes."""
+    sweep = family.sweep
+    vals = ", ".join(f"{v:g}" for v in sweep.values)
+    params = ", ".join(f"{k} = {v:g}" for k, v in family.parameters.items()) or "none"
+    text = (
+        f"Inputs: generator `{family.generator}` ({params}); sweep `{sweep.parameter}` over "
+        f"{vals}; {family.instances} instances per value, seed {family.seed}, data dtypes "
+        f"{', '.join(family.dtypes)}."
+    )
+    try:
+        stations, ranges = [], []
+        for index in range(len(sweep.values)):
+            b = family.generate_block("float64", index, 0, min(family.instances, 50))
+            stations.append(np.abs(b.stations).ravel())
+            ranges.append(b.ranges.ravel())
+        st, rg = np.concatenate(stations), np.concatenate(ranges)
+        nz = st[st > 0]
+        text += (
+            f" |coordinates| from {fmt(float(nz.min()) if nz.size else 0.0)} to "
+            f"{fmt(float(st.max()))}; ranges from {fmt(float(rg.min()))} to "
+            f"{fmt(float(rg.max()))} (first 50 cases of each sweep value)."
+        )
+    except (ValueError, OverflowError):  # pragma: no cover - a user family that cannot sample
+        pass
+    return text
+
+
+def family_table(cols: Cols, family: str) -> Table:
+    rows = []
+    for (precision, method), idx in groups(cols, ["precision", "method"]):
+        real = cols["truth_status"][idx] == 0
+        away = real & ~cols["in_band"][idx]
+        wrong = (cols["status"][idx] != cols["truth_status"][idx]) & ~cols["in_band"][idx]
+        rows.append(
+            [
+                str(precision),
+                str(method),
+                fmt(quantile(cols["bits_lost"][idx], 0.5)),
+                fmt(quantile(cols["bits_lost"][idx], 0.99)),
+                pct(float(cols["lost"][idx][real].mean()) if real.any() else float("nan")),
+                fmt(quantile(cols["rho"][idx][away], 0.99)) if away.any() else "—",
+                str(int(wrong.sum())),
+            ]
+        )
+    return Table(
+        [
+            "precision",
+            "method",
+            "bits lost median",
+            "p99",
+            "no answer",
+            "ρ p99 (away from the band)",
+            "status wrong outside the band",
+        ],
+        rows,
+        command=f"roundoff sweep --family {family}",
+    )
+
+
+def sweep_table(cols: Cols, family: str, precision: str) -> Table | None:
+    """Median bits lost per sweep value (rows) and method (columns)."""
+    sel = cols["precision"] == precision
+    if not sel.any():
+        return None
+    c = select(cols, sel)
+    methods = list(dict.fromkeys(c["method"].tolist()))
+    rows = []
+    for v in sorted(set(c["value"].tolist())):
+        vs = c["value"] == v
+        rows.append(
+            [f"{v:g}"]
+            + [fmt(quantile(c["bits_lost"][vs & (c["method"] == m)], 0.5)) for m in methods]
+        )
+    return Table(
+        [str(c["parameter"][0])] + methods,
+        rows,
+        command=f"roundoff sweep --family {family} --precision {precision}",
+    )
+
+
+def _heatmap(ctx: Context, fcols: Cols, family: str) -> Any:
+    fam = ctx.families.get(family)
+    if fam is None:
+        return None
+    w = float(fam.parameters.get("half_width", 0.0))
+    if not w:
+        return None
+    b = fam.generate_block("float64", 0, 0, 1)
+    return figures.heatmap_figure(fcols, family, b.stations[0], (-w, w, -w, w))
+
+
+def build(ctx: Context) -> list[Section]:
+    out = []
+    cols = ctx.cols
+    for family in ctx.family_names:
+        fcols = select(cols, cols["family"] == family)
+        fam = ctx.families.get(family)
+        blocks: list[Block] = []
+        if fam is not None:
+            blocks += [fam.description, f"Regime: {ctx.regime(family)}.", input_ranges(fam)]
+        blocks.append(family_table(fcols, family))
+        if ctx.figures and family in ctx.with_role("heatmap"):
+            f = _heatmap(ctx, fcols, family)
+            if f:
+                blocks.append(f)
+        if ctx.figures:
+            f = figures.sweep_figure(fcols, family, str(fcols["parameter"][0]))
+            if f:
+                blocks.append(f)
+        if len(set(fcols["value"].tolist())) > 1:
+            for precision in dict.fromkeys(fcols["precision"].tolist()):
+                t = sweep_table(fcols, family, precision)
+                if t:
+                    blocks += [f"Median bits lost per sweep value, {precision}:", t]
+        out.append(Section(f"Family `{family}`", blocks, level=3))
+    return [Section("Families", ["One subsection per family, in the order measured."])] + out

@@ -1,0 +1,88 @@
+"""The recommendation: most accurate, cost-aware choice and Pareto front per regime."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from roundoff import recommend
+from roundoff.report import figures
+from roundoff.report.blocks import Section, Table
+from roundoff.report.context import Context, pct
+
+RULE = (
+    "Derived by `roundoff.recommend` from the table, by this rule: every case is scored "
+    "in bits lost (a total loss counts P bits; a case whose exact problem has no real "
+    "solution counts 0 bits when its status is right or within the band, P when it is "
+    "wrong); per regime, the **most accurate** methods are those within "
+    f"{recommend.NOISE_BITS:g} bit of the best p99 (several names: a tie); **use** is the "
+    f"cheapest method within {recommend.WITHIN_BITS:g} bit of the best p99, cost being "
+    "counted floating-point operations per solve (deterministic; timings never decide); "
+    "the **Pareto front** lists the methods no other beats on both p99 bits and cost. "
+    "'overall' takes each method's worst regime."
+)
+
+
+def _names(names: list[str]) -> str:
+    return "any of " + ", ".join(names) if len(names) > 1 else (names[0] if names else "—")
+
+
+def build(ctx: Context) -> list[Section]:
+    advice = ctx.advice
+    rows = []
+    for a in advice:
+        if a.nobody_answers:
+            what = "no case has a solution" if a.no_solution else "every case lost"
+            rows.append(
+                [a.precision, a.regime, f"no method answers ({what})"]
+                + ["—"] * 6
+                + [str(a.scores[0].cases if a.scores else 0)]
+            )
+            continue
+        use = a.score(a.use[0])
+        rows.append(
+            [
+                a.precision,
+                a.regime,
+                _names(a.most_accurate),
+                f"{a.best_bits:.1f}",
+                f"**{' or '.join(a.use)}**",
+                f"{use.p99_bits:.1f}",
+                f"{use.ops:.0f}" if np.isfinite(use.ops) else "not counted",
+                ", ".join(a.pareto) or "—",
+                pct(use.no_answer),
+                str(use.cases),
+            ]
+        )
+    table = Table(
+        [
+            "precision",
+            "regime",
+            "most accurate",
+            "best p99 bits lost",
+            "use (cost-aware)",
+            "its p99 bits lost",
+            "its operations / solve",
+            "Pareto front (cheapest first)",
+            "its no-answer share",
+            "cases",
+        ],
+        rows,
+        command=ctx.command,
+    )
+    blocks: list[object] = [RULE, table]
+    mixed = recommend.mixed_advice(advice)
+    if mixed:
+        blocks.append("**" + mixed.split(":", 1)[0] + ":**" + mixed.split(":", 1)[1])
+    blocks.append("Evidence, line by line:")
+    blocks.append("\n".join(f"- {a.precision}, {a.regime}: {a.sentence()}" for a in advice))
+    if ctx.figures:
+        pts = []
+        for a in advice:
+            if a.regime != "overall (worst regime)":
+                continue
+            front = set(a.pareto)
+            pts += [(a.precision, s.method, s.ops, s.p99_bits, s.method in front) for s in a.scores]
+        fig = figures.cost_accuracy_figure(pts)
+        if fig:
+            blocks.append(fig)
+    return [Section("Recommendation", blocks)]  # type: ignore[arg-type]

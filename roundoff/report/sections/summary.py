@@ -1,0 +1,82 @@
+"""The summary table: every family × precision × evaluation, accuracy and statuses."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from roundoff.report.blocks import Section, Table
+from roundoff.report.context import Context, pct
+from roundoff.results import Cols, fmt, groups, quantile
+from roundoff.status import Status
+
+_FLAGS = [s for s in Status if s.value and s != Status.ON_BASE_PLANE]
+
+
+def flag_shares(status: np.ndarray[Any, Any]) -> str:
+    """The non-OK flags of a group with their shares, e.g. "NO_REAL_SOLUTION 12.0%"."""
+    parts = []
+    for s in _FLAGS:
+        share = float(np.mean((status & int(s)) != 0))
+        if share > 0:
+            parts.append(f"{s.name} {100 * share:.1f}%")
+    return ", ".join(parts) or "all OK"
+
+
+def summary_table(cols: Cols, command: str | None = None) -> Table:
+    """family × precision × method → cases; bits lost median / p99 / max (total losses
+    included); no-answer share; ρ p99 away from the band; status disagreements (all, and
+    outside the band); the flags raised."""
+    head = [
+        "family",
+        "precision",
+        "method",
+        "cases",
+        "bits lost median",
+        "p99",
+        "max",
+        "no answer",
+        "ρ p99",
+        "status ≠ truth",
+        "of which outside the band",
+        "flags raised",
+    ]
+    rows = []
+    for (family, precision, method), idx in groups(cols, ["family", "precision", "method"]):
+        bl, stt = cols["bits_lost"][idx], cols["status"][idx]
+        real = cols["truth_status"][idx] == 0
+        away = real & ~cols["in_band"][idx]
+        wrong = stt != cols["truth_status"][idx]
+        rows.append(
+            [
+                str(family),
+                str(precision),
+                str(method),
+                str(idx.size),
+                fmt(quantile(bl, 0.5)),
+                fmt(quantile(bl, 0.99)),
+                fmt(quantile(bl, 1.0)),
+                pct(float(cols["lost"][idx][real].mean()) if real.any() else float("nan")),
+                fmt(quantile(cols["rho"][idx][away], 0.99)) if away.any() else "—",
+                str(int(wrong.sum())),
+                str(int((wrong & ~cols["in_band"][idx]).sum())),
+                flag_shares(stt),
+            ]
+        )
+    return Table(head, rows, command=command)
+
+
+def build(ctx: Context) -> list[Section]:
+    return [
+        Section(
+            "Summary by family",
+            [
+                "Bits lost count a case without an answer (where the exact problem has one) as "
+                "P bits and leave out the cases judged by status; 'no answer' is the share of "
+                "those total losses; 'status ≠ truth' counts every disagreement with the exact "
+                "status, and the next column those outside the band (the evaluation's fault).",
+                summary_table(ctx.cols, command=ctx.command),
+            ],
+        )
+    ]
