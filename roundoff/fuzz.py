@@ -21,7 +21,7 @@ import numpy.typing as npt
 from roundoff.api import trilaterate
 from roundoff.cases import Family, load_families
 from roundoff.harness import PRECISIONS
-from roundoff.metrics import bits_lost, error_in_units, precision_bits
+from roundoff.metrics import condition_number, coordinate_scale, judge, near_boundary
 from roundoff.truth import solve
 
 FloatArray = npt.NDArray[np.float64]
@@ -45,14 +45,18 @@ class Found:
 def measure_bits(
     stations: FloatArray, ranges: FloatArray, method: str, precision: str
 ) -> FloatArray:
-    """Bits lost of ``method`` at ``precision`` on each case, capped at the data precision;
-    -inf where it gave no answer (the search is for wrong answers, not for statuses)."""
+    """Bits lost of ``method`` at ``precision`` on each case by the harness's rule
+    (:func:`roundoff.metrics.judge`: capped at the data precision, a total loss where it
+    gives no answer although the exact problem has one); -inf where the exact problem has
+    no real solution (judged by status, not searched for)."""
     dtype, compute = PRECISIONS[precision]
     st = stations.astype(dtype)
     rg = ranges.astype(dtype)
     ref = solve(st, rg, dtype=dtype)
     sol = trilaterate(st, rg, method=method, dtype=dtype, compute_dtype=compute)
-    bits = bits_lost(error_in_units(sol, ref, st), precision_bits(dtype))
+    kappa = condition_number(st, rg, ref)
+    band = near_boundary(ref, kappa, rg, coordinate_scale(st, ref))
+    bits = judge(sol, ref, st, kappa, band).bits_lost
     return np.where(np.isfinite(bits), bits, -np.inf)
 
 

@@ -57,8 +57,8 @@ def test_report_quick_writes_measured_numbers(tmp_path, capsys):
     assert main(args) == 0
 
     def measured(t):
-        # The accuracy sections; timings (and ties that cost decides) may vary.
-        return t[t.index("## The paper's claims") : t.index("## Cost")] + t[t.index("## Summary") :]
+        # Everything but the Cost section, whose timings vary by run.
+        return re.sub(r"\n## Cost.*?(?=\n## |\Z)", "\n", t, flags=re.S)
 
     assert measured((tmp_path / "rep" / "README.md").read_text()) == measured(text)
 

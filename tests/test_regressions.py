@@ -23,10 +23,15 @@ def test_worst_case_per_family_does_not_regress(path):
     fam = cases.load_family(path)
     recorded = np.array([row["bits_lost"] for row in tomllib.loads(path.read_text())["cases"]])
     table = harness.run([fam], [method], [precision], workers=1)
-    bits = table.column("bits_lost").to_numpy()
-    rho = table.column("rho").to_numpy()
+    cols = {k: table.column(k).to_numpy(zero_copy_only=False) for k in table.column_names}
+    bits, rho = cols["bits_lost"], cols["rho"]
     assert bits.shape == recorded.shape
-    assert np.all((bits <= recorded + 1e-9) | (rho <= 1.0)), (bits, recorded, rho)
+    cap = 24.0 if precision == "float32" else 53.0
+    # A case whose exact problem has no real solution is judged by its status alone.
+    by_status = cols["truth_status"] != 0
+    right = (cols["status"] == cols["truth_status"]) | cols["in_band"]
+    better = bits <= np.minimum(recorded, cap) + 1e-9
+    assert np.all(np.where(by_status, right, better | (rho <= 1.0))), (bits, recorded, rho)
 
 
 def test_regression_files_cover_both_new_methods_and_precisions():

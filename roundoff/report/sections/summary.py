@@ -5,10 +5,11 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+import pyarrow as pa
 
 from roundoff.report.blocks import Section, Table
 from roundoff.report.context import Context, pct
-from roundoff.results import Cols, fmt, groups, quantile
+from roundoff.results import Cols, columns, fmt, groups, quantile
 from roundoff.status import Status
 
 _FLAGS = [s for s in Status if s.value and s != Status.ON_BASE_PLANE]
@@ -24,10 +25,11 @@ def flag_shares(status: np.ndarray[Any, Any]) -> str:
     return ", ".join(parts) or "all OK"
 
 
-def summary_table(cols: Cols, command: str | None = None) -> Table:
+def summary_table(table: pa.Table | Cols, command: str | None = None) -> Table:
     """family × precision × method → cases; bits lost median / p99 / max (total losses
     included); no-answer share; ρ p99 away from the band; status disagreements (all, and
     outside the band); the flags raised."""
+    cols = columns(table)
     head = [
         "family",
         "precision",
