@@ -215,8 +215,10 @@ def advise(
     families not named form their own regime.
     """
     cols = columns(table)
-    fam_regime = {f: (regimes or {}).get(f, f) for f in dict.fromkeys(cols["family"].tolist())}
-    regime_of = np.array([fam_regime[f] for f in cols["family"].tolist()], dtype=object)
+    names, inverse = np.unique(cols["family"], return_inverse=True)
+    regime_of = np.array([(regimes or {}).get(str(f), str(f)) for f in names], dtype=str)[
+        inverse.ravel()
+    ]
     out: list[Advice] = []
     for precision in dict.fromkeys(cols["precision"].tolist()):
         psel = cols["precision"] == precision

@@ -20,10 +20,23 @@ PRECISION_BITS = {"float32": 24.0, "float64": 53.0, "mixed": 24.0}
 
 
 def columns(table: pa.Table | Cols) -> Cols:
-    """The table's columns as numpy arrays (a dict of columns passes through)."""
+    """The table's columns as numpy arrays (a dict of columns passes through).
+
+    String columns become fixed-width unicode arrays (through their dictionary), so that
+    comparisons and grouping run in C rather than element by element in Python.
+    """
     if isinstance(table, dict):
         return table
-    return {name: table.column(name).to_numpy(zero_copy_only=False) for name in table.column_names}
+    out: Cols = {}
+    for name in table.column_names:
+        col = table.column(name)
+        if pa.types.is_string(col.type) or pa.types.is_large_string(col.type):
+            enc = col.combine_chunks().dictionary_encode()
+            words = np.array(enc.dictionary.to_pylist(), dtype=str)
+            out[name] = words[enc.indices.to_numpy(zero_copy_only=False)]
+        else:
+            out[name] = col.to_numpy(zero_copy_only=False)
+    return out
 
 
 def select(cols: Cols, mask: npt.NDArray[np.bool_]) -> Cols:

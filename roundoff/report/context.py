@@ -66,26 +66,33 @@ class Context:
     def group_rows(self, keys: Sequence[str], sel: Any = None) -> list[tuple[tuple[Any, ...], Any]]:
         return groups(self.cols, keys, sel)
 
+    @cached_property
+    def index(self) -> dict[tuple[str, str, str], Any]:
+        """Row indices of every (family, precision, method), computed once."""
+        return {
+            (str(f), str(p), str(m)): idx
+            for (f, p, m), idx in groups(self.cols, ["family", "precision", "method"])
+        }
+
+    def rows(self, family: str, precision: str, method: str) -> Any:
+        return self.index.get((family, precision, method), np.zeros(0, dtype=np.intp))
+
     def p99_bits(self, family: str, precision: str, method: str) -> float:
-        sel = (
-            (self.cols["family"] == family)
-            & (self.cols["precision"] == precision)
-            & (self.cols["method"] == method)
-        )
-        return quantile(self.cols["bits_lost"][sel], 0.99) if sel.any() else float("nan")
+        idx = self.rows(family, precision, method)
+        return quantile(self.cols["bits_lost"][idx], 0.99) if idx.size else float("nan")
 
     def p99_rho(self, family: str, precision: str, method: str) -> float:
         """p99 ρ over the cases away from a status boundary (lost ones count as inf)."""
         c = self.cols
-        sel = (c["family"] == family) & (c["precision"] == precision) & (c["method"] == method)
-        sel &= (c["truth_status"] == 0) & ~c["in_band"]
-        return quantile(c["rho"][sel], 0.99) if sel.any() else float("nan")
+        idx = self.rows(family, precision, method)
+        idx = idx[(c["truth_status"][idx] == 0) & ~c["in_band"][idx]]
+        return quantile(c["rho"][idx], 0.99) if idx.size else float("nan")
 
     def lost_share(self, family: str, precision: str, method: str) -> float:
         c = self.cols
-        sel = (c["family"] == family) & (c["precision"] == precision) & (c["method"] == method)
-        sel &= c["truth_status"] == 0
-        return float(c["lost"][sel].mean()) if sel.any() else float("nan")
+        idx = self.rows(family, precision, method)
+        idx = idx[c["truth_status"][idx] == 0]
+        return float(c["lost"][idx].mean()) if idx.size else float("nan")
 
 
 def total_cases(cols: Cols) -> int:

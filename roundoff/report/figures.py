@@ -191,20 +191,24 @@ def heatmap_figure(
     )
     for i, precision in enumerate(precisions):
         psel = cols["precision"] == precision
-        finite = cols["bits_lost"][psel]
-        vmax = max(1.0, float(np.nanmax(finite)) if np.isfinite(finite).any() else 1.0)
+        # Colours span the answered cases; a case without an answer is drawn apart (red).
+        answered = cols["bits_lost"][psel & ~cols["lost"]]
+        vmax = max(1.0, float(np.nanmax(answered)) if np.isfinite(answered).any() else 1.0)
+        cmap = plt.get_cmap("viridis").with_extremes(bad="#d62728")
         im = None
         for j, m in enumerate(methods):
             sel = psel & (cols["method"] == m)
             grid = np.full(n, np.nan)
-            grid[cols["case_id"][sel].astype(int)] = cols["bits_lost"][sel]
+            grid[cols["case_id"][sel].astype(int)] = np.where(
+                cols["lost"][sel], np.nan, cols["bits_lost"][sel]
+            )
             ax = axes[i][j]
             im = ax.imshow(
                 grid.reshape(side, side),
                 origin="lower",
                 vmin=0,
                 vmax=vmax,
-                cmap="viridis",
+                cmap=cmap,
                 extent=extent,
             )
             ax.plot(stations[:, 0], stations[:, 1], "w^", ms=5, mec="k", mew=0.6)
@@ -220,7 +224,8 @@ def heatmap_figure(
     return Figure(
         f"{family}_heatmap.png",
         f"{family}: bits lost over the acquisition area (x, y in the family's length unit; "
-        "stations ▲); each row's colours span 0 to that precision's largest value.",
+        "stations ▲); each row's colours span 0 to that precision's largest value among "
+        "the answered cases; red: no answer (a total loss).",
         png(fig),
         command=f"roundoff sweep --family {family}",
     )
@@ -240,10 +245,13 @@ def cost_accuracy_figure(points: Sequence[tuple[str, str, float, float, bool]]) 
     for j, precision in enumerate(precisions):
         ax = axes[0][j]
         mine = [p for p in pts if p[0] == precision]
-        for _, m, ops, bits, _front in mine:
+        for _, m, ops, bits, on_front in mine:
             st = style(m)
-            ax.plot(ops, bits, "o", color=st["color"], ms=7)
-            ax.annotate(m, (ops, bits), fontsize=7, xytext=(4, 3), textcoords="offset points")
+            ax.plot(ops, bits, "o", color=st["color"], ms=7, label=m)
+            if on_front:  # only the front is named on the plot; the legend names them all
+                ax.annotate(m, (ops, bits), fontsize=7, xytext=(4, -9), textcoords="offset points")
+        if j == 0:
+            ax.legend(fontsize=6, ncol=2, loc="center left")
         front = sorted((p for p in mine if p[4]), key=lambda p: p[2])
         if front:
             ax.step([p[2] for p in front], [p[3] for p in front], where="post", color="k", lw=0.8)

@@ -23,11 +23,10 @@ def cite(ctx: Context, family: str, precision: str, method: str) -> str:
     if c is not None:
         return f"{method}: {c.brief()}"
     cols = ctx.cols
-    sel = (cols["family"] == family) & (cols["precision"] == precision)
-    sel &= cols["method"] == method
-    answered = sel & np.isfinite(cols["e_u"].astype(np.float64))
-    losing = int((answered & (cols["bits_lost"] >= where.LOSS_BITS)).sum())
-    lost = int((sel & cols["lost"]).sum())
+    idx = ctx.rows(family, precision, method)
+    answered = np.isfinite(cols["e_u"][idx].astype(np.float64))
+    losing = int((answered & (cols["bits_lost"][idx] >= where.LOSS_BITS)).sum())
+    lost = int(cols["lost"][idx].sum())
     if not where.localized(cols):
         return f"{method}: not localized (run with --localize)"
     return (
@@ -147,7 +146,7 @@ def at_fault(ctx: Context) -> tuple[str, Table]:
     cols = ctx.cols
     rows = []
     faulty = set()
-    for (family, precision, method), _ in ctx.group_rows(["family", "precision", "method"]):
+    for family, precision, method in ctx.index:
         if precision == "mixed":
             continue
         r = ctx.p99_rho(family, precision, method)
