@@ -190,12 +190,10 @@ def measure_costs(
     on ``n`` well-shaped cases (``slow_n`` for expensive methods), in this process."""
     import time
 
-    rng = np.random.default_rng(seed)
-    st = np.zeros((n, 3, 3))
-    st[:, 1, 0] = rng.uniform(0.8, 1.2, n)
-    st[:, 2, :2] = rng.uniform(0.2, 0.8, (n, 2))
-    pt = rng.uniform(0.0, 1.0, (n, 3)) + [0, 0, 0.5]
-    rg = np.linalg.norm(st - pt[:, None, :], axis=2)
+    from roundoff.cost import counting_batch
+
+    # The same well-shaped cases the operation counts are taken on, only more of them.
+    st, rg = counting_batch("float64", n, seed)
     out: dict[str, dict[str, float]] = {}
     for m in methods:
         out[m] = {}
