@@ -12,6 +12,7 @@ the exact solution of the rounded inputs (:mod:`roundoff.truth`).
 from __future__ import annotations
 
 import math
+import re
 import tomllib
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -30,6 +31,13 @@ FloatArray = npt.NDArray[np.float64]
 
 #: Cases per independently seeded block (the unit of work of a sweep).
 BLOCK = 500
+#: Limits a family file may not exceed (a typo must not allocate until killed).
+MAX_INSTANCES = 1_000_000
+MAX_SWEEP_VALUES = 1_000
+#: Rounds of rejection sampling before a generator gives up, naming its parameter.
+MAX_ROUNDS = 200
+#: A family name is a file-name-safe identifier (it names result blocks on disk).
+_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
 
 #: A generator returns (stations, points) — or (stations, points, nudges) for an exact
 #: construction whose ranges are then moved by ``nudges`` (N, 3) ulps of the data dtype.
@@ -111,8 +119,14 @@ def place_exact(
 
 def well_shaped_triangles(rng: np.random.Generator, count: int, min_angle_deg: float) -> FloatArray:
     """(count, 3, 3) triangles in the z = 0 plane, longest edge ~1, centred at 0."""
+    if not 0 < min_angle_deg < 60:
+        raise ValueError(
+            f"min_angle must lie strictly between 0 and 60 degrees, got {min_angle_deg}"
+        )
     out = np.empty((0, 3, 3))
-    while out.shape[0] < count:
+    for _ in range(MAX_ROUNDS):
+        if out.shape[0] >= count:
+            break
         t = np.zeros((2 * count + 8, 3, 3))
         t[:, :, :2] = rng.uniform(-0.5, 0.5, size=(2 * count + 8, 3, 2))
         e = [t[:, (i + 1) % 3] - t[:, i] for i in range(3)]
@@ -128,6 +142,8 @@ def well_shaped_triangles(rng: np.random.Generator, count: int, min_angle_deg: f
         longest = np.max([np.linalg.norm(x, axis=1) for x in e], axis=0)[good]
         t = (t - t.mean(axis=1, keepdims=True)) / longest[:, None, None]
         out = np.concatenate([out, t])
+    if out.shape[0] < count:
+        raise ValueError(f"min_angle = {min_angle_deg}: too few triangles that well shaped")
     return out[:count]
 
 
@@ -377,13 +393,17 @@ def _uwb(
     coordinates surveyed to the millimetre (rounded to ``resolution``); tags at
     0–2 m height anywhere in the room."""
     st = np.empty((0, 3, 3))
-    while st.shape[0] < count:
+    for _ in range(MAX_ROUNDS):
+        if st.shape[0] >= count:
+            break
         c = np.empty((2 * count + 8, 3, 3))
         c[:, :, :2] = rng.uniform(0, room, (2 * count + 8, 3, 2))
         c[:, :, 2] = rng.uniform(ceiling - 0.5, ceiling, (2 * count + 8, 3))
         d = np.linalg.norm(c[:, [1, 2, 2]] - c[:, [0, 0, 1]], axis=2)
         c = c[((d >= 3) & (d <= 10)).all(axis=1)]
         st = np.concatenate([st, c])
+    if st.shape[0] < count:
+        raise ValueError(f"room = {room}: anchors 3–10 m apart do not fit (too few found)")
     st = np.round(st[:count] / resolution) * resolution
     pts = np.stack(
         [rng.uniform(0, room, count), rng.uniform(0, room, count), rng.uniform(0, 2, count)],
@@ -405,7 +425,9 @@ def _aero(
     """Long-baseline ranging (Manolakis' setting): ground stations tens of km apart
     (elevations 0–500 m), aircraft at ~100 km from them, 3–12 km altitude."""
     st = np.empty((0, 3, 3))
-    while st.shape[0] < count:
+    for _ in range(MAX_ROUNDS):
+        if st.shape[0] >= count:
+            break
         m = 2 * count + 8
         ang = rng.uniform(0, 2 * np.pi, (m, 3))
         rad = rng.uniform(baseline_min, baseline_max, (m, 3)) / np.sqrt(3)
@@ -413,6 +435,11 @@ def _aero(
         d = np.linalg.norm(c[:, [1, 2, 2]] - c[:, [0, 0, 1]], axis=2)
         c = c[((d >= baseline_min) & (d <= baseline_max)).all(axis=1)]
         st = np.concatenate([st, c])
+    if st.shape[0] < count:
+        raise ValueError(
+            f"baseline_min = {baseline_min}, baseline_max = {baseline_max}: too few station "
+            "triangles with every baseline in range"
+        )
     st = st[:count]
     bearing = rng.uniform(0, 2 * np.pi, count)
     rho = distance * rng.uniform(0.8, 1.2, count)
@@ -607,22 +634,44 @@ class FamilyError(ValueError):
     """A family file is malformed (names the file and the problem)."""
 
 
+def _finite_list(value: Any, where: str, key: str) -> list[float]:
+    if not isinstance(value, list):
+        raise FamilyError(f"{where}: sweep.{key} must be a list of numbers, got {value!r}")
+    if len(value) > MAX_SWEEP_VALUES:
+        raise FamilyError(
+            f"{where}: sweep.{key} has {len(value)} values; at most {MAX_SWEEP_VALUES}"
+        )
+    out = []
+    for v in value:
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise FamilyError(f"{where}: sweep.{key} must hold finite numbers, got {v!r}")
+        out.append(float(v))
+    return out
+
+
 def _sweep(data: dict[str, Any], where: str) -> Sweep:
     if not isinstance(data, dict) or "parameter" not in data:
         raise FamilyError(f"{where}: [sweep] needs a 'parameter' name")
+    unknown = set(data) - {"parameter", "values", "logspace", "extra"}
+    if unknown:
+        raise FamilyError(f"{where}: unknown keys in [sweep]: {sorted(unknown)}")
     values: list[float] = []
     if "values" in data:
-        values += [float(v) for v in data["values"]]
+        values += _finite_list(data["values"], where, "values")
     if "logspace" in data:
         ls = data["logspace"]
         try:
             start, stop, points = float(ls["start"]), float(ls["stop"]), int(ls["points"])
         except (KeyError, TypeError, ValueError) as exc:
             raise FamilyError(f"{where}: sweep.logspace needs start, stop, points") from exc
-        if start <= 0 or stop <= 0 or points < 1:
+        if not (0 < start < math.inf and 0 < stop < math.inf) or points < 1:
             raise FamilyError(f"{where}: sweep.logspace needs positive start, stop and points")
+        if points > MAX_SWEEP_VALUES:
+            raise FamilyError(
+                f"{where}: sweep.logspace points = {points}; at most {MAX_SWEEP_VALUES}"
+            )
         values += [float(v) for v in np.logspace(math.log10(start), math.log10(stop), points)]
-    values += [float(v) for v in data.get("extra", [])]
+    values += _finite_list(data.get("extra", []), where, "extra")
     if not values:
         raise FamilyError(f"{where}: the sweep has no values")
     return Sweep(str(data["parameter"]), tuple(values))
@@ -633,6 +682,12 @@ def parse_family(data: dict[str, Any], source: str = "<dict>") -> Family:
     for key in ("name", "description", "generator", "sweep", "instances", "seed"):
         if key not in data:
             raise FamilyError(f"{source}: missing required key '{key}'")
+    name = data["name"]
+    if not isinstance(name, str) or not _NAME.match(name):
+        raise FamilyError(
+            f"{source}: name {name!r} must be letters, digits, '_', '.' or '-' (no path), "
+            "at most 64 characters"
+        )
     gen = data["generator"]
     if gen == "replay":
         return _parse_replay(data, source)
@@ -648,10 +703,19 @@ def parse_family(data: dict[str, Any], source: str = "<dict>") -> Family:
             )
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise FamilyError(f"{source}: parameter {key!r} must be a number, got {value!r}")
+        if not math.isfinite(value):
+            raise FamilyError(f"{source}: parameter {key!r} must be finite, got {value!r}")
         params[key] = float(value)
+    if "min_angle" in params and not 0 < params["min_angle"] < 60:
+        raise FamilyError(
+            f"{source}: parameter 'min_angle' must lie strictly between 0 and 60 degrees "
+            f"(no triangle has every angle ≥ 60° but the equilateral), got {params['min_angle']:g}"
+        )
     instances = data["instances"]
     if isinstance(instances, bool) or not isinstance(instances, int) or instances < 1:
-        raise FamilyError(f"{source}: 'instances' must be a positive integer")
+        raise FamilyError(f"{source}: 'instances' must be a positive integer, got {instances!r}")
+    if instances > MAX_INSTANCES:
+        raise FamilyError(f"{source}: 'instances' = {instances}; at most {MAX_INSTANCES}")
     seed = data["seed"]
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise FamilyError(f"{source}: 'seed' must be a non-negative integer")
@@ -669,7 +733,7 @@ def parse_family(data: dict[str, Any], source: str = "<dict>") -> Family:
     }
     if unknown:
         raise FamilyError(f"{source}: unknown keys {sorted(unknown)}")
-    return Family(
+    fam = Family(
         str(data["name"]),
         str(data["description"]),
         gen,
@@ -682,6 +746,15 @@ def parse_family(data: dict[str, Any], source: str = "<dict>") -> Family:
         _text(data.get("regime", data["name"]), "regime", source),
         _roles(data.get("roles", []), source),
     )
+    # A few cases of every sweep value now: parameters no generator can honour are
+    # refused at once, naming the parameter, not after a sweep has started.
+    for value in fam.sweep.values[:8]:
+        try:
+            with np.errstate(all="ignore"):
+                spec.func(np.random.default_rng(0), value, 4, **params)
+        except (ValueError, ZeroDivisionError, OverflowError) as exc:
+            raise FamilyError(f"{source}: {exc}") from exc
+    return fam
 
 
 def _text(value: Any, key: str, source: str) -> str:
@@ -707,8 +780,8 @@ def _number(value: Any, where: str) -> float:
     if isinstance(value, str):
         try:
             return float.fromhex(value)
-        except ValueError as exc:
-            raise FamilyError(f"{where}: {value!r} is not a hex float") from exc
+        except (ValueError, OverflowError) as exc:
+            raise FamilyError(f"{where}: {value!r} is not a finite hex float") from exc
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise FamilyError(f"{where}: {value!r} is not a number")
     return float(value)
@@ -759,6 +832,10 @@ def load_family(path: str | Path) -> Family:
         data = tomllib.loads(p.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as exc:
         raise FamilyError(f"{p}: not valid TOML: {exc}") from exc
+    except UnicodeDecodeError as exc:
+        raise FamilyError(f"{p}: not UTF-8 text ({exc.reason} at byte {exc.start})") from exc
+    except OSError as exc:
+        raise FamilyError(f"{p}: cannot read it ({exc.strerror})") from exc
     return parse_family(data, str(p))
 
 
@@ -770,6 +847,8 @@ def default_cases_dir() -> Path:
 def load_families(directory: str | Path | None = None) -> dict[str, Family]:
     """Every ``*.toml`` family in ``directory`` (default: the repository's cases/), by name."""
     d = default_cases_dir() if directory is None else Path(directory)
+    if not d.is_dir():
+        raise FamilyError(f"{d}: no such folder of family files")
     fams: dict[str, Family] = {}
     for p in sorted(d.glob("*.toml")):
         fam = load_family(p)

@@ -20,36 +20,88 @@ from roundoff.status import describe
 #: Where ``roundoff report`` keeps the sweep it reports on (reused when current).
 DEFAULT_RUN_DIR = Path("runs") / "default"
 
+#: The largest --instances a sweep accepts (a typo of 1e12 must not allocate until killed).
+MAX_INSTANCES = cases.MAX_INSTANCES
+
+
+class UsageError(Exception):
+    """A mistake in the command line itself: one line on stderr, exit status 2."""
+
+
+def number(text: str) -> float:
+    """A number as users and the report write them: decimal, negative, or a hex float."""
+    t = text.strip()
+    try:
+        return float.fromhex(t) if "0x" in t.lower() else float(t)
+    except (ValueError, OverflowError) as exc:
+        raise ValueError(f"{text!r} is not a number") from exc
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from exc
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
+    return value
+
+
+def _instances(text: str) -> int:
+    value = _positive_int(text)
+    if value > MAX_INSTANCES:
+        raise argparse.ArgumentTypeError(f"at most {MAX_INSTANCES} cases per sweep point")
+    return value
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = number(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from exc
+    if not value > 0 or not np.isfinite(value):
+        raise argparse.ArgumentTypeError(f"must be a positive number, got {text}")
+    return value
+
 
 class ProgressBar:
-    """Cases done / total, rate and time left, on stderr."""
+    """Progress of one phase on stderr (tqdm): ``bar(done, total)`` as the work advances."""
 
-    def __init__(self, label: str, stream: TextIO | None = None) -> None:
+    def __init__(self, label: str, unit: str = "cases", stream: TextIO | None = None) -> None:
         self.label = label
+        self.unit = unit
         self.stream = stream or sys.stderr
-        self.start = time.perf_counter()
-        self.first: int | None = None
-        self.last_draw = 0.0
+        self.bar: Any = None
 
     def __call__(self, done: int, total: int) -> None:
-        now = time.perf_counter()
-        if done < total and now - self.last_draw < 0.25:
-            return  # redraw at most four times a second
-        self.last_draw = now
-        if self.first is None:
-            self.first = done  # cases already on disk (resume) do not count for the rate
-        rate = (done - self.first) / max(now - self.start, 1e-9)
-        left = (total - done) / rate if rate > 0 else float("inf")
-        width = 30
-        filled = int(width * done / max(total, 1))
-        eta = f"{left:5.0f} s left" if np.isfinite(left) else "        "
-        self.stream.write(
-            f"\r{self.label} [{'#' * filled}{'.' * (width - filled)}] "
-            f"{done}/{total} cases  {rate:8.0f} cases/s  {eta}"
-        )
+        from tqdm import tqdm
+
+        if self.bar is None:
+            # Cases already on disk (resume) start the bar, not its rate.
+            self.bar = tqdm(
+                total=total,
+                initial=done,
+                desc=self.label,
+                unit=f" {self.unit}",
+                file=self.stream,
+                dynamic_ncols=True,
+                mininterval=0.25,
+            )
+        self.bar.update(done - self.bar.n)
         if done >= total:
-            self.stream.write("\n")
-        self.stream.flush()
+            self.bar.close()
+
+
+def _close_bars() -> None:
+    """Close open progress bars, so that an error or interruption is the last line."""
+    from tqdm import tqdm
+
+    for bar in list(getattr(tqdm, "_instances", ())):
+        bar.close()
+
+
+def _notice(text: str) -> None:
+    sys.stderr.write(f"roundoff: {text}\n")
 
 
 def _families(args: argparse.Namespace) -> dict[str, cases.Family]:
@@ -57,7 +109,7 @@ def _families(args: argparse.Namespace) -> dict[str, cases.Family]:
     if args.family:
         missing = [n for n in args.family if n not in fams]
         if missing:
-            raise SystemExit(f"roundoff: unknown families {missing}; known: {sorted(fams)}")
+            raise UsageError(f"--family: unknown families {missing}; known: {sorted(fams)}")
         return {n: fams[n] for n in args.family}
     return fams
 
@@ -102,6 +154,7 @@ def _sweep(
         progress=ProgressBar("sweep"),
         localize_errors=args.localize,
         restart_if_changed=restart_if_changed,
+        notice=_notice,
     )
 
 
@@ -254,15 +307,13 @@ def _report_meta(fams: dict[str, cases.Family], table: pa.Table, n_timing: int) 
 
 def _points(args: argparse.Namespace, stations: np.ndarray[Any, Any]) -> np.ndarray[Any, Any]:
     if args.points:
-        try:
-            pts = np.loadtxt(args.points, delimiter=",", ndmin=2)
-        except (OSError, ValueError) as exc:
-            raise SystemExit(f"roundoff recommend: --points: {exc}") from exc
-        if pts.shape[1] != 3:
-            raise SystemExit("roundoff recommend: --points needs x,y,z per line")
-        return pts
+        return _read_points(args.points)
     if args.region:
         lo_hi = np.array(_floats(args.region, 6, "--region")).reshape(3, 2)
+        if not (np.isfinite(lo_hi).all() and (lo_hi[:, 1] >= lo_hi[:, 0]).all()):
+            raise UsageError(
+                "--region: each of x, y, z needs min ≤ max (xmin,xmax,ymin,ymax,zmin,zmax)"
+            )
     else:
         # Default: the stations' bounding box grown by its size on every side.
         lo, hi = stations.min(axis=0), stations.max(axis=0)
@@ -323,8 +374,8 @@ def cmd_fuzz(args: argparse.Namespace) -> int:
 
     try:
         get_method(args.method)
-    except ValueError as exc:
-        raise SystemExit(f"roundoff fuzz: {exc}") from exc
+    except (ValueError, TypeError) as exc:
+        raise UsageError(f"--method: {exc}") from exc
     fams = _families(args) if args.family else cases.load_families(args.cases)
     stream = sys.stderr
 
@@ -373,11 +424,36 @@ def cmd_fuzz(args: argparse.Namespace) -> int:
 def _floats(text: str, count: int, what: str) -> list[float]:
     parts = [p for p in text.replace(";", ",").split(",") if p.strip()]
     if len(parts) != count:
-        raise SystemExit(f"roundoff solve: {what} needs {count} comma-separated numbers")
+        raise UsageError(f"{what} needs {count} comma-separated numbers, got {len(parts)}")
     try:
-        return [float(p) for p in parts]
+        return [number(p) for p in parts]
     except ValueError as exc:
-        raise SystemExit(f"roundoff solve: {what}: {exc}") from exc
+        raise UsageError(f"{what}: {exc}") from exc
+
+
+def _read_points(path: str) -> np.ndarray[Any, Any]:
+    """x,y,z rows of a CSV file; a first row that is not numbers is a header."""
+    import csv
+
+    try:
+        with open(path, newline="", encoding="utf-8") as f:
+            rows = [r for r in csv.reader(f) if r and any(c.strip() for c in r)]
+    except (OSError, UnicodeDecodeError) as exc:
+        raise UsageError(f"--points: cannot read {path}: {exc}") from exc
+    out = []
+    for i, row in enumerate(rows):
+        try:
+            vals = [number(c) for c in row]
+        except ValueError as exc:
+            if i == 0:
+                continue  # a header row
+            raise UsageError(f"--points: {path} line {i + 1}: {exc}") from exc
+        if len(vals) != 3:
+            raise UsageError(f"--points: {path} line {i + 1}: needs x,y,z, got {len(vals)} values")
+        out.append(vals)
+    if not out:
+        raise UsageError(f"--points: {path} has no x,y,z rows")
+    return np.array(out)
 
 
 def _print_trace(
@@ -456,17 +532,21 @@ def _sweep_options(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--instances",
-        type=int,
+        type=_instances,
         default=None,
         help="cases per sweep point (default: the family file's)",
     )
-    p.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
+    p.add_argument(
+        "--workers", type=_positive_int, default=None, help="processes (default: all cores)"
+    )
     p.add_argument("--cases", default=None, help="folder of family files (default: cases/)")
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="roundoff", description="Round-off in closed-form trilateration, measured."
+    parser = _Parser(
+        prog="roundoff",
+        description="Round-off in closed-form trilateration, measured. "
+        "--debug (anywhere) shows tracebacks instead of one-line errors.",
     )
     sub = parser.add_subparsers(dest="command", required=True)
 
@@ -502,7 +582,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--found", default="cases/found", help="fuzzing results to include")
     p.add_argument(
         "--slow-instances",
-        type=int,
+        type=lambda t: 0 if t.strip() == "0" else _positive_int(t),
         default=10,
         help="cases per sweep point for slow methods such as lsq (default 10; 0 skips them)",
     )
@@ -513,7 +593,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--region", default=None, help="xmin,xmax,ymin,ymax,zmin,zmax (a box)")
     p.add_argument("--points", default=None, help="CSV file of x,y,z points instead of a box")
     p.add_argument("--dtype", choices=["float32", "float64"], default="float64")
-    p.add_argument("--samples", type=int, default=2000, help="points drawn in the box")
+    p.add_argument("--samples", type=_positive_int, default=2000, help="points drawn in the box")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--method", action="append", help="method name or package.module:function")
     p.set_defaults(func=cmd_recommend)
@@ -522,17 +602,23 @@ def build_parser() -> argparse.ArgumentParser:
         "errors", help="error propagation: the paper's Figs. 4 and 5 with Monte Carlo"
     )
     p.add_argument("--out", default="reports/errors", help="output folder (default reports/errors)")
-    p.add_argument("--grid", type=int, default=81, help="grid points per side (default 81)")
-    p.add_argument("--samples", type=int, default=200_000, help="Monte Carlo samples per point")
+    p.add_argument(
+        "--grid", type=_positive_int, default=81, help="grid points per side (default 81)"
+    )
+    p.add_argument(
+        "--samples", type=_positive_int, default=200_000, help="Monte Carlo samples per point"
+    )
     p.set_defaults(func=cmd_errors)
 
     p = sub.add_parser("fuzz", help="search for the inputs on which a method loses most bits")
     p.add_argument("--method", required=True, help="method name")
     p.add_argument("--precision", choices=list(harness.PRECISIONS), default="float64")
-    p.add_argument("--seconds", type=float, default=60.0, help="time budget (default 60)")
+    p.add_argument("--seconds", type=_positive_float, default=60.0, help="time budget (default 60)")
     p.add_argument("--family", action="append", help="start from this family (default all)")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--keep", type=int, default=10, help="worst cases to write (default 10)")
+    p.add_argument(
+        "--keep", type=_positive_int, default=10, help="worst cases to write (default 10)"
+    )
     p.add_argument("--out", default="cases/found", help="folder for the replayable family file")
     p.add_argument("--cases", default=None, help="folder of family files (default: cases/)")
     p.set_defaults(func=cmd_fuzz)
@@ -552,9 +638,72 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (exit status 2) instead of usage plus error."""
+
+    def error(self, message: str) -> Any:
+        self.exit(2, f"{self.prog}: {message} (see {self.prog} --help)\n")
+
+
+#: Options whose values may start with "-" (a negative number, a negative region).
+_VALUED = {"--region", "--stations", "--ranges", "--seconds"}
+
+
+def _join_values(argv: list[str]) -> list[str]:
+    """``--region -10,30,...`` as ``--region=-10,30,...``: argparse would take the
+    negative value for an option."""
+    out: list[str] = []
+    i = 0
+    while i < len(argv):
+        a = argv[i]
+        if a in _VALUED and i + 1 < len(argv) and argv[i + 1].startswith("-"):
+            out.append(f"{a}={argv[i + 1]}")
+            i += 2
+            continue
+        out.append(a)
+        i += 1
+    return out
+
+
+#: Exceptions that are the user's mistakes or the data's, answered in one line.
+_ANSWERED = (
+    UsageError,
+    cases.FamilyError,
+    ValueError,
+    TypeError,
+    OSError,
+    KeyError,
+)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    return int(args.func(args))
+    """The ``roundoff`` command. Every mistake is one line on stderr: exit status 2 for
+    the command line, 1 for data and files; ``--debug`` shows the traceback instead."""
+    raw = list(sys.argv[1:] if argv is None else argv)
+    debug = "--debug" in raw
+    raw = [a for a in raw if a != "--debug"]
+    parser = build_parser()
+    args = parser.parse_args(_join_values(raw))
+    prog = f"roundoff {args.command}"
+    try:
+        return int(args.func(args))
+    except KeyboardInterrupt:
+        _close_bars()
+        hint = ""
+        if args.command in ("sweep", "report"):
+            hint = "; measured blocks are kept: run the same command again" + (
+                " with --resume" if args.command == "sweep" else ""
+            )
+        sys.stderr.write(f"\n{prog}: interrupted{hint}\n")
+        return 130
+    except _ANSWERED as exc:
+        _close_bars()
+        if debug:
+            raise
+        code = 2 if isinstance(exc, UsageError) else 1
+        text = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        sys.stderr.write(f"{prog}: {text}\n")
+        return code
 
 
 if __name__ == "__main__":

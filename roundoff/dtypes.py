@@ -12,6 +12,9 @@ FLOAT_DTYPES = (np.dtype(np.float32), np.dtype(np.float64))
 
 def float_dtype(value: Any, *, argument: str) -> np.dtype[np.floating[Any]]:
     """Parse ``value`` as float32 or float64, naming ``argument`` on failure."""
+    if value is None:
+        # np.dtype(None) is float64: a missing dtype must not pass for a chosen one.
+        raise TypeError(f"{argument} must be float32 or float64, got None")
     try:
         dt = np.dtype(value)
     except TypeError as exc:

@@ -81,6 +81,10 @@ WHERE_FIELDS = [pa.field(f"bits_{k}", pa.float32()) for k in MEASURED] + [
 LOCALIZED_SCHEMA = pa.schema([*SCHEMA, *WHERE_FIELDS])
 
 
+#: ``progress(done, total)``: a callback the CLI supplies (this module never prints).
+Progress = Callable[[int, int], None]
+
+
 @dataclass(frozen=True)
 class Task:
     """One unit of work: a block of one family, in one data dtype, for the precisions
@@ -185,9 +189,11 @@ def measure_costs(
     repeats: int = 3,
     seed: int = 0,
     slow_n: int = 1 << 9,
+    progress: Progress | None = None,
 ) -> dict[str, dict[str, float]]:
     """Nanoseconds per solve of each method in float32 and float64 (best of ``repeats``)
-    on ``n`` well-shaped cases (``slow_n`` for expensive methods), in this process."""
+    on ``n`` well-shaped cases (``slow_n`` for expensive methods), in this process;
+    ``progress(methods_done, methods)`` after each method."""
     import time
 
     from roundoff.cost import counting_batch
@@ -206,6 +212,8 @@ def measure_costs(
                 trilaterate(s, r, method=m, dtype=dtype)
                 best = min(best, time.perf_counter() - t0)
             out[m][dtype] = best / k * 1e9
+        if progress:
+            progress(len(out), len(methods))
     return out
 
 
@@ -265,6 +273,93 @@ def plan(
     return tasks
 
 
+def _checksum(path: Path) -> str:
+    import hashlib
+
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _write_json(path: Path, data: dict[str, Any]) -> None:
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp.write_text(json.dumps(data, indent=1))
+    os.replace(tmp, path)
+
+
+def _read_manifest(path: Path) -> dict[str, Any] | None:
+    """The previous sweep's manifest; an unreadable one counts as another configuration."""
+    if not path.exists():
+        return None
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return {"unreadable": True}
+    return data if isinstance(data, dict) else {"unreadable": True}
+
+
+def _block_problem(path: Path, recorded: str | None, task: Task) -> str | None:
+    """Why a block on disk may not be used for ``task`` (None: it may)."""
+    if recorded is None:
+        return "no checksum in the manifest (written by another run)"
+    try:
+        if _checksum(path) != recorded:
+            return "checksum differs from the manifest (corrupt or substituted)"
+        t = pq.read_table(path)
+    except (OSError, pa.ArrowException) as exc:
+        return f"unreadable ({type(exc).__name__})"
+    n = task.count * len(task.precisions) * len(task.methods)
+    if t.num_rows != n:
+        return f"holds {t.num_rows} rows, expected {n}"
+    return None
+
+
+def _remove_stale_tmp(folder: Path) -> None:
+    """Temporary files of a killed write (the lock is held: no write of ours is running)."""
+    for pattern in (".*.tmp", "chunks/.*.tmp"):
+        for p in folder.glob(pattern):
+            p.unlink(missing_ok=True)
+
+
+class _Lock:
+    """An exclusive lock file: a second sweep into the same folder is refused while the
+    first runs; a lock left by a killed process (its pid gone) is taken over."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        for _ in range(2):
+            try:
+                fd = os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+            except FileExistsError:
+                if self._holder_alive():
+                    raise ValueError(
+                        f"{path.parent}: another sweep is writing into this folder "
+                        f"(pid {path.read_text().strip() or '?'}); wait for it or use another --out"
+                    ) from None
+                path.unlink(missing_ok=True)
+                continue
+            with os.fdopen(fd, "w") as f:
+                f.write(str(os.getpid()))
+            return
+        raise ValueError(f"{path.parent}: cannot take the sweep lock")
+
+    def _holder_alive(self) -> bool:
+        try:
+            pid = int(self.path.read_text().strip())
+        except (OSError, ValueError):
+            return False
+        if pid == os.getpid():
+            return True
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            return False
+        except PermissionError:
+            return True
+        return True
+
+    def release(self) -> None:
+        self.path.unlink(missing_ok=True)
+
+
 def _write_atomically(table: pa.Table, path: Path) -> None:
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     pq.write_table(table, tmp)
@@ -304,8 +399,14 @@ def code_fingerprint() -> str:
 def _manifest(
     tasks: list[Task], methods: Sequence[str], precisions: Sequence[str]
 ) -> dict[str, Any]:
+    def content(f: Family) -> str:
+        # What the family contains, not the path it was read from.
+        d = asdict(f)
+        d.pop("source", None)
+        return json.dumps(d, sort_keys=True)
+
     return {
-        "families": sorted({json.dumps(asdict(t.family), sort_keys=True) for t in tasks}),
+        "families": sorted({content(t.family) for t in tasks}),
         "methods": list(methods),
         "precisions": list(precisions),
         "instances": tasks[0].instances if tasks else None,
@@ -315,9 +416,6 @@ def _manifest(
         "tasks": len(tasks),
         "code": code_fingerprint(),
     }
-
-
-Progress = Callable[[int, int], None]
 
 
 def run(
@@ -333,6 +431,7 @@ def run(
     progress: Progress | None = None,
     localize_errors: bool = False,
     restart_if_changed: bool = False,
+    notice: Callable[[str], None] | None = None,
 ) -> pa.Table:
     """Measure every method × precision on every case of the families.
 
@@ -347,31 +446,59 @@ def run(
     (:data:`LOCALIZED_SCHEMA`, see :func:`roundoff.trace.localize`).
     ``restart_if_changed``: with ``resume``, a folder holding another sweep's blocks
     is emptied and measured anew instead of raising ValueError (a cache's behaviour).
+
+    Integrity: every block's SHA-256 is recorded in the manifest as it is written; on
+    ``resume`` a block that is missing from the manifest, differs from its checksum,
+    cannot be read or has the wrong size is measured again (``notice(text)`` says so).
+    A lock file refuses a second sweep into the same folder; a new configuration
+    removes the old blocks and results first; the final table is written atomically
+    and the manifest then marked complete.
     """
     names = list(method_names(expensive=False) if methods is None else methods)
     tasks = plan(families, names, precisions, instances, localize_errors)
     total = sum(t.count for t in tasks)
     chunk_dir: Path | None = None
     done: dict[str, pa.Table] = {}
+    sums: dict[str, str] = {}
+    lock: _Lock | None = None
     if out is not None:
         out_dir = Path(out)
+        if out_dir.exists() and not out_dir.is_dir():
+            raise ValueError(f"{out_dir}: --out must be a folder, and this is a file")
         chunk_dir = out_dir / "chunks"
         chunk_dir.mkdir(parents=True, exist_ok=True)
-        manifest = _manifest(tasks, names, precisions)
-        mpath = out_dir / "manifest.json"
-        previous = json.loads(mpath.read_text()) if resume and mpath.exists() else None
-        current = previous == manifest
-        if previous is not None and not current and not restart_if_changed:
-            raise ValueError(f"{out_dir}: --resume with a different sweep configuration")
-        if not current:
-            for old in chunk_dir.glob("*.parquet"):
-                old.unlink()
-        mpath.write_text(json.dumps(manifest, indent=1))
-        if current:
-            for t in tasks:
-                p = chunk_dir / f"{t.key}.parquet"
-                if p.exists():
-                    done[t.key] = pq.read_table(p)
+        lock = _Lock(out_dir / ".lock")
+        try:
+            _remove_stale_tmp(out_dir)
+            manifest = _manifest(tasks, names, precisions)
+            mpath = out_dir / "manifest.json"
+            previous = _read_manifest(mpath) if resume else None
+            recorded = (previous or {}).pop("checksums", {})
+            (previous or {}).pop("complete", None)
+            current = previous == manifest
+            if previous is not None and not current and not restart_if_changed:
+                raise ValueError(f"{out_dir}: --resume with a different sweep configuration")
+            if not current:
+                # Nothing of another configuration may be taken for this one's data.
+                for old in chunk_dir.glob("*.parquet"):
+                    old.unlink()
+                (out_dir / "results.parquet").unlink(missing_ok=True)
+                recorded = {}
+            if current:
+                for t in tasks:
+                    p = chunk_dir / f"{t.key}.parquet"
+                    if not p.exists():
+                        continue
+                    why = _block_problem(p, recorded.get(t.key), t)
+                    if why is None:
+                        done[t.key] = pq.read_table(p)
+                        sums[t.key] = recorded[t.key]
+                    elif notice:
+                        notice(f"block {t.key}: {why}; measuring it again")
+            _write_json(mpath, {**manifest, "checksums": sums, "complete": False})
+        except BaseException:
+            lock.release()
+            raise
     pending = [t for t in tasks if t.key not in done]
     finished = sum(t.count for t in tasks if t.key in done)
     if progress:
@@ -381,32 +508,52 @@ def run(
         nonlocal finished
         table = to_table(columns)
         if chunk_dir is not None:
-            _write_atomically(table, chunk_dir / f"{task.key}.parquet")
+            path = chunk_dir / f"{task.key}.parquet"
+            _write_atomically(table, path)
+            sums[task.key] = _checksum(path)
+            _write_json(mpath, {**manifest, "checksums": sums, "complete": False})
         done[task.key] = table
         finished += task.count
         if progress:
             progress(finished, total)
 
-    if pending:
-        n_workers = workers or os.cpu_count() or 1
-        if executor is None and n_workers == 1:
-            for t in pending:
-                record(t, measure_block(t))
-        else:
-            own = executor is None
-            pool = executor or ProcessPoolExecutor(max_workers=n_workers)
-            try:
-                futures: dict[Future[dict[str, npt.NDArray[Any]]], Task] = {
-                    pool.submit(measure_block, t): t for t in pending
-                }
-                for fut in as_completed(futures):
-                    record(futures[fut], fut.result())
-            finally:
-                if own:
-                    pool.shutdown(wait=True, cancel_futures=True)
-
-    empty = (LOCALIZED_SCHEMA if localize_errors else SCHEMA).empty_table()
-    table = pa.concat_tables([done[t.key] for t in tasks]) if tasks else empty
-    if out is not None:
-        _write_atomically(table, Path(out) / "results.parquet")
+    try:
+        _measure_pending(pending, record, executor, workers)
+        empty = (LOCALIZED_SCHEMA if localize_errors else SCHEMA).empty_table()
+        table = pa.concat_tables([done[t.key] for t in tasks]) if tasks else empty
+        if out is not None:
+            _write_atomically(table, Path(out) / "results.parquet")
+            _write_json(
+                Path(out) / "manifest.json", {**manifest, "checksums": sums, "complete": True}
+            )
+    finally:
+        if lock is not None:
+            lock.release()
     return table
+
+
+def _measure_pending(
+    pending: list[Task],
+    record: Callable[[Task, dict[str, npt.NDArray[Any]]], None],
+    executor: Executor | None,
+    workers: int | None,
+) -> None:
+    """Measure the tasks not yet done, in this process or on the executor."""
+    if not pending:
+        return
+    n_workers = workers or os.cpu_count() or 1
+    if executor is None and n_workers == 1:
+        for t in pending:
+            record(t, measure_block(t))
+    else:
+        own = executor is None
+        pool = executor or ProcessPoolExecutor(max_workers=n_workers)
+        try:
+            futures: dict[Future[dict[str, npt.NDArray[Any]]], Task] = {
+                pool.submit(measure_block, t): t for t in pending
+            }
+            for fut in as_completed(futures):
+                record(futures[fut], fut.result())
+        finally:
+            if own:
+                pool.shutdown(wait=True, cancel_futures=True)

@@ -29,10 +29,18 @@ class Batch:
 
 
 def _as_real_array(value: Any, argument: str) -> npt.NDArray[Any]:
+    if isinstance(value, np.ma.MaskedArray):
+        # np.asarray would drop the mask and use the hidden values: refuse instead.
+        raise TypeError(
+            f"{argument} is a masked array: fill it (e.g. .filled(np.nan)) or drop the masked "
+            "rows first"
+        )
     try:
         arr = np.asarray(value)
     except (TypeError, ValueError) as exc:
         raise TypeError(f"{argument} must be an array of real numbers: {exc}") from exc
+    if arr.dtype.kind in "mM":
+        raise TypeError(f"{argument} holds {arr.dtype} (times), not lengths")
     if arr.dtype == np.bool_ or not (
         np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer)
     ):

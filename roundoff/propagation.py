@@ -116,7 +116,9 @@ def propagate(stations: Any, points: Any) -> Propagation:
     bias[bad] = np.inf
     normal = np.einsum("ij,ij->i", bias, np.where(bad[:, None], 0, n_hat))
     normal = np.where(bad, np.inf, normal)
-    parallel = bias - normal[:, None] * n_hat
+    # inf · 0 on the flagged rows is NaN by design: they are overwritten just below.
+    with np.errstate(invalid="ignore"):
+        parallel = bias - normal[:, None] * n_hat
     parallel[bad] = np.inf
     return Propagation(
         cov.reshape(*shape, 3, 3),

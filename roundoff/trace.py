@@ -236,8 +236,10 @@ def localize(
             for key in (*REPLACEABLE, *GROUPS):
                 values = dict(q)
                 group = GROUPS.get(key, (key,))
-                for k in group:
-                    values[k] = exact[k].astype(cdt)
+                # An exact value beyond float32's range becomes inf there: expected.
+                with np.errstate(over="ignore"):
+                    for k in group:
+                        values[k] = exact[k].astype(cdt)
                 # With D4 exact, its root is taken from it too.
                 root = None if "D4" in group or "sqrt_D4" not in values else values["sqrt_D4"]
                 with np.errstate(all="ignore"):

@@ -75,13 +75,10 @@ def test_solve_prints_a_table_with_errors_against_the_truth(capsys):
         assert re.search(r"OK\s+[\d.e+-]+\s+[\d.e+-]+$", line), line
 
 
-def test_unknown_family_is_an_error(tmp_path):
-    try:
-        main(["report", "--family", "nope", "--out", str(tmp_path)])
-    except SystemExit as exc:
-        assert "unknown families" in str(exc)
-    else:
-        raise AssertionError("expected SystemExit")
+def test_unknown_family_is_a_one_line_usage_error(tmp_path, capsys):
+    assert main(["report", "--family", "nope", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "unknown families ['nope']" in err[0]
 
 
 def test_sweep_killed_with_sigkill_resumes_to_the_same_table(tmp_path):

@@ -9,6 +9,8 @@ from typing import Any, NamedTuple
 import numpy as np
 import numpy.typing as npt
 
+from roundoff.status import Status
+
 FloatArray = npt.NDArray[np.floating[Any]]
 
 
@@ -47,10 +49,70 @@ class Method:
 
 
 _REGISTRY: dict[str, Method] = {}
+#: User-supplied evaluations imported by name: looked up like the built-in ones, but never
+#: listed by method_names() (a solver named once must not join every later sweep).
+_USER: dict[str, Method] = {}
 
 #: Optional per-method functions returning named intermediates (see roundoff.trace).
 Tracer = Callable[[FloatArray, FloatArray], dict[str, FloatArray]]
 _TRACERS: dict[str, Tracer] = {}
+
+
+def _invalid(n: int, dtype: Any) -> MethodOutput:
+    nan = np.full((n, 3), np.nan, dtype=dtype)
+    return MethodOutput(nan, nan.copy(), np.full(n, _INVALID, dtype=np.uint8))
+
+
+_INVALID = int(Status.INVALID_INPUT)
+#: The largest valid flag combination (every flag of roundoff.Status set).
+_FLAG_MAX = int(sum(int(s) for s in Status))
+
+
+def _checked_user_output(
+    spec: str, func: Callable[..., Any], stations: FloatArray, ranges: FloatArray
+) -> MethodOutput:
+    """A user solver's answer, validated: a solver that raises, returns the wrong shape or
+    dtype, or a status outside the flags, answers INVALID_INPUT for the rows concerned (all
+    of them when the whole output is unusable), with a warning naming the solver — never a
+    whole-batch failure."""
+    import warnings
+
+    n = stations.shape[0]
+    dt = stations.dtype
+    try:
+        upper, lower, status = func(stations, ranges)
+        upper, lower = np.asanyarray(upper), np.asanyarray(lower)
+        st = np.asarray(status)
+    except Exception as exc:  # a user's solver may raise anything
+        warnings.warn(f"method {spec!r} raised {type(exc).__name__}: {exc}", stacklevel=3)
+        return _invalid(n, dt)
+    if upper.shape != (n, 3) or lower.shape != (n, 3) or st.shape != (n,):
+        warnings.warn(
+            f"method {spec!r} returned shapes {upper.shape}, {lower.shape}, {st.shape}; "
+            f"expected ({n}, 3), ({n}, 3), ({n},)",
+            stacklevel=3,
+        )
+        return _invalid(n, dt)
+    if upper.dtype != dt or lower.dtype != dt:
+        warnings.warn(
+            f"method {spec!r} returned {upper.dtype}/{lower.dtype} for {dt} inputs: it does "
+            "not compute in the compute dtype",
+            stacklevel=3,
+        )
+        return _invalid(n, dt)
+    ok_status = np.issubdtype(st.dtype, np.integer) or st.dtype == np.bool_
+    flags = st.astype(np.int64) if ok_status else np.full(n, -1, dtype=np.int64)
+    bad = (flags < 0) | (flags > _FLAG_MAX)
+    if bad.any():
+        warnings.warn(
+            f"method {spec!r} returned {int(bad.sum())} statuses outside the flags "
+            f"0..{_FLAG_MAX}: those rows are INVALID_INPUT",
+            stacklevel=3,
+        )
+    flags = np.where(bad, _INVALID, flags)
+    upper = np.where(bad[:, None], np.nan, upper).astype(dt)
+    lower = np.where(bad[:, None], np.nan, lower).astype(dt)
+    return MethodOutput(upper, lower, flags.astype(np.uint8))
 
 
 def register_tracer(name: str) -> Callable[[Tracer], Tracer]:
@@ -100,7 +162,7 @@ def get_method(method: str | Method) -> Method:
     if not isinstance(method, str):
         raise TypeError(f"method must be a name or a Method, got {type(method).__name__}")
     if method not in _REGISTRY and ":" in method:
-        return register_callable(method)
+        return _USER[method] if method in _USER else register_callable(method)
     try:
         return _REGISTRY[method]
     except KeyError:
@@ -136,21 +198,8 @@ def register_callable(spec: str) -> Method:
         raise TypeError(f"method {spec!r} is not callable")
 
     def evaluate(stations: FloatArray, ranges: FloatArray) -> MethodOutput:
-        upper, lower, status = func(stations, ranges)
-        n = stations.shape[0]
-        upper, lower = np.asanyarray(upper), np.asanyarray(lower)
-        if upper.shape != (n, 3) or lower.shape != (n, 3):
-            raise ValueError(
-                f"method {spec!r} returned branches of shape {upper.shape}, {lower.shape}; "
-                f"expected ({n}, 3)"
-            )
-        st = np.asarray(status)
-        if st.shape != (n,):
-            raise ValueError(
-                f"method {spec!r} returned status of shape {st.shape}; expected ({n},)"
-            )
-        return MethodOutput(upper, lower, st.astype(np.uint8))
+        return _checked_user_output(spec, func, stations, ranges)
 
     m = Method(spec, evaluate, f"user-supplied {spec}", False, int(getattr(func, "degree", 0)))
-    _REGISTRY[spec] = m
+    _USER[spec] = m
     return m

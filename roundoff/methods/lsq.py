@@ -47,7 +47,14 @@ def evaluate(stations: FloatArray, ranges: FloatArray) -> MethodOutput:
             status[k] = int(Status.DEGENERATE_STATIONS)
             upper[k] = lower[k] = np.nan
             continue
-        p, ok = _solve_one(st, r)
+        try:
+            p, ok = _solve_one(st, r)
+        except ValueError:
+            # scipy refuses a start where the residuals are not finite (lengths whose
+            # squares overflow): that row's status, not the batch's failure.
+            status[k] = int(Status.OVERFLOW)
+            upper[k] = lower[k] = np.nan
+            continue
         # The mirror image across the base plane is the other branch.
         h = float((p - st[0]) @ nrm) / nn
         mirror = p - 2 * h * nrm

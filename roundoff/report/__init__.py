@@ -59,8 +59,10 @@ def build(
     found: Sequence[Mapping[str, Any]] = (),
     meta: Mapping[str, str] | None = None,
     figures: bool = True,
+    progress: Callable[[int, int], None] | None = None,
 ) -> list[Section]:
-    """All sections of the report (see :class:`Context` for the arguments)."""
+    """All sections of the report (see :class:`Context` for the arguments);
+    ``progress(done, total)`` after each section builder."""
     ctx = Context(
         columns(table),
         families or {},
@@ -75,8 +77,10 @@ def build(
     # Log axes over values up to 2^53 and inf (no answer) overflow inside matplotlib's
     # transforms by design; the figures draw them in the top band.
     with np.errstate(all="ignore"):
-        for builder in SECTIONS:
+        for i, builder in enumerate(SECTIONS, 1):
             out += builder(ctx)
+            if progress:
+                progress(i, len(SECTIONS))
     return out
 
 
