@@ -121,9 +121,12 @@ def test_float32_overflow_is_flagged_or_the_answer_is_right(method):
     if int(sol.status) & Status.OVERFLOW:
         assert np.isnan(sol.upper).all() and np.isnan(sol.lower).all()
     else:
-        # frame squares lengths only: 1e24 fits in float32, and it must then be right.
-        ref = truth.solve(st, rg, dtype="float32").to_float64()[0]
-        assert np.allclose(sol.upper, ref, rtol=0, atol=1e-4 * 6e12)
+        # frame squares lengths only: 1e24 fits in float32, and it must then be right —
+        # within the same few dozen units of u·S as on any well-shaped case.
+        from roundoff import metrics
+
+        ref = truth.solve(st, rg, dtype="float32")
+        assert float(metrics.error_in_units(sol, ref, st.astype(np.float32))) <= 48
     ok = roundoff.trilaterate(st, rg, method=method, dtype="float64")
     assert int(ok.status) == Status.OK
 

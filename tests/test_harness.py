@@ -8,7 +8,7 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
-from roundoff import harness, method_names
+from roundoff import cases, harness, method_names
 
 FAMS = ["generic", "near_plane"]
 
@@ -47,8 +47,40 @@ def test_rows_cover_every_case_method_and_precision():
     assert set(cols["dtype"][mixed]) == {"float32"} and set(cols["compute_dtype"][mixed]) == {
         "float64"
     }
-    finite = np.isfinite(cols["rho"])
-    assert np.allclose(cols["rho"][finite], cols["e_u"][finite] / cols["kappa"][finite])
+
+
+def test_table_errors_agree_with_an_independent_mpmath_measurement():
+    # Recompute e_u of a few answered rows from scratch — the exact branches at 200 bits
+    # in mpmath, the evaluation run anew — and compare with what the table holds.
+    import mpmath
+
+    import roundoff
+    from roundoff import truth
+
+    fam = cases.load_families()["needle"]
+    t = harness.run([fam], ["formula12"], ["float64"], instances=6, workers=1)
+    cols = {c: t.column(c).to_numpy(zero_copy_only=False) for c in t.column_names}
+    b = fam.generate("float64", instances=6)
+    checked = 0
+    for row in np.flatnonzero(~cols["lost"] & (cols["truth_status"] == 0))[::7][:6]:
+        i = int(np.flatnonzero(b.case_ids == cols["case_id"][row])[0])
+        st, rg = b.stations[i], b.ranges[i]
+        ref = truth.solve(st, rg)
+        sol = roundoff.trilaterate(st, rg, method="formula12")
+        with mpmath.workprec(200):
+            err = max(
+                mpmath.sqrt(sum((mpmath.mpf(float(p[k])) - e[k]) ** 2 for k in range(3)))
+                for p, e in ((sol.upper, ref.upper), (sol.lower, ref.lower))
+            )
+            S = max(
+                [abs(mpmath.mpf(float(x))) for x in st.ravel()]
+                + [abs(e[k]) for e in (ref.upper, ref.lower) for k in range(3)]
+            )
+            e_u = float(err / (S * mpmath.mpf(2) ** -53))
+        assert cols["e_u"][row] == pytest.approx(e_u, rel=1e-9, abs=1e-12)
+        assert cols["rho"][row] == pytest.approx(e_u / max(cols["kappa"][row], 1.0), rel=1e-9)
+        checked += 1
+    assert checked >= 4
 
 
 def test_same_seeds_same_numbers_whatever_the_executor(tmp_path):

@@ -27,9 +27,17 @@ def test_precomputed_solve_matches_the_registered_method(dtype):
         np.broadcast_to(ST, (500, 3, 3)), rg, method="manolakis", dtype=dtype
     )
     assert fast.upper.dtype == np.dtype(dtype) and fast.method == "manolakis"
-    tol = 1e-3 if dtype == "float32" else 1e-11
-    assert np.allclose(fast.upper, slow.upper, rtol=0, atol=tol)
-    assert np.allclose(fast.upper, pts, rtol=0, atol=100 * tol)
+    # The same constants and the same per-fix arithmetic in another memory layout: the two
+    # paths agree to a few ulps of the coordinates' magnitude (S ≈ 8), and both lie within
+    # manolakis' generic bound (96 u S, README) of the exact answer.
+    from roundoff import metrics, truth
+
+    u = 2.0**-24 if dtype == "float32" else 2.0**-53
+    S = 8.0
+    assert np.max(np.abs(fast.upper - slow.upper)) <= 8 * u * S
+    stations = np.broadcast_to(ST, (500, 3, 3)).astype(dtype)
+    ref = truth.solve(stations, rg, dtype=dtype)
+    assert np.max(metrics.error_in_units(fast, ref, stations)) <= 96
 
 
 def test_precomputed_solve_flags_per_fix_problems():

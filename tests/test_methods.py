@@ -137,8 +137,11 @@ def test_translation_by_representable_offset_commutes(method):
     offset = np.array([2.0**10, -(2.0**9), 2.0**8])
     base = roundoff.trilaterate(st, rg, method=method)
     moved = roundoff.trilaterate(st + offset, rg, method=method)
-    assert np.allclose(moved.upper - offset, base.upper, rtol=0, atol=1e-9)
-    assert np.allclose(moved.lower - offset, base.lower, rtol=0, atol=1e-9)
+    # Differences of the stations are exact either way, so the evaluations agree up to the
+    # final additions at the offset's magnitude: two ulps of 2^10.
+    ulp = 2.0**-42
+    assert np.allclose(moved.upper - offset, base.upper, rtol=0, atol=2 * ulp)
+    assert np.allclose(moved.lower - offset, base.lower, rtol=0, atol=2 * ulp)
 
 
 # numpy_det is excluded on purpose: its bordered matrices mix the unscaled

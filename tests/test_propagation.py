@@ -96,7 +96,8 @@ def test_singular_inputs_get_statuses_not_nan():
     assert int(on_plane.status) == Status.ON_BASE_PLANE and np.isinf(on_plane.relative_error)
     collinear = propagation.propagate([[0, 0, 0], [1, 0, 0], [2, 0, 0]], [0.5, 0.5, 1.0])
     assert int(collinear.status) == Status.DEGENERATE_STATIONS
-    assert not np.isnan(collinear.relative_error)
+    # No propagation through degenerate stations: an infinite error, flagged, never NaN.
+    assert np.isinf(collinear.relative_error)
     with pytest.raises(ValueError, match="stations"):
         propagation.propagate(np.zeros((3, 2)), [0, 0, 1])
 

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import example, given
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 import roundoff
@@ -64,6 +64,9 @@ def _away_from_boundaries(stations, ranges, compute):
 
 
 moderate = st.one_of(
+    strategies.near_plane(min_log_height=-1.0, max_offset=0.0),
+    strategies.near_plane(min_log_height=-1.0, max_offset=0.0, exact_zero=False),
+    strategies.mixed_magnitudes(),
     strategies.near_plane(),
     strategies.thin_triangle(),
     strategies.far_from_origin(),
@@ -77,14 +80,20 @@ moderate = st.one_of(
 def test_status_agrees_with_truth_away_from_boundaries(method, precision):
     compute = PRECISIONS[precision][1]
 
+    reached = []
+
+    @settings(max_examples=80, deadline=None)
     @given(moderate)
     def check(case):
         stations, ranges, sol = _solve(case, method, precision)
         ref, away = _away_from_boundaries(stations, ranges, compute)
         if away:
+            reached.append(1)
             assert int(sol.status) == int(ref.status)
 
     check()
+    # The property is only as good as the cases that reach it.
+    assert len(reached) >= 10, len(reached)
 
 
 def _rho(case, method, precision):

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+import roundoff
 from roundoff import metrics, trace, truth
 from roundoff.cli import main
 
@@ -46,6 +47,18 @@ def test_every_method_traces_foot_and_height(method):
     traced = trace.trace(NEEDLE, rg, method=method)
     assert {"foot", "height"} <= set(traced)
     assert traced["foot"].shape == (3,) and traced["height"].shape == ()
+    # The traced parts are the answer's own: foot ± height·normal gives both branches back,
+    # and for backward-stable methods they lie within κ u S of the exact ones.
+    sol = roundoff.trilaterate(NEEDLE, rg, method=method)
+    np.testing.assert_allclose(
+        traced["foot"] + traced["height"] * traced["normal"], sol.upper, rtol=0, atol=1e-12
+    )
+    if method in ("stable", "compensated"):  # backward stable: within 16 κ u S
+        ref = truth.solve(NEEDLE, rg)
+        ex = ref.intermediates
+        bound = 16 * float(metrics.condition_number(NEEDLE, rg, ref)) * 2.0**-53 * 2
+        assert abs(float(traced["height"]) - float(ex["height"])) < bound
+        assert np.max(np.abs(traced["foot"] - ex["foot"])) < bound
 
 
 def test_solve_trace_prints_intermediates_with_errors(capsys):
