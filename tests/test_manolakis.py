@@ -20,7 +20,7 @@ def _ranges(n, seed=0):
 
 @pytest.mark.parametrize("dtype", ["float32", "float64"])
 def test_precomputed_solve_matches_the_registered_method(dtype):
-    pts, rg = _ranges(500)
+    _, rg = _ranges(500)
     k = manolakis.precompute(ST, dtype=dtype)
     fast = k.solve(rg)
     slow = roundoff.trilaterate(
