@@ -377,16 +377,20 @@ def cmd_fuzz(args: argparse.Namespace) -> int:
     except (ValueError, TypeError) as exc:
         raise UsageError(f"--method: {exc}") from exc
     fams = _families(args) if args.family else cases.load_families(args.cases)
-    stream = sys.stderr
+    from tqdm import tqdm
+
+    bar = tqdm(
+        total=round(args.seconds, 1),
+        desc=f"fuzz {args.method}/{args.precision}",
+        unit=" s",
+        file=sys.stderr,
+        dynamic_ncols=True,
+        bar_format="{desc} {bar} {n:.1f}/{total:.0f} s {postfix}",
+    )
 
     def show(elapsed: float, evaluations: int, best: float) -> None:
-        width = 30
-        filled = min(width, int(width * elapsed / max(args.seconds, 1e-9)))
-        stream.write(
-            f"\rfuzz {args.method}/{args.precision} [{'#' * filled}{'.' * (width - filled)}] "
-            f"{elapsed:5.1f}/{args.seconds:.0f} s  {evaluations} cases  best {best:6.2f} bits lost"
-        )
-        stream.flush()
+        bar.n = min(round(elapsed, 1), bar.total)
+        bar.set_postfix_str(f"{evaluations} cases, best {best:.2f} bits lost", refresh=True)
 
     found = fuzz.search(
         args.method,
@@ -397,10 +401,13 @@ def cmd_fuzz(args: argparse.Namespace) -> int:
         keep=args.keep,
         progress=show,
     )
-    stream.write("\n")
+    bar.close()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    name = f"found-{args.method}-{args.precision}"
+    import re
+
+    # A family name is a safe identifier: a user method's "module:function" is not one.
+    name = re.sub(r"[^A-Za-z0-9_.-]", "_", f"found-{args.method}-{args.precision}")
     where = f"from {', '.join(fams)}" if args.family else "from every family"
     text = fuzz.to_toml(
         found,
@@ -408,7 +415,7 @@ def cmd_fuzz(args: argparse.Namespace) -> int:
         f"Worst cases of {args.method} at {args.precision} found by roundoff fuzz "
         f"({args.seconds:g} s, seed {args.seed}, {where})",
     )
-    path = out / f"{args.method}-{args.precision}.toml"
+    path = out / (re.sub(r"[^A-Za-z0-9_.-]", "_", f"{args.method}-{args.precision}") + ".toml")
     path.write_text(text, encoding="utf-8")
     print(
         f"{found.evaluations} cases in {found.seconds:.1f} s; worst {found.bits[0]:.2f} bits lost"

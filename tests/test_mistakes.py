@@ -297,3 +297,7 @@ def test_inputs_that_would_be_silently_wrong_raise_typeerror_naming_the_argument
     args = {"ranges": np.sqrt([17.0, 17.0, 17.0]), **kwargs}
     with pytest.raises(TypeError, match=fragment):
         roundoff.trilaterate([[0, 0, 0], [4, 0, 0], [0, 4, 0]], **args)
+
+
+def test_out_under_proc_is_one_line(capsys):
+    _one_line(capsys, ["sweep", "--family", "generic", "--out", "/proc/roundoff-x"], 1, "")
