@@ -236,16 +236,27 @@ def cmd_report(args: argparse.Namespace) -> int:
         )
         table = pa.concat_tables([table, sub])
     all_methods = _methods(args) + slow
-    sys.stderr.write("counting operations per solve (deterministic)...\n")
     ops = cost.operation_counts(all_methods)
     n_timing = 1 << (14 if args.quick else 17)
-    sys.stderr.write(f"timing each method on {n_timing} cases (information only)...\n")
-    timings = harness.measure_costs(all_methods, n=n_timing, slow_n=1 << 9)
+    timings = harness.measure_costs(
+        all_methods,
+        n=n_timing,
+        slow_n=1 << 9,
+        progress=ProgressBar(f"timing on {n_timing} cases (information only)", "methods"),
+    )
     found = _replayed(_found_cases(Path(args.found)), args)
     command = "roundoff report" + (" --quick" if args.quick else "")
     meta = _report_meta(fams, table, n_timing)
-    sys.stderr.write("building the report...\n")
-    sections = report.build(table, fams, command, ops=ops, timings=timings, found=found, meta=meta)
+    sections = report.build(
+        table,
+        fams,
+        command,
+        ops=ops,
+        timings=timings,
+        found=found,
+        meta=meta,
+        progress=ProgressBar("building the report", "sections"),
+    )
     out = Path(args.out)
     _write_sections(sections, out, meta)
     print(
