@@ -175,9 +175,10 @@ def _claims_ctx(bits: dict[str, float]) -> Context:
 
 
 def test_kahan_verdict_is_both_fail_when_both_sides_lose_every_bit():
-    ctx = _claims_ctx({"kahan": 52.9, "naive": 53.0, "formula12": 53.0})
-    _, table = claims.kahan_claim(ctx)
-    assert table.rows and table.rows[0][8] == "both fail"
+    for kahan in (52.9, 51.9, 46.0):  # a bit or several better, but nothing left either way
+        ctx = _claims_ctx({"kahan": kahan, "naive": 53.0, "formula12": 53.0})
+        _, table = claims.kahan_claim(ctx)
+        assert table.rows and table.rows[0][8] == "both fail", kahan
     ctx = _claims_ctx({"kahan": 20.0, "naive": 30.0, "formula12": 31.0})
     _, table = claims.kahan_claim(ctx)
     assert table.rows[0][8].startswith("holds")

@@ -9,8 +9,9 @@ from roundoff.report.blocks import Block, Section, Table
 from roundoff.report.context import Context, pct
 from roundoff.results import PRECISION_BITS, fmt, quantile
 
-#: Within this many bits of the precision, an evaluation has lost (nearly) everything.
-TOTAL_LOSS_MARGIN = 1.0
+#: An evaluation that keeps fewer than this many of the precision's bits at p99 (about two
+#: decimal digits) has lost (nearly) everything: a difference between two such is no gain.
+TOTAL_LOSS_MARGIN = 8.0
 #: A claim's difference below this many bits is no difference.
 DIFFERENCE_BITS = 0.5
 #: Above this p99 ρ (away from a status boundary) the evaluation, not the problem, is at fault.
@@ -190,8 +191,9 @@ def build(ctx: Context) -> list[Section]:
         "**Kahan's factorizations reduce round-off near the singularities** (Thomas & Ros "
         f"2005, Section V). Rule: kahan's p99 bits lost (total losses included) against the "
         f"better of naive and formula12; a gain within ±{DIFFERENCE_BITS:g} bit is no "
-        f"difference; where both lose at least P − {TOTAL_LOSS_MARGIN:g} bits the verdict is "
-        "'both fail'; p99 ρ beside each tells the problem's conditioning from the method's.",
+        f"difference; where both keep fewer than {TOTAL_LOSS_MARGIN:g} of the P bits (lose at "
+        f"least P − {TOTAL_LOSS_MARGIN:g}) the verdict is 'both fail'; p99 ρ beside each tells "
+        "the problem's conditioning from the method's.",
         s,
         t,
     ]
