@@ -64,7 +64,11 @@ def test_inconsistent_ranges_return_the_foot_point(method, dtype):
 @pytest.mark.parametrize(
     "stations",
     [
-        [[0, 0, 0], [1, 0, 0], [2, 0, 0]],  # collinear
+        [[0, 0, 0], [1, 0, 0], [2, 0, 0]],  # collinear along an axis
+        [[0, 0, 0], [1, 1, 1], [2, 2, 2]],  # along a diagonal
+        [[-3, 0, 0], [-4, 0, 0], [0, 0, 0]],  # the middle station not in the middle
+        [[0.5, 0.25, 0.125], [1, 0.5, 0.25], [1.5, 0.75, 0.375]],  # binary fractions
+        [[3, -7, 2], [7, -15, 6], [-5, 9, -6]],  # p1 + t (4, -8, 4), t = 0, 1, -2
         [[1, 2, 3], [1, 2, 3], [4, 0, 1]],  # coincident
         [[5, 5, 5], [5, 5, 5], [5, 5, 5]],  # all at one point
     ],

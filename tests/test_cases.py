@@ -207,7 +207,9 @@ def test_both_family_is_thin_and_flat_at_once():
 def test_far_family_offsets_and_large_family_sizes():
     b, _, L, _, _ = _geometry("far")
     centre = np.linalg.norm(b.stations.mean(axis=1), axis=1)
-    assert np.allclose(centre, b.values * 1.0, rtol=0, atol=1.0)
+    # The configurations are centred on the origin before the translation: the centroid is
+    # the offset itself, up to rounding.
+    assert np.allclose(centre, b.values * 1.0, rtol=1e-12, atol=1e-12)
     b, _, L, _, _ = _geometry("large")
     assert np.allclose(L, b.values, rtol=1e-12)
 
