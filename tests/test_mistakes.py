@@ -270,7 +270,15 @@ def test_ctrl_c_prints_one_line_with_the_resume_command(tmp_path):
         "--out",
         str(tmp_path / "o"),
     ]
-    proc = subprocess.Popen(cmd, cwd=ROOT, stderr=subprocess.PIPE, text=True)
+    # A shell's background job inherits SIGINT ignored (and Python then never raises
+    # KeyboardInterrupt): restore the default, as a terminal's Ctrl-C would find it.
+    proc = subprocess.Popen(
+        cmd,
+        cwd=ROOT,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
     # Interrupt once the first blocks are on disk (the sweep has started measuring).
     for _ in range(200):
         if len(list((tmp_path / "o" / "chunks").glob("*.parquet"))) >= 1:
