@@ -199,15 +199,14 @@ def solve(ar: Arithmetic[T], stations: FloatArray, ranges: FloatArray) -> Method
         two_j,
     )
 
-    # Step 5: the height from the nearest sphere, the answer relative to that station.
-    lra, lrb, lrc = ar.lead(ra), ar.lead(rb), ar.lead(rc)
-    use_b = lrb < lra
-    use_c = lrc < np.minimum(lra, lrb)
-    ox = ar.where(use_c, ar.sub(xe, ie), ar.where(use_b, x_b, x))
+    # Step 5: the height from the nearest sphere — a's or c's (a's range is at most b's by
+    # the labelling) — and the answer relative to that station.
+    use_c = ar.lead(rc) < ar.lead(ra)
+    ox = ar.where(use_c, ar.sub(xe, ie), x)
     oy = ar.where(use_c, ar.sub(y, j), y)
-    rk = ar.where(use_c, rc, ar.where(use_b, rb, ra))
+    rk = ar.where(use_c, rc, ra)
     z2 = ar.sub(_diff_of_squares(ar, rk, ox), ar.mul(oy, oy))
-    k_idx = np.where(use_c, c_idx, np.where(use_b, b_idx, a_idx))
+    k_idx = np.where(use_c, c_idx, a_idx)
 
     lead_d, lead_nn, lead_z2 = ar.lead(d), ar.lead(nn), ar.lead(z2)
     status = new_status((n_cases,))
