@@ -18,7 +18,6 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-import numpy.typing as npt
 
 from roundoff.methods import get_method
 
@@ -29,7 +28,6 @@ COUNT_CASES = 64
 class _Tally:
     def __init__(self) -> None:
         self.ops = 0.0
-        self.escaped = False
 
 
 _current: list[_Tally] = []
@@ -113,8 +111,3 @@ def operation_counts(
 ) -> dict[str, dict[str, float]]:
     """:func:`operation_count` for each method and dtype."""
     return {m: {d: operation_count(m, d) for d in dtypes} for m in methods}
-
-
-def as_array(counts: dict[str, dict[str, float]], dtype: str) -> npt.NDArray[np.float64]:
-    """The counts of one dtype in the methods' order."""
-    return np.array([c[dtype] for c in counts.values()], dtype=np.float64)

@@ -163,7 +163,11 @@ class Advice:
         return "; ".join(parts) + f"; {b.cases} cases"
 
 
-def _row_bits(cols: Mapping[str, npt.NDArray[np.generic]], sel: npt.NDArray[np.bool_], p: float):  # type: ignore[no-untyped-def]
+def _row_bits(
+    cols: Mapping[str, npt.NDArray[np.generic]], sel: npt.NDArray[np.bool_], p: float
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.bool_], npt.NDArray[np.bool_]]:
+    """Per row of ``sel``: its score in bits (status-judged rows 0 or p), whether it is
+    judged by status, and whether its status is right (or within the band)."""
     bits = cols["bits_lost"][sel].astype(np.float64)
     by_status = cols["truth_status"][sel] != 0
     right = (cols["status"][sel] == cols["truth_status"][sel]) | cols["in_band"][sel]

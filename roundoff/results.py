@@ -77,7 +77,7 @@ def groups(
     return out
 
 
-def answered_share(cols: Mapping[str, npt.NDArray[Any]], idx: npt.NDArray[np.intp]) -> float:
+def no_answer_share(cols: Mapping[str, npt.NDArray[Any]], idx: npt.NDArray[np.intp]) -> float:
     """Share of the rows whose exact problem has a real solution that got no answer."""
     real = cols["truth_status"][idx] == 0
     return float(cols["lost"][idx][real].mean()) if real.any() else float("nan")

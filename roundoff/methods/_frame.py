@@ -187,10 +187,13 @@ def solve(ar: Arithmetic[T], stations: FloatArray, ranges: FloatArray) -> Method
     x_b = ar.sub(t, half_d)
     jj = ar.mul(j, j)
     two_j = ar.twice(j)
+
     # y from the spheres of c and its nearer end e: ((r_e² - r_c²) + (i_e - 2 x_e) i_e + j²) / 2j.
-    lbc = ar.lead(_dot(ar, bc, bc))
-    lac = ar.lead(_dot(ar, ac, ac))
-    from_b = lbc < lac
+    # The nearer end by step 1's squared lengths (distinct indices: their sum names the pair).
+    def length2(i: npt.NDArray[np.intp], j: npt.NDArray[np.intp]) -> FloatArray:
+        return _pick(i + j - 1, l01, l02, l12)
+
+    from_b = length2(b_idx, c_idx) < length2(a_idx, c_idx)
     re = ar.where(from_b, rb, ra)
     xe = ar.where(from_b, x_b, x)
     ie = ar.where(from_b, i_b, i_a)

@@ -9,7 +9,7 @@ import numpy as np
 from roundoff.report import figures
 from roundoff.report.blocks import Block, Section, Table
 from roundoff.report.context import Context, pct
-from roundoff.results import Cols, fmt, groups, quantile, select
+from roundoff.results import Cols, fmt, groups, no_answer_share, quantile, select
 
 
 def input_ranges(family: Any) -> str:
@@ -53,7 +53,7 @@ def family_table(cols: Cols, family: str) -> Table:
                 str(method),
                 fmt(quantile(cols["bits_lost"][idx], 0.5)),
                 fmt(quantile(cols["bits_lost"][idx], 0.99)),
-                pct(float(cols["lost"][idx][real].mean()) if real.any() else float("nan")),
+                pct(no_answer_share(cols, idx)),
                 fmt(quantile(cols["rho"][idx][away], 0.99)) if away.any() else "—",
                 str(int(wrong.sum())),
             ]

@@ -6,7 +6,7 @@ import numpy as np
 
 from roundoff import recommend
 from roundoff.report import figures
-from roundoff.report.blocks import Section, Table
+from roundoff.report.blocks import Block, Section, Table
 from roundoff.report.context import Context, pct
 
 RULE = (
@@ -69,7 +69,7 @@ def build(ctx: Context) -> list[Section]:
         rows,
         command=ctx.command,
     )
-    blocks: list[object] = [RULE, table]
+    blocks: list[Block] = [RULE, table]
     mixed = recommend.mixed_advice(advice)
     if mixed:
         blocks.append("**" + mixed.split(":", 1)[0] + ":**" + mixed.split(":", 1)[1])
@@ -85,4 +85,4 @@ def build(ctx: Context) -> list[Section]:
         fig = figures.cost_accuracy_figure(pts)
         if fig:
             blocks.append(fig)
-    return [Section("Recommendation", blocks)]  # type: ignore[arg-type]
+    return [Section("Recommendation", blocks)]

@@ -9,7 +9,7 @@ import pyarrow as pa
 
 from roundoff.report.blocks import Section, Table
 from roundoff.report.context import Context, pct
-from roundoff.results import Cols, columns, fmt, groups, quantile
+from roundoff.results import Cols, columns, fmt, groups, no_answer_share, quantile
 from roundoff.status import Status
 
 _FLAGS = [s for s in Status if s.value and s != Status.ON_BASE_PLANE]
@@ -59,7 +59,7 @@ def summary_table(table: pa.Table | Cols, command: str | None = None) -> Table:
                 fmt(quantile(bl, 0.5)),
                 fmt(quantile(bl, 0.99)),
                 fmt(quantile(bl, 1.0)),
-                pct(float(cols["lost"][idx][real].mean()) if real.any() else float("nan")),
+                pct(no_answer_share(cols, idx)),
                 fmt(quantile(cols["rho"][idx][away], 0.99)) if away.any() else "—",
                 str(int(wrong.sum())),
                 str(int((wrong & ~cols["in_band"][idx]).sum())),
