@@ -17,6 +17,7 @@ lint: $(STAMP)
 	$(BIN)/ruff check roundoff tests benchmarks examples
 	$(BIN)/ruff format --check roundoff tests benchmarks examples
 	$(BIN)/mypy
+	$(BIN)/lint-imports --no-cache
 
 test: lint
 	$(BIN)/python -m pytest -q

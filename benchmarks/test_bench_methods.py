@@ -12,7 +12,6 @@ import pytest
 
 import roundoff
 from roundoff import truth
-from roundoff.methods import manolakis
 
 from .conftest import N, generic_inputs
 
@@ -35,7 +34,7 @@ def test_bench_method(benchmark, million, method, dtype):
 @pytest.mark.parametrize("dtype", ["float32", "float64"])
 def test_bench_manolakis_precomputed(benchmark, million, dtype):
     st, rg = million
-    k = manolakis.precompute(st[0], dtype=dtype)
+    k = roundoff.precompute(st[0], dtype=dtype)
     rg0 = np.linalg.norm(st[0] - (rg[:, :1] * 0 + [0.3, 0.4, 0.9])[:, None, :], axis=2)
     rg0 = (rg0 + 1e-3 * rg).astype(dtype)
     sol = benchmark.pedantic(k.solve, args=(rg0,), rounds=5, iterations=1)

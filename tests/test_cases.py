@@ -163,7 +163,7 @@ def test_tangent_family_is_exactly_tangent_at_zero_ulps_and_straddles_it_at_one(
 
 def test_collinear_family_is_exactly_degenerate_after_rounding():
     from roundoff import truth
-    from roundoff.status import Status
+    from roundoff.core.status import Status
 
     for dtype in ("float32", "float64"):
         b = FAMS["collinear"].generate(dtype, instances=100)

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 import roundoff
-from roundoff import eft, metrics, truth
+from roundoff import metrics, truth
+from roundoff.kernels import eft
 from roundoff.methods import compensated
 from tests.conftest import reference
 

@@ -11,7 +11,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import roundoff
-from roundoff import strategies, truth
+from roundoff import truth
+from roundoff.cases import strategies
+from roundoff.core.status import Status
 from roundoff.metrics import (
     condition_number,
     coordinate_scale,
@@ -19,7 +21,6 @@ from roundoff.metrics import (
     near_boundary,
     stability_ratio,
 )
-from roundoff.status import Status
 
 h = float.fromhex
 METHODS = [m for m in roundoff.method_names() if m != "lsq"]
@@ -164,7 +165,7 @@ def test_exactly_degenerate_stations_are_degenerate_for_every_method(stations):
 def test_exact_degeneracy_is_a_property_of_the_rounded_input():
     # Collinear in float64 (0.1, 0.2, 0.3 scaled by 3 are not exact binary multiples),
     # decided on the values the dtype holds.
-    from roundoff.signs import exactly_degenerate
+    from roundoff.kernels.signs import exactly_degenerate
 
     st_ = np.array(
         [[[0.0, 0, 0], [1, 2, 3], [2, 4, 6]], [[0.0, 0, 0], [0.1, 0.2, 0.3], [0.3, 0.6, 0.9]]]
@@ -234,8 +235,7 @@ def test_every_method_degenerate_on_random_exactly_collinear_stations(dtype):
 
 
 def test_manolakis_precompute_flags_exactly_collinear_stations():
-    from roundoff.methods import manolakis
 
-    k = manolakis.precompute([[-3, 0, 0], [-4, 0, 0], [0, 0, 0]])
+    k = roundoff.precompute([[-3, 0, 0], [-4, 0, 0], [0, 0, 0]])
     sol = k.solve([[1.0, 2.0, 3.0]])
     assert Status(int(sol.status[0])) == Status.DEGENERATE_STATIONS

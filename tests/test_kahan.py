@@ -8,8 +8,8 @@ import mpmath
 import numpy as np
 import pytest
 
-from roundoff.cayley_menger import det5
-from roundoff.kahan import (
+from roundoff.kernels.cayley_menger import det5
+from roundoff.kernels.factorizations import (
     heron_area,
     tetrahedron_volume,
     tetrahedron_volume_cayley_menger,

@@ -7,7 +7,6 @@ import pytest
 
 import roundoff
 from roundoff import Status
-from roundoff.methods import manolakis
 
 ST = np.array([[0.0, 0, 0], [5, 0, 0], [1, 4, 0.5]])
 
@@ -21,7 +20,7 @@ def _ranges(n, seed=0):
 @pytest.mark.parametrize("dtype", ["float32", "float64"])
 def test_precomputed_solve_matches_the_registered_method(dtype):
     _, rg = _ranges(500)
-    k = manolakis.precompute(ST, dtype=dtype)
+    k = roundoff.precompute(ST, dtype=dtype)
     fast = k.solve(rg)
     slow = roundoff.trilaterate(
         np.broadcast_to(ST, (500, 3, 3)), rg, method="manolakis", dtype=dtype
@@ -44,7 +43,7 @@ def test_precomputed_solve_flags_per_fix_problems():
     _, rg = _ranges(4)
     rg[1, 0] = np.nan
     rg[2] = [0.1, 0.1, 0.1]  # spheres do not meet
-    sol = manolakis.precompute(ST).solve(rg)
+    sol = roundoff.precompute(ST).solve(rg)
     assert sol.status.tolist() == [
         Status.OK,
         Status.INVALID_INPUT,
@@ -56,7 +55,7 @@ def test_precomputed_solve_flags_per_fix_problems():
 
 
 def test_degenerate_stations_flag_every_fix():
-    k = manolakis.precompute([[0, 0, 0], [1, 0, 0], [2, 0, 0]])
+    k = roundoff.precompute([[0, 0, 0], [1, 0, 0], [2, 0, 0]])
     sol = k.solve(np.ones((3, 3)))
     assert (sol.status == Status.DEGENERATE_STATIONS).all()
     assert np.isnan(sol.upper).all()
@@ -65,7 +64,7 @@ def test_degenerate_stations_flag_every_fix():
 def test_batch_of_station_triples_broadcasts_with_ranges():
     st = np.stack([ST, ST + 1.0])
     _, rg = _ranges(2)
-    k = manolakis.precompute(st)
+    k = roundoff.precompute(st)
     sol = k.solve(rg[:, None, :])  # (2, 1, 3) against (2,): (2, 2)
     assert sol.upper.shape == (2, 2, 3)
     direct = roundoff.trilaterate(st[1], rg[0], method="manolakis")

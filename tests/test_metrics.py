@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from roundoff import cases, metrics, truth
-from roundoff.solution import Solution
-from roundoff.status import Status
+from roundoff.core.solution import Solution
+from roundoff.core.status import Status
 from tests.test_truth import mp_formula12, mp_formula12_values
 
 ST = np.array([[0.0, 0, 0], [4, 0, 0], [0, 4, 0]])

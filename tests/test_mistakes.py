@@ -11,12 +11,14 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pyarrow.parquet as pq
 import pytest
 
 from roundoff import cases, harness
 from roundoff.cli import main
 
 ROOT = Path(__file__).resolve().parent.parent
+FAMILIES = ROOT / "roundoff" / "cases" / "families"
 
 
 def _answer(capsys, argv: list[str]) -> tuple[int, list[str]]:
@@ -151,7 +153,7 @@ def test_non_utf8_and_overflowing_replay_files_are_refused(tmp_path):
 
 def test_user_solver_that_raises_or_lies_answers_invalid_rows_not_a_failed_batch(tmp_path):
     import roundoff
-    from roundoff.status import Status
+    from roundoff.core.status import Status
 
     mod = tmp_path / "bad_solvers_for_test.py"
     mod.write_text(
@@ -184,7 +186,7 @@ def test_user_solver_that_raises_or_lies_answers_invalid_rows_not_a_failed_batch
 
 def test_lsq_row_that_overflows_is_that_rows_status():
     import roundoff
-    from roundoff.status import Status
+    from roundoff.core.status import Status
 
     st = np.array([[[0.0, 0, 0], [4, 0, 0], [0, 4, 0]]] * 2)
     st[1] *= 1e200
@@ -244,13 +246,13 @@ def test_a_new_configuration_removes_the_old_results_first(tmp_path):
     fam = cases.load_families()["generic"]
     harness.plan([fam], ["naive"])  # the new configuration is valid
     harness.run(["generic"], ["naive"], ["float64"], instances=5, out=out, workers=1)
-    methods = set(harness.pq.read_table(out / "results.parquet").column("method").to_pylist())
+    methods = set(pq.read_table(out / "results.parquet").column("method").to_pylist())
     assert methods == {"naive"}
 
 
 def test_the_same_cases_folder_by_another_path_is_the_same_sweep(tmp_path):
-    a = cases.load_families(ROOT / "cases")["generic"]
-    b = cases.load_families(Path(os.path.relpath(ROOT / "cases")))["generic"]
+    a = cases.load_families(FAMILIES)["generic"]
+    b = cases.load_families(Path(os.path.relpath(FAMILIES)))["generic"]
     out = tmp_path / "run"
     harness.run([a], ["stable"], ["float64"], instances=5, out=out, workers=1)
     harness.run([b], ["stable"], ["float64"], instances=5, out=out, workers=1, resume=True)

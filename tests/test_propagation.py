@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from roundoff import Status, propagation
+from roundoff import Status
+from roundoff.metrics import propagation
 
 ANG = np.radians([90.0, 210.0, 330.0])
 FIG4A = np.stack([1000 * np.cos(ANG), 1000 * np.sin(ANG), np.zeros(3)], axis=1)

@@ -12,9 +12,10 @@ from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 import roundoff
-from roundoff import Status, metrics, strategies, truth
+from roundoff import Status, metrics, truth
+from roundoff.cases import strategies
 from roundoff.harness import PRECISIONS
-from roundoff.signs import _filtered
+from roundoff.kernels.signs import _filtered
 
 METHODS = roundoff.method_names(expensive=False)
 PRECS = list(PRECISIONS)

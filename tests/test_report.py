@@ -11,8 +11,10 @@ import numpy as np
 import pyarrow as pa
 import pytest
 
-from roundoff import cases, cost, harness, method_names, recommend, report
+from roundoff import cases, harness, method_names, report
+from roundoff.analysis import recommend
 from roundoff.cli import main
+from roundoff.metrics import cost
 from roundoff.report.context import Context
 from roundoff.report.sections import claims
 
@@ -46,7 +48,7 @@ def test_report_has_every_section_and_valid_images(small_table, ops):
             "replayed": 12.0,
             "stations": "0x1p0",
             "ranges": "0x1p0",
-            "file": "cases/found/naive-float32.toml",
+            "file": "found/naive-float32.toml",
         }
     ]
     sections = report.build(small_table, FAMILIES, "test", ops=ops, timings=timings, found=found)

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from roundoff import exact
-from roundoff.dyadic import scaled_integers
-from roundoff.signs import robust_signs
+from roundoff.kernels.signs import robust_signs
+from roundoff.truth import exact
+from roundoff.truth.dyadic import scaled_integers
 
 
 def _exact_signs(st, rg):

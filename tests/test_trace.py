@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 
 import roundoff
-from roundoff import metrics, trace, truth
+from roundoff import metrics, truth
 from roundoff.cli import main
+from roundoff.localize import trace
 
 # A needle: p2 is 1e-7 away from the line p1 p3.
 NEEDLE = np.array([[0.0, 0, 0], [1, 1e-7, 0], [2, 0, 0]])
@@ -17,7 +18,7 @@ def _lost(stations, ranges, method, dtype="float64"):
     ref = truth.solve(stations, ranges, dtype=dtype)
     traced = trace.trace(stations, ranges, method=method, dtype=dtype)
     S = metrics.coordinate_scale(np.asarray(stations, dtype=dtype), ref)
-    lost = trace.bits_lost(traced, trace.exact_intermediates(ref), dtype, scale=S)
+    lost = trace.intermediate_bits_lost(traced, trace.exact_intermediates(ref), dtype, scale=S)
     return {k: np.atleast_1d(v) for k, v in lost.items()}
 
 
@@ -190,7 +191,7 @@ def test_formula_12_reassembly_reproduces_the_method_bit_for_bit(method):
     # re-assembly from the traced D3, D4, B1, B2 (and kahan's 6V) is the same answer.
     from roundoff import cases, trilaterate
     from roundoff.methods._common import assemble_formula12, cross, split
-    from roundoff.methods._registry import tracer
+    from roundoff.methods.registry import tracer
 
     b = cases.load_families()["needle"].generate_block("float64", 6, 0, 64)
     q = tracer(method)(b.stations, b.ranges)

@@ -6,8 +6,9 @@ import mpmath
 import numpy as np
 import pytest
 
-from roundoff import Status, cases, exact, truth
-from roundoff.dyadic import scaled_integers
+from roundoff import Status, cases, truth
+from roundoff.truth import exact
+from roundoff.truth.dyadic import scaled_integers
 
 
 def mp_formula12(st: np.ndarray, rg: np.ndarray, prec: int) -> list[mpmath.mpf]:

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from roundoff import cases, harness, report, where
+from roundoff import cases, harness, report
+from roundoff.localize import culprits as where
 
 PNG = b"\x89PNG\r\n\x1a\n"
 

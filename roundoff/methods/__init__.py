@@ -6,7 +6,8 @@ Every method has the signature ``evaluate(stations (N, 3, 3), ranges (N, 3))
 """
 
 # ruff: noqa: I001 — the import order is the registration order, the order of DESIGN §4.
-from roundoff.methods._registry import Method, MethodOutput, get_method, method_names, register
+from roundoff.core.contract import MethodOutput
+from roundoff.methods.registry import Method, get_method, method_names, register
 from roundoff.methods import naive
 from roundoff.methods import formula12
 from roundoff.methods import manolakis

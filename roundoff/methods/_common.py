@@ -14,15 +14,16 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from roundoff.methods._registry import FloatArray, MethodOutput
-from roundoff.status import Status, new_status
+from roundoff.core.contract import FloatArray, MethodOutput
+from roundoff.core.status import Status, new_status
 
 
 def split(
     stations: FloatArray, ranges: FloatArray
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
     """p1, p2, p3 as (3, N) arrays and the ranges as (3, N), from (N, 3, 3) and (N, 3)."""
-    # .copy() (C order) rather than ascontiguousarray: it keeps array subclasses (roundoff.cost).
+    # .copy() (C order) rather than ascontiguousarray: it keeps array subclasses
+    # (the counting arrays of roundoff.metrics.cost).
     P = np.moveaxis(stations, 0, -1).copy()  # (3 stations, 3 coords, N)
     R = ranges.T.copy()
     return P[0], P[1], P[2], R

@@ -2,7 +2,7 @@
 
 Both evaluations follow the same steps; they differ only in the arithmetic
 that carries them out — plain working-precision floats (``stable``) or
-double-word pairs of them (``compensated``, :mod:`roundoff.eft`). The steps
+double-word pairs of them (``compensated``, :mod:`roundoff.kernels.eft`). The steps
 take an :class:`Arithmetic` and never touch an array operator themselves, so
 the two cannot drift apart.
 
@@ -39,9 +39,9 @@ from typing import Any, Generic, Protocol, TypeVar
 import numpy as np
 import numpy.typing as npt
 
+from roundoff.core.contract import FloatArray, MethodOutput
+from roundoff.core.status import Status, new_status
 from roundoff.methods._common import dot, output, split
-from roundoff.methods._registry import FloatArray, MethodOutput
-from roundoff.status import Status, new_status
 
 T = TypeVar("T")
 Vec = tuple[Any, Any, Any]

@@ -7,7 +7,7 @@ carried as a pair of working-precision numbers with error-free
 transformations (TwoSum; TwoProduct by Dekker's splitting, as numpy has no
 fused multiply-add), so pure float32 arithmetic gives close to a float64
 evaluation's accuracy. The edge vectors are exact (TwoSum of the scaled
-coordinates). See :mod:`roundoff.eft`.
+coordinates). See :mod:`roundoff.kernels.eft`.
 """
 
 from __future__ import annotations
@@ -15,14 +15,15 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-from roundoff import eft
-from roundoff.eft import DW
+from roundoff.core.contract import FloatArray, MethodOutput
+from roundoff.kernels import eft
+from roundoff.kernels.eft import DW
 from roundoff.methods import _frame
-from roundoff.methods._registry import FloatArray, MethodOutput, register
+from roundoff.methods.registry import register
 
 
 class DoubleWordArithmetic:
-    """Pairs (hi, lo) of working-precision arrays (:mod:`roundoff.eft`)."""
+    """Pairs (hi, lo) of working-precision arrays (:mod:`roundoff.kernels.eft`)."""
 
     def lift(self, x: FloatArray) -> DW:
         return eft.dw(x)

@@ -9,8 +9,9 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+from roundoff.core.contract import FloatArray, MethodOutput
 from roundoff.methods._common import assemble_formula12, cross, dot, split
-from roundoff.methods._registry import FloatArray, MethodOutput, register, register_tracer
+from roundoff.methods.registry import register, register_tracer
 
 
 class GramQuantities(NamedTuple):

@@ -9,9 +9,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from roundoff.core.contract import FloatArray, MethodOutput
+from roundoff.core.status import Status, new_status
 from roundoff.methods._common import cross, dot, nonfinite, output, split
-from roundoff.methods._registry import FloatArray, MethodOutput, register
-from roundoff.status import Status, new_status
+from roundoff.methods.registry import register
 
 
 @register("frame", "textbook local frame (ex, ey, ez) — baseline", faithful=False, degree=2)

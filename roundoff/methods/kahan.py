@@ -21,12 +21,13 @@ from typing import Any, Literal
 import numpy as np
 import numpy.typing as npt
 
-from roundoff.kahan import tetrahedron_kahan_factors, triangle_16_area_squared
+from roundoff.core.contract import FloatArray, MethodOutput
+from roundoff.core.status import Status
+from roundoff.kernels.factorizations import tetrahedron_kahan_factors, triangle_16_area_squared
+from roundoff.kernels.signs import robust_signs
 from roundoff.methods._common import assemble_formula12, cross, dot, split
-from roundoff.methods._registry import FloatArray, MethodOutput, register, register_tracer
 from roundoff.methods.formula12 import gram_quantities
-from roundoff.signs import robust_signs
-from roundoff.status import Status
+from roundoff.methods.registry import register, register_tracer
 
 
 def kahan_quantities(

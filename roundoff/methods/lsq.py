@@ -13,8 +13,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from roundoff.methods._registry import FloatArray, MethodOutput, register
-from roundoff.status import Status, new_status
+from roundoff.core.contract import FloatArray, MethodOutput
+from roundoff.core.status import Status, new_status
+from roundoff.methods.registry import register
 
 try:
     from scipy.optimize import least_squares

@@ -2,16 +2,17 @@
 
 D3, D4, B1 and B2 come from the bordered matrices of squared distances
 (Thomas & Ros 2005, Section II), each determinant expanded along its first
-row (:mod:`roundoff.cayley_menger`); the vectors v1, v2, v1 × v2 come from
+row (:mod:`roundoff.kernels.cayley_menger`); the vectors v1, v2, v1 × v2 come from
 the coordinates. This is the evaluation the paper warns about: the
 expansions cancel catastrophically near both singularities.
 """
 
 from __future__ import annotations
 
-from roundoff.cayley_menger import cm_B1, cm_B2, cm_tetrahedron, cm_triangle
+from roundoff.core.contract import FloatArray, MethodOutput
+from roundoff.kernels.cayley_menger import cm_B1, cm_B2, cm_tetrahedron, cm_triangle
 from roundoff.methods._common import assemble_formula12, cross, squared_distances
-from roundoff.methods._registry import FloatArray, MethodOutput, register, register_tracer
+from roundoff.methods.registry import register, register_tracer
 
 
 @register("naive", "formula (12), Cayley–Menger determinants by cofactor expansion")

@@ -10,8 +10,9 @@ from typing import Any
 
 import numpy as np
 
+from roundoff.core.contract import FloatArray, MethodOutput
 from roundoff.methods._common import assemble_formula12, cross, squared_distances
-from roundoff.methods._registry import FloatArray, MethodOutput, register, register_tracer
+from roundoff.methods.registry import register, register_tracer
 
 
 def _bordered(blocks: list[list[FloatArray | int]], n: int, dt: np.dtype[Any]) -> FloatArray:

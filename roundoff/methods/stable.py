@@ -27,8 +27,9 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
+from roundoff.core.contract import FloatArray, MethodOutput
 from roundoff.methods import _frame
-from roundoff.methods._registry import FloatArray, MethodOutput, register
+from roundoff.methods.registry import register
 
 
 class PlainArithmetic:

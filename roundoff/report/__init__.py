@@ -1,7 +1,7 @@
 """The accuracy report: sections built from a results table, rendered as Markdown and as
 one static HTML page (pure: returns text and PNG bytes; the CLI writes the files).
 
-The parts: :mod:`roundoff.results` (reading the table), :mod:`.blocks` (Table, Figure,
+The parts: :mod:`roundoff.analysis.table` (reading the table), :mod:`.blocks` (Table, Figure,
 Section), :mod:`.render` (Markdown, HTML), :mod:`.figures`, and one module per section in
 :mod:`.sections`. :data:`SECTIONS` is the report: a new section is one function and one
 entry there. Every number comes from the table (or the costs and fuzzing results the CLI
@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 import pyarrow as pa
 
+from roundoff.analysis.table import columns, fmt
 from roundoff.report.blocks import Figure, Section, Table
 from roundoff.report.context import Context
 from roundoff.report.figures import plt_module as _plt
@@ -32,7 +33,6 @@ from roundoff.report.sections import (
     where_bits,
 )
 from roundoff.report.sections.summary import summary_table
-from roundoff.results import columns, fmt
 
 SectionBuilder = Callable[[Context], list[Section]]
 

@@ -9,8 +9,9 @@ from typing import Any
 
 import numpy as np
 
-from roundoff import recommend, where
-from roundoff.results import Cols, groups, quantile
+from roundoff.analysis import recommend
+from roundoff.analysis.table import Cols, groups, quantile
+from roundoff.localize import culprits as where
 
 #: The report's commands, for the "Reproduce" lines.
 REPORT_COMMAND = "roundoff report"

@@ -18,8 +18,9 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from roundoff.analysis.table import Cols, quantile
+from roundoff.core.dtypes import PRECISION_BITS
 from roundoff.report.blocks import Figure
-from roundoff.results import PRECISION_BITS, Cols, quantile
 
 FAITHFUL = ("naive", "formula12", "manolakis", "kahan")
 BASELINES = ("frame", "numpy_det", "lsq")

@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from roundoff import where
+from roundoff.analysis.table import fmt, quantile
+from roundoff.core.dtypes import PRECISION_BITS
+from roundoff.localize import culprits as where
 from roundoff.report.blocks import Block, Section, Table
 from roundoff.report.context import Context, pct
-from roundoff.results import PRECISION_BITS, fmt, quantile
 
 #: An evaluation that keeps fewer than this many of the precision's bits at p99 (about two
 #: decimal digits) has lost (nearly) everything: a difference between two such is no gain.

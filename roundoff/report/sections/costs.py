@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from roundoff.analysis.table import fmt
 from roundoff.report.blocks import Section, Table
 from roundoff.report.context import Context
-from roundoff.results import fmt
 
 
 def build(ctx: Context) -> list[Section]:
@@ -31,8 +31,9 @@ def build(ctx: Context) -> list[Section]:
         Section(
             "Cost (operations counted; timings of this machine)",
             [
-                "Operations per solve are counted (`roundoff.cost`: elementwise floating-point "
-                "operations of the evaluation on a fixed batch) and decide the recommendation; "
+                "Operations per solve are counted (`roundoff.metrics.cost`: elementwise "
+                "floating-point operations of the evaluation on a fixed batch) and decide the "
+                "recommendation; "
                 "they are the same on every machine. The nanoseconds per solve were measured "
                 f"on this machine ({n}; best of 3) and are information only: they vary from run "
                 "to run, which is why no decision uses them.",

@@ -6,10 +6,10 @@ from typing import Any
 
 import numpy as np
 
+from roundoff.analysis.table import Cols, fmt, groups, no_answer_share, quantile, select
 from roundoff.report import figures
 from roundoff.report.blocks import Block, Section, Table
 from roundoff.report.context import Context, pct
-from roundoff.results import Cols, fmt, groups, no_answer_share, quantile, select
 
 
 def input_ranges(family: Any) -> str:

@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
+from roundoff.analysis.table import fmt
+from roundoff.core.dtypes import PRECISION_BITS
 from roundoff.report.blocks import Section, Table
 from roundoff.report.context import Context
-from roundoff.results import PRECISION_BITS, fmt
 
 
 def build(ctx: Context) -> list[Section]:
@@ -29,7 +30,7 @@ def build(ctx: Context) -> list[Section]:
         Section(
             "Worst cases found by fuzzing",
             [
-                "`roundoff fuzz` results in `cases/found/`: the worst case per method and "
+                "`roundoff fuzz` results in `found/`: the worst case per method and "
                 "precision, exact hex floats; bits lost when found (capped at the precision) "
                 "and now, replayed with the current code (an evaluation changed since is "
                 "measured as it is).",
@@ -44,7 +45,7 @@ def build(ctx: Context) -> list[Section]:
                         "file",
                     ],
                     rows,
-                    command="roundoff sweep --cases cases/found",
+                    command="roundoff sweep --cases found",
                 ),
             ],
         )

@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from roundoff import recommend
+from roundoff.analysis import recommend
 from roundoff.report import figures
 from roundoff.report.blocks import Block, Section, Table
 from roundoff.report.context import Context, pct
 
 RULE = (
-    "Derived by `roundoff.recommend` from the table, by this rule: every case is scored "
+    "Derived by `roundoff.analysis.recommend` from the table, by this rule: every case is scored "
     "in bits lost (a total loss counts P bits; a case whose exact problem has no real "
     "solution counts 0 bits when its status is right or within the band, P when it is "
     "wrong); per regime, the **most accurate** methods are those within "

@@ -7,10 +7,10 @@ from typing import Any
 import numpy as np
 import pyarrow as pa
 
+from roundoff.analysis.table import Cols, columns, fmt, groups, no_answer_share, quantile
+from roundoff.core.status import Status
 from roundoff.report.blocks import Section, Table
 from roundoff.report.context import Context, pct
-from roundoff.results import Cols, columns, fmt, groups, no_answer_share, quantile
-from roundoff.status import Status
 
 _FLAGS = [s for s in Status if s.value and s != Status.ON_BASE_PLANE]
 

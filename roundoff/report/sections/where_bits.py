@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from roundoff import where
+from roundoff.analysis.table import fmt
+from roundoff.localize import culprits as where
 from roundoff.report import figures
 from roundoff.report.blocks import Block, Section, Table
 from roundoff.report.context import Context
-from roundoff.results import fmt
 
 
 def table(found: list[where.Culprit], precision: str) -> Table:

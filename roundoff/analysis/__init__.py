@@ -1,0 +1,2 @@
+"""Reading a results table: columns, groups, quantiles (``table``) and the recommendation
+drawn from it (``recommend``): scores, ties within noise, the cheapest accurate method."""

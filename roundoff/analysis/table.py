@@ -1,0 +1,89 @@
+"""Reading a results table (:data:`roundoff.harness.SCHEMA`): columns, selections,
+groups and quantiles — shared by the analyses (recommend, where) and the report.
+
+Pure functions of arrays: no I/O.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+import pyarrow as pa
+
+Cols = dict[str, npt.NDArray[Any]]
+
+
+def columns(table: pa.Table | Cols) -> Cols:
+    """The table's columns as numpy arrays (a dict of columns passes through).
+
+    String columns become fixed-width unicode arrays (through their dictionary), so that
+    comparisons and grouping run in C rather than element by element in Python.
+    """
+    if isinstance(table, dict):
+        return table
+    out: Cols = {}
+    for name in table.column_names:
+        col = table.column(name)
+        if pa.types.is_string(col.type) or pa.types.is_large_string(col.type):
+            enc = col.combine_chunks().dictionary_encode()
+            words = np.array(enc.dictionary.to_pylist(), dtype=str)
+            out[name] = words[enc.indices.to_numpy(zero_copy_only=False)]
+        else:
+            out[name] = col.to_numpy(zero_copy_only=False)
+    return out
+
+
+def select(cols: Cols, mask: npt.NDArray[np.bool_]) -> Cols:
+    """The rows where ``mask`` holds."""
+    return {k: v[mask] for k, v in cols.items()}
+
+
+def quantile(x: npt.NDArray[Any], q: float) -> float:
+    """The q-quantile of the non-NaN values (inf counts: a lost case is an infinite error)."""
+    x = np.asarray(x, dtype=np.float64)
+    x = x[~np.isnan(x)]
+    if not x.size:
+        return float("nan")
+    # Interpolating between infinities gives NaN: rank them as the largest values instead.
+    big = np.finfo(np.float64).max
+    v = float(np.quantile(np.where(np.isinf(x), np.sign(x) * big, x), q))
+    return float(np.sign(v) * np.inf) if abs(v) >= big / 2 else v
+
+
+def groups(
+    cols: Mapping[str, npt.NDArray[Any]],
+    keys: Sequence[str],
+    sel: npt.NDArray[np.bool_] | None = None,
+) -> list[tuple[tuple[Any, ...], npt.NDArray[np.intp]]]:
+    """Row indices per distinct key tuple, in order of first appearance."""
+    idx_all = np.arange(len(cols[keys[0]])) if sel is None else np.flatnonzero(sel)
+    if idx_all.size == 0:
+        return []
+    combined = np.zeros(idx_all.size, dtype=np.int64)
+    for k in keys:
+        u, inv = np.unique(cols[k][idx_all], return_inverse=True)
+        combined = combined * len(u) + inv.ravel()
+    _, first, inv = np.unique(combined, return_index=True, return_inverse=True)
+    out = []
+    for g in np.argsort(first, kind="stable"):
+        members = idx_all[inv.ravel() == g]
+        out.append((tuple(cols[k][members[0]] for k in keys), members))
+    return out
+
+
+def no_answer_share(cols: Mapping[str, npt.NDArray[Any]], idx: npt.NDArray[np.intp]) -> float:
+    """Share of the rows whose exact problem has a real solution that got no answer."""
+    real = cols["truth_status"][idx] == 0
+    return float(cols["lost"][idx][real].mean()) if real.any() else float("nan")
+
+
+def fmt(x: float) -> str:
+    """Three significant digits, scientific outside [0.01, 1e5)."""
+    if not np.isfinite(x):
+        return "—" if np.isnan(x) else ("inf" if x > 0 else "-inf")
+    if x == 0 or 1e-2 <= abs(x) < 1e5:
+        return f"{x:.3g}"
+    return f"{x:.2e}"

@@ -1,0 +1,126 @@
+"""The commands about one geometry: solve one case (with its trace), rank the methods on
+a user's stations and region."""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+import numpy as np
+
+from roundoff import cases, harness, metrics, report, truth
+from roundoff.analysis import recommend
+from roundoff.api import trilaterate
+from roundoff.cli.sweeps import methods_to_measure
+from roundoff.cli.values import UsageError, floats, read_points
+from roundoff.core.status import describe
+from roundoff.localize import trace as tr
+from roundoff.methods import method_names
+from roundoff.metrics import cost
+
+
+def _points(args: argparse.Namespace, stations: np.ndarray[Any, Any]) -> np.ndarray[Any, Any]:
+    if args.points:
+        return read_points(args.points)
+    if args.region:
+        lo_hi = np.array(floats(args.region, 6, "--region")).reshape(3, 2)
+        if not (np.isfinite(lo_hi).all() and (lo_hi[:, 1] >= lo_hi[:, 0]).all()):
+            raise UsageError(
+                "--region: each of x, y, z needs min ≤ max (xmin,xmax,ymin,ymax,zmin,zmax)"
+            )
+    else:
+        # Default: the stations' bounding box grown by its size on every side.
+        lo, hi = stations.min(axis=0), stations.max(axis=0)
+        size = float((hi - lo).max())
+        lo_hi = np.stack([lo - size, hi + size], axis=1)
+    rng = np.random.default_rng(args.seed)
+    return rng.uniform(lo_hi[:, 0], lo_hi[:, 1], size=(args.samples, 3))
+
+
+def cmd_recommend(args: argparse.Namespace) -> int:
+    st = np.array(floats(args.stations, 9, "--stations")).reshape(3, 3)
+    pts = _points(args, st)
+    batch = cases.user_batch(st, pts, args.dtype, args.seed)
+    n = pts.shape[0]
+    precisions = [args.dtype] + (["mixed"] if args.dtype == "float32" else [])
+    methods = methods_to_measure(args)
+    table = harness.to_table(harness.measure_batch(batch, args.dtype, precisions, methods))
+    ops = cost.operation_counts(methods)
+    print(f"{n} points; stations {st.tolist()}")
+    for a in recommend.advise(table, ops, {cases.USER_FAMILY: "your region"}):
+        print(f"\n{a.precision}:")
+        print(
+            f"{'rank':<5}{'method':<28}{'p99 bits':>9}{'worst':>8}{'p99 rho':>10}"
+            f"{'no answer':>11}{'ops/solve':>10}"
+        )
+        for i, sc in enumerate(a.scores, 1):
+            print(
+                f"{i:<5}{sc.method:<28}{sc.p99_bits:>9.1f}{sc.max_bits:>8.1f}"
+                f"{report.fmt(sc.p99_rho):>10}{100 * sc.no_answer:>10.1f}%"
+                f"{report.fmt(sc.ops):>10}"
+            )
+        print(f"advice: {a.sentence()}")
+    return 0
+
+
+def _print_trace(
+    st: np.ndarray[Any, Any],
+    rg: np.ndarray[Any, Any],
+    name: str,
+    dtype: str,
+    compute: str,
+    ref: truth.ExactSolution,
+) -> None:
+    traced = tr.trace(st, rg, method=name, dtype=dtype, compute_dtype=compute)
+    exact = tr.exact_intermediates(ref)
+    loc = tr.localize(st, rg, method=name, dtype=dtype, compute_dtype=compute, truth=ref)
+    lost = loc.bits
+    for key, value in traced.items():
+        v = np.asarray(value).reshape(-1)
+        x = np.asarray(exact.get(key, np.nan)).reshape(-1)
+        shown = ", ".join(f"{a:.9g}" for a in v.tolist())
+        want = ", ".join(f"{a:.9g}" for a in x.tolist())
+        b = float(np.asarray(lost.get(key, np.nan)).reshape(-1)[0])
+        fix = ""
+        if key in loc.fixed:
+            fix = f"  fixing it recovers {float(loc.recovered(key)):5.1f} bits"
+        print(f"    {key:<7} {shown:<40} exact {want:<40} bits lost {b:5.1f}{fix}")
+    for key in tr.GROUPS:
+        if key in loc.fixed:
+            label = "D3 D4 B1 B2" if key == "CM" else key
+            gain = float(loc.recovered(key))
+            print(f"    {label:<7} all exact: fixing them recovers {gain:.1f} bits")
+
+
+def cmd_solve(args: argparse.Namespace) -> int:
+    st = np.array(floats(args.stations, 9, "--stations")).reshape(3, 3)
+    rg = np.array(floats(args.ranges, 3, "--ranges"))
+    dtype = args.dtype
+    compute = args.compute_dtype or dtype
+    st_r = st.astype(dtype)
+    ref = truth.solve(st_r, rg, dtype=dtype)
+    kappa = float(metrics.condition_number(st_r, rg.astype(dtype), ref))
+    ru, rl = ref.to_float64()
+    print(
+        f"data {dtype}, compute {compute}; exact status {describe(int(ref.status))}, "
+        f"κ = {report.fmt(kappa)}"
+    )
+    head = f"{'method':<10} {'upper':<44} {'lower':<44} {'status':<18} {'e_u':>9} {'bits':>6}"
+    print(head)
+    print("-" * len(head))
+
+    def vec(v: np.ndarray[Any, Any]) -> str:
+        return "(" + ", ".join(f"{x:.9g}" for x in v.tolist()) + ")"
+
+    print(f"{'exact':<10} {vec(ru):<44} {vec(rl):<44} {describe(int(ref.status)):<18}")
+    for name in args.method or method_names():
+        sol = trilaterate(st, rg, method=name, dtype=dtype, compute_dtype=compute)
+        e_u = float(metrics.error_in_units(sol, ref, st_r))
+        print(
+            f"{name:<10} {vec(sol.upper):<44} {vec(sol.lower):<44} "
+            f"{describe(int(sol.status)):<18} {report.fmt(e_u):>9} "
+            f"{report.fmt(float(metrics.bits_lost(e_u, metrics.precision_bits(dtype)))):>6}"
+        )
+        if args.trace:
+            _print_trace(st, rg, name, dtype, compute, ref)
+    return 0

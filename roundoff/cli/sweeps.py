@@ -1,0 +1,276 @@
+"""The commands over families: list them, sweep them, report on them, search them."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import pyarrow as pa
+
+from roundoff import cases, harness, report
+from roundoff.cli.progress import ProgressBar, notice
+from roundoff.cli.values import UsageError
+from roundoff.core.dtypes import PRECISIONS
+from roundoff.harness import fuzz
+from roundoff.methods import get_method, method_names
+from roundoff.metrics import cost
+from roundoff.report import errors as errors_report
+
+#: Where ``roundoff report`` keeps the sweep it reports on (reused when current).
+DEFAULT_RUN_DIR = Path("runs") / "default"
+
+
+def _families(args: argparse.Namespace) -> dict[str, cases.Family]:
+    fams = cases.load_families(args.cases)
+    if args.family:
+        missing = [n for n in args.family if n not in fams]
+        if missing:
+            raise UsageError(f"--family: unknown families {missing}; known: {sorted(fams)}")
+        return {n: fams[n] for n in args.family}
+    return fams
+
+
+def cmd_cases(args: argparse.Namespace) -> int:
+    fams = cases.load_families(args.cases)
+    for name, fam in fams.items():
+        n = sum(c for _, _, c in fam.blocks())
+        print(f"{name:<15} {n:>6} cases  {fam.description}")
+    return 0
+
+
+def cmd_methods(args: argparse.Namespace) -> int:
+    for name in method_names():
+        print(f"{name:<10} {get_method(name).summary}")
+    return 0
+
+
+def methods_to_measure(args: argparse.Namespace) -> list[str]:
+    """--method names restrict the list; user specs (package.module:function) given
+    alone are measured beside every built-in evaluation."""
+    given = args.method or []
+    if given and all(":" in m for m in given):
+        return method_names(expensive=False) + given
+    return given or method_names(expensive=False)
+
+
+def _sweep(
+    args: argparse.Namespace,
+    fams: dict[str, cases.Family],
+    out: Path,
+    *,
+    instances: int | None,
+    resume: bool,
+    localize: bool,
+    restart: bool = False,
+) -> pa.Table:
+    return harness.run(
+        list(fams.values()),
+        methods_to_measure(args),
+        args.precision or list(PRECISIONS),
+        instances=instances,
+        out=out,
+        resume=resume,
+        workers=args.workers,
+        progress=ProgressBar("sweep"),
+        localize_errors=localize,
+        restart_if_changed=restart,
+        notice=notice,
+    )
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    fams = _families(args)
+    t0 = time.perf_counter()
+    table = _sweep(
+        args,
+        fams,
+        Path(args.out),
+        instances=args.instances,
+        resume=args.resume,
+        localize=args.localize,
+    )
+    dt = time.perf_counter() - t0
+    print(f"{table.num_rows} rows in {dt:.1f} s -> {Path(args.out) / 'results.parquet'}")
+    t = report.summary_table(table)
+    print(report.to_markdown([report.Section("summary", [t])]).split("\n", 2)[2])
+    return 0
+
+
+def _write_sections(
+    sections: list[report.Section], out: Path, meta: dict[str, str] | None = None
+) -> None:
+    """README.md, index.html and figures/*.png (old figures removed) into ``out``."""
+    figdir = out / "figures"
+    figdir.mkdir(parents=True, exist_ok=True)
+    for old in figdir.glob("*.png"):
+        old.unlink()
+    for sec in sections:
+        for b in sec.blocks:
+            if isinstance(b, report.Figure):
+                (figdir / b.name).write_bytes(b.png)
+    (out / "README.md").write_text(report.to_markdown(sections), encoding="utf-8")
+    (out / "index.html").write_text(report.to_html(sections, meta), encoding="utf-8")
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    """``roundoff report``: sweep (reusing every current block), time, write the report."""
+    fams = _families(args)
+    instances = args.instances or (20 if args.quick else None)
+    default_dir = DEFAULT_RUN_DIR / ("quick" if args.quick else "full")
+    run_dir = Path(args.run_dir) if args.run_dir else default_dir
+    precisions = args.precision or list(PRECISIONS)
+    t0 = time.perf_counter()
+    # Every block already measured with this configuration is reused; the report's
+    # "where the bits go" needs the localization.
+    table = _sweep(
+        args, fams, run_dir, instances=instances, resume=True, localize=True, restart=True
+    )
+    slow = [
+        m for m in method_names() if get_method(m).expensive and m not in methods_to_measure(args)
+    ]
+    if slow and args.slow_instances > 0:
+        # Iterative peers are slow: measured on a stated subsample, beside the others.
+        sub = harness.run(
+            list(fams.values()),
+            slow,
+            precisions,
+            instances=args.slow_instances if not args.quick else min(args.slow_instances, 3),
+            out=run_dir / "slow",
+            resume=True,
+            workers=args.workers,
+            progress=ProgressBar("sweep (" + ", ".join(slow) + ")"),
+            localize_errors=True,
+            restart_if_changed=True,
+        )
+        table = pa.concat_tables([table, sub])
+    all_methods = methods_to_measure(args) + slow
+    ops = cost.operation_counts(all_methods)
+    n_timing = 1 << (14 if args.quick else 17)
+    timings = harness.measure_costs(
+        all_methods,
+        n=n_timing,
+        slow_n=1 << 9,
+        progress=ProgressBar(f"timing on {n_timing} cases (information only)", "methods"),
+    )
+    found = fuzz.replay_found(fuzz.read_found(Path(args.found)))
+    command = "roundoff report" + (" --quick" if args.quick else "")
+    meta = _report_meta(fams, table, n_timing)
+    sections = report.build(
+        table,
+        fams,
+        command,
+        ops=ops,
+        timings=timings,
+        found=found,
+        meta=meta,
+        progress=ProgressBar("building the report", "sections"),
+    )
+    out = Path(args.out)
+    _write_sections(sections, out, meta)
+    print(
+        f"wrote {out / 'README.md'} and {out / 'index.html'} ({table.num_rows} rows) "
+        f"in {time.perf_counter() - t0:.1f} s"
+    )
+    return 0
+
+
+def _report_meta(fams: dict[str, cases.Family], table: pa.Table, n_timing: int) -> dict[str, str]:
+    """The page header: version, commit, seeds, counts (no timestamps: reproducible)."""
+    import subprocess
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        ver = version("roundoff")
+    except PackageNotFoundError:  # pragma: no cover - running from a bare checkout
+        ver = "unknown"
+    try:
+        head = subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=True
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--", "roundoff", "found"],
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout.strip()
+        commit = head + (" (with uncommitted changes)" if dirty else "")
+    except (OSError, subprocess.CalledProcessError):
+        commit = "not a git checkout"
+    fam_names = list(dict.fromkeys(table.column("family").to_pylist()))
+    seeds = ", ".join(f"{n} {fams[n].seed}" for n in fam_names if n in fams)
+    return {
+        "roundoff version": ver,
+        "commit": commit,
+        "rows": str(table.num_rows),
+        "families": str(len(fam_names)),
+        "seeds": seeds,
+        "timing batch": f"batches of {n_timing} generic cases",
+    }
+
+
+def cmd_errors(args: argparse.Namespace) -> int:
+    t0 = time.perf_counter()
+    sys.stderr.write("error propagation: closed forms and Monte Carlo...\n")
+    sections, headline = errors_report.build(n=args.grid, samples=args.samples)
+    out = Path(args.out)
+    _write_sections(sections, out)
+    for key, (analytic, mc) in headline.items():
+        print(f"{key}: analytic {analytic:.6g}, Monte Carlo {mc}")
+    print(f"wrote {out / 'README.md'} in {time.perf_counter() - t0:.1f} s")
+    return 0
+
+
+def cmd_fuzz(args: argparse.Namespace) -> int:
+    try:
+        get_method(args.method)
+    except (ValueError, TypeError) as exc:
+        raise UsageError(f"--method: {exc}") from exc
+    fams = _families(args) if args.family else cases.load_families(args.cases)
+    from tqdm import tqdm
+
+    bar = tqdm(
+        total=round(args.seconds, 1),
+        desc=f"fuzz {args.method}/{args.precision}",
+        unit=" s",
+        file=sys.stderr,
+        dynamic_ncols=True,
+        bar_format="{desc} {bar} {n:.1f}/{total:.0f} s {postfix}",
+    )
+
+    def show(elapsed: float, evaluations: int, best: float) -> None:
+        bar.n = min(round(elapsed, 1), bar.total)
+        bar.set_postfix_str(f"{evaluations} cases, best {best:.2f} bits lost", refresh=True)
+
+    found = fuzz.search(
+        args.method,
+        args.precision,
+        seconds=args.seconds,
+        families=list(fams.values()),
+        seed=args.seed,
+        keep=args.keep,
+        progress=show,
+    )
+    bar.close()
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    name, file_name = fuzz.found_names(args.method, args.precision)
+    where = f"from {', '.join(fams)}" if args.family else "from every family"
+    text = fuzz.to_toml(
+        found,
+        name,
+        f"Worst cases of {args.method} at {args.precision} found by roundoff fuzz "
+        f"({args.seconds:g} s, seed {args.seed}, {where})",
+    )
+    path = out / file_name
+    path.write_text(text, encoding="utf-8")
+    print(
+        f"{found.evaluations} cases in {found.seconds:.1f} s; worst {found.bits[0]:.2f} bits lost"
+    )
+    print(fuzz.describe_case(found.stations[0], found.ranges[0]))
+    print(
+        f"wrote {len(found.bits)} cases to {path} (replay: roundoff sweep --cases {out} "
+        f"--family {name})"
+    )
+    return 0

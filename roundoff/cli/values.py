@@ -1,0 +1,86 @@
+"""Argument values and input files of the command line: numbers (hex floats too),
+counts, comma-separated vectors and CSV point files; mistakes are :class:`UsageError`."""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+import numpy as np
+
+from roundoff.cases import MAX_INSTANCES
+
+
+class UsageError(Exception):
+    """A mistake in the command line itself: one line on stderr, exit status 2."""
+
+
+def number(text: str) -> float:
+    """A number as users and the report write them: decimal, negative, or a hex float."""
+    t = text.strip()
+    try:
+        return float.fromhex(t) if "0x" in t.lower() else float(t)
+    except (ValueError, OverflowError) as exc:
+        raise ValueError(f"{text!r} is not a number") from exc
+
+
+def positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from exc
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
+    return value
+
+
+def instances(text: str) -> int:
+    value = positive_int(text)
+    if value > MAX_INSTANCES:
+        raise argparse.ArgumentTypeError(f"at most {MAX_INSTANCES} cases per sweep point")
+    return value
+
+
+def positive_float(text: str) -> float:
+    try:
+        value = number(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from exc
+    if not value > 0 or not np.isfinite(value):
+        raise argparse.ArgumentTypeError(f"must be a positive number, got {text}")
+    return value
+
+
+def floats(text: str, count: int, what: str) -> list[float]:
+    parts = [p for p in text.replace(";", ",").split(",") if p.strip()]
+    if len(parts) != count:
+        raise UsageError(f"{what} needs {count} comma-separated numbers, got {len(parts)}")
+    try:
+        return [number(p) for p in parts]
+    except ValueError as exc:
+        raise UsageError(f"{what}: {exc}") from exc
+
+
+def read_points(path: str) -> np.ndarray[Any, Any]:
+    """x,y,z rows of a CSV file; a first row that is not numbers is a header."""
+    import csv
+
+    try:
+        with open(path, newline="", encoding="utf-8") as f:
+            rows = [r for r in csv.reader(f) if r and any(c.strip() for c in r)]
+    except (OSError, UnicodeDecodeError) as exc:
+        raise UsageError(f"--points: cannot read {path}: {exc}") from exc
+    out = []
+    for i, row in enumerate(rows):
+        try:
+            vals = [number(c) for c in row]
+        except ValueError as exc:
+            if i == 0:
+                continue  # a header row
+            raise UsageError(f"--points: {path} line {i + 1}: {exc}") from exc
+        if len(vals) != 3:
+            raise UsageError(f"--points: {path} line {i + 1}: needs x,y,z, got {len(vals)} values")
+        out.append(vals)
+    if not out:
+        raise UsageError(f"--points: {path} has no x,y,z rows")
+    return np.array(out)

@@ -1,0 +1,127 @@
+"""Checking and rounding user input, once, for every evaluation and the truth."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from roundoff.core.dtypes import float_dtype
+from roundoff.core.status import Status, new_status
+
+
+@dataclass(frozen=True)
+class Batch:
+    """Validated input, flattened to N cases and rounded to the data dtype.
+
+    stations: (N, 3, 3) and ranges: (N, 3), in ``dtype``; rows flagged in
+    ``status`` (INVALID_INPUT, OVERFLOW) hold a harmless placeholder case so
+    that evaluations never see NaN or inf that came from the input.
+    """
+
+    stations: npt.NDArray[np.floating[Any]]
+    ranges: npt.NDArray[np.floating[Any]]
+    status: npt.NDArray[np.uint8]
+    batch_shape: tuple[int, ...]
+    dtype: np.dtype[np.floating[Any]]
+
+
+def _as_real_array(value: Any, argument: str) -> npt.NDArray[Any]:
+    if isinstance(value, np.ma.MaskedArray):
+        # np.asarray would drop the mask and use the hidden values: refuse instead.
+        raise TypeError(
+            f"{argument} is a masked array: fill it (e.g. .filled(np.nan)) or drop the masked "
+            "rows first"
+        )
+    try:
+        arr = np.asarray(value)
+    except (TypeError, ValueError) as exc:
+        raise TypeError(f"{argument} must be an array of real numbers: {exc}") from exc
+    if arr.dtype.kind in "mM":
+        raise TypeError(f"{argument} holds {arr.dtype} (times), not lengths")
+    if arr.dtype == np.bool_ or not (
+        np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer)
+    ):
+        raise TypeError(
+            f"{argument} must hold real numbers (ints or floats), got dtype {arr.dtype}"
+        )
+    return arr
+
+
+# A unit right triangle and a point above it: evaluates cleanly in every method.
+_PLACEHOLDER_STATIONS = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+_PLACEHOLDER_RANGES = np.array([1.0, 2.0**0.5, 2.0**0.5])
+
+
+def prepare(stations: Any, ranges: Any, dtype: Any) -> Batch:
+    """Check shapes and types, broadcast, round to ``dtype`` and flag bad cases.
+
+    stations: array-like (..., 3, 3), rows p1, p2, p3; ranges: array-like
+    (..., 3). The batch shapes broadcast against each other.
+    """
+    dt = float_dtype(dtype, argument="dtype")
+    st = _as_real_array(stations, "stations")
+    rg = _as_real_array(ranges, "ranges")
+    if st.ndim < 2 or st.shape[-2:] != (3, 3):
+        raise ValueError(f"stations must have shape (..., 3, 3), got {st.shape}")
+    if rg.ndim < 1 or rg.shape[-1] != 3:
+        raise ValueError(f"ranges must have shape (..., 3), got {rg.shape}")
+    try:
+        batch_shape = np.broadcast_shapes(st.shape[:-2], rg.shape[:-1])
+    except ValueError as exc:
+        raise ValueError(
+            f"batch shapes of stations {st.shape[:-2]} and ranges {rg.shape[:-1]} do not broadcast"
+        ) from exc
+    st = np.broadcast_to(st, (*batch_shape, 3, 3)).reshape(-1, 3, 3)
+    rg = np.broadcast_to(rg, (*batch_shape, 3)).reshape(-1, 3)
+
+    with np.errstate(over="ignore", invalid="ignore"):
+        # Rounding to the data dtype is the one place where a finite input may
+        # become inf: that is an overflow, not an invalid input.
+        st_r = st.astype(dt, copy=False)
+        rg_r = rg.astype(dt, copy=False)
+    n = st_r.shape[0]
+    status = new_status((n,))
+    # Fast path: one pass over the whole batch finds nothing to flag.
+    if np.isfinite(st_r).all() and np.isfinite(rg_r).all() and not (rg_r < 0).any():
+        return Batch(st_r, rg_r, status, tuple(batch_shape), dt)
+    finite_in = np.isfinite(st).all(axis=(1, 2)) & np.isfinite(rg).all(axis=1)
+    negative = (rg < 0).any(axis=1)
+    invalid = ~finite_in | negative
+    finite_out = np.isfinite(st_r).all(axis=(1, 2)) & np.isfinite(rg_r).all(axis=1)
+    status[invalid] |= int(Status.INVALID_INPUT)
+    status[~invalid & ~finite_out] |= int(Status.OVERFLOW)
+    bad = status != 0
+    st_r = st_r.copy()
+    rg_r = rg_r.copy()
+    st_r[bad] = _PLACEHOLDER_STATIONS.astype(dt)
+    rg_r[bad] = _PLACEHOLDER_RANGES.astype(dt)
+    return Batch(st_r, rg_r, status, tuple(batch_shape), dt)
+
+
+def prepare_ranges(
+    ranges: Any, dtype: Any
+) -> tuple[npt.NDArray[np.floating[Any]], npt.NDArray[np.uint8], tuple[int, ...]]:
+    """Check and round range triples alone (..., 3) → (N, 3) in ``dtype``, flags, batch shape.
+
+    For fixed stations (tracking): the same rules as :func:`prepare`.
+    """
+    dt = float_dtype(dtype, argument="dtype")
+    rg = _as_real_array(ranges, "ranges")
+    if rg.ndim < 1 or rg.shape[-1] != 3:
+        raise ValueError(f"ranges must have shape (..., 3), got {rg.shape}")
+    shape = rg.shape[:-1]
+    rg = rg.reshape(-1, 3)
+    with np.errstate(over="ignore", invalid="ignore"):
+        rg_r = rg.astype(dt, copy=False)
+    status = new_status((rg.shape[0],))
+    if np.isfinite(rg_r).all() and not (rg_r < 0).any():
+        return rg_r, status, tuple(shape)
+    invalid = ~np.isfinite(rg).all(axis=1) | (rg < 0).any(axis=1)
+    status[invalid] |= int(Status.INVALID_INPUT)
+    status[~invalid & ~np.isfinite(rg_r).all(axis=1)] |= int(Status.OVERFLOW)
+    rg_r = rg_r.copy()
+    rg_r[status != 0] = _PLACEHOLDER_RANGES.astype(dt)
+    return rg_r, status, tuple(shape)

@@ -1,0 +1,116 @@
+"""The result type of every evaluation, and the one place statuses are finished."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from roundoff.core.contract import FloatArray, MethodOutput
+from roundoff.core.dtypes import precision_label
+from roundoff.core.status import NO_ANSWER, Status
+
+
+@dataclass(frozen=True)
+class Solution:
+    """Both solutions of a batch of trilateration problems.
+
+    upper, lower: (..., 3) arrays of ``dtype``: the solution on the side of the
+    base plane that v1 × v2 points to, and the mirror one (DESIGN §3).
+    status: (...) uint8 flags of :class:`roundoff.Status`. ``method``,
+    ``dtype`` and ``compute_dtype`` say what produced it.
+    """
+
+    upper: FloatArray
+    lower: FloatArray
+    status: npt.NDArray[np.uint8]
+    method: str
+    dtype: np.dtype[np.floating[Any]]
+    compute_dtype: np.dtype[np.floating[Any]]
+
+    @property
+    def precision(self) -> str:
+        """ "float32", "float64" or "mixed"."""
+        return precision_label(self.dtype, self.compute_dtype)
+
+    @property
+    def ok(self) -> npt.NDArray[np.bool_]:
+        """True where the status is OK."""
+        return self.status == 0
+
+
+def underflow_risk(
+    stations: FloatArray, ranges: FloatArray, degree: int, compute_dtype: np.dtype[Any]
+) -> npt.NDArray[np.bool_]:
+    """True where u · L^degree < the smallest normal number of ``compute_dtype``.
+
+    stations (N, 3, 3), ranges (N, 3); L is the case's largest station
+    separation (∞-norm) or range. There, an evaluation whose intermediates have
+    that degree would lose its answer to underflow without any NaN or inf.
+    """
+    info = np.finfo(compute_dtype)
+    # max_ij |p_i - p_j|_∞ is the largest per-coordinate spread of the three stations.
+    a, b, c = stations[:, 0], stations[:, 1], stations[:, 2]
+    spread = np.maximum(np.maximum(a, b), c) - np.minimum(np.minimum(a, b), c)
+    L = np.maximum(np.maximum(spread[:, 0], spread[:, 1]), spread[:, 2])
+    L = np.maximum(L, np.maximum(np.maximum(ranges[:, 0], ranges[:, 1]), ranges[:, 2]))
+    L = L.astype(np.float64)
+    with np.errstate(divide="ignore"):
+        return degree * np.log2(L) < np.log2(float(info.tiny)) - np.log2(float(info.eps) / 2)
+
+
+def _rows_finite(a: FloatArray) -> npt.NDArray[np.bool_]:
+    """Per row of an (N, 3) array: all entries finite (fast path through the row sum)."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        ok = np.isfinite(a[:, 0] + a[:, 1] + a[:, 2])
+    # A finite sum means finite entries; a non-finite one may be an overflowing sum.
+    if not ok.all():
+        bad = ~ok
+        ok[bad] = np.isfinite(a[bad]).all(axis=1)
+    return ok
+
+
+def finish(
+    out: MethodOutput,
+    prior: npt.NDArray[np.uint8],
+    dtype: np.dtype[np.floating[Any]],
+    batch_shape: tuple[int, ...],
+    method: str,
+    compute_dtype: np.dtype[np.floating[Any]],
+) -> Solution:
+    """Merge input flags with the method's, flag overflow, cast, blank no-answers.
+
+    ``prior``: (N,) flags from input checking. A non-finite branch the method
+    did not explain, or a finite branch that overflows the data dtype, is an
+    OVERFLOW. Cases with DEGENERATE_STATIONS, INVALID_INPUT or OVERFLOW get
+    NaN branches: never a silent number.
+    """
+    upper, lower, st = out
+    for name, arr in (("upper", upper), ("lower", lower)):
+        if arr.dtype != compute_dtype:
+            raise TypeError(
+                f"method {method!r} returned {name} in {arr.dtype}, expected {compute_dtype}: "
+                "an intermediate was promoted"
+            )
+    # A case rejected on input was evaluated on a placeholder: keep its input flags only.
+    status = np.where(prior != 0, prior, st).astype(prior.dtype)
+    with np.errstate(over="ignore", invalid="ignore"):
+        # The method's arrays are its own fresh results: no copy needed when dtypes agree.
+        up = upper.astype(dtype, copy=False)
+        lo = lower.astype(dtype, copy=False)
+    finite = _rows_finite(up) & _rows_finite(lo)
+    status[~finite & ((status & int(NO_ANSWER)) == 0)] |= int(Status.OVERFLOW)
+    blank = (status & int(NO_ANSWER)) != 0
+    if blank.any():
+        up[blank] = np.nan
+        lo[blank] = np.nan
+    return Solution(
+        up.reshape(*batch_shape, 3),
+        lo.reshape(*batch_shape, 3),
+        status.reshape(batch_shape),
+        method,
+        dtype,
+        compute_dtype,
+    )

@@ -1,0 +1,147 @@
+"""Measuring: one block of a family, or any batch, against the exact truth.
+
+Every method × precision on the same cases, each row's values read off the one
+schema (:mod:`roundoff.harness.schema`); and the timing of each method.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from roundoff.api import trilaterate
+from roundoff.cases import CaseBatch, Family
+from roundoff.core.dtypes import PRECISIONS, float_dtype
+from roundoff.harness.schema import Measured, row_values
+from roundoff.localize.trace import localize
+from roundoff.methods import get_method
+from roundoff.metrics import condition_number, coordinate_scale, judge, near_boundary
+from roundoff.truth import solve
+
+#: ``progress(done, total)``: a callback the CLI supplies (this module never prints).
+Progress = Callable[[int, int], None]
+
+
+@dataclass(frozen=True)
+class Task:
+    """One unit of work: a block of one family, in one data dtype, for the precisions
+    that share it, for every method."""
+
+    family: Family
+    index: int
+    block: int
+    count: int
+    dtype: str
+    precisions: tuple[str, ...]
+    methods: tuple[str, ...]
+    instances: int | None
+    localize: bool = False
+
+    @property
+    def key(self) -> str:
+        """A file-name-safe identifier, unique within a sweep."""
+        return f"{self.family.name}__{self.dtype}__{self.index:04d}__{self.block:05d}"
+
+
+def measure_block(task: Task) -> dict[str, npt.NDArray[Any]]:
+    """Rows of one task as columns (numpy arrays): all methods × its precisions."""
+    batch = task.family.generate_block(
+        task.dtype, task.index, task.block, task.count, task.instances
+    )
+    return measure_batch(batch, task.dtype, task.precisions, task.methods, task.localize)
+
+
+def measure_batch(
+    batch: CaseBatch,
+    dtype: str,
+    precisions: Sequence[str],
+    methods: Sequence[str],
+    localize_errors: bool = False,
+) -> dict[str, npt.NDArray[Any]]:
+    """Measure every method × precision (all with data ``dtype``) on a batch of cases.
+
+    Parameters
+    ----------
+    batch : CaseBatch
+        N cases: float64 stations (rounded here to ``dtype``), ranges in ``dtype``.
+    dtype : str
+        The data dtype, float32 or float64.
+    precisions : sequence of str
+        Labels of :data:`roundoff.core.dtypes.PRECISIONS` with this data dtype.
+    methods : sequence of str
+        Method names (user specs ``package.module:function`` included).
+    localize_errors : bool
+        Also the columns of :data:`roundoff.harness.schema.WHERE_COLUMNS`.
+
+    Returns
+    -------
+    dict of str to ndarray
+        The results table's columns, N × len(precisions) × len(methods) rows.
+    """
+    dt = float_dtype(dtype, argument="dtype")
+    stations = batch.stations.astype(dt)
+    truth = solve(stations, batch.ranges, dtype=dt)
+    kappa = condition_number(stations, batch.ranges, truth)
+    band = near_boundary(truth, kappa, batch.ranges, coordinate_scale(stations, truth))
+    parts: list[dict[str, npt.NDArray[Any]]] = []
+    for precision in precisions:
+        compute = PRECISIONS[precision][1]
+        for method in methods:
+            sol = trilaterate(
+                stations, batch.ranges, method=method, dtype=dt, compute_dtype=compute
+            )
+            loc = None
+            if localize_errors:
+                # Replacements at the ends of the range overflow by design: flagged, not warned.
+                with np.errstate(all="ignore"):
+                    loc = localize(
+                        stations,
+                        batch.ranges,
+                        method=method,
+                        dtype=dt,
+                        compute_dtype=compute,
+                        truth=truth,
+                        solution=sol,
+                    )
+            j = judge(sol, truth, stations, kappa, band)
+            m = Measured(batch, method, precision, compute, sol, truth, kappa, band, j, loc)
+            parts.append(row_values(m))
+    return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]} if parts else {}
+
+
+def measure_costs(
+    methods: Sequence[str],
+    n: int = 1 << 17,
+    repeats: int = 3,
+    seed: int = 0,
+    slow_n: int = 1 << 9,
+    progress: Progress | None = None,
+) -> dict[str, dict[str, float]]:
+    """Nanoseconds per solve of each method in float32 and float64 (best of ``repeats``)
+    on ``n`` well-shaped cases (``slow_n`` for expensive methods), in this process;
+    ``progress(methods_done, methods)`` after each method."""
+    import time
+
+    from roundoff.metrics.cost import counting_batch
+
+    # The same well-shaped cases the operation counts are taken on, only more of them.
+    st, rg = counting_batch("float64", n, seed)
+    out: dict[str, dict[str, float]] = {}
+    for m in methods:
+        out[m] = {}
+        k = slow_n if get_method(m).expensive else n
+        for dtype in ("float32", "float64"):
+            s, r = st[:k].astype(dtype), rg[:k].astype(dtype)
+            best = float("inf")
+            for _ in range(repeats):
+                t0 = time.perf_counter()
+                trilaterate(s, r, method=m, dtype=dtype)
+                best = min(best, time.perf_counter() - t0)
+            out[m][dtype] = best / k * 1e9
+        if progress:
+            progress(len(out), len(methods))
+    return out

@@ -1,0 +1,220 @@
+"""The measuring instrument: sweeps of families × methods × precisions against the truth.
+
+Work is split into blocks of cases (:data:`roundoff.cases.BLOCK`, each with
+its own seed) and run on any ``concurrent.futures.Executor`` — by default a
+process pool over all cores. With an output folder, every finished block is
+written atomically as a Parquet file, so an interrupted sweep continues with
+``resume=True`` and the final table equals an uninterrupted run's.
+
+This module computes and persists tables; it never prints (progress is a
+callback the CLI supplies).
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Iterable, Sequence
+from concurrent.futures import Executor, Future, ProcessPoolExecutor, as_completed
+from pathlib import Path
+from typing import Any
+
+import numpy.typing as npt
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from roundoff.cases import Family, load_families
+from roundoff.core.dtypes import PRECISIONS
+from roundoff.harness import store
+from roundoff.harness.measure import Progress, Task, measure_block
+from roundoff.harness.schema import LOCALIZED_SCHEMA, SCHEMA, to_table
+from roundoff.methods import get_method, method_names
+
+
+def plan(
+    families: Iterable[Family | str],
+    methods: Sequence[str] | None = None,
+    precisions: Sequence[str] = tuple(PRECISIONS),
+    instances: int | None = None,
+    localize_errors: bool = False,
+) -> list[Task]:
+    """The tasks of a sweep, in the deterministic order of the final table."""
+    known = None
+    fams: list[Family] = []
+    for f in families:
+        if isinstance(f, str):
+            known = known or load_families()
+            if f not in known:
+                raise ValueError(f"unknown family {f!r}; known: {', '.join(sorted(known))}")
+            fams.append(known[f])
+        else:
+            fams.append(f)
+    names = tuple(method_names(expensive=False) if methods is None else methods)
+    for m in names:
+        get_method(m)  # raises for unknown names; imports user-supplied ones
+    for p in precisions:
+        if p not in PRECISIONS:
+            raise ValueError(f"unknown precision {p!r}; known: {', '.join(PRECISIONS)}")
+    by_dtype: dict[str, list[str]] = {}
+    for p in precisions:
+        by_dtype.setdefault(PRECISIONS[p][0], []).append(p)
+    tasks = []
+    for fam in fams:
+        for dtype, precs in by_dtype.items():
+            if dtype not in fam.dtypes:
+                continue
+            for index, block, count in fam.blocks(instances):
+                tasks.append(
+                    Task(
+                        fam,
+                        index,
+                        block,
+                        count,
+                        dtype,
+                        tuple(precs),
+                        names,
+                        instances,
+                        localize_errors,
+                    )
+                )
+    return tasks
+
+
+def run(
+    families: Iterable[Family | str],
+    methods: Sequence[str] | None = None,
+    precisions: Sequence[str] = tuple(PRECISIONS),
+    *,
+    instances: int | None = None,
+    out: str | Path | None = None,
+    resume: bool = False,
+    executor: Executor | None = None,
+    workers: int | None = None,
+    progress: Progress | None = None,
+    localize_errors: bool = False,
+    restart_if_changed: bool = False,
+    notice: Callable[[str], None] | None = None,
+) -> pa.Table:
+    """Measure every method × precision on every case of the families.
+
+    Returns one row per case × method × precision (:data:`SCHEMA`). ``out``:
+    folder for per-block Parquet files and the final ``results.parquet``;
+    ``resume``: keep the blocks already there (the sweep's configuration must
+    match). ``executor``: any ``concurrent.futures.Executor`` (e.g. a Dask
+    client's ``get_executor()``); default a process pool of ``workers``
+    processes (all cores), or in-process when ``workers == 1``.
+    ``progress(cases_done, cases_total)`` is called as blocks finish.
+    ``localize_errors``: also record where each error comes from
+    (:data:`LOCALIZED_SCHEMA`, see :func:`roundoff.trace.localize`).
+    ``restart_if_changed``: with ``resume``, a folder holding another sweep's blocks
+    is emptied and measured anew instead of raising ValueError (a cache's behaviour).
+
+    Integrity: every block's SHA-256 is recorded in the manifest as it is written; on
+    ``resume`` a block that is missing from the manifest, differs from its checksum,
+    cannot be read or has the wrong size is measured again (``notice(text)`` says so).
+    A lock file refuses a second sweep into the same folder; a new configuration
+    removes the old blocks and results first; the final table is written atomically
+    and the manifest then marked complete.
+    """
+    names = list(method_names(expensive=False) if methods is None else methods)
+    tasks = plan(families, names, precisions, instances, localize_errors)
+    total = sum(t.count for t in tasks)
+    chunk_dir: Path | None = None
+    done: dict[str, pa.Table] = {}
+    sums: dict[str, str] = {}
+    lock: store.Lock | None = None
+    if out is not None:
+        out_dir = Path(out)
+        if out_dir.exists() and not out_dir.is_dir():
+            raise ValueError(f"{out_dir}: --out must be a folder, and this is a file")
+        chunk_dir = out_dir / "chunks"
+        chunk_dir.mkdir(parents=True, exist_ok=True)
+        lock = store.Lock(out_dir / ".lock")
+        try:
+            store.remove_stale_tmp(out_dir)
+            manifest = store.manifest(tasks, names, precisions)
+            mpath = out_dir / "manifest.json"
+            previous = store.read_manifest(mpath) if resume else None
+            recorded = (previous or {}).pop("checksums", {})
+            (previous or {}).pop("complete", None)
+            current = previous == manifest
+            if previous is not None and not current and not restart_if_changed:
+                raise ValueError(f"{out_dir}: --resume with a different sweep configuration")
+            if not current:
+                # Nothing of another configuration may be taken for this one's data.
+                for old in chunk_dir.glob("*.parquet"):
+                    old.unlink()
+                (out_dir / "results.parquet").unlink(missing_ok=True)
+                recorded = {}
+            if current:
+                for t in tasks:
+                    p = chunk_dir / f"{t.key}.parquet"
+                    if not p.exists():
+                        continue
+                    why = store.block_problem(p, recorded.get(t.key), t)
+                    if why is None:
+                        done[t.key] = pq.read_table(p)
+                        sums[t.key] = recorded[t.key]
+                    elif notice:
+                        notice(f"block {t.key}: {why}; measuring it again")
+            store.write_json(mpath, {**manifest, "checksums": sums, "complete": False})
+        except BaseException:
+            lock.release()
+            raise
+    pending = [t for t in tasks if t.key not in done]
+    finished = sum(t.count for t in tasks if t.key in done)
+    if progress:
+        progress(finished, total)
+
+    def record(task: Task, columns: dict[str, npt.NDArray[Any]]) -> None:
+        nonlocal finished
+        table = to_table(columns)
+        if chunk_dir is not None:
+            path = chunk_dir / f"{task.key}.parquet"
+            store.write_atomically(table, path)
+            sums[task.key] = store.checksum(path)
+            store.write_json(mpath, {**manifest, "checksums": sums, "complete": False})
+        done[task.key] = table
+        finished += task.count
+        if progress:
+            progress(finished, total)
+
+    try:
+        _measure_pending(pending, record, executor, workers)
+        empty = (LOCALIZED_SCHEMA if localize_errors else SCHEMA).empty_table()
+        table = pa.concat_tables([done[t.key] for t in tasks]) if tasks else empty
+        if out is not None:
+            store.write_atomically(table, Path(out) / "results.parquet")
+            store.write_json(
+                Path(out) / "manifest.json", {**manifest, "checksums": sums, "complete": True}
+            )
+    finally:
+        if lock is not None:
+            lock.release()
+    return table
+
+
+def _measure_pending(
+    pending: list[Task],
+    record: Callable[[Task, dict[str, npt.NDArray[Any]]], None],
+    executor: Executor | None,
+    workers: int | None,
+) -> None:
+    """Measure the tasks not yet done, in this process or on the executor."""
+    if not pending:
+        return
+    n_workers = workers or os.cpu_count() or 1
+    if executor is None and n_workers == 1:
+        for t in pending:
+            record(t, measure_block(t))
+    else:
+        own = executor is None
+        pool = executor or ProcessPoolExecutor(max_workers=n_workers)
+        try:
+            futures: dict[Future[dict[str, npt.NDArray[Any]]], Task] = {
+                pool.submit(measure_block, t): t for t in pending
+            }
+            for fut in as_completed(futures):
+                record(futures[fut], fut.result())
+        finally:
+            if own:
+                pool.shutdown(wait=True, cancel_futures=True)

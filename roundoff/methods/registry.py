@@ -1,0 +1,185 @@
+"""The registry of evaluations: one object per method, one common signature."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from roundoff.core.contract import Evaluate, FloatArray, MethodOutput
+from roundoff.core.status import Status
+
+
+@dataclass(frozen=True)
+class Method:
+    """A registered evaluation: its name, its function and a one-line summary."""
+
+    name: str
+    evaluate: Evaluate
+    summary: str
+    faithful: bool = True  # one of the paper's evaluations as DESIGN §4 defines it
+    #: Degree (in lengths) of the evaluation's highest-degree intermediate; cases
+    #: whose lengths L have u·L^degree below the dtype's smallest normal number
+    #: get the UNDERFLOW status instead of a silently wrong answer.
+    degree: int = 6
+    #: Too slow for full sweeps: the report measures it on a stated subsample.
+    expensive: bool = False
+
+
+_REGISTRY: dict[str, Method] = {}
+#: User-supplied evaluations imported by name: looked up like the built-in ones, but never
+#: listed by method_names() (a solver named once must not join every later sweep).
+_USER: dict[str, Method] = {}
+
+#: Optional per-method functions returning named intermediates (see roundoff.localize.trace).
+Tracer = Callable[[FloatArray, FloatArray], dict[str, FloatArray]]
+_TRACERS: dict[str, Tracer] = {}
+
+
+def _invalid(n: int, dtype: Any) -> MethodOutput:
+    nan = np.full((n, 3), np.nan, dtype=dtype)
+    return MethodOutput(nan, nan.copy(), np.full(n, _INVALID, dtype=np.uint8))
+
+
+_INVALID = int(Status.INVALID_INPUT)
+#: The largest valid flag combination (every flag of roundoff.Status set).
+_FLAG_MAX = int(sum(int(s) for s in Status))
+
+
+def _checked_user_output(
+    spec: str, func: Callable[..., Any], stations: FloatArray, ranges: FloatArray
+) -> MethodOutput:
+    """A user solver's answer, validated: a solver that raises, returns the wrong shape or
+    dtype, or a status outside the flags, answers INVALID_INPUT for the rows concerned (all
+    of them when the whole output is unusable), with a warning naming the solver — never a
+    whole-batch failure."""
+    import warnings
+
+    n = stations.shape[0]
+    dt = stations.dtype
+    try:
+        upper, lower, status = func(stations, ranges)
+        upper, lower = np.asanyarray(upper), np.asanyarray(lower)
+        st = np.asarray(status)
+    except Exception as exc:  # a user's solver may raise anything
+        warnings.warn(f"method {spec!r} raised {type(exc).__name__}: {exc}", stacklevel=3)
+        return _invalid(n, dt)
+    if upper.shape != (n, 3) or lower.shape != (n, 3) or st.shape != (n,):
+        warnings.warn(
+            f"method {spec!r} returned shapes {upper.shape}, {lower.shape}, {st.shape}; "
+            f"expected ({n}, 3), ({n}, 3), ({n},)",
+            stacklevel=3,
+        )
+        return _invalid(n, dt)
+    if upper.dtype != dt or lower.dtype != dt:
+        warnings.warn(
+            f"method {spec!r} returned {upper.dtype}/{lower.dtype} for {dt} inputs: it does "
+            "not compute in the compute dtype",
+            stacklevel=3,
+        )
+        return _invalid(n, dt)
+    ok_status = np.issubdtype(st.dtype, np.integer) or st.dtype == np.bool_
+    flags = st.astype(np.int64) if ok_status else np.full(n, -1, dtype=np.int64)
+    bad = (flags < 0) | (flags > _FLAG_MAX)
+    if bad.any():
+        warnings.warn(
+            f"method {spec!r} returned {int(bad.sum())} statuses outside the flags "
+            f"0..{_FLAG_MAX}: those rows are INVALID_INPUT",
+            stacklevel=3,
+        )
+    flags = np.where(bad, _INVALID, flags)
+    upper = np.where(bad[:, None], np.nan, upper).astype(dt)
+    lower = np.where(bad[:, None], np.nan, lower).astype(dt)
+    return MethodOutput(upper, lower, flags.astype(np.uint8))
+
+
+def register_tracer(name: str) -> Callable[[Tracer], Tracer]:
+    """Decorator registering ``func(stations, ranges) -> {name: (N,) array}`` for a method."""
+
+    def decorate(func: Tracer) -> Tracer:
+        _TRACERS[name] = func
+        return func
+
+    return decorate
+
+
+def tracer(name: str) -> Tracer | None:
+    """The method's tracer, if it has one."""
+    return _TRACERS.get(name)
+
+
+def register(
+    name: str, summary: str, *, faithful: bool = True, degree: int = 6, expensive: bool = False
+) -> Callable[[Evaluate], Evaluate]:
+    """Decorator registering an evaluation under ``name`` (``degree``: see :class:`Method`)."""
+
+    def decorate(func: Evaluate) -> Evaluate:
+        if name in _REGISTRY:
+            raise ValueError(f"method {name!r} is already registered")
+        _REGISTRY[name] = Method(name, func, summary, faithful, degree, expensive)
+        return func
+
+    return decorate
+
+
+def method_names(*, expensive: bool = True) -> list[str]:
+    """Names of the registered evaluations, in registration order
+    (``expensive=False`` leaves out those too slow for full sweeps)."""
+    return [n for n, m in _REGISTRY.items() if expensive or not m.expensive]
+
+
+def get_method(method: str | Method) -> Method:
+    """Look a method up by name (a :class:`Method` passes through).
+
+    A name ``"package.module:function"`` imports a user-supplied evaluation
+    with the common signature and registers it under that name (see
+    :func:`register_callable`).
+    """
+    if isinstance(method, Method):
+        return method
+    if not isinstance(method, str):
+        raise TypeError(f"method must be a name or a Method, got {type(method).__name__}")
+    if method not in _REGISTRY and ":" in method:
+        return _USER[method] if method in _USER else register_callable(method)
+    try:
+        return _REGISTRY[method]
+    except KeyError:
+        raise ValueError(
+            f"unknown method {method!r}; registered: {', '.join(_REGISTRY)} "
+            "(or give package.module:function)"
+        ) from None
+
+
+def register_callable(spec: str) -> Method:
+    """Import ``package.module:function`` and register it as an evaluation named ``spec``.
+
+    The function takes stations (N, 3, 3) and ranges (N, 3) in the compute
+    dtype and returns (upper, lower, status) — (N, 3), (N, 3) in that dtype
+    and (N,) integer flags of :class:`roundoff.Status` (0 where it has an
+    answer). The current directory is importable. An attribute ``degree`` on
+    the function enables the UNDERFLOW check (see :class:`Method`).
+    """
+    import importlib
+    import os
+    import sys
+
+    module_name, _, attr = spec.partition(":")
+    if not module_name or not attr:
+        raise ValueError(f"method {spec!r}: expected package.module:function")
+    if os.getcwd() not in sys.path:
+        sys.path.insert(0, os.getcwd())
+    try:
+        func = getattr(importlib.import_module(module_name), attr)
+    except (ImportError, AttributeError) as exc:
+        raise ValueError(f"method {spec!r}: cannot import it ({exc})") from exc
+    if not callable(func):
+        raise TypeError(f"method {spec!r} is not callable")
+
+    def evaluate(stations: FloatArray, ranges: FloatArray) -> MethodOutput:
+        return _checked_user_output(spec, func, stations, ranges)
+
+    m = Method(spec, evaluate, f"user-supplied {spec}", False, int(getattr(func, "degree", 0)))
+    _USER[spec] = m
+    return m
