@@ -45,9 +45,18 @@ class ManolakisConstants:
     compute_dtype: np.dtype[np.floating[Any]]
 
     def solve(self, ranges: Any) -> Solution:
-        """Both branches for ranges (..., 3), broadcast against the stations' batch.
+        """Both branches for new range triples with the kept constants.
 
-        With one station triple (batch shape ()), ranges (N, 3) gives N fixes.
+        Parameters
+        ----------
+        ranges : array-like, shape (..., 3)
+            Broadcast against the stations' batch; with one station triple (batch
+            shape ()), ranges (N, 3) gives N fixes.
+
+        Returns
+        -------
+        Solution
+            As :func:`roundoff.trilaterate` returns it, method "manolakis".
         """
         rg, rstatus, rshape = prepare_ranges(ranges, self.dtype)
         r = rg.astype(self.compute_dtype, copy=False)
@@ -74,7 +83,23 @@ class ManolakisConstants:
 def precompute(
     stations: Any, *, dtype: Any = "float64", compute_dtype: Any | None = None
 ) -> ManolakisConstants:
-    """Manolakis' constants for stations (..., 3, 3), rounded to ``dtype``."""
+    """Manolakis' constants of form (13) for station triples, kept for tracking.
+
+    Parameters
+    ----------
+    stations : array-like, shape (..., 3, 3)
+        Rows p1, p2, p3.
+    dtype : float32 or float64
+        The data dtype the stations are rounded to.
+    compute_dtype : float32 or float64, optional
+        The dtype of the constants (default ``dtype``).
+
+    Returns
+    -------
+    ManolakisConstants
+        A, b, Q, g, c, n̂ and the stations' own flags (DEGENERATE_STATIONS,
+        OVERFLOW, INVALID_INPUT); call ``.solve(ranges)`` for fixes.
+    """
     dt = float_dtype(dtype, argument="dtype")
     cdt = dt if compute_dtype is None else float_dtype(compute_dtype, argument="compute_dtype")
     batch = prepare(stations, np.zeros(3), dt)

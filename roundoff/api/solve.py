@@ -26,8 +26,20 @@ def evaluate_batch(
 ) -> MethodOutput:
     """Run a method over N cases in cache-sized chunks, floating-point warnings off.
 
-    Cases whose lengths are too small for the method's degree (see
-    :class:`roundoff.methods.Method`) get the UNDERFLOW status instead of an answer.
+    Parameters
+    ----------
+    method : Method
+        A registered evaluation.
+    stations : ndarray, shape (N, 3, 3)
+        In the compute dtype.
+    ranges : ndarray, shape (N, 3)
+        In the compute dtype.
+
+    Returns
+    -------
+    MethodOutput
+        The method's branches and flags; cases whose lengths are too small for the
+        method's degree (:class:`roundoff.methods.Method`) get UNDERFLOW instead.
     """
     n = stations.shape[0]
     parts: list[MethodOutput] = []
@@ -108,9 +120,19 @@ def trilaterate(
 
 
 def input_status(batch: Batch) -> np.ndarray[Any, np.dtype[np.uint8]]:
-    """Flags decided by the input alone, (N,): INVALID_INPUT and OVERFLOW from
-    checking, DEGENERATE_STATIONS where the stations as rounded to the data dtype
-    are exactly collinear or coincident (for every method alike)."""
+    """Flags decided by the input alone, for every method alike.
+
+    Parameters
+    ----------
+    batch : Batch
+        Checked inputs (:func:`roundoff.core.inputs.prepare`).
+
+    Returns
+    -------
+    ndarray of uint8, shape (N,)
+        INVALID_INPUT and OVERFLOW from checking; DEGENERATE_STATIONS where the
+        stations as rounded to the data dtype are exactly collinear or coincident.
+    """
     status = batch.status.copy()
     fine = status == 0
     degenerate = exactly_degenerate(batch.stations[fine] if not fine.all() else batch.stations)

@@ -24,7 +24,21 @@ PRECISION_BITS: dict[str, float] = {
 
 
 def float_dtype(value: Any, *, argument: str) -> np.dtype[np.floating[Any]]:
-    """Parse ``value`` as float32 or float64, naming ``argument`` on failure."""
+    """Parse a dtype argument as float32 or float64.
+
+    Parameters
+    ----------
+    value : dtype-like
+        Anything ``numpy.dtype`` understands for float32 or float64 (not None).
+    argument : str
+        The argument's name, for the error message.
+
+    Returns
+    -------
+    numpy.dtype
+        float32 or float64; TypeError for None or a non-dtype, ValueError for any
+        other dtype, both naming ``argument``.
+    """
     if value is None:
         # np.dtype(None) is float64: a missing dtype must not pass for a chosen one.
         raise TypeError(f"{argument} must be float32 or float64, got None")
@@ -38,13 +52,36 @@ def float_dtype(value: Any, *, argument: str) -> np.dtype[np.floating[Any]]:
 
 
 def unit_roundoff(dtype: Any) -> float:
-    """u = 2^-24 for float32, 2^-53 for float64 (half the machine epsilon)."""
+    """The unit roundoff u of a dtype: half its machine epsilon.
+
+    Parameters
+    ----------
+    dtype : float32 or float64
+
+    Returns
+    -------
+    float
+        2^-24 for float32, 2^-53 for float64.
+    """
     dt = float_dtype(dtype, argument="dtype")
     return float(np.finfo(dt).eps) / 2.0
 
 
 def precision_label(dtype: Any, compute_dtype: Any | None = None) -> str:
-    """ "float32", "float64" or "mixed" (float32 data evaluated in float64)."""
+    """The precision scheme of a data and a compute dtype.
+
+    Parameters
+    ----------
+    dtype : float32 or float64
+        The data dtype.
+    compute_dtype : float32 or float64, optional
+        The compute dtype (default ``dtype``).
+
+    Returns
+    -------
+    str
+        "float32", "float64" or "mixed" (float32 data evaluated in float64).
+    """
     dt = float_dtype(dtype, argument="dtype")
     cdt = dt if compute_dtype is None else float_dtype(compute_dtype, argument="compute_dtype")
     if dt == cdt:

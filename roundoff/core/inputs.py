@@ -58,8 +58,22 @@ _PLACEHOLDER_RANGES = np.array([1.0, 2.0**0.5, 2.0**0.5])
 def prepare(stations: Any, ranges: Any, dtype: Any) -> Batch:
     """Check shapes and types, broadcast, round to ``dtype`` and flag bad cases.
 
-    stations: array-like (..., 3, 3), rows p1, p2, p3; ranges: array-like
-    (..., 3). The batch shapes broadcast against each other.
+    Parameters
+    ----------
+    stations : array-like, shape (..., 3, 3)
+        Rows p1, p2, p3 (any length unit).
+    ranges : array-like, shape (..., 3)
+        r1, r2, r3 (same unit); the batch shapes broadcast against each other.
+    dtype : float32 or float64
+        The data dtype the inputs are rounded to.
+
+    Returns
+    -------
+    Batch
+        N = prod(batch shape) cases flattened to (N, 3, 3) and (N, 3), and their
+        (N,) flags: INVALID_INPUT (NaN, inf, negative range), OVERFLOW (a value
+        beyond ``dtype``'s range). Malformed shapes or types raise ValueError or
+        TypeError naming the argument.
     """
     dt = float_dtype(dtype, argument="dtype")
     st = _as_real_array(stations, "stations")
@@ -104,9 +118,23 @@ def prepare(stations: Any, ranges: Any, dtype: Any) -> Batch:
 def prepare_ranges(
     ranges: Any, dtype: Any
 ) -> tuple[npt.NDArray[np.floating[Any]], npt.NDArray[np.uint8], tuple[int, ...]]:
-    """Check and round range triples alone (..., 3) → (N, 3) in ``dtype``, flags, batch shape.
+    """Check and round range triples alone, for fixed stations (tracking).
 
-    For fixed stations (tracking): the same rules as :func:`prepare`.
+    Parameters
+    ----------
+    ranges : array-like, shape (..., 3)
+        r1, r2, r3 of each fix.
+    dtype : float32 or float64
+        The data dtype.
+
+    Returns
+    -------
+    ranges : ndarray, shape (N, 3)
+        In ``dtype``.
+    status : ndarray of uint8, shape (N,)
+        Flags by the rules of :func:`prepare`.
+    batch_shape : tuple of int
+        The batch shape ``...``.
     """
     dt = float_dtype(dtype, argument="dtype")
     rg = _as_real_array(ranges, "ranges")

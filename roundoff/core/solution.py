@@ -44,11 +44,23 @@ class Solution:
 def underflow_risk(
     stations: FloatArray, ranges: FloatArray, degree: int, compute_dtype: np.dtype[Any]
 ) -> npt.NDArray[np.bool_]:
-    """True where u · L^degree < the smallest normal number of ``compute_dtype``.
+    """Where an evaluation's intermediates of a given degree would underflow.
 
-    stations (N, 3, 3), ranges (N, 3); L is the case's largest station
-    separation (∞-norm) or range. There, an evaluation whose intermediates have
-    that degree would lose its answer to underflow without any NaN or inf.
+    Parameters
+    ----------
+    stations : ndarray, shape (N, 3, 3)
+    ranges : ndarray, shape (N, 3)
+    degree : int
+        Degree in lengths of the evaluation's highest-degree intermediate.
+    compute_dtype : numpy.dtype
+        The dtype it computes in.
+
+    Returns
+    -------
+    ndarray of bool, shape (N,)
+        True where u · L^degree is below the smallest normal number of
+        ``compute_dtype``, L the case's largest station separation (∞-norm) or
+        range: there the answer would be lost to underflow without any NaN or inf.
     """
     info = np.finfo(compute_dtype)
     # max_ij |p_i - p_j|_∞ is the largest per-coordinate spread of the three stations.
@@ -82,10 +94,28 @@ def finish(
 ) -> Solution:
     """Merge input flags with the method's, flag overflow, cast, blank no-answers.
 
-    ``prior``: (N,) flags from input checking. A non-finite branch the method
-    did not explain, or a finite branch that overflows the data dtype, is an
-    OVERFLOW. Cases with DEGENERATE_STATIONS, INVALID_INPUT or OVERFLOW get
-    NaN branches: never a silent number.
+    A non-finite branch the method did not explain, or a finite branch that
+    overflows the data dtype, is an OVERFLOW. Cases with DEGENERATE_STATIONS,
+    INVALID_INPUT or OVERFLOW get NaN branches: never a silent number.
+
+    Parameters
+    ----------
+    out : MethodOutput
+        The evaluation's (N, 3) branches and (N,) flags, in ``compute_dtype``
+        (TypeError if an intermediate was promoted).
+    prior : ndarray of uint8, shape (N,)
+        Flags from input checking; they take precedence.
+    dtype, compute_dtype : numpy.dtype
+        The data and compute dtypes.
+    batch_shape : tuple of int
+        The shape to give the result.
+    method : str
+        The evaluation's name.
+
+    Returns
+    -------
+    Solution
+        Branches (..., 3) in ``dtype`` and flags (...).
     """
     upper, lower, st = out
     for name, arr in (("upper", upper), ("lower", lower)):

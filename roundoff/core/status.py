@@ -53,7 +53,18 @@ NO_ANSWER = Status.DEGENERATE_STATIONS | Status.INVALID_INPUT | Status.OVERFLOW 
 
 
 def describe(status: int) -> str:
-    """Readable name of a status value, e.g. ``"NO_REAL_SOLUTION|OVERFLOW"``."""
+    """A status value's readable name.
+
+    Parameters
+    ----------
+    status : int
+        Flags of :class:`Status` (0 is OK).
+
+    Returns
+    -------
+    str
+        E.g. ``"OK"`` or ``"NO_REAL_SOLUTION|OVERFLOW"``.
+    """
     flag = Status(int(status))
     if flag == Status.OK:
         return "OK"
@@ -61,5 +72,16 @@ def describe(status: int) -> str:
 
 
 def new_status(shape: tuple[int, ...]) -> npt.NDArray[np.uint8]:
-    """An all-OK status array of the given batch shape."""
+    """An all-OK status array.
+
+    Parameters
+    ----------
+    shape : tuple of int
+        The batch shape.
+
+    Returns
+    -------
+    ndarray of uint8
+        Zeros of that shape.
+    """
     return np.zeros(shape, dtype=STATUS_DTYPE)

@@ -22,7 +22,7 @@ from roundoff.methods import _frame
 from roundoff.methods.registry import register
 
 
-class DoubleWordArithmetic:
+class _DoubleWordArithmetic:
     """Pairs (hi, lo) of working-precision arrays (:mod:`roundoff.kernels.eft`)."""
 
     def lift(self, x: FloatArray) -> DW:
@@ -76,7 +76,7 @@ class DoubleWordArithmetic:
         return eft.to_single(a)
 
 
-DOUBLE_WORD = DoubleWordArithmetic()
+DOUBLE_WORD = _DoubleWordArithmetic()
 
 
 @register(

@@ -32,7 +32,7 @@ from roundoff.methods import _frame
 from roundoff.methods.registry import register
 
 
-class PlainArithmetic:
+class _PlainArithmetic:
     """Working-precision arrays with numpy's operators (one rounding per operation)."""
 
     def lift(self, x: FloatArray) -> FloatArray:
@@ -78,7 +78,7 @@ class PlainArithmetic:
         return a
 
 
-PLAIN = PlainArithmetic()
+PLAIN = _PlainArithmetic()
 
 
 @register(

@@ -16,11 +16,23 @@ import numpy.typing as npt
 def scaled_integers(
     values: npt.NDArray[np.floating[Any]],
 ) -> tuple[npt.NDArray[np.object_], npt.NDArray[np.int64]]:
-    """Exact integers I (N, K) (object dtype) and exponents k (N,) with values = I · 2^k.
+    """Floats as exact integers times a power of two, one exponent per row.
 
-    values: (N, K) finite float32 or float64. Each row gets the smallest
-    exponent that keeps all its entries integral (trailing zero bits are
-    stripped, so the integers are as small as exact scaling allows).
+    Each row gets the smallest exponent that keeps all its entries integral
+    (trailing zero bits are stripped, so the integers are as small as exact
+    scaling allows).
+
+    Parameters
+    ----------
+    values : ndarray, shape (N, K)
+        Finite float32 or float64 values.
+
+    Returns
+    -------
+    integers : ndarray of object, shape (N, K)
+        Python ints I with values = I · 2^k.
+    exponents : ndarray of int64, shape (N,)
+        k per row.
     """
     v = np.asarray(values, dtype=np.float64)  # float32 → float64 is exact
     if v.ndim != 2:

@@ -58,7 +58,20 @@ class Quantities:
 
 
 def quantities(p1: Vec, p2: Vec, p3: Vec, r: Vec) -> Quantities:
-    """The Cayley–Menger quantities of DESIGN §2 from integer inputs."""
+    """The Cayley–Menger quantities of DESIGN §2 from integer inputs.
+
+    Parameters
+    ----------
+    p1, p2, p3 : tuple of 3 ints (or object arrays of ints)
+        Station coordinates in a common integer unit.
+    r : tuple of 3 ints (or object arrays of ints)
+        Ranges in the same unit.
+
+    Returns
+    -------
+    Quantities
+        v1, v2, n = v1 × v2, D3, the doubled b1, b2, E1, E2 and F = 4 D4, exact.
+    """
     v1 = _sub(p2, p1)
     v2 = _sub(p3, p1)
     n = _cross(v1, v2)
@@ -84,15 +97,42 @@ def quantities(p1: Vec, p2: Vec, p3: Vec, r: Vec) -> Quantities:
 
 
 def sqrt_floor(F: int, frac_bits: int) -> int:
-    """⌊sqrt(F) · 2^frac_bits⌋ for F ≥ 0, and 0 for F < 0 (height clamped)."""
+    """A truncated square root with fractional bits.
+
+    Parameters
+    ----------
+    F : int
+        The radicand (a negative one is clamped: the height of a foot point).
+    frac_bits : int
+        Fractional bits kept.
+
+    Returns
+    -------
+    int
+        ⌊sqrt(F) · 2^frac_bits⌋ for F ≥ 0, 0 for F < 0.
+    """
     return isqrt(F << (2 * frac_bits)) if F > 0 else 0
 
 
 def sqrt_quotient(num: int, den: int, bits: int) -> tuple[int, int]:
-    """(q, e) with q = ⌊sqrt(num / den) · 2^e⌋ holding at least ``bits`` significant bits.
+    """The square root of a quotient with at least ``bits`` significant bits.
 
-    num ≥ 0, den > 0; (0, 0) where num is 0 or negative. The shift adapts to
-    the sizes of num and den, so tiny quotients keep their digits too.
+    The shift adapts to the sizes of num and den, so tiny quotients keep their
+    digits too.
+
+    Parameters
+    ----------
+    num : int
+        Numerator, ≥ 0 (0 or negative gives (0, 0)).
+    den : int
+        Denominator, > 0.
+    bits : int
+        Significant bits wanted.
+
+    Returns
+    -------
+    tuple of int
+        (q, e) with q = ⌊sqrt(num / den) · 2^e⌋.
     """
     if num <= 0:
         return 0, 0
@@ -103,12 +143,25 @@ def sqrt_quotient(num: int, den: int, bits: int) -> tuple[int, int]:
 def solve_rational(q: Quantities, root: Int, frac_bits: int) -> tuple[list[Int], list[Int], Int]:
     """Formula (12) on exact quantities: numerators of both branches and their denominator.
 
-    p± = p1 + (-b1 v1 + b2 v2 ± sqrt(F) n) / (2 D3), with ``root`` =
-    :func:`sqrt_floor` (F, frac_bits). Returns (upper, lower, den) with each
-    coordinate = numerator / den, in the integer units of the inputs. The one
-    inexact step is the truncated root: the absolute error of a coordinate is
-    below |n_i| / (2 D3 2^frac_bits) ≤ 2^-frac_bits units. Meaningful only
-    where D3 > 0. Works on ints and object arrays alike.
+    p± = p1 + (-b1 v1 + b2 v2 ± sqrt(F) n) / (2 D3). The one inexact step is the
+    truncated root: the absolute error of a coordinate is below
+    |n_i| / (2 D3 2^frac_bits) ≤ 2^-frac_bits units. Meaningful only where D3 > 0.
+    Works on ints and object arrays alike.
+
+    Parameters
+    ----------
+    q : Quantities
+        From :func:`quantities`.
+    root : int (or object array)
+        :func:`sqrt_floor` (F, frac_bits).
+    frac_bits : int
+        The fractional bits of ``root``.
+
+    Returns
+    -------
+    tuple
+        (upper, lower, den): three numerators per branch and the common
+        denominator, each coordinate = numerator / den in the inputs' integer unit.
     """
     m = frac_bits
     den = (2 * q.D3) << m
@@ -123,7 +176,20 @@ def solve_rational(q: Quantities, root: Int, frac_bits: int) -> tuple[list[Int],
 
 
 def rational_to_float(num: int, den: int, exp: int) -> float:
-    """num / den · 2^exp correctly rounded to float64 (inf beyond its range)."""
+    """A rational times a power of two, correctly rounded to float64.
+
+    Parameters
+    ----------
+    num, den : int
+        The rational num / den (den > 0).
+    exp : int
+        The power of two.
+
+    Returns
+    -------
+    float
+        num / den · 2^exp rounded to nearest (±inf beyond float64's range).
+    """
     if num == 0:
         return 0.0
     if exp >= 0:
@@ -137,7 +203,20 @@ def rational_to_float(num: int, den: int, exp: int) -> float:
 
 
 def rational_to_float_pair(num: int, den: int, exp: int) -> tuple[float, float]:
-    """(hi, lo): hi = num/den·2^exp rounded to float64, lo the rounded remainder."""
+    """A rational times a power of two as a float64 double-double.
+
+    Parameters
+    ----------
+    num, den : int
+        The rational num / den (den > 0).
+    exp : int
+        The power of two.
+
+    Returns
+    -------
+    tuple of float
+        (hi, lo): hi = num/den·2^exp rounded to float64, lo the remainder rounded.
+    """
     hi = rational_to_float(num, den, exp)
     if hi == 0.0 or hi in (float("inf"), float("-inf")):
         return hi, 0.0

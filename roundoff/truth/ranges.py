@@ -23,7 +23,20 @@ FloatArray = npt.NDArray[np.float64]
 
 
 def nudge(ranges: npt.NDArray[np.floating[Any]], ulps: FloatArray) -> npt.NDArray[Any]:
-    """Each range moved by ``ulps`` (integers, either sign) steps of its own dtype."""
+    """Each range moved a given number of ulps of its own dtype.
+
+    Parameters
+    ----------
+    ranges : ndarray, shape (N, 3)
+        Ranges in their data dtype.
+    ulps : ndarray, shape (N, 3)
+        Integer steps, either sign (towards +inf or towards 0).
+
+    Returns
+    -------
+    ndarray, shape (N, 3)
+        The moved ranges, in the dtype of ``ranges``.
+    """
     out = ranges.copy()
     steps = np.asarray(ulps, dtype=np.int64)
     for k in range(int(np.abs(steps).max(initial=0))):
@@ -44,9 +57,21 @@ _round_sqrt_u = np.frompyfunc(_round_sqrt, 3, 1)
 def exact_ranges(
     stations: FloatArray, points_hi: FloatArray, points_lo: FloatArray, dtype: Any
 ) -> npt.NDArray[np.floating[Any]]:
-    """Distances from (hi + lo) points to the stations, correctly rounded to ``dtype``.
+    """Distances from double-double points to the stations, correctly rounded.
 
-    stations: (N, 3, 3) float64 (the unrounded geometry); points: (N, 3).
+    Parameters
+    ----------
+    stations : ndarray, shape (N, 3, 3)
+        float64, the unrounded geometry.
+    points_hi, points_lo : ndarray, shape (N, 3)
+        The true points as hi + lo (exact sums of two float64 arrays).
+    dtype : float32 or float64
+        The data dtype of the ranges.
+
+    Returns
+    -------
+    ndarray, shape (N, 3)
+        |p4 - p_i| correctly rounded to ``dtype`` (inf where it overflows).
     """
     dt = float_dtype(dtype, argument="dtype")
     n = stations.shape[0]

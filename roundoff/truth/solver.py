@@ -95,7 +95,13 @@ class ExactSolution:
         return self._shape(self._apply(_to_mpf_u, self.num_lower, self.prec))
 
     def to_float64(self) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
-        """(upper, lower) correctly rounded to float64, NaN where there is no answer."""
+        """Both branches correctly rounded to float64.
+
+        Returns
+        -------
+        tuple of ndarray
+            (upper, lower), each (..., 3), NaN where there is no answer.
+        """
         (uh, _), (lh, _) = self._pairs
         return uh, lh
 
@@ -106,10 +112,15 @@ class ExactSolution:
     def to_float64_pair(
         self,
     ) -> tuple[tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]], ...]:
-        """((hi, lo) of upper, (hi, lo) of lower): hi + lo carries ~106 bits.
+        """Both branches as float64 double-doubles (about 106 bits).
 
-        For measuring errors below one float64 ulp: err = (computed - hi) - lo.
-        hi is the correctly rounded float64 value.
+        For measuring errors below one float64 ulp: err = (computed - hi) - lo; hi
+        is the correctly rounded float64 value.
+
+        Returns
+        -------
+        tuple
+            ((hi, lo) of upper, (hi, lo) of lower), each array (..., 3).
         """
         return self._pairs
 
@@ -140,17 +151,35 @@ class ExactSolution:
         return round_pair_to_float32(uh, ul), round_pair_to_float32(lh, ll)
 
     def rounded(self) -> tuple[npt.NDArray[np.floating[Any]], npt.NDArray[np.floating[Any]]]:
-        """(upper, lower) correctly rounded to the data dtype."""
+        """Both branches correctly rounded to the data dtype.
+
+        Returns
+        -------
+        tuple of ndarray
+            (upper, lower), each (..., 3) in the data dtype.
+        """
         return self._rounded
 
 
 def round_pair_to_float32(
     hi: npt.NDArray[np.float64], lo: npt.NDArray[np.float64]
 ) -> npt.NDArray[np.float32]:
-    """Correctly round hi + lo (hi = the float64 rounding of the value) to float32.
+    """Correctly round a float64 double-double to float32.
 
-    Rounding hi alone is right except where hi sits exactly on a float32
-    midpoint and lo says on which side the value really lies.
+    Rounding hi alone is right except where hi sits exactly on a float32 midpoint
+    and lo says on which side the value really lies.
+
+    Parameters
+    ----------
+    hi : ndarray of float64
+        The float64 rounding of the value.
+    lo : ndarray of float64
+        The remainder (value - hi) rounded.
+
+    Returns
+    -------
+    ndarray of float32
+        The value rounded once to float32.
     """
     with np.errstate(over="ignore", invalid="ignore"):
         r = hi.astype(np.float32)
@@ -221,10 +250,24 @@ def solve(
 ) -> ExactSolution:
     """Exact solution of the inputs as rounded to ``dtype`` (DESIGN §5).
 
-    stations: (..., 3, 3), rows p1, p2, p3; ranges: (..., 3). Status flags:
-    INVALID_INPUT, OVERFLOW (an input or the exact solution beyond the dtype's
-    range), DEGENERATE_STATIONS (exact D3 = 0), NO_REAL_SOLUTION (exact D4 < 0,
-    branches at the foot point). ``prec``: bits of the reference values.
+    Parameters
+    ----------
+    stations : array-like, shape (..., 3, 3)
+        Rows p1, p2, p3.
+    ranges : array-like, shape (..., 3)
+        r1, r2, r3.
+    dtype : float32 or float64
+        The data dtype the inputs are rounded to first.
+    prec : int
+        Bits of the reference values.
+
+    Returns
+    -------
+    ExactSolution
+        Both branches at ``prec`` bits and status flags: INVALID_INPUT, OVERFLOW
+        (an input or the exact solution beyond the dtype's range),
+        DEGENERATE_STATIONS (exact D3 = 0), NO_REAL_SOLUTION (exact D4 < 0, both
+        branches at the foot point).
     """
     if prec < 2 * 53 + 30:
         raise ValueError(f"prec must be at least {2 * 53 + 30} bits, got {prec}")
