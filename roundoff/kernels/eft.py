@@ -22,7 +22,18 @@ DW = tuple[Array, Array]
 
 
 def two_sum(a: Array, b: Array) -> DW:
-    """s + e = a + b exactly, s = fl(a + b) (Knuth)."""
+    """Knuth's TwoSum: s + e = a + b exactly, s = fl(a + b).
+
+    Parameters
+    ----------
+    a, b : ndarray
+        One float dtype.
+
+    Returns
+    -------
+    DW
+        (s, e).
+    """
     s = a + b
     bb = s - a
     e = (a - (s - bb)) + (b - bb)
@@ -30,7 +41,18 @@ def two_sum(a: Array, b: Array) -> DW:
 
 
 def fast_two_sum(a: Array, b: Array) -> DW:
-    """s + e = a + b exactly when |a| ≥ |b| (Dekker)."""
+    """Dekker's FastTwoSum: s + e = a + b exactly when |a| ≥ |b|.
+
+    Parameters
+    ----------
+    a, b : ndarray
+        One float dtype, |a| ≥ |b| elementwise.
+
+    Returns
+    -------
+    DW
+        (s, e).
+    """
     s = a + b
     e = b - (s - a)
     return s, e
@@ -41,14 +63,35 @@ def _splitter(dtype: np.dtype[Any]) -> float:
 
 
 def split(a: Array) -> DW:
-    """a = hi + lo with hi and lo of half the precision (Veltkamp/Dekker)."""
+    """Veltkamp/Dekker splitting: a = hi + lo, each of half the precision.
+
+    Parameters
+    ----------
+    a : ndarray
+
+    Returns
+    -------
+    DW
+        (hi, lo).
+    """
     c = a * _splitter(a.dtype)
     hi = c - (c - a)
     return hi, a - hi
 
 
 def two_prod(a: Array, b: Array) -> DW:
-    """p + e = a · b exactly, p = fl(a · b) (Dekker), barring under/overflow."""
+    """Dekker's TwoProduct: p + e = a · b exactly, p = fl(a · b), barring under/overflow.
+
+    Parameters
+    ----------
+    a, b : ndarray
+        One float dtype.
+
+    Returns
+    -------
+    DW
+        (p, e).
+    """
     p = a * b
     ah, al = split(a)
     bh, bl = split(b)
@@ -57,12 +100,31 @@ def two_prod(a: Array, b: Array) -> DW:
 
 
 def dw(a: Array) -> DW:
-    """A single-word value as a double-word one."""
+    """A single-word value as a double-word one.
+
+    Parameters
+    ----------
+    a : ndarray
+
+    Returns
+    -------
+    DW
+        (a, 0).
+    """
     return a, np.zeros_like(a)
 
 
 def add(x: DW, y: DW) -> DW:
-    """x + y (Joldes, Muller & Popescu's accurate sum)."""
+    """x + y, Joldes, Muller & Popescu's accurate double-word sum.
+
+    Parameters
+    ----------
+    x, y : DW
+
+    Returns
+    -------
+    DW
+    """
     s, e = two_sum(x[0], y[0])
     t, f = two_sum(x[1], y[1])
     e = e + t
@@ -72,29 +134,76 @@ def add(x: DW, y: DW) -> DW:
 
 
 def neg(x: DW) -> DW:
-    """-x."""
+    """-x, exactly.
+
+    Parameters
+    ----------
+    x : DW
+
+    Returns
+    -------
+    DW
+    """
     return -x[0], -x[1]
 
 
 def sub(x: DW, y: DW) -> DW:
-    """x - y."""
+    """x - y.
+
+    Parameters
+    ----------
+    x, y : DW
+
+    Returns
+    -------
+    DW
+    """
     return add(x, neg(y))
 
 
 def mul(x: DW, y: DW) -> DW:
-    """x · y."""
+    """x · y in double-word arithmetic.
+
+    Parameters
+    ----------
+    x, y : DW
+
+    Returns
+    -------
+    DW
+    """
     p, e = two_prod(x[0], y[0])
     e = e + (x[0] * y[1] + x[1] * y[0])
     return fast_two_sum(p, e)
 
 
 def scale(x: DW, k: Array | float) -> DW:
-    """x · k for k a power of two (exact)."""
+    """x · k for k a power of two (exact barring over- or underflow).
+
+    Parameters
+    ----------
+    x : DW
+    k : ndarray or float
+        A power of two.
+
+    Returns
+    -------
+    DW
+    """
     return x[0] * k, x[1] * k
 
 
 def div(x: DW, y: DW) -> DW:
-    """x / y: the single-word quotient and two corrections from the exact remainders."""
+    """x / y: the single-word quotient and two corrections from the exact remainders.
+
+    Parameters
+    ----------
+    x, y : DW
+
+    Returns
+    -------
+    DW
+    """
     q1: Array = x[0] / y[0]
     r = sub(x, mul(dw(q1), y))
     q2: Array = r[0] / y[0]
@@ -104,7 +213,17 @@ def div(x: DW, y: DW) -> DW:
 
 
 def sqrt(x: DW) -> DW:
-    """Square root of x ≥ 0 (0 where x ≤ 0)."""
+    """Square root of x ≥ 0, in double-word arithmetic.
+
+    Parameters
+    ----------
+    x : DW
+
+    Returns
+    -------
+    DW
+        sqrt(x); 0 where x ≤ 0.
+    """
     pos = x[0] > 0
     a = np.where(pos, x[0], 1)
     s = np.sqrt(a)
@@ -115,5 +234,15 @@ def sqrt(x: DW) -> DW:
 
 
 def to_single(x: DW) -> Array:
-    """The double-word value rounded to one word."""
+    """The double-word value rounded to one word.
+
+    Parameters
+    ----------
+    x : DW
+
+    Returns
+    -------
+    ndarray
+        hi + lo rounded once.
+    """
     return x[0] + x[1]

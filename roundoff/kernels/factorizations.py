@@ -38,7 +38,18 @@ def _float_arrays(*xs: Any) -> list[FloatArray]:
 
 
 def sort3(x: FloatArray, y: FloatArray, z: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Elementwise sort of three arrays: (largest, middle, smallest)."""
+    """Elementwise sort of three arrays.
+
+    Parameters
+    ----------
+    x, y, z : ndarray
+        One float dtype, broadcastable.
+
+    Returns
+    -------
+    tuple of ndarray
+        (largest, middle, smallest).
+    """
     hi_xy, lo_xy = np.maximum(x, y), np.minimum(x, y)
     a = np.maximum(hi_xy, z)
     c = np.minimum(lo_xy, z)
@@ -49,10 +60,19 @@ def sort3(x: FloatArray, y: FloatArray, z: FloatArray) -> tuple[FloatArray, Floa
 def triangle_16_area_squared(a: FloatArray, b: FloatArray, c: FloatArray) -> FloatArray:
     """Signed 16 A² by Kahan's sorted, parenthesised Heron formula.
 
-    a, b, c: edge lengths in any order (arrays of one float dtype). The value
-    is negative where the lengths violate the triangle inequality: it is then
-    the Cayley–Menger value 2a²b² + 2b²c² + 2c²a² - a⁴ - b⁴ - c⁴, which
+    The value is negative where the lengths violate the triangle inequality: it is
+    then the Cayley–Menger value 2a²b² + 2b²c² + 2c²a² - a⁴ - b⁴ - c⁴, which
     trilateration needs signed (identity (8) with inconsistent ranges).
+
+    Parameters
+    ----------
+    a, b, c : ndarray
+        Edge lengths in any order, one float dtype.
+
+    Returns
+    -------
+    ndarray
+        16 A² in that dtype.
     """
     a, b, c = sort3(a, b, c)
     # Kahan: 16 A² = (a + (b + c)) (c - (a - b)) (c + (a - b)) (a + (b - c)), a ≥ b ≥ c.
@@ -60,11 +80,21 @@ def triangle_16_area_squared(a: FloatArray, b: FloatArray, c: FloatArray) -> Flo
 
 
 def triangle_area(a: Any, b: Any, c: Any) -> FloatArray:
-    """Area of the triangle with edge lengths a, b, c (any order, any units).
+    """Area of a triangle from its edge lengths by Kahan's stable Heron formula.
 
-    Kahan's stable Heron formula; NaN where the lengths form no triangle
-    (a negative factor) or are negative. Broadcasts; float32 in → float32 out.
+    Parameters
+    ----------
+    a, b, c : array-like
+        Edge lengths in any order and any unit; they broadcast.
 
+    Returns
+    -------
+    ndarray
+        The area (float32 in, float32 out); NaN where the lengths form no triangle
+        or are negative.
+
+    Examples
+    --------
     >>> float(triangle_area(3.0, 4.0, 5.0))
     6.0
     """
@@ -80,7 +110,17 @@ def heron_area(a: Any, b: Any, c: Any) -> FloatArray:
     """Area by the textbook Heron formula sqrt(s (s-a)(s-b)(s-c)), s = (a+b+c)/2.
 
     The naive counterpart of :func:`triangle_area`: it loses most digits on
-    needles and caps. NaN where the lengths form no triangle.
+    needles and caps.
+
+    Parameters
+    ----------
+    a, b, c : array-like
+        Edge lengths; they broadcast.
+
+    Returns
+    -------
+    ndarray
+        The area; NaN where the lengths form no triangle.
     """
     a, b, c = _float_arrays(a, b, c)
     s = (a + b + c) * 0.5
@@ -91,8 +131,18 @@ def heron_area(a: Any, b: Any, c: Any) -> FloatArray:
 def facial_difference(a: FloatArray, b: FloatArray, c: FloatArray) -> FloatArray:
     """a - b + c for a face with edges a, b, c, as (max(a, c) - b) + min(a, c).
 
-    Subtracting the middle-role edge from the larger of the other two first
-    is Kahan's prescription: it is exact where cancellation is severe.
+    Subtracting the middle-role edge from the larger of the other two first is
+    Kahan's prescription: it is exact where cancellation is severe.
+
+    Parameters
+    ----------
+    a, b, c : ndarray
+        Edge lengths of one face, one float dtype.
+
+    Returns
+    -------
+    ndarray
+        The facial difference (negative where the face is no triangle).
     """
     return (np.maximum(a, c) - b) + np.minimum(a, c)
 
@@ -135,11 +185,23 @@ def tetrahedron_kahan_factors(
 ) -> tuple[FloatArray, FloatArray, npt.NDArray[np.bool_]]:
     """Kahan's tetrahedron evaluation, exposing its pieces.
 
-    Returns (P, uvw, ok) with P = (ξ+η+ζ-λ)(λ+ξ+η-ζ)(η+ζ+λ-ξ)(ζ+λ+ξ-η) = (192 uvw V)²
-    (signed: negative when the six lengths form four valid triangles but no
-    real tetrahedron), uvw the product of the apex edges of the labelling
-    used, and ok False where a facial difference is negative (a face is no
-    triangle: P is NaN there). Edge order as in :func:`tetrahedron_volume`.
+    Parameters
+    ----------
+    u, v, w, U, V, W : ndarray
+        The six edge lengths in the order of :func:`tetrahedron_volume`.
+    apex : {"stable", "first"}
+        The relabelling rule (see :func:`tetrahedron_volume`).
+
+    Returns
+    -------
+    P : ndarray
+        (ξ+η+ζ-λ)(λ+ξ+η-ζ)(η+ζ+λ-ξ)(ζ+λ+ξ-η) = (192 uvw V)², signed: negative when
+        the six lengths form four valid triangles but no real tetrahedron.
+    uvw : ndarray
+        The product of the apex edges of the labelling used.
+    ok : ndarray of bool
+        False where a facial difference is negative (a face is no triangle: P is
+        NaN there).
     """
     # Edge order e01..e23 for vertices A=0, B=1, C=2, D=3 of the given labelling.
     edges = np.stack([W, V, u, U, v, w], axis=1)
@@ -182,15 +244,26 @@ def tetrahedron_volume(
 ) -> FloatArray:
     """Volume of a tetrahedron from its six edge lengths, by Kahan's formula.
 
-    Edge order: u, v, w are the edges meeting at one vertex D (|AD|, |BD|,
-    |CD|), and U, V, W the edges opposite them (U = |BC| opposite u,
-    V = |CA| opposite v, W = |AB| opposite w). For trilateration: u, v, w =
-    r1, r2, r3 and U, V, W = |p2p3|, |p1p3|, |p1p2|.
-
     ``apex="stable"`` (default) relabels each tetrahedron so that the smallest
     facial difference is among those used (Kahan's condition for accuracy);
     ``apex="first"`` keeps D as the apex, as most shipped code does.
-    NaN where the lengths form no real tetrahedron. Broadcasts; keeps dtype.
+
+    Parameters
+    ----------
+    u, v, w : array-like
+        The edges meeting at one vertex D (|AD|, |BD|, |CD|); for trilateration
+        r1, r2, r3.
+    U, V, W : array-like
+        The edges opposite them (U = |BC|, V = |CA|, W = |AB|); for trilateration
+        |p2p3|, |p1p3|, |p1p2|.
+    apex : {"stable", "first"}
+        The relabelling rule.
+
+    Returns
+    -------
+    ndarray
+        The volume, in the inputs' dtype; NaN where the lengths form no real
+        tetrahedron.
     """
     arrays = [a.ravel() for a in _float_arrays(u, v, w, U, V, W)]
     shape = np.broadcast_shapes(*(np.shape(a) for a in (u, v, w, U, V, W)))
@@ -205,8 +278,15 @@ def tetrahedron_volume(
 def tetrahedron_volume_cayley_menger(u: Any, v: Any, w: Any, U: Any, V: Any, W: Any) -> FloatArray:
     """Volume from the Cayley–Menger determinant by cofactor expansion (naive).
 
-    Same edge order as :func:`tetrahedron_volume`; 36 V² = D(A, B, C, D).
-    NaN where the determinant is negative.
+    Parameters
+    ----------
+    u, v, w, U, V, W : array-like
+        The six edge lengths in the order of :func:`tetrahedron_volume`.
+
+    Returns
+    -------
+    ndarray
+        sqrt(D(A, B, C, D) / 36); NaN where the determinant is negative.
     """
     u, v, w, U, V, W = _float_arrays(u, v, w, U, V, W)
     # Vertices A, B, C, D ↔ p1, p2, p3, p4.

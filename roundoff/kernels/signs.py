@@ -94,9 +94,20 @@ def robust_signs(
 ) -> tuple[SignArray, SignArray, SignArray, npt.NDArray[np.bool_]]:
     """Exact signs (-1, 0, 1) of B1, B2 and D4 for N finite cases.
 
-    stations: (N, 3, 3), ranges: (N, 3), one float dtype (the filter runs in
-    it). Returns (sign_B1, sign_B2, sign_D4, exact_used) where ``exact_used``
-    marks the cases the filter left to the exact evaluation.
+    A floating-point filter in the inputs' dtype decides most cases; the exact
+    integer evaluation the rest.
+
+    Parameters
+    ----------
+    stations : ndarray, shape (N, 3, 3)
+    ranges : ndarray, shape (N, 3)
+        One float dtype, finite.
+
+    Returns
+    -------
+    sign_B1, sign_B2, sign_D4 : ndarray of int8, shape (N,)
+    exact_used : ndarray of bool, shape (N,)
+        The cases the filter left to the exact evaluation.
     """
     with np.errstate(all="ignore"):
         f = _filtered(stations, ranges)
@@ -130,13 +141,21 @@ def _cross_component_certain(s: FloatArray, i: int, j: int) -> npt.NDArray[np.bo
 
 
 def exactly_degenerate(stations: FloatArray) -> npt.NDArray[np.bool_]:
-    """True where the three stations are exactly collinear or coincident.
+    """Where three stations are exactly collinear or coincident.
 
-    stations: (N, 3, 3) finite floats (any float dtype), taken as the exact
-    binary numbers they hold. The test is (p2 - p1) × (p3 - p1) = 0, decided
-    by a floating-point filter with a rigorous bound, one component at a time on the
-    cases still undecided, and exactly in integers where the filter cannot
-    decide — a property of the input, not of any method.
+    The test is (p2 - p1) × (p3 - p1) = 0 on the exact binary numbers the floats
+    hold, decided by a floating-point filter with a rigorous bound, one component
+    at a time on the cases still undecided, and exactly in integers where the
+    filter cannot decide: a property of the input, not of any method.
+
+    Parameters
+    ----------
+    stations : ndarray, shape (N, 3, 3)
+        Finite floats of any float dtype.
+
+    Returns
+    -------
+    ndarray of bool, shape (N,)
     """
     st = np.asarray(stations)
     if st.dtype not in (np.float32, np.float64):

@@ -28,7 +28,20 @@ class GramQuantities(NamedTuple):
 
 
 def gram_quantities(stations: FloatArray, ranges: FloatArray) -> GramQuantities:
-    """The terms of formula (12) for stations (N, 3, 3) and ranges (N, 3)."""
+    """The terms of formula (12) from coordinates and Gram entries.
+
+    Parameters
+    ----------
+    stations : ndarray, shape (N, 3, 3)
+        p1, p2, p3 in the compute dtype.
+    ranges : ndarray, shape (N, 3)
+        r1, r2, r3 in the same dtype.
+
+    Returns
+    -------
+    GramQuantities
+        p1, v1, v2, n (3, N) and D3, B1, B2, D4 (N,).
+    """
     p1, p2, p3, r = split(stations, ranges)
     v1 = p2 - p1
     v2 = p3 - p1
@@ -49,12 +62,39 @@ def gram_quantities(stations: FloatArray, ranges: FloatArray) -> GramQuantities:
 
 @register("formula12", "formula (12) from coordinates and Gram entries (law of cosines)")
 def evaluate(stations: FloatArray, ranges: FloatArray) -> MethodOutput:
-    """Both branches for stations (N, 3, 3) and ranges (N, 3), in their dtype."""
+    """Both branches of formula (12) from Gram entries (law of cosines).
+
+    Parameters
+    ----------
+    stations : ndarray, shape (N, 3, 3)
+        p1, p2, p3 in the compute dtype.
+    ranges : ndarray, shape (N, 3)
+        r1, r2, r3 in the same dtype.
+
+    Returns
+    -------
+    MethodOutput
+        upper, lower (N, 3) in the compute dtype (DESIGN §3 branch order) and the
+        (N,) flags the evaluation decides itself.
+    """
     return assemble_formula12(*gram_quantities(stations, ranges))
 
 
 @register_tracer("formula12")
 def trace(stations: FloatArray, ranges: FloatArray) -> dict[str, FloatArray]:
-    """D3, D4, B1, B2 as this evaluation computes them, (N,) each."""
+    """D3, D4, B1, B2 as :func:`evaluate` computes them.
+
+    Parameters
+    ----------
+    stations : ndarray, shape (N, 3, 3)
+        p1, p2, p3 in the compute dtype.
+    ranges : ndarray, shape (N, 3)
+        r1, r2, r3 in the same dtype.
+
+    Returns
+    -------
+    dict of str to ndarray
+        The named intermediates, (N,) each, computed by the evaluation's own code.
+    """
     q = gram_quantities(stations, ranges)
     return {"D3": q.D3, "D4": q.D4, "B1": q.B1, "B2": q.B2}

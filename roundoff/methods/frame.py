@@ -17,7 +17,21 @@ from roundoff.methods.registry import register
 
 @register("frame", "textbook local frame (ex, ey, ez) — baseline", faithful=False, degree=2)
 def evaluate(stations: FloatArray, ranges: FloatArray) -> MethodOutput:
-    """Both branches for stations (N, 3, 3) and ranges (N, 3), in their dtype."""
+    """Both branches in the local frame of p1, p2, p3 (the textbook method).
+
+    Parameters
+    ----------
+    stations : ndarray, shape (N, 3, 3)
+        p1, p2, p3 in the compute dtype.
+    ranges : ndarray, shape (N, 3)
+        r1, r2, r3 in the same dtype.
+
+    Returns
+    -------
+    MethodOutput
+        upper, lower (N, 3) in the compute dtype (DESIGN §3 branch order) and the
+        (N,) flags the evaluation decides itself.
+    """
     p1, p2, p3, r = split(stations, ranges)
     v1 = p2 - p1
     v2 = p3 - p1

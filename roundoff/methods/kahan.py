@@ -33,10 +33,23 @@ from roundoff.methods.registry import register, register_tracer
 def kahan_quantities(
     stations: FloatArray, ranges: FloatArray, apex: Literal["stable", "first"] = "stable"
 ) -> dict[str, npt.NDArray[Any]]:
-    """Kahan-factorized D3, D4, sqrt(D4), B1, B2 for stations (N, 3, 3), ranges (N, 3).
+    """Kahan-factorized D3, D4, sqrt(D4), B1 and B2.
 
-    Also returns p1, v1, v2, n ((3, N) vectors) and the mask ``tetra_ok``
-    (Kahan's formula defined).
+    Parameters
+    ----------
+    stations : ndarray, shape (N, 3, 3)
+        p1, p2, p3 in the compute dtype.
+    ranges : ndarray, shape (N, 3)
+        r1, r2, r3 in the same dtype.
+    apex : {"stable", "first"}
+        The tetrahedron's relabelling rule
+        (:func:`roundoff.kernels.factorizations.tetrahedron_volume`).
+
+    Returns
+    -------
+    dict of str to ndarray
+        D3, D4, sqrt_D4, B1, B2 (N,); p1, v1, v2, n (3, N); and ``tetra_ok``, where
+        Kahan's formula is defined.
     """
     p1, p2, p3, r = split(stations, ranges)
     v1 = p2 - p1
@@ -84,7 +97,23 @@ def kahan_quantities(
 def evaluate_with_apex(
     stations: FloatArray, ranges: FloatArray, apex: Literal["stable", "first"]
 ) -> MethodOutput:
-    """The ``kahan`` evaluation with a chosen apex rule (``"first"``: always p4)."""
+    """The ``kahan`` evaluation with a chosen apex rule.
+
+    Parameters
+    ----------
+    stations : ndarray, shape (N, 3, 3)
+        p1, p2, p3 in the compute dtype.
+    ranges : ndarray, shape (N, 3)
+        r1, r2, r3 in the same dtype.
+    apex : {"stable", "first"}
+        "first" always takes p4 as the apex, as most shipped code does.
+
+    Returns
+    -------
+    MethodOutput
+        upper, lower (N, 3) in the compute dtype (DESIGN §3 branch order) and the
+        (N,) flags the evaluation decides itself.
+    """
     q = kahan_quantities(stations, ranges, apex)
     D4 = q["D4"]
     out = assemble_formula12(
@@ -102,13 +131,40 @@ def evaluate_with_apex(
     degree=12,
 )
 def evaluate(stations: FloatArray, ranges: FloatArray) -> MethodOutput:
-    """Both branches for stations (N, 3, 3) and ranges (N, 3), in their dtype."""
+    """Both branches of formula (12) with Kahan's factorized area and volume.
+
+    Parameters
+    ----------
+    stations : ndarray, shape (N, 3, 3)
+        p1, p2, p3 in the compute dtype.
+    ranges : ndarray, shape (N, 3)
+        r1, r2, r3 in the same dtype.
+
+    Returns
+    -------
+    MethodOutput
+        upper, lower (N, 3) in the compute dtype (DESIGN §3 branch order) and the
+        (N,) flags the evaluation decides itself.
+    """
     return evaluate_with_apex(stations, ranges, "stable")
 
 
 @register_tracer("kahan")
 def trace(stations: FloatArray, ranges: FloatArray) -> dict[str, FloatArray]:
     """D3, D4, B1, B2, the areas of identity (8) D124 = D(p1,p2,p4) and D134, and
-    sqrt_D4 = 6V from the tetrahedron formula; (N,) each."""
+    sqrt_D4 = 6V from the tetrahedron formula.
+
+    Parameters
+    ----------
+    stations : ndarray, shape (N, 3, 3)
+        p1, p2, p3 in the compute dtype.
+    ranges : ndarray, shape (N, 3)
+        r1, r2, r3 in the same dtype.
+
+    Returns
+    -------
+    dict of str to ndarray
+        The named intermediates, (N,) each, computed by the evaluation's own code.
+    """
     q = kahan_quantities(stations, ranges)
     return {k: q[k] for k in ("D3", "D4", "B1", "B2", "D124", "D134", "sqrt_D4")}

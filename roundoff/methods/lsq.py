@@ -32,7 +32,21 @@ def _solve_one(st: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, bool]:
 
 
 def evaluate(stations: FloatArray, ranges: FloatArray) -> MethodOutput:
-    """Both branches for stations (N, 3, 3) and ranges (N, 3); computed in float64."""
+    """Both branches by a nonlinear least-squares solve (scipy), always in float64.
+
+    Parameters
+    ----------
+    stations : ndarray, shape (N, 3, 3)
+        p1, p2, p3 in the compute dtype.
+    ranges : ndarray, shape (N, 3)
+        r1, r2, r3 in the same dtype.
+
+    Returns
+    -------
+    MethodOutput
+        upper, lower (N, 3) cast back to the compute dtype (DESIGN §3 branch order) and the
+        (N,) flags the evaluation decides itself.
+    """
     n = stations.shape[0]
     st64 = stations.astype(np.float64)
     rg64 = ranges.astype(np.float64)

@@ -28,10 +28,21 @@ NAME = "manolakis"
 
 
 def constants(stations: FloatArray) -> dict[str, Any]:
-    """Manolakis' constants in component-major form (scalars (M,), vectors (3, M)).
+    """Manolakis' constants in component-major form, written out entry by entry.
 
-    With G⁻¹ = [[a, c], [c, d]] = adj(G)/det G, M = V G⁻¹ = [M0 M1], and
-    E = ½ [[1, -1, 0], [1, 0, -1]], e0 = ½ (s12, s13), written out entry by entry.
+    With G⁻¹ = [[a, c], [c, d]] = adj(G)/det G, M = V G⁻¹ = [M0 M1],
+    E = ½ [[1, -1, 0], [1, 0, -1]] and e0 = ½ (s12, s13).
+
+    Parameters
+    ----------
+    stations : ndarray, shape (M, 3, 3)
+        In the compute dtype.
+
+    Returns
+    -------
+    dict
+        A, Q (nested lists of (M,) entries), b, n_hat (3, M), g (list of (M,)),
+        c and det = det G (M,).
     """
     p1, p2, p3, _ = split(stations, stations[:, 0, :])
     v1 = p2 - p1
@@ -64,13 +75,39 @@ def constants(stations: FloatArray) -> dict[str, Any]:
 
 
 def stack(k: dict[str, Any]) -> tuple[FloatArray, ...]:
-    """The constants as (M, 3, 3), (M, 3), (M, 3, 3), (M, 3), (M,), (M, 3) arrays."""
+    """The constants as arrays, case-major.
+
+    Parameters
+    ----------
+    k : dict
+        As :func:`constants` returns them.
+
+    Returns
+    -------
+    tuple of ndarray
+        A (M, 3, 3), b (M, 3), Q (M, 3, 3), g (M, 3), c (M,), n_hat (M, 3).
+    """
     A = np.stack([np.stack(row) for row in k["A"]]).transpose(2, 0, 1)
     Q = np.stack([np.stack(row) for row in k["Q"]]).transpose(2, 0, 1)
     return A, k["b"].T, Q, np.stack(k["g"]).T, k["c"], k["n_hat"].T
 
 
 def station_status(k: dict[str, Any], prior: npt.NDArray[np.uint8]) -> npt.NDArray[np.uint8]:
+    """Flags the stations alone decide, given the constants.
+
+    Parameters
+    ----------
+    k : dict
+        As :func:`constants` returns them.
+    prior : ndarray of uint8, shape (M,)
+        Input flags; they take precedence.
+
+    Returns
+    -------
+    ndarray of uint8, shape (M,)
+        DEGENERATE_STATIONS where det G is finite and not positive, OVERFLOW where a
+        constant is not finite.
+    """
     det = k["det"]
     status = new_status(det.shape)
     flat = [x for row in k["A"] + k["Q"] for x in row] + list(k["g"])
@@ -87,6 +124,24 @@ def finish_solve(
     ps: FloatArray, lift: FloatArray, h2: FloatArray, station_status: npt.NDArray[np.uint8]
 ) -> MethodOutput:
     # Cases whose stations already failed keep that status alone.
+    """Both branches and their flags from p = A s + b, the lift and h².
+
+    Parameters
+    ----------
+    ps : ndarray, shape (N, 3)
+        A s + b.
+    lift : ndarray, shape (N, 3)
+        sqrt(max(h², 0)) n̂.
+    h2 : ndarray, shape (N,)
+        sᵀ Q s + gᵀ s + c.
+    station_status : ndarray of uint8, shape (N,)
+        The stations' flags; a case whose stations failed keeps them alone.
+
+    Returns
+    -------
+    MethodOutput
+        NO_REAL_SOLUTION where h² < 0, OVERFLOW where anything is not finite.
+    """
     status = station_status.copy()
     fine = status == 0
     status[fine & (h2 < 0)] |= int(Status.NO_REAL_SOLUTION)
@@ -98,7 +153,21 @@ def finish_solve(
     NAME, "Manolakis' matrix form (13): precomputed constants, mat-vec + quadratic form", degree=4
 )
 def evaluate(stations: FloatArray, ranges: FloatArray) -> MethodOutput:
-    """Both branches for stations (N, 3, 3) and ranges (N, 3), in their dtype."""
+    """Both branches by Manolakis' matrix form (13), constants and all per case.
+
+    Parameters
+    ----------
+    stations : ndarray, shape (N, 3, 3)
+        p1, p2, p3 in the compute dtype.
+    ranges : ndarray, shape (N, 3)
+        r1, r2, r3 in the same dtype.
+
+    Returns
+    -------
+    MethodOutput
+        upper, lower (N, 3) in the compute dtype (DESIGN §3 branch order) and the
+        (N,) flags the evaluation decides itself.
+    """
     k = constants(stations)
     status = station_status(k, new_status((stations.shape[0],)))
     r = ranges.T.copy()

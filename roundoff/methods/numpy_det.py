@@ -49,12 +49,39 @@ def _determinants(
     "numpy_det", "formula (12), numpy.linalg.det on bordered matrices — baseline", faithful=False
 )
 def evaluate(stations: FloatArray, ranges: FloatArray) -> MethodOutput:
-    """Both branches for stations (N, 3, 3) and ranges (N, 3), in their dtype."""
+    """Both branches of formula (12) with the determinants by ``numpy.linalg.det``.
+
+    Parameters
+    ----------
+    stations : ndarray, shape (N, 3, 3)
+        p1, p2, p3 in the compute dtype.
+    ranges : ndarray, shape (N, 3)
+        r1, r2, r3 in the same dtype.
+
+    Returns
+    -------
+    MethodOutput
+        upper, lower (N, 3) in the compute dtype (DESIGN §3 branch order) and the
+        (N,) flags the evaluation decides itself.
+    """
     p1, v1, v2, q = _determinants(stations, ranges)
     return assemble_formula12(p1, v1, v2, cross(v1, v2), q["D3"], q["B1"], q["B2"], q["D4"])
 
 
 @register_tracer("numpy_det")
 def trace(stations: FloatArray, ranges: FloatArray) -> dict[str, FloatArray]:
-    """D3, D4, B1, B2 as this evaluation computes them, (N,) each."""
+    """D3, D4, B1, B2 as :func:`evaluate` computes them.
+
+    Parameters
+    ----------
+    stations : ndarray, shape (N, 3, 3)
+        p1, p2, p3 in the compute dtype.
+    ranges : ndarray, shape (N, 3)
+        r1, r2, r3 in the same dtype.
+
+    Returns
+    -------
+    dict of str to ndarray
+        The named intermediates, (N,) each, computed by the evaluation's own code.
+    """
     return _determinants(stations, ranges)[3]

@@ -96,7 +96,18 @@ def _checked_user_output(
 
 
 def register_tracer(name: str) -> Callable[[Tracer], Tracer]:
-    """Decorator registering ``func(stations, ranges) -> {name: (N,) array}`` for a method."""
+    """Decorator registering a method's tracer.
+
+    Parameters
+    ----------
+    name : str
+        The method's registered name.
+
+    Returns
+    -------
+    callable
+        The decorator; it registers ``func(stations, ranges) -> {name: (N,) array}``.
+    """
 
     def decorate(func: Tracer) -> Tracer:
         _TRACERS[name] = func
@@ -106,14 +117,42 @@ def register_tracer(name: str) -> Callable[[Tracer], Tracer]:
 
 
 def tracer(name: str) -> Tracer | None:
-    """The method's tracer, if it has one."""
+    """The method's tracer, if it has one.
+
+    Parameters
+    ----------
+    name : str
+
+    Returns
+    -------
+    callable or None
+    """
     return _TRACERS.get(name)
 
 
 def register(
     name: str, summary: str, *, faithful: bool = True, degree: int = 6, expensive: bool = False
 ) -> Callable[[Evaluate], Evaluate]:
-    """Decorator registering an evaluation under ``name`` (``degree``: see :class:`Method`)."""
+    """Decorator registering an evaluation under a name.
+
+    Parameters
+    ----------
+    name : str
+        Unique name (ValueError if taken).
+    summary : str
+        One line for ``roundoff methods``.
+    faithful : bool
+        One of the paper's evaluations as DESIGN §4 defines it.
+    degree : int
+        Degree in lengths of its highest-degree intermediate (see :class:`Method`).
+    expensive : bool
+        Too slow for full sweeps.
+
+    Returns
+    -------
+    callable
+        The decorator.
+    """
 
     def decorate(func: Evaluate) -> Evaluate:
         if name in _REGISTRY:
@@ -125,17 +164,36 @@ def register(
 
 
 def method_names(*, expensive: bool = True) -> list[str]:
-    """Names of the registered evaluations, in registration order
-    (``expensive=False`` leaves out those too slow for full sweeps)."""
+    """Names of the registered evaluations, in registration order.
+
+    Parameters
+    ----------
+    expensive : bool
+        False leaves out those too slow for full sweeps.
+
+    Returns
+    -------
+    list of str
+    """
     return [n for n, m in _REGISTRY.items() if expensive or not m.expensive]
 
 
 def get_method(method: str | Method) -> Method:
-    """Look a method up by name (a :class:`Method` passes through).
+    """Look a method up by name.
 
-    A name ``"package.module:function"`` imports a user-supplied evaluation
-    with the common signature and registers it under that name (see
+    A name ``"package.module:function"`` imports a user-supplied evaluation with
+    the common signature and registers it under that name (see
     :func:`register_callable`).
+
+    Parameters
+    ----------
+    method : str or Method
+        A name, or a :class:`Method` (passes through).
+
+    Returns
+    -------
+    Method
+        ValueError for an unknown name, TypeError for anything else.
     """
     if isinstance(method, Method):
         return method
@@ -153,13 +211,24 @@ def get_method(method: str | Method) -> Method:
 
 
 def register_callable(spec: str) -> Method:
-    """Import ``package.module:function`` and register it as an evaluation named ``spec``.
+    """Import ``package.module:function`` and register it as an evaluation.
 
-    The function takes stations (N, 3, 3) and ranges (N, 3) in the compute
-    dtype and returns (upper, lower, status) — (N, 3), (N, 3) in that dtype
-    and (N,) integer flags of :class:`roundoff.Status` (0 where it has an
-    answer). The current directory is importable. An attribute ``degree`` on
-    the function enables the UNDERFLOW check (see :class:`Method`).
+    The function takes stations (N, 3, 3) and ranges (N, 3) in the compute dtype
+    and returns (upper, lower, status): (N, 3), (N, 3) in that dtype and (N,)
+    integer flags of :class:`roundoff.Status` (0 where it has an answer). The
+    current directory is importable. An attribute ``degree`` on the function
+    enables the UNDERFLOW check (see :class:`Method`). Its output is validated
+    per call: a solver that raises or answers malformed rows gets INVALID_INPUT
+    there, with a warning.
+
+    Parameters
+    ----------
+    spec : str
+        ``package.module:function``; also the registered name.
+
+    Returns
+    -------
+    Method
     """
     import importlib
     import os
