@@ -130,10 +130,27 @@ class Advice:
         return [s.method for s in self.scores if s.wrong_status == 0.0]
 
     def score(self, method: str) -> Score:
+        """The score of one method in this advice.
+
+        Parameters
+        ----------
+        method : str
+
+        Returns
+        -------
+        Score
+            KeyError if the method was not scored here.
+        """
         return next(s for s in self.scores if s.method == method)
 
     def sentence(self) -> str:
-        """The advice in words, every number from the scores."""
+        """The advice in words, every number from the scores.
+
+        Returns
+        -------
+        str
+            One sentence naming the method to use and why.
+        """
         if not self.scores:
             return "no data"
         if not self.answering or (self.nobody_answers and not self.no_solution):
@@ -182,7 +199,24 @@ def score(
     precision: str,
     ops: float,
 ) -> Score:
-    """The :class:`Score` of ``method`` on the rows ``sel`` (one precision)."""
+    """The score of one method on a selection of rows of one precision.
+
+    Parameters
+    ----------
+    cols : mapping of str to ndarray
+        The results table's columns.
+    sel : ndarray of bool
+        The rows (one method, one precision, one regime or all).
+    method, precision : str
+        What is scored.
+    ops : float
+        Operations per solve (its cost).
+
+    Returns
+    -------
+    Score
+        p99 and worst bits lost, p99 ρ, the no-answer share, wrong statuses, cost.
+    """
     p = PRECISION_BITS.get(precision, 53.0)
     bits, by_status, right = _row_bits(cols, sel, p)
     real = ~by_status
@@ -215,9 +249,22 @@ def advise(
 ) -> list[Advice]:
     """Advice per (precision, regime) present in the table, then per precision overall.
 
-    ``ops``: operations per solve by method and dtype (:func:`roundoff.cost.operation_counts`;
-    mixed uses float64's). ``regimes``: family → regime (a family file's ``regime``);
-    families not named form their own regime.
+    Parameters
+    ----------
+    table : pyarrow.Table or dict of ndarray
+        A results table.
+    ops : mapping, optional
+        Operations per solve by method and dtype
+        (:func:`roundoff.metrics.cost.operation_counts`; mixed uses float64's).
+    regimes : mapping of str to str, optional
+        Family → regime (a family file's ``regime``); families not named form
+        their own regime.
+
+    Returns
+    -------
+    list of Advice
+        Most accurate methods (ties within :data:`NOISE_BITS`), the one to use
+        (cheapest within :data:`WITHIN_BITS`), the Pareto set and the sentence.
     """
     cols = columns(table)
     names, inverse = np.unique(cols["family"], return_inverse=True)
@@ -267,8 +314,18 @@ def advise(
 
 
 def mixed_advice(advice: Sequence[Advice]) -> str | None:
-    """Float32 data on float64 hardware: the mixed scheme's overall advice against
-    pure float32's, in one sentence (None if the table has no mixed rows)."""
+    """Float32 data on float64 hardware: the mixed scheme's advice against pure float32's.
+
+    Parameters
+    ----------
+    advice : sequence of Advice
+        As :func:`advise` returns it.
+
+    Returns
+    -------
+    str or None
+        One sentence; None if the table has no mixed rows.
+    """
     by = {(a.precision, a.regime): a for a in advice}
     key = "overall (worst regime)"
     mixed, f32 = by.get(("mixed", key)), by.get(("float32", key))

@@ -19,8 +19,16 @@ Cols = dict[str, npt.NDArray[Any]]
 def columns(table: pa.Table | Cols) -> Cols:
     """The table's columns as numpy arrays (a dict of columns passes through).
 
-    String columns become fixed-width unicode arrays (through their dictionary), so that
-    comparisons and grouping run in C rather than element by element in Python.
+    String columns become fixed-width unicode arrays (through their dictionary),
+    so that comparisons and grouping run in C rather than element by element.
+
+    Parameters
+    ----------
+    table : pyarrow.Table or dict of ndarray
+
+    Returns
+    -------
+    dict of str to ndarray
     """
     if isinstance(table, dict):
         return table
@@ -37,12 +45,34 @@ def columns(table: pa.Table | Cols) -> Cols:
 
 
 def select(cols: Cols, mask: npt.NDArray[np.bool_]) -> Cols:
-    """The rows where ``mask`` holds."""
+    """The rows where a mask holds.
+
+    Parameters
+    ----------
+    cols : dict of str to ndarray
+    mask : ndarray of bool
+
+    Returns
+    -------
+    dict of str to ndarray
+    """
     return {k: v[mask] for k, v in cols.items()}
 
 
 def quantile(x: npt.NDArray[Any], q: float) -> float:
-    """The q-quantile of the non-NaN values (inf counts: a lost case is an infinite error)."""
+    """The q-quantile of the non-NaN values (inf counts: a lost case is an infinite error).
+
+    Parameters
+    ----------
+    x : ndarray
+    q : float
+        In [0, 1].
+
+    Returns
+    -------
+    float
+        NaN where no value is left.
+    """
     x = np.asarray(x, dtype=np.float64)
     x = x[~np.isnan(x)]
     if not x.size:
@@ -58,7 +88,20 @@ def groups(
     keys: Sequence[str],
     sel: npt.NDArray[np.bool_] | None = None,
 ) -> list[tuple[tuple[Any, ...], npt.NDArray[np.intp]]]:
-    """Row indices per distinct key tuple, in order of first appearance."""
+    """Row indices per distinct key tuple, in order of first appearance.
+
+    Parameters
+    ----------
+    cols : mapping of str to ndarray
+    keys : sequence of str
+        The columns to group by.
+    sel : ndarray of bool, optional
+        Only these rows.
+
+    Returns
+    -------
+    list of (tuple, ndarray of intp)
+    """
     idx_all = np.arange(len(cols[keys[0]])) if sel is None else np.flatnonzero(sel)
     if idx_all.size == 0:
         return []
@@ -75,13 +118,34 @@ def groups(
 
 
 def no_answer_share(cols: Mapping[str, npt.NDArray[Any]], idx: npt.NDArray[np.intp]) -> float:
-    """Share of the rows whose exact problem has a real solution that got no answer."""
+    """Share of the rows whose exact problem has a real solution that got no answer.
+
+    Parameters
+    ----------
+    cols : mapping of str to ndarray
+    idx : ndarray of intp
+        The rows.
+
+    Returns
+    -------
+    float
+        NaN where no row has a real exact solution.
+    """
     real = cols["truth_status"][idx] == 0
     return float(cols["lost"][idx][real].mean()) if real.any() else float("nan")
 
 
 def fmt(x: float) -> str:
-    """Three significant digits, scientific outside [0.01, 1e5)."""
+    """A number for a table: three significant digits, scientific outside [0.01, 1e5).
+
+    Parameters
+    ----------
+    x : float
+
+    Returns
+    -------
+    str
+    """
     if not np.isfinite(x):
         return "—" if np.isnan(x) else ("inf" if x > 0 else "-inf")
     if x == 0 or 1e-2 <= abs(x) < 1e5:

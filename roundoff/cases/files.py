@@ -76,7 +76,22 @@ def _sweep(data: dict[str, Any], where: str) -> Sweep:
 
 
 def parse_family(data: dict[str, Any], source: str = "<dict>") -> Family:
-    """Validate a family description (the parsed TOML) and return the Family."""
+    """Validate a family description (the parsed TOML) and return the Family.
+
+    Parameters
+    ----------
+    data : dict
+        The parsed file.
+    source : str
+        Where it came from, for the messages.
+
+    Returns
+    -------
+    Family
+        :class:`FamilyError` names the source and the key at fault; a few cases of
+        every sweep value are generated at once, so parameters no generator can
+        honour are refused here, not in a sweep.
+    """
     for key in ("name", "description", "generator", "sweep", "instances", "seed"):
         if key not in data:
             raise FamilyError(f"{source}: missing required key '{key}'")

@@ -14,7 +14,18 @@ MAX_ROUNDS = 200
 
 
 def random_rotations(rng: np.random.Generator, count: int) -> FloatArray:
-    """(count, 3, 3) uniformly random rotation matrices (QR of Gaussians)."""
+    """Uniformly random rotation matrices (QR of Gaussians, signs fixed).
+
+    Parameters
+    ----------
+    rng : numpy.random.Generator
+        The seeded generator of the block.
+    count : int
+
+    Returns
+    -------
+    ndarray, shape (count, 3, 3)
+    """
     q, r = np.linalg.qr(rng.normal(size=(count, 3, 3)))
     q = q * np.sign(np.diagonal(r, axis1=1, axis2=2))[:, None, :]
     det = np.linalg.det(q)
@@ -25,7 +36,22 @@ def random_rotations(rng: np.random.Generator, count: int) -> FloatArray:
 def place(
     rng: np.random.Generator, local_stations: FloatArray, local_points: FloatArray, offset: float
 ) -> tuple[FloatArray, FloatArray]:
-    """Rotate configurations randomly, then translate by ``offset`` along a random direction."""
+    """Rotate configurations randomly, then translate them along a random direction.
+
+    Parameters
+    ----------
+    rng : numpy.random.Generator
+        The seeded generator of the block.
+    local_stations : ndarray, shape (N, 3, 3)
+    local_points : ndarray, shape (N, 3)
+    offset : float
+        Length of the translation.
+
+    Returns
+    -------
+    tuple of ndarray
+        The placed stations (N, 3, 3) and points (N, 3).
+    """
     count = local_stations.shape[0]
     rot = random_rotations(rng, count)
     st = np.einsum("nij,nkj->nki", rot, local_stations)
@@ -41,8 +67,23 @@ def place(
 def place_exact(
     rng: np.random.Generator, local_stations: FloatArray, local_points: FloatArray
 ) -> tuple[FloatArray, FloatArray]:
-    """Orient configurations by a random signed permutation of the axes: exact, so the
-    base plane stays a coordinate plane and the heights stay exactly as built."""
+    """Orient configurations by a random signed permutation of the axes.
+
+    Exact: the base plane stays a coordinate plane and the heights stay exactly as
+    built.
+
+    Parameters
+    ----------
+    rng : numpy.random.Generator
+        The seeded generator of the block.
+    local_stations : ndarray, shape (N, 3, 3)
+    local_points : ndarray, shape (N, 3)
+
+    Returns
+    -------
+    tuple of ndarray
+        The placed stations (N, 3, 3) and points (N, 3).
+    """
     count = local_stations.shape[0]
     perm = np.argsort(rng.uniform(size=(count, 3)), axis=1)
     sign = np.where(rng.uniform(size=(count, 3)) < 0.5, -1.0, 1.0)
@@ -52,7 +93,21 @@ def place_exact(
 
 
 def well_shaped_triangles(rng: np.random.Generator, count: int, min_angle_deg: float) -> FloatArray:
-    """(count, 3, 3) triangles in the z = 0 plane, longest edge ~1, centred at 0."""
+    """Triangles with every angle at least ``min_angle_deg``, by rejection.
+
+    Parameters
+    ----------
+    rng : numpy.random.Generator
+        The seeded generator of the block.
+    count : int
+    min_angle_deg : float
+        Strictly between 0 and 60 (ValueError otherwise, or when too few are found).
+
+    Returns
+    -------
+    ndarray, shape (count, 3, 3)
+        In the z = 0 plane, longest edge 1, centred at 0.
+    """
     if not 0 < min_angle_deg < 60:
         raise ValueError(
             f"min_angle must lie strictly between 0 and 60 degrees, got {min_angle_deg}"
@@ -84,10 +139,22 @@ def well_shaped_triangles(rng: np.random.Generator, count: int, min_angle_deg: f
 def points_over(
     rng: np.random.Generator, triangles: FloatArray, heights: FloatArray, spread: float
 ) -> FloatArray:
-    """Points at signed height ``heights`` above foot points around the triangles.
+    """Points at signed heights above foot points around the triangles.
 
-    Foot q = p1 + a v1 + b v2 with a, b uniform in [-spread, 1 + spread] —
+    Foot q = p1 + a v1 + b v2 with a, b uniform in [-spread, 1 + spread]; the
     triangles lie in z = 0, so the height is the z coordinate.
+
+    Parameters
+    ----------
+    rng : numpy.random.Generator
+        The seeded generator of the block.
+    triangles : ndarray, shape (N, 3, 3)
+    heights : ndarray, shape (N,)
+    spread : float
+
+    Returns
+    -------
+    ndarray, shape (N, 3)
     """
     count = triangles.shape[0]
     a = np.asarray(rng.uniform(-spread, 1 + spread, size=count))
@@ -99,20 +166,61 @@ def points_over(
 
 
 def points_near(rng: np.random.Generator, heights: FloatArray, half_width: float) -> FloatArray:
-    """Points at signed ``heights`` above feet uniform in [-w, w]² of the z = 0 plane."""
+    """Points at signed heights above feet uniform in [-w, w]² of the z = 0 plane.
+
+    Parameters
+    ----------
+    rng : numpy.random.Generator
+        The seeded generator of the block.
+    heights : ndarray, shape (N,)
+    half_width : float
+        w.
+
+    Returns
+    -------
+    ndarray, shape (N, 3)
+    """
     count = heights.shape[0]
     xy = rng.uniform(-half_width, half_width, (count, 2))
     return np.concatenate([xy, heights[:, None]], axis=1)
 
 
 def random_signs(rng: np.random.Generator, count: int) -> FloatArray:
+    """Random signs ±1.
+
+    Parameters
+    ----------
+    rng : numpy.random.Generator
+        The seeded generator of the block.
+    count : int
+
+    Returns
+    -------
+    ndarray, shape (count,)
+    """
     return np.where(rng.uniform(size=count) < 0.5, -1.0, 1.0)
 
 
 def well_shaped_configs(
     rng: np.random.Generator, count: int, min_angle: float, offset: float
 ) -> tuple[FloatArray, FloatArray]:
-    """Well-shaped triangles, points 0.3–1 L off the plane, random orientation and offset."""
+    """Well-shaped triangles with points 0.3–1 L off the plane, placed randomly.
+
+    Parameters
+    ----------
+    rng : numpy.random.Generator
+        The seeded generator of the block.
+    count : int
+    min_angle : float
+        Degrees (see :func:`well_shaped_triangles`).
+    offset : float
+        Translation length (see :func:`place`).
+
+    Returns
+    -------
+    tuple of ndarray
+        Stations (count, 3, 3) and points (count, 3).
+    """
     tri = well_shaped_triangles(rng, count, min_angle)
     h = rng.uniform(0.3, 1.0, size=count) * random_signs(rng, count)
     pts = points_over(rng, tri, h, 0.5)
@@ -120,14 +228,35 @@ def well_shaped_configs(
 
 
 def normalise(tri: FloatArray) -> FloatArray:
-    """Centre triangles at the origin and scale the longest edge to 1."""
+    """Centre triangles at the origin and scale the longest edge to 1.
+
+    Parameters
+    ----------
+    tri : ndarray, shape (N, 3, 3)
+
+    Returns
+    -------
+    ndarray, shape (N, 3, 3)
+    """
     e = np.stack([tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0], tri[:, 2] - tri[:, 1]], axis=1)
     longest = np.linalg.norm(e, axis=2).max(axis=1)
     return (tri - tri.mean(axis=1, keepdims=True)) / longest[:, None, None]
 
 
 def grid(count: int, lo: float, hi: float) -> tuple[FloatArray, FloatArray]:
-    """The first ``count`` nodes of a square grid over [lo, hi]² (row by row)."""
+    """The first nodes of a square grid, row by row.
+
+    Parameters
+    ----------
+    count : int
+    lo, hi : float
+        The grid covers [lo, hi]².
+
+    Returns
+    -------
+    tuple of ndarray
+        x and y, (count,) each.
+    """
     side = max(int(np.ceil(np.sqrt(count))), 1)
     axis = np.linspace(lo, hi, side) if side > 1 else np.array([(lo + hi) / 2])
     gx, gy = np.meshgrid(axis, axis)
@@ -135,6 +264,17 @@ def grid(count: int, lo: float, hi: float) -> tuple[FloatArray, FloatArray]:
 
 
 def sub_ulp(rng: np.random.Generator, points: FloatArray) -> FloatArray:
-    """A random offset below half an ulp of each coordinate: hi + lo is no float64."""
+    """A random offset below half an ulp of each coordinate (hi + lo is no float64).
+
+    Parameters
+    ----------
+    rng : numpy.random.Generator
+        The seeded generator of the block.
+    points : ndarray, shape (N, 3)
+
+    Returns
+    -------
+    ndarray, shape (N, 3)
+    """
     ulp = np.spacing(np.abs(points))
     return rng.uniform(-0.5, 0.5, size=points.shape) * ulp

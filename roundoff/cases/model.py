@@ -64,10 +64,20 @@ class Family:
     cases: tuple[tuple[tuple[float, ...], tuple[float, ...]], ...] = ()
 
     def blocks(self, instances: int | None = None) -> list[tuple[int, int, int]]:
-        """The family's work units: (sweep index, block number, case count).
+        """The family's work units.
 
-        Each block of at most BLOCK cases has its own seed, so the cases do not
-        depend on how a sweep is chunked or parallelised.
+        Each block of at most BLOCK cases has its own seed, so the cases do not depend
+        on how a sweep is chunked or parallelised.
+
+        Parameters
+        ----------
+        instances : int, optional
+            Cases per sweep value (default the file's; a replay family keeps its own).
+
+        Returns
+        -------
+        list of (int, int, int)
+            (sweep index, block number, case count).
         """
         n = self.instances if instances is None or self.generator == "replay" else instances
         return [
@@ -79,7 +89,24 @@ class Family:
     def generate_block(
         self, dtype: Any, index: int, block: int, count: int, instances: int | None = None
     ) -> CaseBatch:
-        """The cases of one block, ranges correctly rounded to ``dtype``."""
+        """The cases of one block, ranges correctly rounded to ``dtype``.
+
+        Parameters
+        ----------
+        dtype : float32 or float64
+        index : int
+            The sweep value's index.
+        block : int
+            The block number.
+        count : int
+            Cases in it.
+        instances : int, optional
+            Cases per sweep value (for the case ids).
+
+        Returns
+        -------
+        CaseBatch
+        """
         n = self.instances if instances is None else instances
         if self.generator == "replay":
             return self._replay_block(dtype, block, count)
@@ -118,7 +145,19 @@ class Family:
         )
 
     def generate(self, dtype: Any, *, instances: int | None = None) -> CaseBatch:
-        """All cases of the family with ranges rounded to ``dtype`` (seeded, reproducible)."""
+        """All cases of the family (seeded, reproducible).
+
+        Parameters
+        ----------
+        dtype : float32 or float64
+            The ranges' data dtype.
+        instances : int, optional
+            Cases per sweep value (default the file's).
+
+        Returns
+        -------
+        CaseBatch
+        """
         parts = [
             self.generate_block(dtype, i, b, c, instances) for i, b, c in self.blocks(instances)
         ]

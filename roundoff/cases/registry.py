@@ -31,10 +31,23 @@ _GENERATORS: dict[str, GeneratorSpec] = {}
 
 
 def generator(name: str, **defaults: float) -> Callable[[Generator], Generator]:
-    """Register ``func(rng, value, count, **params) -> (stations, points)``.
+    """Decorator registering a generator under a name.
 
-    stations: (count, 3, 3) float64, points: (count, 3) float64; ``value`` is
-    the family's sweep value for this batch.
+    The generator is ``func(rng, value, count, **params)`` returning stations
+    (count, 3, 3) and points (count, 3), float64 (and optionally (count, 3) range
+    nudges in ulps); ``value`` is the family's sweep value for this batch.
+
+    Parameters
+    ----------
+    name : str
+        What family files call it.
+    **defaults : float
+        Every parameter it takes, with its default.
+
+    Returns
+    -------
+    callable
+        The decorator.
     """
 
     def decorate(func: Generator) -> Generator:
@@ -45,15 +58,36 @@ def generator(name: str, **defaults: float) -> Callable[[Generator], Generator]:
 
 
 def generator_names() -> list[str]:
-    """Names of the registered generators."""
+    """Names of the registered generators, in registration order.
+
+    Returns
+    -------
+    list of str
+    """
     return list(_GENERATORS)
 
 
 def get_generator(name: str) -> GeneratorSpec:
-    """The registered generator ``name`` (KeyError when there is none)."""
+    """The registered generator of a name.
+
+    Parameters
+    ----------
+    name : str
+
+    Returns
+    -------
+    GeneratorSpec
+        KeyError when there is none.
+    """
     return _GENERATORS[name]
 
 
 def known_generators() -> dict[str, GeneratorSpec]:
-    """Every registered generator by name (a copy: registering goes through :func:`generator`)."""
+    """Every registered generator by name.
+
+    Returns
+    -------
+    dict of str to GeneratorSpec
+        A copy: registering goes through :func:`generator`.
+    """
     return dict(_GENERATORS)

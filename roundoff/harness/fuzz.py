@@ -49,10 +49,23 @@ class Found:
 def measure_bits(
     stations: FloatArray, ranges: FloatArray, method: str, precision: str
 ) -> FloatArray:
-    """Bits lost of ``method`` at ``precision`` on each case by the harness's rule
-    (:func:`roundoff.metrics.judge`: capped at the data precision, a total loss where it
-    gives no answer although the exact problem has one); -inf where the exact problem has
-    no real solution (judged by status, not searched for)."""
+    """Bits lost of a method at a precision on each case, by the harness's rule.
+
+    Parameters
+    ----------
+    stations : ndarray, shape (N, 3, 3)
+    ranges : ndarray, shape (N, 3)
+        In the precision's data dtype.
+    method, precision : str
+
+    Returns
+    -------
+    ndarray, shape (N,)
+        :func:`roundoff.metrics.judge`'s bits lost (capped at the data precision,
+        a total loss where no answer is given although the exact problem has
+        one); -inf where the exact problem has no real solution (judged by status,
+        not searched for).
+    """
     dtype, compute = PRECISIONS[precision]
     st = stations.astype(dtype)
     rg = ranges.astype(dtype)
@@ -107,10 +120,30 @@ def search(
     start_instances: int = 20,
     progress: Progress | None = None,
 ) -> Found:
-    """Search for ``seconds`` for the inputs on which ``method`` loses most bits.
+    """Search for the inputs on which a method loses most bits.
 
-    ``families``: where the search starts (default: every shipped family);
-    ``progress(elapsed_s, evaluations, best_bits)`` is called once per round.
+    Parameters
+    ----------
+    method, precision : str
+        What is searched.
+    seconds : float
+        The time budget.
+    families : list of Family, optional
+        Where the search starts (default every shipped family).
+    seed : int
+    pool, children : int
+        Pool members, and mutants of each per round.
+    keep : int
+        Worst cases returned.
+    start_instances : int
+        Cases per sweep value drawn from each family to seed the pool.
+    progress : callable, optional
+        ``progress(elapsed_s, evaluations, best_bits)``, once per round.
+
+    Returns
+    -------
+    Found
+        The worst cases, worst first, with their bits lost.
     """
     if precision not in PRECISIONS:
         raise ValueError(f"unknown precision {precision!r}; known: {', '.join(PRECISIONS)}")
@@ -166,7 +199,20 @@ def search(
 
 
 def to_toml(found: Found, name: str, description: str) -> str:
-    """A replayable family file: the cases' exact values as hex floats."""
+    """A replayable family file of a search's findings (exact values as hex floats).
+
+    Parameters
+    ----------
+    found : Found
+    name : str
+        The family name (see :func:`found_names`).
+    description : str
+
+    Returns
+    -------
+    str
+        TOML text that :func:`roundoff.cases.load_family` replays bit for bit.
+    """
     lines = [
         f'name = "{name}"',
         f'description = "{description}"',
@@ -193,7 +239,17 @@ def to_toml(found: Found, name: str, description: str) -> str:
 
 
 def describe_case(stations: Any, ranges: Any) -> str:
-    """One case as exact hex floats (for printing)."""
+    """One case as exact hex floats, for printing.
+
+    Parameters
+    ----------
+    stations : array-like, shape (3, 3)
+    ranges : array-like, shape (3,)
+
+    Returns
+    -------
+    str
+    """
     st = ", ".join(float(v).hex() for v in np.asarray(stations).ravel())
     rg = ", ".join(float(v).hex() for v in np.asarray(ranges).ravel())
     return f"stations [{st}]  ranges [{rg}]"

@@ -48,7 +48,17 @@ class Task:
 
 
 def measure_block(task: Task) -> dict[str, npt.NDArray[Any]]:
-    """Rows of one task as columns (numpy arrays): all methods × its precisions."""
+    """The rows of one task: all its methods × precisions.
+
+    Parameters
+    ----------
+    task : Task
+
+    Returns
+    -------
+    dict of str to ndarray
+        The results table's columns.
+    """
     batch = task.family.generate_block(
         task.dtype, task.index, task.block, task.count, task.instances
     )
@@ -121,9 +131,26 @@ def measure_costs(
     slow_n: int = 1 << 9,
     progress: Progress | None = None,
 ) -> dict[str, dict[str, float]]:
-    """Nanoseconds per solve of each method in float32 and float64 (best of ``repeats``)
-    on ``n`` well-shaped cases (``slow_n`` for expensive methods), in this process;
-    ``progress(methods_done, methods)`` after each method."""
+    """Nanoseconds per solve of each method in float32 and float64, in this process.
+
+    Parameters
+    ----------
+    methods : sequence of str
+    n : int
+        Well-shaped cases per timing.
+    repeats : int
+        The best of this many runs counts.
+    seed : int
+    slow_n : int
+        Cases for expensive methods.
+    progress : callable, optional
+        ``progress(methods_done, methods)`` after each method.
+
+    Returns
+    -------
+    dict
+        method → {"float32": ns, "float64": ns}.
+    """
     import time
 
     from roundoff.metrics.cost import counting_batch

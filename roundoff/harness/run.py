@@ -37,7 +37,27 @@ def plan(
     instances: int | None = None,
     localize_errors: bool = False,
 ) -> list[Task]:
-    """The tasks of a sweep, in the deterministic order of the final table."""
+    """The tasks of a sweep, in the deterministic order of the final table.
+
+    Parameters
+    ----------
+    families : iterable of Family or str
+        Families, or names of shipped ones.
+    methods : sequence of str, optional
+        Default every registered one not marked expensive.
+    precisions : sequence of str
+        Labels of :data:`roundoff.core.dtypes.PRECISIONS`.
+    instances : int, optional
+        Cases per sweep value (default each file's).
+    localize_errors : bool
+        Record where the errors come from.
+
+    Returns
+    -------
+    list of Task
+        One per block × data dtype (a family's ``dtypes`` only); unknown names
+        raise ValueError.
+    """
     known = None
     fams: list[Family] = []
     for f in families:
@@ -96,24 +116,38 @@ def run(
 ) -> pa.Table:
     """Measure every method × precision on every case of the families.
 
-    Returns one row per case × method × precision (:data:`SCHEMA`). ``out``:
-    folder for per-block Parquet files and the final ``results.parquet``;
-    ``resume``: keep the blocks already there (the sweep's configuration must
-    match). ``executor``: any ``concurrent.futures.Executor`` (e.g. a Dask
-    client's ``get_executor()``); default a process pool of ``workers``
-    processes (all cores), or in-process when ``workers == 1``.
-    ``progress(cases_done, cases_total)`` is called as blocks finish.
-    ``localize_errors``: also record where each error comes from
-    (:data:`LOCALIZED_SCHEMA`, see :func:`roundoff.trace.localize`).
-    ``restart_if_changed``: with ``resume``, a folder holding another sweep's blocks
-    is emptied and measured anew instead of raising ValueError (a cache's behaviour).
+    With ``out``, every finished block is written atomically with its SHA-256 in
+    the manifest; on ``resume`` a block missing from the manifest, differing from
+    its checksum, unreadable or of the wrong size is measured again (``notice``
+    says so). A lock file refuses a second sweep into the same folder; a new
+    configuration removes the old blocks and results first; the final table is
+    written atomically and the manifest then marked complete.
 
-    Integrity: every block's SHA-256 is recorded in the manifest as it is written; on
-    ``resume`` a block that is missing from the manifest, differs from its checksum,
-    cannot be read or has the wrong size is measured again (``notice(text)`` says so).
-    A lock file refuses a second sweep into the same folder; a new configuration
-    removes the old blocks and results first; the final table is written atomically
-    and the manifest then marked complete.
+    Parameters
+    ----------
+    families, methods, precisions, instances, localize_errors
+        As for :func:`plan`.
+    out : str or Path, optional
+        Folder for per-block Parquet files and the final ``results.parquet``.
+    resume : bool
+        Keep the blocks already there (the configuration must match).
+    executor : concurrent.futures.Executor, optional
+        E.g. a Dask client's ``get_executor()``; default a process pool.
+    workers : int, optional
+        Processes of the default pool (all cores); 1 runs in this process.
+    progress : callable, optional
+        ``progress(cases_done, cases_total)`` as blocks finish.
+    restart_if_changed : bool
+        With ``resume``, a folder holding another sweep's blocks is emptied and
+        measured anew instead of raising ValueError (a cache's behaviour).
+    notice : callable, optional
+        ``notice(text)`` for blocks measured again.
+
+    Returns
+    -------
+    pyarrow.Table
+        One row per case × method × precision (:data:`SCHEMA`, or
+        :data:`LOCALIZED_SCHEMA`).
     """
     names = list(method_names(expensive=False) if methods is None else methods)
     tasks = plan(families, names, precisions, instances, localize_errors)

@@ -22,6 +22,17 @@ from roundoff.harness.schema import LOCALIZED_SCHEMA, SCHEMA
 
 
 def checksum(path: Path) -> str:
+    """The SHA-256 of a file.
+
+    Parameters
+    ----------
+    path : Path
+
+    Returns
+    -------
+    str
+        Hex digest.
+    """
     import hashlib
 
     return hashlib.sha256(path.read_bytes()).hexdigest()
@@ -34,7 +45,18 @@ def write_json(path: Path, data: dict[str, Any]) -> None:
 
 
 def read_manifest(path: Path) -> dict[str, Any] | None:
-    """The previous sweep's manifest; an unreadable one counts as another configuration."""
+    """The previous sweep's manifest.
+
+    Parameters
+    ----------
+    path : Path
+
+    Returns
+    -------
+    dict or None
+        None where there is none; an unreadable one is ``{"unreadable": True}``
+        (it counts as another configuration).
+    """
     if not path.exists():
         return None
     try:
@@ -45,7 +67,21 @@ def read_manifest(path: Path) -> dict[str, Any] | None:
 
 
 def block_problem(path: Path, recorded: str | None, task: Task) -> str | None:
-    """Why a block on disk may not be used for ``task`` (None: it may)."""
+    """Why a block on disk may not be used for a task.
+
+    Parameters
+    ----------
+    path : Path
+        The block's Parquet file.
+    recorded : str or None
+        Its checksum in the manifest.
+    task : Task
+
+    Returns
+    -------
+    str or None
+        The reason, or None where the block may be used.
+    """
     if recorded is None:
         return "no checksum in the manifest (written by another run)"
     try:
@@ -130,8 +166,16 @@ _NOT_MEASURING = {
 
 
 def code_fingerprint() -> str:
-    """A hash of the source of every module a measurement depends on: blocks written by
-    other code are not current, whatever their configuration (no stale numbers)."""
+    """A hash of the source of every module a measurement depends on.
+
+    Blocks written by other code are not current, whatever their configuration
+    (no stale numbers); modules that only read or render results are left out.
+
+    Returns
+    -------
+    str
+        16 hex digits.
+    """
     import hashlib
 
     root = Path(__file__).resolve().parent.parent
@@ -148,6 +192,20 @@ def code_fingerprint() -> str:
 def manifest(
     tasks: list[Task], methods: Sequence[str], precisions: Sequence[str]
 ) -> dict[str, Any]:
+    """The configuration a sweep's blocks belong to.
+
+    Parameters
+    ----------
+    tasks : list of Task
+    methods, precisions : sequence of str
+
+    Returns
+    -------
+    dict
+        Family contents (not paths), methods, precisions, instances, columns,
+        task count and the code's fingerprint.
+    """
+
     def content(f: Family) -> str:
         # What the family contains, not the path it was read from.
         d = asdict(f)

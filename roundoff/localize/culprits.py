@@ -66,11 +66,22 @@ class Culprit:
         return self.recovered >= EXPLAINS * self.median_bits
 
     def culprit_text(self) -> str:
-        """The culprits with their frequencies, e.g. "B2 (52%) / B1 (47%)"."""
+        """The culprits with their frequencies.
+
+        Returns
+        -------
+        str
+            E.g. "B2 (52%) / B1 (47%)".
+        """
         return " / ".join(f"{n} ({f:.0%})" for n, f in self.names if f >= 0.2) or self.name
 
     def brief(self) -> str:
-        """One line for the claims' tables."""
+        """One line for the claims' tables.
+
+        Returns
+        -------
+        str
+        """
         several = sum(f >= 0.2 for _, f in self.names) > 1
         fix = "fixing each case's culprit alone" if several else "fixing it alone"
         head = (
@@ -100,15 +111,39 @@ def _median(x: npt.NDArray[Any]) -> float:
 
 
 def localized(cols: Mapping[str, npt.NDArray[Any]]) -> bool:
-    """Whether the table carries the localization columns."""
+    """Whether a table carries the localization columns.
+
+    Parameters
+    ----------
+    cols : mapping of str to ndarray
+
+    Returns
+    -------
+    bool
+    """
     return "fixed_foot" in cols
 
 
 def case_culprits(
     cols: Mapping[str, npt.NDArray[Any]], rows: npt.NDArray[np.intp]
 ) -> tuple[list[str], npt.NDArray[np.intp], npt.NDArray[np.float64]]:
-    """Per row: the index (into the returned names) of its culprit and the bits its fixing
-    recovers; names are those of :data:`SINGLE` the rows have."""
+    """Per row: its culprit intermediate and the bits its fixing recovers.
+
+    Parameters
+    ----------
+    cols : mapping of str to ndarray
+        A localized results table.
+    rows : ndarray of intp
+
+    Returns
+    -------
+    names : list of str
+        The intermediates of :data:`SINGLE` the rows have.
+    culprit : ndarray of intp
+        Per row, an index into ``names``.
+    recovered : ndarray of float64
+        Per row, the bits fixing it recovers.
+    """
     e_u = cols["e_u"][rows]
     names = [k for k in SINGLE if np.isfinite(cols[f"fixed_{k}"][rows]).any()]
     R = np.stack([_recovered(e_u, cols[f"fixed_{k}"][rows]) for k in names], axis=1)
@@ -120,8 +155,20 @@ def case_culprits(
 
 
 def culprits(cols: Cols, min_cases: int = 20, min_fraction: float = 0.01) -> list[Culprit]:
-    """One :class:`Culprit` per family × precision × evaluation with enough losing cases
-    (at least ``min_cases`` and ``min_fraction`` of the group)."""
+    """One :class:`Culprit` per family × precision × evaluation with enough losing cases.
+
+    Parameters
+    ----------
+    cols : dict of str to ndarray
+        A localized results table.
+    min_cases : int
+    min_fraction : float
+        A group needs at least this many losing cases and this share of its rows.
+
+    Returns
+    -------
+    list of Culprit
+    """
     out = []
     for (family, precision, method), idx in groups(cols, ["family", "precision", "method"]):
         bits = cols["bits_lost"][idx]
@@ -184,7 +231,17 @@ def culprits(cols: Cols, min_cases: int = 20, min_fraction: float = 0.01) -> lis
 
 
 def find(found: Sequence[Culprit], family: str, precision: str, method: str) -> Culprit | None:
-    """The culprit of one group, if it was localized."""
+    """The culprit of one group, if it was localized.
+
+    Parameters
+    ----------
+    found : sequence of Culprit
+    family, precision, method : str
+
+    Returns
+    -------
+    Culprit or None
+    """
     for c in found:
         if (c.family, c.precision, c.method) == (family, precision, method):
             return c

@@ -65,8 +65,21 @@ def _decompose(
 def trace(
     stations: Any, ranges: Any, *, method: str, dtype: Any = "float64", compute_dtype: Any = None
 ) -> dict[str, npt.NDArray[Any]]:
-    """The method's named intermediates: arrays of the batch shape (``foot``: (..., 3)),
-    in the compute dtype."""
+    """The method's named intermediates.
+
+    Parameters
+    ----------
+    stations : array-like, shape (..., 3, 3)
+    ranges : array-like, shape (..., 3)
+    method : str
+    dtype, compute_dtype : float32 or float64
+        Data and compute dtypes (compute default ``dtype``).
+
+    Returns
+    -------
+    dict of str to ndarray
+        Arrays of the batch shape (``foot``: (..., 3)), in the compute dtype.
+    """
     dt = float_dtype(dtype, argument="dtype")
     cdt = dt if compute_dtype is None else float_dtype(compute_dtype, argument="compute_dtype")
     batch = prepare(stations, ranges, dt)
@@ -85,7 +98,17 @@ def trace(
 
 
 def exact_intermediates(truth: ExactSolution) -> dict[str, FloatArray]:
-    """The same names' exact values in float64 (see ``ExactSolution.intermediates``)."""
+    """The same names' exact values in float64.
+
+    Parameters
+    ----------
+    truth : ExactSolution
+
+    Returns
+    -------
+    dict of str to ndarray
+        See ``ExactSolution.intermediates``.
+    """
     return dict(truth.intermediates)
 
 
@@ -97,12 +120,26 @@ def intermediate_bits_lost(
 ) -> dict[str, FloatArray]:
     """Bits lost by each intermediate: log2(max(relative error / u, 1)).
 
-    u is the unit roundoff of ``dtype`` (the dtype the intermediates were
-    computed in). Scalars are compared relative to their exact value. With
-    ``scale`` (S, the coordinates' magnitude) given, ``foot``, ``height`` and
-    ``normal`` are measured by the part of the answer's error they carry, like
-    e_u: |Δfoot| / S, |Δheight| / S and height · |Δnormal| / S; without it, the
-    normal (a unit vector) absolutely.
+    Scalars are compared relative to their exact value. With ``scale`` (S, the
+    coordinates' magnitude), ``foot``, ``height`` and ``normal`` are measured by
+    the part of the answer's error they carry, like e_u: |Δfoot| / S,
+    |Δheight| / S and height · |Δnormal| / S; without it, the normal (a unit
+    vector) absolutely.
+
+    Parameters
+    ----------
+    traced : dict of str to ndarray
+        From :func:`trace`.
+    exact : dict of str to ndarray
+        From :func:`exact_intermediates`.
+    dtype : float32 or float64
+        The dtype the intermediates were computed in (its u).
+    scale : ndarray, optional
+        S per case.
+
+    Returns
+    -------
+    dict of str to ndarray
     """
     u = unit_roundoff(dtype)
     out: dict[str, FloatArray] = {}
@@ -148,13 +185,32 @@ class Localization:
     fixed: dict[str, FloatArray]
 
     def share(self, name: str) -> FloatArray:
-        """1 - e_u(fixed) / e_u: the share of the error that fixing ``name`` removes
-        (1: all of it; 0: none; negative: fixing it alone makes things worse)."""
+        """The share of the error that fixing one intermediate removes.
+
+        Parameters
+        ----------
+        name : str
+
+        Returns
+        -------
+        ndarray
+            1 - e_u(fixed) / e_u (1: all of it; 0: none; negative: fixing it alone
+            makes things worse).
+        """
         with np.errstate(all="ignore"):
             return np.where(self.e_u > 0, 1 - self.fixed[name] / self.e_u, np.nan)
 
     def recovered(self, name: str) -> FloatArray:
-        """Bits lost as computed minus bits lost with ``name`` exact."""
+        """Bits lost as computed minus bits lost with one intermediate exact.
+
+        Parameters
+        ----------
+        name : str
+
+        Returns
+        -------
+        ndarray
+        """
         with np.errstate(all="ignore"):
             return np.log2(np.fmax(self.e_u, 1)) - np.log2(np.fmax(self.fixed[name], 1))
 
@@ -171,12 +227,24 @@ def localize(
 ) -> Localization:
     """Bits lost by each named intermediate and the final error with each one fixed.
 
-    stations (..., 3, 3), ranges (..., 3). Every method is attributed over
-    foot, height and normal (its answer taken apart as foot ± height · normal);
-    methods whose tracer gives D3, D4, B1 and B2 are also re-assembled by
-    formula (12) with each of those exact (this reproduces their own answer bit
-    for bit). ``truth`` and ``solution`` (of these inputs, this method, dtype
-    and compute dtype) may be passed to avoid computing them again.
+    Every method is attributed over foot, height and normal (its answer taken
+    apart as foot ± height · normal); methods whose tracer gives D3, D4, B1 and B2
+    are also re-assembled by formula (12) with each of those exact (this
+    reproduces their own answer bit for bit).
+
+    Parameters
+    ----------
+    stations : array-like, shape (..., 3, 3)
+    ranges : array-like, shape (..., 3)
+    method : str
+    dtype, compute_dtype : float32 or float64
+    truth : ExactSolution, optional
+    solution : Solution, optional
+        Of these inputs, method and dtypes, to avoid computing them again.
+
+    Returns
+    -------
+    Localization
     """
     dt = float_dtype(dtype, argument="dtype")
     cdt = dt if compute_dtype is None else float_dtype(compute_dtype, argument="compute_dtype")
@@ -276,10 +344,19 @@ def attribution(
 ) -> dict[str, FloatArray]:
     """Share of the final error explained by each replaceable intermediate, per case.
 
-    The keys are foot, height, normal for every method, and D3, D4, B1, B2 for
-    formula-(12) methods: ``share = 1 - e_u(that one exact) / e_u(as computed)``
-    (near 1: that intermediate is the culprit; near 0: it is not). See
-    :func:`localize`.
+    Parameters
+    ----------
+    stations : array-like, shape (..., 3, 3)
+    ranges : array-like, shape (..., 3)
+    method : str
+    dtype, compute_dtype : float32 or float64
+
+    Returns
+    -------
+    dict of str to ndarray
+        foot, height, normal for every method, and D3, D4, B1, B2 for formula-(12)
+        methods: ``1 - e_u(that one exact) / e_u(as computed)`` (near 1: the
+        culprit; near 0: not). See :func:`localize`.
     """
     loc = localize(stations, ranges, method=method, dtype=dtype, compute_dtype=compute_dtype)
     return {k: loc.share(k) for k in loc.fixed}

@@ -20,13 +20,22 @@ FloatArray = npt.NDArray[np.float64]
 
 
 def coordinate_scale(stations: npt.NDArray[Any], truth: ExactSolution) -> FloatArray:
-    """S = max(‖p±*‖∞, max |station coordinate|, tiny), per case (batch shape).
+    """S = max(‖p±*‖∞, max |station coordinate|, tiny), per case.
 
-    stations: (..., 3, 3) as rounded to the data dtype. ``tiny`` is the data
-    dtype's smallest normal number: below it the dtype stores coordinates on the
-    fixed subnormal grid of spacing 2u·tiny, so u·tiny is the finest absolute
-    resolution any answer can have (all-subnormal cases are measured against it,
-    not against a resolution the dtype does not have).
+    ``tiny`` is the data dtype's smallest normal number: below it the dtype stores
+    coordinates on the fixed subnormal grid of spacing 2u·tiny, so u·tiny is the
+    finest absolute resolution any answer can have.
+
+    Parameters
+    ----------
+    stations : ndarray, shape (..., 3, 3)
+        As rounded to the data dtype.
+    truth : ExactSolution
+
+    Returns
+    -------
+    ndarray of float64
+        The batch shape.
     """
     up, lo = truth.to_float64()
     st = np.abs(np.asarray(stations, dtype=np.float64)).max(axis=(-2, -1))
@@ -44,10 +53,17 @@ def _norm(d: FloatArray) -> FloatArray:
 
 
 def absolute_error(solution: Solution, truth: ExactSolution) -> FloatArray:
-    """err = max over branches of ‖p̂ - p*‖₂ (batch shape), float64.
+    """err = max over branches of ‖p̂ - p*‖₂, against the exact values held to ~106 bits.
 
-    The difference is taken against the exact values held to ~106 bits
-    (hi + lo), so errors below one float64 ulp are measured, not rounded away.
+    Parameters
+    ----------
+    solution : Solution
+    truth : ExactSolution
+
+    Returns
+    -------
+    ndarray of float64
+        The batch shape; errors below one float64 ulp are measured, not rounded away.
     """
     (uh, ul), (lh, ll) = truth.to_float64_pair()
     with np.errstate(invalid="ignore", over="ignore"):
@@ -59,7 +75,20 @@ def absolute_error(solution: Solution, truth: ExactSolution) -> FloatArray:
 def error_in_units(
     solution: Solution, truth: ExactSolution, stations: npt.NDArray[Any]
 ) -> FloatArray:
-    """e_u = err / (u · S), u the unit roundoff of the data dtype. NaN where no answer."""
+    """e_u = err / (u · S), u the unit roundoff of the data dtype.
+
+    Parameters
+    ----------
+    solution : Solution
+    truth : ExactSolution
+    stations : ndarray, shape (..., 3, 3)
+        As rounded to the data dtype.
+
+    Returns
+    -------
+    ndarray of float64
+        NaN where there is no answer.
+    """
     u = unit_roundoff(solution.dtype)
     with np.errstate(invalid="ignore", divide="ignore"):
         # (err / S) / u: u·S itself would underflow for all-subnormal float64 cases.
@@ -67,17 +96,34 @@ def error_in_units(
 
 
 def precision_bits(dtype: Any) -> int:
-    """Bits of the data dtype's significand: 24 (float32) or 53 (float64)."""
+    """Bits of a data dtype's significand.
+
+    Parameters
+    ----------
+    dtype : float32 or float64
+
+    Returns
+    -------
+    int
+        24 or 53.
+    """
     return int(np.finfo(np.dtype(dtype)).nmant) + 1
 
 
 def bits_lost(e_u: npt.NDArray[Any] | float, bits: float | None = None) -> FloatArray:
     """log2(max(e_u, 1)): bits of the working precision lost.
 
-    NaN stays NaN (a row judged by its status has no accuracy to report). With
-    ``bits`` (the data precision, :func:`precision_bits`) the result is capped
-    there and e_u = inf (no answer) counts as all of them: an error of S or more
-    loses everything, however large it is.
+    Parameters
+    ----------
+    e_u : ndarray or float
+    bits : float, optional
+        The data precision (:func:`precision_bits`): the result is capped there and
+        e_u = inf (no answer) counts as all of them.
+
+    Returns
+    -------
+    ndarray
+        NaN stays NaN (a row judged by its status has no accuracy to report).
     """
     x = np.asarray(e_u, dtype=np.float64)
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -118,8 +164,20 @@ def judge(
 ) -> Judgement:
     """Apply the failure rule of :class:`Judgement` to a solution against the truth.
 
-    stations (..., 3, 3) as rounded to the data dtype; ``kappa`` from
-    :func:`condition_number`; ``in_band`` from :func:`near_boundary`.
+    Parameters
+    ----------
+    solution : Solution
+    truth : ExactSolution
+    stations : ndarray, shape (..., 3, 3)
+        As rounded to the data dtype.
+    kappa : ndarray
+        From :func:`condition_number`.
+    in_band : ndarray of bool or bool
+        From :func:`near_boundary`.
+
+    Returns
+    -------
+    Judgement
     """
     e_u = error_in_units(solution, truth, stations)
     real = truth.status == 0
@@ -151,9 +209,17 @@ def _ordinal(x: npt.NDArray[Any]) -> npt.NDArray[np.int64]:
 
 
 def bits_of_error(solution: Solution, truth: ExactSolution) -> FloatArray:
-    """Worst per-coordinate bits of error log2(1 + #floats between p̂ and p*) (Herbie's count).
+    """Herbie's count: worst per-coordinate log2(1 + #floats between p̂ and p*).
 
-    p* is rounded correctly to the data dtype first. Batch shape; NaN where no answer.
+    Parameters
+    ----------
+    solution : Solution
+    truth : ExactSolution
+
+    Returns
+    -------
+    ndarray of float64
+        The batch shape.
     """
     tu, tl = truth.rounded()
     per_branch = []

@@ -45,7 +45,18 @@ _PYTHAGOREAN = np.array(
 
 
 def shuffle_stations(rng: np.random.Generator, stations: FloatArray) -> FloatArray:
-    """The stations (N, 3, 3) in a random order per case."""
+    """The stations in a random order per case.
+
+    Parameters
+    ----------
+    rng : numpy.random.Generator
+        The seeded generator of the block.
+    stations : ndarray, shape (N, 3, 3)
+
+    Returns
+    -------
+    ndarray, shape (N, 3, 3)
+    """
     perm = np.argsort(rng.uniform(size=stations.shape[:2]), axis=1)
     return np.take_along_axis(stations, perm[:, :, None], axis=1)
 
