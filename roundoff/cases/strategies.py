@@ -82,9 +82,29 @@ def thin_triangle(
     max_offset: float = 10.0,
 ) -> Case:
     """Nearly collinear stations: Kahan's needles (one short edge) or caps (one angle
-    near 180°), relative area 10^[min_log_area, -1], any scale 2^scale_exponents,
-    orientation and position (offset up to ``max_offset`` sizes); the point at a
-    relative height in ``height`` from the base plane."""
+    near 180°), at any scale, orientation and position.
+
+    Parameters
+    ----------
+    draw : hypothesis draw function
+        Supplied by ``@st.composite``.
+    dtype : float32 or float64
+        The dtype of the drawn arrays.
+    kind : {"needle", "cap", "either"}
+    min_log_area : float
+        Relative area 10^[min_log_area, -1].
+    scale_exponents : tuple of float
+        Scale 2^[lo, hi].
+    height : tuple of float
+        The point's relative height from the base plane.
+    max_offset : float
+        Translation, in sizes.
+
+    Returns
+    -------
+    tuple of ndarray
+        (stations (3, 3), ranges (3,)) in ``dtype``.
+    """
     k = draw(st.sampled_from(["needle", "cap"])) if kind == "either" else kind
     area = 10.0 ** draw(st.floats(min_log_area, -1.0))
     tri = np.zeros((3, 3))
@@ -112,9 +132,28 @@ def near_plane(
     max_offset: float = 10.0,
     exact_zero: bool = True,
 ) -> Case:
-    """Well-shaped stations; the point at relative height 10^[min_log_height, -1]
-    from the base plane (or exactly on it when ``exact_zero``), any scale,
-    orientation and position."""
+    """Well-shaped stations and the point close to (or on) their plane.
+
+    Parameters
+    ----------
+    draw : hypothesis draw function
+        Supplied by ``@st.composite``.
+    dtype : float32 or float64
+        The dtype of the drawn arrays.
+    min_log_height : float
+        Relative height 10^[min_log_height, -1].
+    scale_exponents : tuple of float
+        Scale 2^[lo, hi].
+    max_offset : float
+        Translation, in sizes.
+    exact_zero : bool
+        Sometimes exactly on the plane.
+
+    Returns
+    -------
+    tuple of ndarray
+        (stations (3, 3), ranges (3,)) in ``dtype``.
+    """
     tri = np.array(
         [[0.0, 0, 0], [1, 0, 0], [draw(st.floats(0.2, 0.8)), draw(st.floats(0.5, 1.0)), 0]]
     )
@@ -128,8 +167,22 @@ def near_plane(
 
 @st.composite
 def both_singularities(draw: st.DrawFn, *, dtype: Any = "float64", min_log: float = -15.0) -> Case:
-    """Cap-shaped stations of relative area a and the point at relative height a
-    (a = 10^[min_log, -1]): both singularities at once."""
+    """Cap-shaped stations of relative area a and the point at relative height a.
+
+    Parameters
+    ----------
+    draw : hypothesis draw function
+        Supplied by ``@st.composite``.
+    dtype : float32 or float64
+        The dtype of the drawn arrays.
+    min_log : float
+        a = 10^[min_log, -1]: both singularities at once.
+
+    Returns
+    -------
+    tuple of ndarray
+        (stations (3, 3), ranges (3,)) in ``dtype``.
+    """
     a = 10.0 ** draw(st.floats(min_log, -1.0))
     tri = np.array([[0.0, 0, 0], [1, 0, 0], [draw(st.floats(0.2, 0.8)), 2 * a, 0]])
     pt = np.array([draw(st.floats(-0.5, 1.5)), draw(st.floats(-0.5, 0.5)), a])
@@ -141,7 +194,22 @@ def both_singularities(draw: st.DrawFn, *, dtype: Any = "float64", min_log: floa
 def far_from_origin(
     draw: st.DrawFn, *, dtype: Any = "float64", max_log_offset: float = 8.0
 ) -> Case:
-    """A well-shaped configuration translated 10^[0, max_log_offset] sizes away."""
+    """A well-shaped configuration translated far from the origin.
+
+    Parameters
+    ----------
+    draw : hypothesis draw function
+        Supplied by ``@st.composite``.
+    dtype : float32 or float64
+        The dtype of the drawn arrays.
+    max_log_offset : float
+        Translation 10^[0, max_log_offset] sizes.
+
+    Returns
+    -------
+    tuple of ndarray
+        (stations (3, 3), ranges (3,)) in ``dtype``.
+    """
     tri = np.array(
         [[0.0, 0, 0], [1, 0, 0], [draw(st.floats(0.2, 0.8)), draw(st.floats(0.5, 1.0)), 0]]
     )
@@ -157,8 +225,22 @@ def far_from_origin(
 
 @st.composite
 def extreme_magnitudes(draw: st.DrawFn, *, dtype: Any = "float64", which: str = "either") -> Case:
-    """Generic shapes at magnitudes near the dtype's overflow (``"large"``: 6th powers
-    and beyond overflow) or underflow (``"small"``: squares and beyond underflow)."""
+    """Generic shapes at magnitudes near the dtype's overflow or underflow.
+
+    Parameters
+    ----------
+    draw : hypothesis draw function
+        Supplied by ``@st.composite``.
+    dtype : float32 or float64
+        The dtype of the drawn arrays.
+    which : {"large", "small", "either"}
+        "large": 6th powers and beyond overflow; "small": squares and beyond underflow.
+
+    Returns
+    -------
+    tuple of ndarray
+        (stations (3, 3), ranges (3,)) in ``dtype``.
+    """
     info = np.finfo(float_dtype(dtype, argument="dtype"))
     k = draw(st.sampled_from(["large", "small"])) if which == "either" else which
     max_exp = float(np.log2(info.max))
@@ -179,9 +261,22 @@ def extreme_magnitudes(draw: st.DrawFn, *, dtype: Any = "float64", which: str = 
 
 @st.composite
 def exact_degeneracy(draw: st.DrawFn, *, dtype: Any = "float64") -> Case:
-    """Exactly degenerate inputs, in small integers (exact in any dtype): collinear or
+    """Exactly degenerate inputs in small integers (exact in any dtype): collinear or
     coincident stations, a point exactly on the base plane with integral ranges, or
-    zero ranges (the point is a station)."""
+    zero ranges (the point is a station).
+
+    Parameters
+    ----------
+    draw : hypothesis draw function
+        Supplied by ``@st.composite``.
+    dtype : float32 or float64
+        The dtype of the drawn arrays.
+
+    Returns
+    -------
+    tuple of ndarray
+        (stations (3, 3), ranges (3,)) in ``dtype``.
+    """
     dt = float_dtype(dtype, argument="dtype")
     kind = draw(st.sampled_from(["collinear", "coincident", "zero_height", "zero_range"]))
     ints = st.integers(-50, 50)
@@ -207,9 +302,22 @@ def exact_degeneracy(draw: st.DrawFn, *, dtype: Any = "float64") -> Case:
 
 @st.composite
 def inconsistent_ranges(draw: st.DrawFn, *, dtype: Any = "float64") -> Case:
-    """Well-shaped stations and ranges with no common point: starting from a point on
-    the base plane (exactly tangent spheres), one range is changed by a relative
-    10^[-12, 0], in the direction that makes the exact D4 negative."""
+    """Well-shaped stations and ranges with no common point: from exactly tangent
+    spheres, one range changed by a relative 10^[-12, 0] in the direction that makes
+    the exact D4 negative.
+
+    Parameters
+    ----------
+    draw : hypothesis draw function
+        Supplied by ``@st.composite``.
+    dtype : float32 or float64
+        The dtype of the drawn arrays.
+
+    Returns
+    -------
+    tuple of ndarray
+        (stations (3, 3), ranges (3,)) in ``dtype``.
+    """
     from roundoff.core.status import Status
     from roundoff.truth import solve
 
@@ -256,20 +364,59 @@ _seeds = st.integers(0, 2**32 - 1)
 @st.composite
 def far_apex(draw: st.DrawFn, *, dtype: Any = "float64") -> Case:
     """One station 10^4..10^14 times farther than the other two are apart, the point
-    near the pair; station order shuffled."""
+    near the pair; station order shuffled.
+
+    Parameters
+    ----------
+    draw : hypothesis draw function
+        Supplied by ``@st.composite``.
+    dtype : float32 or float64
+        The dtype of the drawn arrays.
+
+    Returns
+    -------
+    tuple of ndarray
+        (stations (3, 3), ranges (3,)) in ``dtype``.
+    """
     return _from_generator("far_apex", 10.0 ** draw(st.floats(4.0, 14.0)), draw(_seeds), dtype)
 
 
 @st.composite
 def mixed_magnitudes(draw: st.DrawFn, *, dtype: Any = "float64") -> Case:
-    """Every coordinate log-uniform over up to 12 decades (1e-6..1e6), random signs."""
+    """Every coordinate log-uniform over up to 12 decades (1e-6..1e6), random signs.
+
+    Parameters
+    ----------
+    draw : hypothesis draw function
+        Supplied by ``@st.composite``.
+    dtype : float32 or float64
+        The dtype of the drawn arrays.
+
+    Returns
+    -------
+    tuple of ndarray
+        (stations (3, 3), ranges (3,)) in ``dtype``.
+    """
     return _from_generator("mixed_magnitudes", draw(st.floats(1.0, 12.0)), draw(_seeds), dtype)
 
 
 @st.composite
 def range_ends(draw: st.DrawFn, *, dtype: Any = "float64") -> Case:
-    """Well-shaped cases at the ends of ``dtype``'s range: near overflow, all-subnormal,
-    or normal coordinates 2^-120 (2^-1000) from the origin with subnormal spacing."""
+    """Well-shaped cases at the ends of the dtype's range: near overflow, all-subnormal,
+    or normal coordinates 2^-120 (2^-1000) from the origin with subnormal spacing.
+
+    Parameters
+    ----------
+    draw : hypothesis draw function
+        Supplied by ``@st.composite``.
+    dtype : float32 or float64
+        The dtype of the drawn arrays.
+
+    Returns
+    -------
+    tuple of ndarray
+        (stations (3, 3), ranges (3,)) in ``dtype``.
+    """
     dt = float_dtype(dtype, argument="dtype")
     info = np.finfo(dt)
     top, bottom = int(info.maxexp), int(info.minexp)  # 128 / 1024, -125 / -1021
@@ -288,18 +435,55 @@ def range_ends(draw: st.DrawFn, *, dtype: Any = "float64") -> Case:
 @st.composite
 def exact_tangency(draw: st.DrawFn, *, dtype: Any = "float64") -> Case:
     """D4 = 0 exactly (integer Pythagorean stations around a point in their plane), then
-    every range moved by -1, 0 or +1 ulp; station order shuffled."""
+    every range moved by -1, 0 or +1 ulp; station order shuffled.
+
+    Parameters
+    ----------
+    draw : hypothesis draw function
+        Supplied by ``@st.composite``.
+    dtype : float32 or float64
+        The dtype of the drawn arrays.
+
+    Returns
+    -------
+    tuple of ndarray
+        (stations (3, 3), ranges (3,)) in ``dtype``.
+    """
     return _from_generator("tangent", float(draw(st.integers(-1, 1))), draw(_seeds), dtype)
 
 
 @st.composite
 def exact_collinear(draw: st.DrawFn, *, dtype: Any = "float64") -> Case:
-    """Exactly collinear or coincident integer stations scaled by 2^k, in any order."""
+    """Exactly collinear or coincident integer stations scaled by 2^k, in any order.
+
+    Parameters
+    ----------
+    draw : hypothesis draw function
+        Supplied by ``@st.composite``.
+    dtype : float32 or float64
+        The dtype of the drawn arrays.
+
+    Returns
+    -------
+    tuple of ndarray
+        (stations (3, 3), ranges (3,)) in ``dtype``.
+    """
     return _from_generator("collinear", float(draw(st.integers(-30, 30))), draw(_seeds), dtype)
 
 
 def any_case(dtype: Any = "float64") -> st.SearchStrategy[Case]:
-    """Any of the strategies above, for the given dtype."""
+    """Any of the strategies above.
+
+    Parameters
+    ----------
+    dtype : float32 or float64
+        The dtype of the drawn arrays.
+
+    Returns
+    -------
+    hypothesis.strategies.SearchStrategy
+        Of (stations (3, 3), ranges (3,)).
+    """
     return st.one_of(
         thin_triangle(dtype=dtype),
         near_plane(dtype=dtype),

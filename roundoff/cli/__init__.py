@@ -26,8 +26,22 @@ _ANSWERED = (
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """The ``roundoff`` command. Every mistake is one line on stderr: exit status 2 for
-    the command line, 1 for data and files; ``--debug`` shows the traceback instead."""
+    """The ``roundoff`` command.
+
+    Every mistake is one line on stderr: exit status 2 for the command line, 1 for
+    data and files; ``--debug`` (anywhere) shows the traceback instead. Ctrl-C
+    closes the progress bars and exits 130 with the command that resumes.
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        The arguments (default ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        The exit status.
+    """
     raw = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in raw
     raw = [a for a in raw if a != "--debug"]

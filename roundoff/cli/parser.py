@@ -34,6 +34,16 @@ def _sweep_options(p: argparse.ArgumentParser) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The grammar of the ``roundoff`` command.
+
+    It is long because it is the command's whole grammar in one place: one short
+    block per verb, read top to bottom like ``roundoff --help``.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        With one-line errors (exit status 2).
+    """
     parser = _Parser(
         prog="roundoff",
         description="Round-off in closed-form trilateration, measured. "
@@ -145,8 +155,19 @@ _VALUED = {"--region", "--stations", "--ranges", "--seconds"}
 
 
 def join_values(argv: list[str]) -> list[str]:
-    """``--region -10,30,...`` as ``--region=-10,30,...``: argparse would take the
-    negative value for an option."""
+    """Options whose values may start with "-", joined to their values.
+
+    ``--region -10,30,...`` becomes ``--region=-10,30,...``: argparse would take
+    the negative value for an option.
+
+    Parameters
+    ----------
+    argv : list of str
+
+    Returns
+    -------
+    list of str
+    """
     out: list[str] = []
     i = 0
     while i < len(argv):

@@ -43,4 +43,10 @@ def close_bars() -> None:
 
 
 def notice(text: str) -> None:
+    """A one-line notice on stderr, prefixed ``roundoff:``.
+
+    Parameters
+    ----------
+    text : str
+    """
     sys.stderr.write(f"roundoff: {text}\n")

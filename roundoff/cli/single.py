@@ -38,6 +38,18 @@ def _points(args: argparse.Namespace, stations: np.ndarray[Any, Any]) -> np.ndar
 
 
 def cmd_recommend(args: argparse.Namespace) -> int:
+    """Rank every method on the user's stations and region, and advise.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed options of ``roundoff recommend``.
+
+    Returns
+    -------
+    int
+        The exit status (0).
+    """
     st = np.array(floats(args.stations, 9, "--stations")).reshape(3, 3)
     pts = _points(args, st)
     batch = cases.user_batch(st, pts, args.dtype, args.seed)
@@ -93,6 +105,18 @@ def _print_trace(
 
 
 def cmd_solve(args: argparse.Namespace) -> int:
+    """One case: every method's solutions, status and error against the truth.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed options of ``roundoff solve``.
+
+    Returns
+    -------
+    int
+        The exit status (0).
+    """
     st = np.array(floats(args.stations, 9, "--stations")).reshape(3, 3)
     rg = np.array(floats(args.ranges, 3, "--ranges"))
     dtype = args.dtype

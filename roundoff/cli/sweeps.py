@@ -33,6 +33,18 @@ def _families(args: argparse.Namespace) -> dict[str, cases.Family]:
 
 
 def cmd_cases(args: argparse.Namespace) -> int:
+    """List the case families, one line each.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed options of ``roundoff cases``.
+
+    Returns
+    -------
+    int
+        The exit status (0).
+    """
     fams = cases.load_families(args.cases)
     for name, fam in fams.items():
         n = sum(c for _, _, c in fam.blocks())
@@ -41,14 +53,37 @@ def cmd_cases(args: argparse.Namespace) -> int:
 
 
 def cmd_methods(args: argparse.Namespace) -> int:
+    """List the registered evaluations, one line each.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed options of ``roundoff methods``.
+
+    Returns
+    -------
+    int
+        The exit status (0).
+    """
     for name in method_names():
         print(f"{name:<10} {get_method(name).summary}")
     return 0
 
 
 def methods_to_measure(args: argparse.Namespace) -> list[str]:
-    """--method names restrict the list; user specs (package.module:function) given
-    alone are measured beside every built-in evaluation."""
+    """The methods a command measures.
+
+    ``--method`` names restrict the list; user specs (``package.module:function``)
+    given alone are measured beside every built-in evaluation.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+
+    Returns
+    -------
+    list of str
+    """
     given = args.method or []
     if given and all(":" in m for m in given):
         return method_names(expensive=False) + given
@@ -81,6 +116,18 @@ def _sweep(
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
+    """Measure families × methods × precisions into a results table.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed options of ``roundoff sweep``.
+
+    Returns
+    -------
+    int
+        The exit status (0).
+    """
     fams = _families(args)
     t0 = time.perf_counter()
     table = _sweep(
@@ -115,7 +162,18 @@ def _write_sections(
 
 
 def cmd_report(args: argparse.Namespace) -> int:
-    """``roundoff report``: sweep (reusing every current block), time, write the report."""
+    """Sweep (reusing every current block), time the methods and write the report.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed options of ``roundoff report``.
+
+    Returns
+    -------
+    int
+        The exit status (0).
+    """
     fams = _families(args)
     instances = args.instances or (20 if args.quick else None)
     default_dir = DEFAULT_RUN_DIR / ("quick" if args.quick else "full")
@@ -211,6 +269,18 @@ def _report_meta(fams: dict[str, cases.Family], table: pa.Table, n_timing: int) 
 
 
 def cmd_errors(args: argparse.Namespace) -> int:
+    """Write the error-propagation report (the paper's Figs. 4 and 5 with Monte Carlo).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed options of ``roundoff errors``.
+
+    Returns
+    -------
+    int
+        The exit status (0).
+    """
     t0 = time.perf_counter()
     sys.stderr.write("error propagation: closed forms and Monte Carlo...\n")
     sections, headline = errors_report.build(n=args.grid, samples=args.samples)
@@ -223,6 +293,18 @@ def cmd_errors(args: argparse.Namespace) -> int:
 
 
 def cmd_fuzz(args: argparse.Namespace) -> int:
+    """Search for a method's worst inputs and write them as a replayable family.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed options of ``roundoff fuzz``.
+
+    Returns
+    -------
+    int
+        The exit status (0).
+    """
     try:
         get_method(args.method)
     except (ValueError, TypeError) as exc:

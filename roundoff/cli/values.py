@@ -16,7 +16,17 @@ class UsageError(Exception):
 
 
 def number(text: str) -> float:
-    """A number as users and the report write them: decimal, negative, or a hex float."""
+    """A number as users and the report write them: decimal, negative, or a hex float.
+
+    Parameters
+    ----------
+    text : str
+
+    Returns
+    -------
+    float
+        ValueError naming the text otherwise.
+    """
     t = text.strip()
     try:
         return float.fromhex(t) if "0x" in t.lower() else float(t)
@@ -25,6 +35,16 @@ def number(text: str) -> float:
 
 
 def positive_int(text: str) -> int:
+    """An argparse type: a whole number ≥ 1.
+
+    Parameters
+    ----------
+    text : str
+
+    Returns
+    -------
+    int
+    """
     try:
         value = int(text)
     except ValueError as exc:
@@ -35,6 +55,16 @@ def positive_int(text: str) -> int:
 
 
 def instances(text: str) -> int:
+    """An argparse type: cases per sweep point, 1 to :data:`roundoff.cases.MAX_INSTANCES`.
+
+    Parameters
+    ----------
+    text : str
+
+    Returns
+    -------
+    int
+    """
     value = positive_int(text)
     if value > MAX_INSTANCES:
         raise argparse.ArgumentTypeError(f"at most {MAX_INSTANCES} cases per sweep point")
@@ -42,6 +72,16 @@ def instances(text: str) -> int:
 
 
 def positive_float(text: str) -> float:
+    """An argparse type: a finite number > 0 (hex floats too).
+
+    Parameters
+    ----------
+    text : str
+
+    Returns
+    -------
+    float
+    """
     try:
         value = number(text)
     except ValueError as exc:
@@ -52,6 +92,22 @@ def positive_float(text: str) -> float:
 
 
 def floats(text: str, count: int, what: str) -> list[float]:
+    """A comma-separated vector of a given length.
+
+    Parameters
+    ----------
+    text : str
+        Numbers separated by "," or ";".
+    count : int
+        How many there must be.
+    what : str
+        The option, for the message.
+
+    Returns
+    -------
+    list of float
+        :class:`UsageError` otherwise.
+    """
     parts = [p for p in text.replace(";", ",").split(",") if p.strip()]
     if len(parts) != count:
         raise UsageError(f"{what} needs {count} comma-separated numbers, got {len(parts)}")
@@ -62,7 +118,17 @@ def floats(text: str, count: int, what: str) -> list[float]:
 
 
 def read_points(path: str) -> np.ndarray[Any, Any]:
-    """x,y,z rows of a CSV file; a first row that is not numbers is a header."""
+    """x,y,z rows of a CSV file; a first row that is not numbers is a header.
+
+    Parameters
+    ----------
+    path : str
+
+    Returns
+    -------
+    ndarray, shape (N, 3)
+        :class:`UsageError` naming the file and line otherwise.
+    """
     import csv
 
     try:

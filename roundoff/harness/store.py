@@ -39,6 +39,13 @@ def checksum(path: Path) -> str:
 
 
 def write_json(path: Path, data: dict[str, Any]) -> None:
+    """Write JSON atomically (a temporary file, then a rename).
+
+    Parameters
+    ----------
+    path : Path
+    data : dict
+    """
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     tmp.write_text(json.dumps(data, indent=1))
     os.replace(tmp, path)
@@ -97,7 +104,13 @@ def block_problem(path: Path, recorded: str | None, task: Task) -> str | None:
 
 
 def remove_stale_tmp(folder: Path) -> None:
-    """Temporary files of a killed write (the lock is held: no write of ours is running)."""
+    """Remove the temporary files of a killed write (the lock is held: no write of ours runs).
+
+    Parameters
+    ----------
+    folder : Path
+        The sweep's folder.
+    """
     for pattern in (".*.tmp", "chunks/.*.tmp"):
         for p in folder.glob(pattern):
             p.unlink(missing_ok=True)
@@ -145,6 +158,13 @@ class Lock:
 
 
 def write_atomically(table: pa.Table, path: Path) -> None:
+    """Write a Parquet table atomically: a reader sees the old file or the new one.
+
+    Parameters
+    ----------
+    table : pyarrow.Table
+    path : Path
+    """
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     pq.write_table(table, tmp)
     os.replace(tmp, path)  # atomic on POSIX: a reader sees the old file or the new one

@@ -243,15 +243,25 @@ def condition_number(
 ) -> FloatArray:
     """κ = max_i Σ_j |∂p4_i/∂x_j| |x_j| / S over the 12 inputs and both branches (DESIGN §7).
 
-    stations (..., 3, 3) and ranges (..., 3) as rounded to the data dtype.
-    Differentiating |p4 - p_j|² = r_j² gives J dp4 = c with J's rows
-    (p4 - p_j)ᵀ and c_j = (p4 - p_j)·dp_j + r_j dr_j, so
+    Differentiating |p4 - p_j|² = r_j² gives J dp4 = c with J's rows (p4 - p_j)ᵀ
+    and c_j = (p4 - p_j)·dp_j + r_j dr_j, so
     Σ_inputs |∂p4_i/∂x| |x| = Σ_j |J⁻¹|_ij (Σ_k |p4 - p_j|_k |p_jk| + r_j²).
-    det J = ±sqrt(D4) = ±sqrt(D3) h (the branch's sign) is taken from the exact
-    D3 and height h, so κ keeps its digits as p4 approaches the base plane;
-    κ = inf at D4 = 0 exactly, NaN where the truth has no real solution (or no
-    answer). Every length is divided by S first, so that no product overflows
-    or underflows at the ends of the float64 range.
+    det J = ±sqrt(D4) = ±sqrt(D3) h is taken from the exact D3 and height h, so κ
+    keeps its digits as p4 approaches the base plane. Every length is divided by S
+    first, so that no product overflows or underflows at the ends of the range.
+
+    Parameters
+    ----------
+    stations : ndarray, shape (..., 3, 3)
+    ranges : ndarray, shape (..., 3)
+        As rounded to the data dtype.
+    truth : ExactSolution
+
+    Returns
+    -------
+    ndarray of float64
+        The batch shape; inf at D4 = 0 exactly, NaN where the truth has no real
+        solution (or no answer).
     """
     st = np.asarray(stations, dtype=np.float64)
     rg = np.asarray(ranges, dtype=np.float64)
@@ -291,12 +301,20 @@ def condition_number(
 
 
 def stability_ratio(e_u: npt.NDArray[Any], kappa: npt.NDArray[Any]) -> FloatArray:
-    """ρ = err / (u max(κ, 1) S) = e_u / max(κ, 1): of order 1 for a backward-stable
-    evaluation.
+    """ρ = err / (u max(κ, 1) S) = e_u / max(κ, 1): of order 1 for a backward-stable evaluation.
 
     The floor at 1 is the final rounding of the answer to the data dtype, which
     costs up to about one unit whatever the conditioning (it matters where κ < 1:
     all-subnormal cases, measured against the subnormal grid).
+
+    Parameters
+    ----------
+    e_u : ndarray
+    kappa : ndarray
+
+    Returns
+    -------
+    ndarray
     """
     with np.errstate(invalid="ignore", divide="ignore"):
         k = np.asarray(kappa, dtype=np.float64)
@@ -317,14 +335,27 @@ BAND_HEIGHT2 = 256.0
 def near_boundary(
     truth: ExactSolution, kappa: npt.NDArray[Any], ranges: npt.NDArray[Any], S: npt.NDArray[Any]
 ) -> npt.NDArray[np.bool_]:
-    """True where the exact problem is within rounding of a status boundary (batch shape).
+    """Where the exact problem is within rounding of a status boundary.
 
-    ``kappa`` from :func:`condition_number`, ``ranges`` (..., 3) as rounded,
-    ``S`` from :func:`coordinate_scale`. For a real solution: h ≤ :data:`BAND` κ u S;
-    for inconsistent ranges (exact D4 < 0): the imaginary height is as small as
-    :data:`BAND_HEIGHT2` says. Exactly
-    degenerate stations and invalid inputs are never in the band: a method must
-    agree with the truth there.
+    For a real solution: h ≤ :data:`BAND` κ u S; for inconsistent ranges (exact
+    D4 < 0): the imaginary height is as small as :data:`BAND_HEIGHT2` says.
+    Exactly degenerate stations and invalid inputs are never in the band: a
+    method must agree with the truth there.
+
+    Parameters
+    ----------
+    truth : ExactSolution
+    kappa : ndarray
+        From :func:`condition_number`.
+    ranges : ndarray, shape (..., 3)
+        As rounded.
+    S : ndarray
+        From :func:`coordinate_scale`.
+
+    Returns
+    -------
+    ndarray of bool
+        The batch shape.
     """
     u = unit_roundoff(truth.dtype)
     with np.errstate(invalid="ignore", divide="ignore"):

@@ -67,7 +67,20 @@ def _wrap(x: Any) -> Any:
 
 
 def counting_batch(dtype: Any, n: int = COUNT_CASES, seed: int = 0) -> tuple[Any, Any]:
-    """The fixed batch the counts are taken on: stations (n, 3, 3), ranges (n, 3)."""
+    """The fixed batch the operation counts (and timings) are taken on.
+
+    Parameters
+    ----------
+    dtype : float32 or float64
+    n : int
+        Cases.
+    seed : int
+
+    Returns
+    -------
+    tuple of ndarray
+        Well-shaped stations (n, 3, 3) and ranges (n, 3).
+    """
     rng = np.random.default_rng(seed)
     st = np.zeros((n, 3, 3))
     st[:, 1, 0] = rng.uniform(0.8, 1.2, n)
@@ -78,8 +91,18 @@ def counting_batch(dtype: Any, n: int = COUNT_CASES, seed: int = 0) -> tuple[Any
 
 
 def operation_count(method: str, dtype: Any = "float64") -> float:
-    """Elementwise floating-point operations per solve of ``method`` in ``dtype``
-    (NaN where the method's arithmetic escapes the counting array)."""
+    """Elementwise floating-point operations per solve of a method.
+
+    Parameters
+    ----------
+    method : str
+    dtype : float32 or float64
+
+    Returns
+    -------
+    float
+        NaN where the method's arithmetic escapes the counting array.
+    """
     m = get_method(method)
     st, rg = counting_batch(dtype)
     tally = _Tally()
@@ -109,5 +132,16 @@ def operation_count(method: str, dtype: Any = "float64") -> float:
 def operation_counts(
     methods: list[str], dtypes: tuple[str, ...] = ("float32", "float64")
 ) -> dict[str, dict[str, float]]:
-    """:func:`operation_count` for each method and dtype."""
+    """:func:`operation_count` for each method and dtype.
+
+    Parameters
+    ----------
+    methods : list of str
+    dtypes : tuple of str
+
+    Returns
+    -------
+    dict
+        method → dtype → operations per solve.
+    """
     return {m: {d: operation_count(m, d) for d in dtypes} for m in methods}

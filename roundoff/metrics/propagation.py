@@ -85,7 +85,18 @@ def _geometry(stations: Any, points: Any) -> tuple[FloatArray, FloatArray]:
 
 
 def propagate(stations: Any, points: Any) -> Propagation:
-    """Closed-form propagation at the true points p4 (..., 3) for stations (..., 3, 3)."""
+    """Closed-form first- and second-order propagation at the true points.
+
+    Parameters
+    ----------
+    stations : array-like, shape (..., 3, 3)
+    points : array-like, shape (..., 3)
+        The true points p4.
+
+    Returns
+    -------
+    Propagation
+    """
     st, p4 = _geometry(stations, points)
     shape = np.broadcast_shapes(np.shape(stations)[:-2], np.shape(points)[:-1])
     rows = p4[:, None, :] - st  # (N, 3, 3): p4 - p_i
@@ -134,9 +145,21 @@ def propagate(stations: Any, points: Any) -> Propagation:
 def station_covariance(
     stations: Any, ranges_or_points: Any, sigma_p: float, *, points: Any | None = None
 ) -> FloatArray:
-    """Covariance (..., 3, 3) of p4 from station-coordinate errors of std ``sigma_p``.
+    """First-order covariance of p4 from station-coordinate errors of std ``sigma_p``.
 
-    Give the true points as ``points`` (..., 3); the ranges are then unused.
+    Parameters
+    ----------
+    stations : array-like, shape (..., 3, 3)
+        p1, p2, p3.
+    ranges_or_points : array-like
+        Ranges (..., 3); unused when ``points`` is given.
+    points : array-like, shape (..., 3), optional
+        The true points p4.
+    sigma_p : float
+
+    Returns
+    -------
+    ndarray, shape (..., 3, 3)
     """
     return propagate(stations, _points(stations, ranges_or_points, points)).covariance * sigma_p**2
 
@@ -144,14 +167,44 @@ def station_covariance(
 def range_covariance(
     stations: Any, ranges_or_points: Any, sigma_r: float, *, points: Any | None = None
 ) -> FloatArray:
-    """First-order covariance (..., 3, 3) of p4 from range errors of std ``sigma_r``."""
+    """First-order covariance of p4 from range errors of std ``sigma_r``.
+
+    Parameters
+    ----------
+    stations : array-like, shape (..., 3, 3)
+        p1, p2, p3.
+    ranges_or_points : array-like
+        Ranges (..., 3); unused when ``points`` is given.
+    points : array-like, shape (..., 3), optional
+        The true points p4.
+    sigma_r : float
+
+    Returns
+    -------
+    ndarray, shape (..., 3, 3)
+    """
     return propagate(stations, _points(stations, ranges_or_points, points)).covariance * sigma_r**2
 
 
 def station_bias(
     stations: Any, ranges_or_points: Any, sigma_p: float, *, points: Any | None = None
 ) -> FloatArray:
-    """Second-order bias (..., 3) of p4 from station-coordinate errors of std ``sigma_p``."""
+    """Second-order bias of p4 from station-coordinate errors of std ``sigma_p``.
+
+    Parameters
+    ----------
+    stations : array-like, shape (..., 3, 3)
+        p1, p2, p3.
+    ranges_or_points : array-like
+        Ranges (..., 3); unused when ``points`` is given.
+    points : array-like, shape (..., 3), optional
+        The true points p4.
+    sigma_p : float
+
+    Returns
+    -------
+    ndarray, shape (..., 3)
+    """
     pts = _points(stations, ranges_or_points, points)
     return propagate(stations, pts).station_bias_per_variance * sigma_p**2
 
@@ -159,7 +212,22 @@ def station_bias(
 def range_bias(
     stations: Any, ranges_or_points: Any, sigma_r: float, *, points: Any | None = None
 ) -> FloatArray:
-    """Second-order bias (..., 3) of p4 from range errors of std ``sigma_r``."""
+    """Second-order bias of p4 from range errors of std ``sigma_r``.
+
+    Parameters
+    ----------
+    stations : array-like, shape (..., 3, 3)
+        p1, p2, p3.
+    ranges_or_points : array-like
+        Ranges (..., 3); unused when ``points`` is given.
+    points : array-like, shape (..., 3), optional
+        The true points p4.
+    sigma_r : float
+
+    Returns
+    -------
+    ndarray, shape (..., 3)
+    """
     return (
         propagate(stations, _points(stations, ranges_or_points, points)).bias_per_variance
         * sigma_r**2
@@ -174,8 +242,18 @@ def _points(stations: Any, ranges: Any, points: Any | None) -> FloatArray:
 
 
 def jacobian(stations: Any, points: Any) -> tuple[FloatArray, FloatArray]:
-    """Generic first-order Jacobians by implicit differentiation: ∂p4/∂(stations) (N, 3, 9)
-    and ∂p4/∂(ranges) (N, 3, 3), built column by column (the check of the closed form)."""
+    """Generic first-order Jacobians by implicit differentiation (the closed form's check).
+
+    Parameters
+    ----------
+    stations : array-like, shape (N, 3, 3)
+    points : array-like, shape (N, 3)
+
+    Returns
+    -------
+    tuple of ndarray
+        ∂p4/∂(stations) (N, 3, 9) and ∂p4/∂(ranges) (N, 3, 3), built column by column.
+    """
     st, p4 = _geometry(stations, points)
     rows = p4[:, None, :] - st
     Jinv = np.linalg.inv(rows)
@@ -205,13 +283,28 @@ def monte_carlo(
     seed: int = 0,
     method: str = "compensated",
 ) -> MonteCarlo:
-    """Perturb stations (σ_p per coordinate) and/or ranges (σ_r) of one configuration,
-    re-solve in float64, and return the error statistics of the branch on p4's side.
+    """Perturb one configuration, re-solve in float64, and return the error statistics.
 
-    Perturbations come in antithetic pairs (ε, -ε): the first-order error cancels in
-    each pair's mean, so the bias (second order) is measured with a standard error of
-    order σ² instead of σ / sqrt(samples). Samples without a real solution keep the
-    foot point, as :func:`roundoff.trilaterate` does.
+    Perturbations come in antithetic pairs (ε, -ε): the first-order error cancels
+    in each pair's mean, so the bias (second order) is measured with a standard
+    error of order σ² instead of σ / sqrt(samples). Samples without a real
+    solution keep the foot point, as :func:`roundoff.trilaterate` does.
+
+    Parameters
+    ----------
+    stations : array-like, shape (3, 3)
+    point : array-like, shape (3,)
+        The true p4; the branch on its side is followed.
+    sigma_p, sigma_r : float
+        Std of station coordinates and of ranges.
+    samples : int
+    seed : int
+    method : str
+        The evaluation that re-solves.
+
+    Returns
+    -------
+    MonteCarlo
     """
     st = np.asarray(stations, dtype=np.float64)
     p4 = np.asarray(point, dtype=np.float64)
@@ -244,7 +337,19 @@ def foot_point_relative_error(stations: Any, points: Any, step: float = 1e-4) ->
 
     For points on the base plane (the paper's Fig. 4(b)), where the height is not
     determined to first order; by central differences of q in the 9 station
-    coordinates (step relative to the stations' size), evaluated in float64.
+    coordinates, evaluated in float64.
+
+    Parameters
+    ----------
+    stations : array-like, shape (..., 3, 3)
+    points : array-like, shape (..., 3)
+    step : float
+        Relative to the stations' size.
+
+    Returns
+    -------
+    ndarray
+        The batch shape.
     """
     st, p4 = _geometry(stations, points)
     r = np.linalg.norm(st - p4[:, None, :], axis=2)

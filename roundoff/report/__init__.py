@@ -61,8 +61,30 @@ def build(
     figures: bool = True,
     progress: Callable[[int, int], None] | None = None,
 ) -> list[Section]:
-    """All sections of the report (see :class:`Context` for the arguments);
-    ``progress(done, total)`` after each section builder."""
+    """All sections of the report.
+
+    Parameters
+    ----------
+    table : pyarrow.Table or mapping
+        A (localized) results table.
+    families : mapping of str to Family, optional
+    command : str
+        The command that regenerates the report (printed in it).
+    ops, timings : mapping, optional
+        Operations and nanoseconds per solve by method and dtype.
+    found : sequence of mapping
+        Fuzzing findings (:func:`roundoff.harness.fuzz.replay_found`).
+    meta : mapping of str to str, optional
+        The page header.
+    figures : bool
+        Draw the figures.
+    progress : callable, optional
+        ``progress(done, total)`` after each section builder.
+
+    Returns
+    -------
+    list of Section
+    """
     ctx = Context(
         columns(table),
         families or {},

@@ -44,12 +44,32 @@ class Context:
         return list(dict.fromkeys(self.cols["family"].tolist()))
 
     def regime(self, family: str) -> str:
+        """The regime a family belongs to (its file's ``regime``, else its name).
+
+        Parameters
+        ----------
+        family : str
+
+        Returns
+        -------
+        str
+        """
         fam = self.families.get(family)
         regime = getattr(fam, "regime", None) if fam is not None else None
         return str(regime) if regime else family
 
     def with_role(self, role: str) -> list[str]:
-        """The measured families whose file gives them ``role``."""
+        """The measured families whose file gives them a role.
+
+        Parameters
+        ----------
+        role : str
+            One of :data:`roundoff.cases.ROLES`.
+
+        Returns
+        -------
+        list of str
+        """
         return [
             f
             for f in self.family_names
@@ -65,6 +85,17 @@ class Context:
         return where.culprits(self.cols) if where.localized(self.cols) else []
 
     def group_rows(self, keys: Sequence[str], sel: Any = None) -> list[tuple[tuple[Any, ...], Any]]:
+        """Row indices per distinct key tuple (:func:`roundoff.analysis.table.groups`).
+
+        Parameters
+        ----------
+        keys : sequence of str
+        sel : ndarray of bool, optional
+
+        Returns
+        -------
+        list of (tuple, ndarray of intp)
+        """
         return groups(self.cols, keys, sel)
 
     @cached_property
@@ -76,20 +107,64 @@ class Context:
         }
 
     def rows(self, family: str, precision: str, method: str) -> Any:
+        """The rows of one group.
+
+        Parameters
+        ----------
+        family, precision, method : str
+            The group.
+
+        Returns
+        -------
+        ndarray of intp
+        """
         return self.index.get((family, precision, method), np.zeros(0, dtype=np.intp))
 
     def p99_bits(self, family: str, precision: str, method: str) -> float:
+        """p99 bits lost of one group (total losses included).
+
+        Parameters
+        ----------
+        family, precision, method : str
+            The group.
+
+        Returns
+        -------
+        float
+            NaN for an empty group.
+        """
         idx = self.rows(family, precision, method)
         return quantile(self.cols["bits_lost"][idx], 0.99) if idx.size else float("nan")
 
     def p99_rho(self, family: str, precision: str, method: str) -> float:
-        """p99 ρ over the cases away from a status boundary (lost ones count as inf)."""
+        """p99 ρ over the cases away from a status boundary (lost ones count as inf).
+
+        Parameters
+        ----------
+        family, precision, method : str
+            The group.
+
+        Returns
+        -------
+        float
+        """
         c = self.cols
         idx = self.rows(family, precision, method)
         idx = idx[(c["truth_status"][idx] == 0) & ~c["in_band"][idx]]
         return quantile(c["rho"][idx], 0.99) if idx.size else float("nan")
 
     def lost_share(self, family: str, precision: str, method: str) -> float:
+        """Share of the cases with a real exact solution that got no answer.
+
+        Parameters
+        ----------
+        family, precision, method : str
+            The group.
+
+        Returns
+        -------
+        float
+        """
         c = self.cols
         idx = self.rows(family, precision, method)
         idx = idx[c["truth_status"][idx] == 0]
@@ -97,7 +172,16 @@ class Context:
 
 
 def total_cases(cols: Cols) -> int:
-    """Distinct (family, data dtype, case id) in the table."""
+    """Distinct (family, data dtype, case id) in the table.
+
+    Parameters
+    ----------
+    cols : dict of str to ndarray
+
+    Returns
+    -------
+    int
+    """
     keys = set(
         zip(cols["family"].tolist(), cols["dtype"].tolist(), cols["case_id"].tolist(), strict=True)
     )
@@ -105,5 +189,15 @@ def total_cases(cols: Cols) -> int:
 
 
 def pct(x: float) -> str:
-    """A share as a percentage with one decimal ("—" for NaN)."""
+    """A share as a percentage with one decimal.
+
+    Parameters
+    ----------
+    x : float
+
+    Returns
+    -------
+    str
+        "—" for NaN.
+    """
     return "—" if not np.isfinite(x) else f"{100 * x:.1f}%"

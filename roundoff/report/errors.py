@@ -55,7 +55,25 @@ def _check_points(values: npt.NDArray[Any], pts: npt.NDArray[Any]) -> list[int]:
 def build(
     n: int = 81, samples: int = 200_000, seed: int = 0
 ) -> tuple[list[Section], dict[str, Any]]:
-    """Sections of the errors report, and the headline numbers (for the CLI to print)."""
+    """The error-propagation report: closed forms against Monte Carlo.
+
+    It is long because it lays out the report's three sections in reading order
+    (Fig. 4(a), Fig. 4(b), Fig. 5 with their tables and headline numbers).
+
+    Parameters
+    ----------
+    n : int
+        Grid points per side.
+    samples : int
+        Monte Carlo samples per checked point.
+    seed : int
+
+    Returns
+    -------
+    sections : list of Section
+    headline : dict
+        The headline numbers (analytic, Monte Carlo), for the CLI to print.
+    """
     sections = [
         Section(
             "Error propagation (Thomas & Ros 2005, Section IV)",

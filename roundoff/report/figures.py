@@ -41,7 +41,17 @@ OWN_PANEL = ("lsq",)
 
 
 def style(method: str) -> dict[str, Any]:
-    """Colour, line style and width of a method in every figure."""
+    """Colour, line style and width of a method in every figure.
+
+    Parameters
+    ----------
+    method : str
+
+    Returns
+    -------
+    dict
+        Keyword arguments for matplotlib.
+    """
     if method in FAITHFUL:
         return {"color": _COLOURS[method], "ls": "-", "lw": 1.3}
     if method in BASELINES:
@@ -52,7 +62,12 @@ def style(method: str) -> dict[str, Any]:
 
 
 def plt_module() -> Any:
-    """matplotlib.pyplot with the file-only backend."""
+    """matplotlib.pyplot with the file-only backend.
+
+    Returns
+    -------
+    module
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -62,7 +77,16 @@ def plt_module() -> Any:
 
 
 def png(fig: Any) -> bytes:
-    """The figure as PNG bytes (and closed)."""
+    """The figure as PNG bytes (and closed).
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+
+    Returns
+    -------
+    bytes
+    """
     buf = io.BytesIO()
     # A fixed timestamp-free metadata set keeps the bytes identical across runs.
     fig.savefig(buf, format="png", dpi=90, bbox_inches="tight", metadata={"Software": None})
@@ -86,9 +110,25 @@ def _x_positions(values: Sequence[float]) -> tuple[npt.NDArray[np.float64], floa
 
 
 def sweep_figure(cols: Cols, family: str, parameter: str) -> Figure | None:
-    """e_u and ρ against the sweep parameter (median line, band to p90, dotted max),
-    one column per precision; a case without an answer counts as an infinite error and
-    is drawn in the top band."""
+    """e_u and ρ against the sweep parameter, one column per precision.
+
+    Median line, band to p90, dotted max; a case without an answer counts as an
+    infinite error and is drawn in the top band.
+
+    It is long because each panel's axes, band and legend are set explicitly (no
+    hidden matplotlib state between panels).
+
+    Parameters
+    ----------
+    cols : dict of str to ndarray
+        One family's rows.
+    family, parameter : str
+
+    Returns
+    -------
+    Figure or None
+        None when there is nothing to draw.
+    """
     values = sorted(set(cols["value"].tolist()))
     if len(values) < 2 or not any(v > 0 for v in values):
         return None
@@ -174,8 +214,22 @@ def sweep_figure(cols: Cols, family: str, parameter: str) -> Figure | None:
 def heatmap_figure(
     cols: Cols, family: str, stations: npt.NDArray[np.float64], extent: tuple[float, ...]
 ) -> Figure | None:
-    """Bits lost per method over the family's acquisition grid, one row per precision,
-    colours scaled to the data, the stations marked (x, y in the family's length unit)."""
+    """Bits lost per method over the family's acquisition grid, one row per precision.
+
+    Parameters
+    ----------
+    cols : dict of str to ndarray
+        One family's rows.
+    family : str
+    stations : ndarray, shape (3, 3)
+        Marked on the map.
+    extent : tuple of float
+        (xmin, xmax, ymin, ymax) in the family's length unit.
+
+    Returns
+    -------
+    Figure or None
+    """
     methods = _method_order([m for m in dict.fromkeys(cols["method"].tolist()) if m != "lsq"])
     precisions = [p for p in ("float32", "float64") if (cols["precision"] == p).any()]
     n = int(cols["case_id"].max()) + 1
@@ -233,8 +287,17 @@ def heatmap_figure(
 
 
 def cost_accuracy_figure(points: Sequence[tuple[str, str, float, float, bool]]) -> Figure | None:
-    """p99 bits lost (worst regime) against operations per solve, one panel per precision;
-    ``points``: (precision, method, ops, p99 bits, on the Pareto front)."""
+    """p99 bits lost (worst regime) against operations per solve, one panel per precision.
+
+    Parameters
+    ----------
+    points : sequence of (str, str, float, float, bool)
+        (precision, method, ops, p99 bits, on the Pareto front).
+
+    Returns
+    -------
+    Figure or None
+    """
     pts = [p for p in points if np.isfinite(p[2]) and np.isfinite(p[3])]
     if not pts:
         return None
@@ -278,8 +341,20 @@ WHERE_METHODS = ("naive", "formula12", "kahan", "stable")
 
 
 def where_figure(cols: Cols, families: Sequence[str], precision: str = "float64") -> Figure | None:
-    """Median bits lost by each intermediate (and the answer) against the distance to the
-    singularity, one row per family (those with the "where_figure" role)."""
+    """Median bits lost by each intermediate against the distance to the singularity.
+
+    Parameters
+    ----------
+    cols : dict of str to ndarray
+        A localized table.
+    families : sequence of str
+        One row each (those with the "where_figure" role).
+    precision : str
+
+    Returns
+    -------
+    Figure or None
+    """
     panels = [
         (f, m)
         for f in families

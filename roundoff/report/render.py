@@ -21,7 +21,18 @@ def _unique_anchors(sections: Sequence[Section]) -> list[str]:
 
 
 def to_markdown(sections: Sequence[Section], figure_dir: str = "figures") -> str:
-    """The report as Markdown (figures referenced as files in ``figure_dir``)."""
+    """The report as Markdown.
+
+    Parameters
+    ----------
+    sections : sequence of Section
+    figure_dir : str
+        Where the figures' PNG files are referenced.
+
+    Returns
+    -------
+    str
+    """
     out: list[str] = []
     anchors = _unique_anchors(sections)
     for i, sec in enumerate(sections):
@@ -50,7 +61,17 @@ def to_markdown(sections: Sequence[Section], figure_dir: str = "figures") -> str
 
 
 def inline(text: str) -> str:
-    """HTML of a line of the Markdown subset the blocks use: `code`, **bold**, *italic*."""
+    """HTML of a line of the Markdown subset the blocks use: `code`, **bold**, *italic*.
+
+    Parameters
+    ----------
+    text : str
+
+    Returns
+    -------
+    str
+        Escaped HTML.
+    """
     t = html.escape(text)
     parts = t.split("`")
     t = "".join(f"<code>{p}</code>" if i % 2 else _emph(p) for i, p in enumerate(parts))
@@ -85,9 +106,24 @@ _STYLE = (
 
 
 def to_html(sections: Sequence[Section], meta: Mapping[str, str] | None = None) -> str:
-    """The report as one self-contained static HTML page: a header with ``meta``, a
-    table of contents, sections with anchors, scrollable tables, captioned figures
-    (embedded as data URIs) and the command that reproduces each table and figure."""
+    """The report as one self-contained static HTML page.
+
+    A header with ``meta``, a table of contents, sections with anchors, scrollable
+    tables, captioned figures (embedded as data URIs) and the command that
+    reproduces each table and figure.
+
+    It is long because it writes the page in document order; each part is a few
+    lines of markup.
+
+    Parameters
+    ----------
+    sections : sequence of Section
+    meta : mapping of str to str, optional
+
+    Returns
+    -------
+    str
+    """
     anchors = _unique_anchors(sections)
     body: list[str] = []
     if sections:

@@ -20,7 +20,18 @@ RHO_AT_FAULT = 10.0
 
 
 def cite(ctx: Context, family: str, precision: str, method: str) -> str:
-    """The where-the-bits-go verdict of one group, or why there is none."""
+    """The where-the-bits-go verdict of one group, or why there is none.
+
+    Parameters
+    ----------
+    ctx : Context
+    family, precision, method : str
+        The group.
+
+    Returns
+    -------
+    str
+    """
     c = where.find(ctx.culprits, family, precision, method)
     if c is not None:
         return f"{method}: {c.brief()}"
@@ -38,8 +49,23 @@ def cite(ctx: Context, family: str, precision: str, method: str) -> str:
 
 
 def kahan_claim(ctx: Context) -> tuple[str, Table]:
-    """Kahan's factorizations reduce round-off near the singularities (Thomas & Ros 2005,
-    Section V): kahan's p99 bits lost against the better of naive and formula12."""
+    """Kahan's factorizations reduce round-off near the singularities (Thomas & Ros 2005, §V).
+
+    kahan's p99 bits lost against the better of naive and formula12, on the
+    families with the "kahan_claim" role.
+
+    It is long because the verdict has four outcomes (holds, fails, both fail,
+    no difference) and each needs its own reason in the table.
+
+    Parameters
+    ----------
+    ctx : Context
+
+    Returns
+    -------
+    tuple of (str, Table)
+        The verdict and its evidence.
+    """
     rows, verdicts = [], []
     for family in ctx.with_role("kahan_claim"):
         for precision in ("float32", "float64"):
@@ -105,8 +131,18 @@ def kahan_claim(ctx: Context) -> tuple[str, Table]:
 
 
 def mixed_claim(ctx: Context) -> tuple[str, Table]:
-    """Single-precision data evaluated in double precision gives fine results with any
-    formulation: p99 bits lost ≤ 1 (float32 units) on every family."""
+    """Single-precision data evaluated in double precision gives fine results with any formulation.
+
+    Parameters
+    ----------
+    ctx : Context
+
+    Returns
+    -------
+    tuple of (str, Table)
+        The verdict (p99 bits lost ≤ 1 in float32 units on every family?) and its
+        evidence.
+    """
     cols = ctx.cols
     rows, bad = [], []
     for (method,), idx in ctx.group_rows(["method"], cols["precision"] == "mixed"):
@@ -143,8 +179,18 @@ def mixed_claim(ctx: Context) -> tuple[str, Table]:
 
 
 def at_fault(ctx: Context) -> tuple[str, Table]:
-    """Where an evaluation's p99 ρ — over the cases away from a status boundary, a lost
-    one counting as inf — exceeds RHO_AT_FAULT: its own fault, not the problem's."""
+    """Where an evaluation's p99 ρ exceeds RHO_AT_FAULT: its own fault, not the problem's.
+
+    ρ over the cases away from a status boundary, a lost one counting as inf.
+
+    Parameters
+    ----------
+    ctx : Context
+
+    Returns
+    -------
+    tuple of (str, Table)
+    """
     cols = ctx.cols
     rows = []
     faulty = set()
@@ -181,6 +227,17 @@ def at_fault(ctx: Context) -> tuple[str, Table]:
 
 
 def build(ctx: Context) -> list[Section]:
+    """The section on the paper's claims, each with its verdict and evidence.
+
+    Parameters
+    ----------
+    ctx : Context
+        The measured table, families and advice.
+
+    Returns
+    -------
+    list of Section
+    """
     blocks: list[Block] = []
     if ctx.culprits:
         blocks.append(

@@ -11,6 +11,17 @@ from roundoff.report.context import Context
 
 
 def build(ctx: Context) -> list[Section]:
+    """The cost section: operations counted, nanoseconds measured.
+
+    Parameters
+    ----------
+    ctx : Context
+        The measured table, families and advice.
+
+    Returns
+    -------
+    list of Section
+    """
     methods = list(ctx.ops) or sorted(set(ctx.cols["method"].tolist()))
     timings = ctx.timings or {}
     rows = []

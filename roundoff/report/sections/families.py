@@ -13,8 +13,18 @@ from roundoff.report.context import Context, pct
 
 
 def input_ranges(family: Any) -> str:
-    """What the family's inputs span: its sweep, parameters, and (from its first block of
-    each sweep value, float64) the coordinates' and ranges' magnitudes."""
+    """What a family's inputs span.
+
+    Parameters
+    ----------
+    family : Family
+
+    Returns
+    -------
+    str
+        Its sweep, parameters and (from the first block of each sweep value,
+        float64) the coordinates' and ranges' magnitudes.
+    """
     sweep = family.sweep
     vals = ", ".join(f"{v:g}" for v in sweep.values)
     params = ", ".join(f"{k} = {v:g}" for k, v in family.parameters.items()) or "none"
@@ -42,6 +52,18 @@ def input_ranges(family: Any) -> str:
 
 
 def family_table(cols: Cols, family: str) -> Table:
+    """Per precision × method: cases, bits lost, no answers, ρ and status disagreements.
+
+    Parameters
+    ----------
+    cols : dict of str to ndarray
+        One family's rows.
+    family : str
+
+    Returns
+    -------
+    Table
+    """
     rows = []
     for (precision, method), idx in groups(cols, ["precision", "method"]):
         real = cols["truth_status"][idx] == 0
@@ -74,7 +96,19 @@ def family_table(cols: Cols, family: str) -> Table:
 
 
 def sweep_table(cols: Cols, family: str, precision: str) -> Table | None:
-    """Median bits lost per sweep value (rows) and method (columns)."""
+    """Median bits lost per sweep value (rows) and method (columns).
+
+    Parameters
+    ----------
+    cols : dict of str to ndarray
+        One family's rows.
+    family, precision : str
+
+    Returns
+    -------
+    Table or None
+        None for a family without a sweep.
+    """
     sel = cols["precision"] == precision
     if not sel.any():
         return None
@@ -106,6 +140,17 @@ def _heatmap(ctx: Context, fcols: Cols, family: str) -> Any:
 
 
 def build(ctx: Context) -> list[Section]:
+    """One section per family: description, inputs, table, sweep and figures.
+
+    Parameters
+    ----------
+    ctx : Context
+        The measured table, families and advice.
+
+    Returns
+    -------
+    list of Section
+    """
     out = []
     cols = ctx.cols
     for family in ctx.family_names:

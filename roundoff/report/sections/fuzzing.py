@@ -9,6 +9,17 @@ from roundoff.report.context import Context
 
 
 def build(ctx: Context) -> list[Section]:
+    """The fuzzing section: each method's worst case found, replayed on today's code.
+
+    Parameters
+    ----------
+    ctx : Context
+        The measured table, families and advice.
+
+    Returns
+    -------
+    list of Section
+    """
     if not ctx.found:
         return []
     rows = []

@@ -8,6 +8,17 @@ from roundoff.report.context import Context, total_cases
 
 
 def build(ctx: Context) -> list[Section]:
+    """The report's opening: what was measured, how errors are counted, the band.
+
+    Parameters
+    ----------
+    ctx : Context
+        The measured table, families and advice.
+
+    Returns
+    -------
+    list of Section
+    """
     c = ctx.cols
     n_rows = c["family"].size
     return [

@@ -27,6 +27,17 @@ def _names(names: list[str]) -> str:
 
 
 def build(ctx: Context) -> list[Section]:
+    """The recommendation: which evaluation to use per precision and regime, and why.
+
+    Parameters
+    ----------
+    ctx : Context
+        The measured table, families and advice.
+
+    Returns
+    -------
+    list of Section
+    """
     advice = ctx.advice
     rows = []
     for a in advice:

@@ -16,7 +16,17 @@ _FLAGS = [s for s in Status if s.value and s != Status.ON_BASE_PLANE]
 
 
 def flag_shares(status: np.ndarray[Any, Any]) -> str:
-    """The non-OK flags of a group with their shares, e.g. "NO_REAL_SOLUTION 12.0%"."""
+    """The non-OK flags of a group with their shares.
+
+    Parameters
+    ----------
+    status : ndarray of uint8
+
+    Returns
+    -------
+    str
+        E.g. "NO_REAL_SOLUTION 12.0%".
+    """
     parts = []
     for s in _FLAGS:
         share = float(np.mean((status & int(s)) != 0))
@@ -26,9 +36,22 @@ def flag_shares(status: np.ndarray[Any, Any]) -> str:
 
 
 def summary_table(table: pa.Table | Cols, command: str | None = None) -> Table:
-    """family × precision × method → cases; bits lost median / p99 / max (total losses
-    included); no-answer share; ρ p99 away from the band; status disagreements (all, and
-    outside the band); the flags raised."""
+    """The summary: family × precision × method.
+
+    Cases; bits lost median / p99 / max (total losses included); no-answer share;
+    ρ p99 away from the band; status disagreements (all, and outside the band);
+    the flags raised.
+
+    Parameters
+    ----------
+    table : pyarrow.Table or dict of ndarray
+    command : str, optional
+        The command that reproduces it.
+
+    Returns
+    -------
+    Table
+    """
     cols = columns(table)
     head = [
         "family",
@@ -70,6 +93,17 @@ def summary_table(table: pa.Table | Cols, command: str | None = None) -> Table:
 
 
 def build(ctx: Context) -> list[Section]:
+    """The summary section.
+
+    Parameters
+    ----------
+    ctx : Context
+        The measured table, families and advice.
+
+    Returns
+    -------
+    list of Section
+    """
     return [
         Section(
             "Summary by family",

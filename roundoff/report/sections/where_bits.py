@@ -12,7 +12,17 @@ from roundoff.report.context import Context
 
 
 def table(found: list[where.Culprit], precision: str) -> Table:
-    """Per family × evaluation: the dominant intermediate and what fixing it recovers."""
+    """Per family × evaluation: the dominant intermediate and what fixing it recovers.
+
+    Parameters
+    ----------
+    found : list of Culprit
+    precision : str
+
+    Returns
+    -------
+    Table
+    """
     rows = [
         [
             c.family,
@@ -46,6 +56,17 @@ def table(found: list[where.Culprit], precision: str) -> Table:
 
 
 def build(ctx: Context) -> list[Section]:
+    """The where-the-bits-go section: culprits per family and evaluation, and the figure.
+
+    Parameters
+    ----------
+    ctx : Context
+        The measured table, families and advice.
+
+    Returns
+    -------
+    list of Section
+    """
     found = ctx.culprits
     if not found:
         return []
