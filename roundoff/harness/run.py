@@ -20,7 +20,6 @@ from typing import Any
 
 import numpy.typing as npt
 import pyarrow as pa
-import pyarrow.parquet as pq
 
 from roundoff.cases import Family, load_families
 from roundoff.core.dtypes import PRECISIONS
@@ -152,48 +151,8 @@ def run(
     names = list(method_names(expensive=False) if methods is None else methods)
     tasks = plan(families, names, precisions, instances, localize_errors)
     total = sum(t.count for t in tasks)
-    chunk_dir: Path | None = None
-    done: dict[str, pa.Table] = {}
-    sums: dict[str, str] = {}
-    lock: store.Lock | None = None
-    if out is not None:
-        out_dir = Path(out)
-        if out_dir.exists() and not out_dir.is_dir():
-            raise ValueError(f"{out_dir}: --out must be a folder, and this is a file")
-        chunk_dir = out_dir / "chunks"
-        chunk_dir.mkdir(parents=True, exist_ok=True)
-        lock = store.Lock(out_dir / ".lock")
-        try:
-            store.remove_stale_tmp(out_dir)
-            manifest = store.manifest(tasks, names, precisions)
-            mpath = out_dir / "manifest.json"
-            previous = store.read_manifest(mpath) if resume else None
-            recorded = (previous or {}).pop("checksums", {})
-            (previous or {}).pop("complete", None)
-            current = previous == manifest
-            if previous is not None and not current and not restart_if_changed:
-                raise ValueError(f"{out_dir}: --resume with a different sweep configuration")
-            if not current:
-                # Nothing of another configuration may be taken for this one's data.
-                for old in chunk_dir.glob("*.parquet"):
-                    old.unlink()
-                (out_dir / "results.parquet").unlink(missing_ok=True)
-                recorded = {}
-            if current:
-                for t in tasks:
-                    p = chunk_dir / f"{t.key}.parquet"
-                    if not p.exists():
-                        continue
-                    why = store.block_problem(p, recorded.get(t.key), t)
-                    if why is None:
-                        done[t.key] = pq.read_table(p)
-                        sums[t.key] = recorded[t.key]
-                    elif notice:
-                        notice(f"block {t.key}: {why}; measuring it again")
-            store.write_json(mpath, {**manifest, "checksums": sums, "complete": False})
-        except BaseException:
-            lock.release()
-            raise
+    disk = store.SweepStore(Path(out), tasks, names, precisions) if out is not None else None
+    done = disk.kept(tasks, resume, restart_if_changed, notice) if disk is not None else {}
     pending = [t for t in tasks if t.key not in done]
     finished = sum(t.count for t in tasks if t.key in done)
     if progress:
@@ -202,11 +161,8 @@ def run(
     def record(task: Task, columns: dict[str, npt.NDArray[Any]]) -> None:
         nonlocal finished
         table = to_table(columns)
-        if chunk_dir is not None:
-            path = chunk_dir / f"{task.key}.parquet"
-            store.write_atomically(table, path)
-            sums[task.key] = store.checksum(path)
-            store.write_json(mpath, {**manifest, "checksums": sums, "complete": False})
+        if disk is not None:
+            disk.record(task, table)
         done[task.key] = table
         finished += task.count
         if progress:
@@ -216,14 +172,11 @@ def run(
         _measure_pending(pending, record, executor, workers)
         empty = (LOCALIZED_SCHEMA if localize_errors else SCHEMA).empty_table()
         table = pa.concat_tables([done[t.key] for t in tasks]) if tasks else empty
-        if out is not None:
-            store.write_atomically(table, Path(out) / "results.parquet")
-            store.write_json(
-                Path(out) / "manifest.json", {**manifest, "checksums": sums, "complete": True}
-            )
+        if disk is not None:
+            disk.finish(table)
     finally:
-        if lock is not None:
-            lock.release()
+        if disk is not None:
+            disk.close()
     return table
 
 

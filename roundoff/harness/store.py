@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import json
 import os
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
@@ -243,3 +243,120 @@ def manifest(
         "tasks": len(tasks),
         "code": code_fingerprint(),
     }
+
+
+class SweepStore:
+    """A sweep's folder: the blocks kept from before, each new block written as it
+    finishes, the final table, all under the lock.
+
+    Parameters
+    ----------
+    out : Path
+        The folder (created; ValueError if it is a file).
+    tasks : list of Task
+        The sweep's tasks (:func:`roundoff.harness.run.plan`).
+    methods, precisions : sequence of str
+        Its configuration.
+    """
+
+    def __init__(
+        self, out: Path, tasks: list[Task], methods: Sequence[str], precisions: Sequence[str]
+    ) -> None:
+        if out.exists() and not out.is_dir():
+            raise ValueError(f"{out}: --out must be a folder, and this is a file")
+        self.out = out
+        self.chunks = out / "chunks"
+        self.chunks.mkdir(parents=True, exist_ok=True)
+        self.manifest = manifest(tasks, methods, precisions)
+        self.sums: dict[str, str] = {}
+        self.lock = Lock(out / ".lock")
+
+    def kept(
+        self,
+        tasks: list[Task],
+        resume: bool,
+        restart_if_changed: bool,
+        notice: Callable[[str], None] | None,
+    ) -> dict[str, pa.Table]:
+        """The blocks already on disk that this sweep may use, by task key.
+
+        Parameters
+        ----------
+        tasks : list of Task
+        resume : bool
+            Keep blocks of the same configuration.
+        restart_if_changed : bool
+            A folder of another configuration is emptied instead of refused.
+        notice : callable, optional
+            Told of each block measured again, and why.
+
+        Returns
+        -------
+        dict of str to pyarrow.Table
+            Anything of another configuration is removed first (ValueError on
+            ``resume`` without ``restart_if_changed``).
+        """
+        try:
+            remove_stale_tmp(self.out)
+            mpath = self.out / "manifest.json"
+            previous = read_manifest(mpath) if resume else None
+            recorded = (previous or {}).pop("checksums", {})
+            (previous or {}).pop("complete", None)
+            current = previous == self.manifest
+            if previous is not None and not current and not restart_if_changed:
+                raise ValueError(f"{self.out}: --resume with a different sweep configuration")
+            done: dict[str, pa.Table] = {}
+            if not current:
+                # Nothing of another configuration may be taken for this one's data.
+                for old in self.chunks.glob("*.parquet"):
+                    old.unlink()
+                (self.out / "results.parquet").unlink(missing_ok=True)
+            else:
+                for t in tasks:
+                    p = self.chunks / f"{t.key}.parquet"
+                    if not p.exists():
+                        continue
+                    why = block_problem(p, recorded.get(t.key), t)
+                    if why is None:
+                        done[t.key] = pq.read_table(p)
+                        self.sums[t.key] = recorded[t.key]
+                    elif notice:
+                        notice(f"block {t.key}: {why}; measuring it again")
+            self._write_manifest(complete=False)
+            return done
+        except BaseException:
+            self.lock.release()
+            raise
+
+    def record(self, task: Task, table: pa.Table) -> None:
+        """Write one finished block and its checksum.
+
+        Parameters
+        ----------
+        task : Task
+        table : pyarrow.Table
+            Its rows.
+        """
+        path = self.chunks / f"{task.key}.parquet"
+        write_atomically(table, path)
+        self.sums[task.key] = checksum(path)
+        self._write_manifest(complete=False)
+
+    def finish(self, table: pa.Table) -> None:
+        """Write the final table, then mark the manifest complete.
+
+        Parameters
+        ----------
+        table : pyarrow.Table
+            The whole sweep's rows.
+        """
+        write_atomically(table, self.out / "results.parquet")
+        self._write_manifest(complete=True)
+
+    def close(self) -> None:
+        """Release the lock."""
+        self.lock.release()
+
+    def _write_manifest(self, complete: bool) -> None:
+        data = {**self.manifest, "checksums": self.sums, "complete": complete}
+        write_json(self.out / "manifest.json", data)
