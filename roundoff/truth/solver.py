@@ -245,6 +245,50 @@ def _geometric_parts(
     return {"foot": foot, "height": height, "normal": normal, "sqrt_D4": sqrt_D4}
 
 
+def _exact_statuses(
+    q: exact.Quantities, prior: npt.NDArray[np.uint8]
+) -> tuple[
+    npt.NDArray[np.uint8], npt.NDArray[np.int8], npt.NDArray[np.int8], npt.NDArray[np.bool_]
+]:
+    """Flags, sign(D3), sign(D4) and "has an answer" from the exact quantities.
+
+    Input flags stand; then exact D3 = 0 is DEGENERATE_STATIONS and exact D4 < 0
+    NO_REAL_SOLUTION (sign(D4) is 0 where there is no answer).
+    """
+    n = prior.shape[0]
+    status = prior.copy()
+    D3_pos = np.asarray(q.D3 > 0, dtype=bool)
+    F_sign = np.sign(q.F.astype(object)).astype(np.int8) if n else np.zeros(0, np.int8)
+    given = prior != 0
+    status[~given & ~D3_pos] |= int(Status.DEGENERATE_STATIONS)
+    has_answer = ~given & D3_pos
+    status[has_answer & (F_sign < 0)] |= int(Status.NO_REAL_SOLUTION)
+    sign_D4 = np.where(has_answer, F_sign, 0).astype(np.int8)
+    return status, D3_pos.astype(np.int8), sign_D4, has_answer
+
+
+def _named_intermediates(
+    q: exact.Quantities, r: tuple[Any, ...], kk: npt.NDArray[np.object_]
+) -> dict[str, Any]:
+    """The exact Cayley–Menger intermediates (and boundary measures) in float64, by name.
+
+    ``kk`` (N,) are the exponents of the integer inputs: a quantity of degree d in
+    lengths carries the factor 2^(d·k).
+    """
+    n = kk.shape[0]
+    two, four = np.full(n, 2, dtype=object), np.full(n, 4, dtype=object)
+    named: dict[str, Any] = {
+        "D3": _to_float(q.D3, np.ones(n, dtype=object), 4 * kk).astype(np.float64),
+        "D4": _to_float(q.F, four, 6 * kk).astype(np.float64),
+        "B1": _to_float(q.b1, two, 4 * kk).astype(np.float64),
+        "B2": _to_float(q.b2, two, 4 * kk).astype(np.float64),
+        "D124": _to_float(q.D124x4, four, 4 * kk).astype(np.float64),
+        "D134": _to_float(q.D134x4, four, 4 * kk).astype(np.float64),
+    }
+    named.update(_boundary_measures(q, r))
+    return named
+
+
 def solve(
     stations: Any, ranges: Any, *, dtype: Any = "float64", prec: int = DEFAULT_PREC
 ) -> ExactSolution:
@@ -280,35 +324,17 @@ def solve(
     r = tuple(ints[:, 9 + j] for j in range(3))
     q = exact.quantities(p[0], p[1], p[2], r)  # type: ignore[arg-type]
 
-    status = batch.status.copy()
-    D3_pos = np.asarray(q.D3 > 0, dtype=bool)
-    F_sign = np.sign(q.F.astype(object)).astype(np.int8) if n else np.zeros(0, np.int8)
-    sign_D3 = D3_pos.astype(np.int8)
-    prior = status != 0
-    status[~prior & ~D3_pos] |= int(Status.DEGENERATE_STATIONS)
-    has_answer = ~prior & D3_pos
-    status[has_answer & (F_sign < 0)] |= int(Status.NO_REAL_SOLUTION)
-    sign_D4 = np.where(has_answer, F_sign, 0).astype(np.int8)
-
+    status, sign_D3, sign_D4, has_answer = _exact_statuses(q, batch.status)
+    prior = batch.status != 0
     root = _isqrt_shifted(q.F, prec)
     upper, lower, den = exact.solve_rational(q, root, prec)
     den = np.where(has_answer, den, 0)
     num_upper = np.stack(upper, axis=1)
     num_lower = np.stack(lower, axis=1)
     kk = k.astype(object)
-    D3f = _to_float(q.D3, np.ones(n, dtype=object), 4 * kk).astype(np.float64)
-    D4f = _to_float(q.F, np.full(n, 4, dtype=object), 6 * kk).astype(np.float64)
-    two, four = np.full(n, 2, dtype=object), np.full(n, 4, dtype=object)
-    exact_named = {
-        "D3": D3f,
-        "D4": D4f,
-        "B1": _to_float(q.b1, two, 4 * kk).astype(np.float64),
-        "B2": _to_float(q.b2, two, 4 * kk).astype(np.float64),
-        "D124": _to_float(q.D124x4, four, 4 * kk).astype(np.float64),
-        "D134": _to_float(q.D134x4, four, 4 * kk).astype(np.float64),
-    }
+    exact_named = _named_intermediates(q, r, kk)
     exact_named.update(_geometric_parts(q, num_upper, num_lower, den, kk, has_answer))
-    exact_named.update(_boundary_measures(q, r))
+    D3f, D4f = exact_named["D3"], exact_named["D4"]
     sol = ExactSolution(
         num_upper, num_lower, den, kk, status, sign_D3, sign_D4, (n,), dt, prec, D3f, D4f
     )
