@@ -17,6 +17,7 @@ share.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -215,6 +216,72 @@ class Localization:
             return np.log2(np.fmax(self.e_u, 1)) - np.log2(np.fmax(self.fixed[name], 1))
 
 
+#: The final e_u of given branches and flags (the case's own truth and scale).
+ErrorOf = Callable[[npt.NDArray[Any], npt.NDArray[Any], Any], FloatArray]
+
+
+def _fix_geometric(
+    up: npt.NDArray[Any],
+    lo: npt.NDArray[Any],
+    status: npt.NDArray[np.uint8],
+    exact: dict[str, FloatArray],
+    cdt: np.dtype[Any],
+    e_u_of: ErrorOf,
+) -> tuple[dict[str, npt.NDArray[Any]], dict[str, FloatArray]]:
+    """The answer taken apart as foot ± height · normal, and e_u with each part exact."""
+    foot, height, normal = _decompose(up, lo)
+    traced: dict[str, npt.NDArray[Any]] = {"foot": foot, "height": height, "normal": normal}
+    with np.errstate(all="ignore"):
+        # Exact values are held correctly rounded to float64; for float32 this second
+        # rounding is off by at most one float32 ulp, and only at exact midpoints.
+        F = exact["foot"].astype(cdt)
+        H = exact["height"].astype(cdt)
+        N = exact["normal"].astype(cdt)
+        offset = (up - lo) * 0.5
+        direction = np.where(height[:, None] > 0, normal, N)
+        lift = height[:, None] * N
+        fixed = {
+            "foot": e_u_of(F + offset, F - offset, status),
+            "height": e_u_of(foot + H[:, None] * direction, foot - H[:, None] * direction, status),
+            "normal": e_u_of(foot + lift, foot - lift, status),
+        }
+    return traced, fixed
+
+
+def _fix_cayley_menger(
+    q: dict[str, npt.NDArray[Any]],
+    st: npt.NDArray[Any],
+    rg: npt.NDArray[Any],
+    exact: dict[str, FloatArray],
+    cdt: np.dtype[Any],
+    e_u_of: ErrorOf,
+) -> dict[str, FloatArray]:
+    """e_u of formula (12) re-assembled with each replaceable intermediate (or group) exact.
+
+    ``q`` are the method's own D3, D4, B1, B2 (and sqrt_D4): with none replaced, the
+    assembly reproduces its answer bit for bit.
+    """
+    p1, p2, p3, _ = split(st, rg)
+    v1, v2 = p2 - p1, p3 - p1
+    nv = cross(v1, v2)
+    fixed = {}
+    for key in (*REPLACEABLE, *GROUPS):
+        values = dict(q)
+        group = GROUPS.get(key, (key,))
+        # An exact value beyond float32's range becomes inf there: expected.
+        with np.errstate(over="ignore"):
+            for k in group:
+                values[k] = exact[k].astype(cdt)
+        # With D4 exact, its root is taken from it too.
+        root = None if "D4" in group or "sqrt_D4" not in values else values["sqrt_D4"]
+        with np.errstate(all="ignore"):
+            out = assemble_formula12(
+                p1, v1, v2, nv, values["D3"], values["B1"], values["B2"], values["D4"], root
+            )
+        fixed[key] = e_u_of(out.upper, out.lower, out.status)
+    return fixed
+
+
 def localize(
     stations: Any,
     ranges: Any,
@@ -277,53 +344,19 @@ def localize(
         with np.errstate(all="ignore"):
             return (absolute_error(sol, truth) / S_) / u
 
-    foot, height, normal = _decompose(up, lo)
-    traced: dict[str, npt.NDArray[Any]] = {"foot": foot, "height": height, "normal": normal}
-    with np.errstate(all="ignore"):
-        # Exact values are held correctly rounded to float64; for float32 this second
-        # rounding is off by at most one float32 ulp, and only at exact midpoints.
-        F = exact["foot"].astype(cdt)
-        H = exact["height"].astype(cdt)
-        N = exact["normal"].astype(cdt)
-        offset = (up - lo) * 0.5
-        direction = np.where(height[:, None] > 0, normal, N)
-        lift = height[:, None] * N
-        fixed = {
-            "foot": e_u_of(F + offset, F - offset, status),
-            "height": e_u_of(foot + H[:, None] * direction, foot - H[:, None] * direction, status),
-            "normal": e_u_of(foot + lift, foot - lift, status),
-        }
+    traced, fixed = _fix_geometric(up, lo, status, exact, cdt, e_u_of)
     tr = tracer(name)
     if tr is not None:
         with np.errstate(all="ignore"):
             q = tr(st, rg)
         traced.update(q)
         if all(k in q for k in REPLACEABLE):
-            p1, p2, p3, _ = split(st, rg)
-            v1, v2 = p2 - p1, p3 - p1
-            nv = cross(v1, v2)
-            for key in (*REPLACEABLE, *GROUPS):
-                values = dict(q)
-                group = GROUPS.get(key, (key,))
-                # An exact value beyond float32's range becomes inf there: expected.
-                with np.errstate(over="ignore"):
-                    for k in group:
-                        values[k] = exact[k].astype(cdt)
-                # With D4 exact, its root is taken from it too.
-                root = None if "D4" in group or "sqrt_D4" not in values else values["sqrt_D4"]
-                with np.errstate(all="ignore"):
-                    out = assemble_formula12(
-                        p1,
-                        v1,
-                        v2,
-                        nv,
-                        values["D3"],
-                        values["B1"],
-                        values["B2"],
-                        values["D4"],
-                        root,
-                    )
-                fixed[key] = e_u_of(out.upper, out.lower, out.status).reshape(n)
+            fixed.update(
+                {
+                    k: v.reshape(n)
+                    for k, v in _fix_cayley_menger(q, st, rg, exact, cdt, e_u_of).items()
+                }
+            )
     lost = intermediate_bits_lost(traced, exact, cdt, scale=S)
     with np.errstate(all="ignore"):
         e_u = (absolute_error(solution, truth) / S_) / u
