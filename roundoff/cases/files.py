@@ -75,6 +75,56 @@ def _sweep(data: dict[str, Any], where: str) -> Sweep:
     return Sweep(str(data["parameter"]), tuple(values))
 
 
+#: The keys a family file may have.
+_KEYS = {
+    "name",
+    "description",
+    "generator",
+    "parameters",
+    "sweep",
+    "instances",
+    "seed",
+    "dtypes",
+    "regime",
+    "roles",
+}
+
+
+def _parameters(given: Any, defaults: dict[str, float], gen: str, source: str) -> dict[str, float]:
+    """The generator's parameters: its defaults, overridden by finite numbers it takes."""
+    params = dict(defaults)
+    for key, value in dict(given).items():
+        if key not in defaults:
+            raise FamilyError(
+                f"{source}: generator {gen!r} has no parameter {key!r}; "
+                f"it takes: {', '.join(defaults) or 'none'}"
+            )
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise FamilyError(f"{source}: parameter {key!r} must be a number, got {value!r}")
+        if not math.isfinite(value):
+            raise FamilyError(f"{source}: parameter {key!r} must be finite, got {value!r}")
+        params[key] = float(value)
+    if "min_angle" in params and not 0 < params["min_angle"] < 60:
+        raise FamilyError(
+            f"{source}: parameter 'min_angle' must lie strictly between 0 and 60 degrees "
+            f"(no triangle has every angle ≥ 60° but the equilateral), got {params['min_angle']:g}"
+        )
+    return params
+
+
+def _counts(data: dict[str, Any], source: str) -> tuple[int, int]:
+    """``instances`` (1..MAX_INSTANCES) and ``seed`` (≥ 0), both integers."""
+    instances = data["instances"]
+    if isinstance(instances, bool) or not isinstance(instances, int) or instances < 1:
+        raise FamilyError(f"{source}: 'instances' must be a positive integer, got {instances!r}")
+    if instances > MAX_INSTANCES:
+        raise FamilyError(f"{source}: 'instances' = {instances}; at most {MAX_INSTANCES}")
+    seed = data["seed"]
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise FamilyError(f"{source}: 'seed' must be a non-negative integer")
+    return instances, seed
+
+
 def parse_family(data: dict[str, Any], source: str = "<dict>") -> Family:
     """Validate a family description (the parsed TOML) and return the Family.
 
@@ -108,43 +158,9 @@ def parse_family(data: dict[str, Any], source: str = "<dict>") -> Family:
     if gen not in generators:
         raise FamilyError(f"{source}: unknown generator {gen!r}; known: {', '.join(generators)}")
     spec = generators[gen]
-    params = dict(spec.defaults)
-    for key, value in dict(data.get("parameters", {})).items():
-        if key not in spec.defaults:
-            raise FamilyError(
-                f"{source}: generator {gen!r} has no parameter {key!r}; "
-                f"it takes: {', '.join(spec.defaults) or 'none'}"
-            )
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise FamilyError(f"{source}: parameter {key!r} must be a number, got {value!r}")
-        if not math.isfinite(value):
-            raise FamilyError(f"{source}: parameter {key!r} must be finite, got {value!r}")
-        params[key] = float(value)
-    if "min_angle" in params and not 0 < params["min_angle"] < 60:
-        raise FamilyError(
-            f"{source}: parameter 'min_angle' must lie strictly between 0 and 60 degrees "
-            f"(no triangle has every angle ≥ 60° but the equilateral), got {params['min_angle']:g}"
-        )
-    instances = data["instances"]
-    if isinstance(instances, bool) or not isinstance(instances, int) or instances < 1:
-        raise FamilyError(f"{source}: 'instances' must be a positive integer, got {instances!r}")
-    if instances > MAX_INSTANCES:
-        raise FamilyError(f"{source}: 'instances' = {instances}; at most {MAX_INSTANCES}")
-    seed = data["seed"]
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise FamilyError(f"{source}: 'seed' must be a non-negative integer")
-    unknown = set(data) - {
-        "name",
-        "description",
-        "generator",
-        "parameters",
-        "sweep",
-        "instances",
-        "seed",
-        "dtypes",
-        "regime",
-        "roles",
-    }
+    params = _parameters(data.get("parameters", {}), spec.defaults, gen, source)
+    instances, seed = _counts(data, source)
+    unknown = set(data) - _KEYS
     if unknown:
         raise FamilyError(f"{source}: unknown keys {sorted(unknown)}")
     fam = Family(
