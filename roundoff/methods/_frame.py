@@ -125,8 +125,26 @@ def _diff_of_squares(ar: Arithmetic[T], a: T, b: T) -> T:
 
 
 def solve(ar: Arithmetic[T], stations: FloatArray, ranges: FloatArray) -> MethodOutput:
-    """Both branches for stations (N, 3, 3) and ranges (N, 3), in their dtype,
-    evaluated in the arithmetic ``ar``."""
+    """Both branches of the frame algorithm, evaluated in the arithmetic ``ar``.
+
+    It is long because it is the algorithm itself, in six numbered steps read top to
+    bottom (scale, relabel, frame, in-plane point, height, assemble): splitting it
+    would hide which quantity each step hands to the next.
+
+    Parameters
+    ----------
+    ar : Arithmetic
+        Plain floats (``stable``) or double-word pairs (``compensated``).
+    stations : ndarray, shape (N, 3, 3)
+        p1, p2, p3 in the compute dtype.
+    ranges : ndarray, shape (N, 3)
+        r1, r2, r3 in the same dtype.
+
+    Returns
+    -------
+    MethodOutput
+        upper, lower (N, 3) in the compute dtype and the flags it decides.
+    """
     P0, P1, P2, R = split(stations, ranges)  # component-major (3, N)
     n_cases = R.shape[1]
     # Step 1: exact scaling below 1, edges from the stations, lengths to about 1.

@@ -289,6 +289,18 @@ def _named_intermediates(
     return named
 
 
+def _blanked(
+    named: dict[str, Any], prior: npt.NDArray[np.bool_], shape: tuple[int, ...]
+) -> dict[str, Any]:
+    """The named intermediates in the batch shape, NaN where the input was rejected."""
+    return {
+        k: np.where(prior.reshape(-1, *[1] * (v.ndim - 1)), np.nan, v).reshape(
+            (*shape, *v.shape[1:])
+        )
+        for k, v in named.items()
+    }
+
+
 def solve(
     stations: Any, ranges: Any, *, dtype: Any = "float64", prec: int = DEFAULT_PREC
 ) -> ExactSolution:
@@ -360,12 +372,7 @@ def solve(
         prec,
         np.where(prior, np.nan, D3f).reshape(shape),
         np.where(no_answer | prior, np.nan, D4f).reshape(shape),
-        {
-            k: np.where(prior.reshape(-1, *[1] * (v.ndim - 1)), np.nan, v).reshape(
-                (*shape, *v.shape[1:])
-            )
-            for k, v in exact_named.items()
-        },
+        _blanked(exact_named, prior, shape),
     )
     # Hand the already converted branches over instead of converting twice.
     masked = tuple(
