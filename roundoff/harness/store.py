@@ -154,6 +154,7 @@ class Lock:
         return True
 
     def release(self) -> None:
+        """Remove the lock file."""
         self.path.unlink(missing_ok=True)
 
 
@@ -175,7 +176,7 @@ _NOT_MEASURING = {
     "analysis",
     "cli",
     "report",
-    "cases/strategies.py",
+    "cases/strategies",
     "harness/fuzz.py",
     "harness/run.py",
     "harness/store.py",
@@ -202,7 +203,8 @@ def code_fingerprint() -> str:
     h = hashlib.sha256()
     for p in sorted(root.rglob("*.py")):
         rel = p.relative_to(root)
-        if rel.parts[0] in _NOT_MEASURING or rel.as_posix() in _NOT_MEASURING:
+        prefixes = {"/".join(rel.parts[: i + 1]) for i in range(len(rel.parts))}
+        if prefixes & _NOT_MEASURING:
             continue
         h.update(str(rel).encode())
         h.update(p.read_bytes())

@@ -1,73 +1,16 @@
-"""Hypothesis strategies for near-degenerate trilateration inputs.
-
-Each strategy draws ``(stations, ranges)``: numpy arrays of shape (3, 3) and
-(3,) in the requested dtype, exactly the inputs :func:`roundoff.trilaterate`
-and :func:`roundoff.truth.solve` take. They are meant for users' own test
-suites as much as for ours::
-
-    from hypothesis import given
-    from roundoff.cases import strategies
-
-    @given(strategies.near_plane(dtype="float32"))
-    def test_my_solver_never_returns_nan(case):
-        stations, ranges = case
-        ...
-
-Geometry is built in float64 (random orientation, position and scale), and
-the ranges are the distances to a true point, rounded to the dtype; the
-reference answer is then the exact solution of the rounded inputs.
-"""
+"""Strategies near the paper's two singularities and other hard geometry: thin
+triangles, points near the base plane, both at once, far from the origin, extreme
+magnitudes, exact degeneracy and inconsistent ranges."""
 
 from __future__ import annotations
 
 from typing import Any
 
 import numpy as np
-import numpy.typing as npt
 from hypothesis import strategies as st
 
-from roundoff.cases.registry import get_generator
+from roundoff.cases.strategies._shared import Case, angles, finish, offsets, scales
 from roundoff.core.dtypes import float_dtype
-from roundoff.truth import exact_ranges, nudge
-
-Case = tuple[npt.NDArray[np.floating[Any]], npt.NDArray[np.floating[Any]]]
-
-
-def _rotation(angles: tuple[float, float, float]) -> npt.NDArray[np.float64]:
-    a, b, c = angles
-    rz = np.array([[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1]])
-    ry = np.array([[np.cos(b), 0, np.sin(b)], [0, 1, 0], [-np.sin(b), 0, np.cos(b)]])
-    rx = np.array([[1, 0, 0], [0, np.cos(c), -np.sin(c)], [0, np.sin(c), np.cos(c)]])
-    return rz @ ry @ rx
-
-
-_angles = st.tuples(*(st.floats(0, 2 * np.pi) for _ in range(3)))
-
-
-def _finish(
-    local_st: npt.NDArray[np.float64],
-    local_pt: npt.NDArray[np.float64],
-    angles: tuple[float, float, float],
-    scale: float,
-    offset: npt.NDArray[np.float64],
-    dtype: Any,
-) -> Case:
-    dt = float_dtype(dtype, argument="dtype")
-    rot = _rotation(angles)
-    with np.errstate(over="ignore", invalid="ignore"):
-        stations = (local_st @ rot.T) * scale + offset
-        # Distances are rotation- and translation-invariant: take them locally, then scale
-        # (so that they neither overflow nor lose the offset's digits).
-        ranges = np.linalg.norm(local_st - local_pt, axis=1) * scale
-        return stations.astype(dt), ranges.astype(dt)
-
-
-def _scale(min_exp: float, max_exp: float) -> st.SearchStrategy[float]:
-    return st.floats(min_exp, max_exp).map(lambda e: float(2.0**e))
-
-
-def _offset(max_rel: float) -> st.SearchStrategy[npt.NDArray[np.float64]]:
-    return st.tuples(*(st.floats(-max_rel, max_rel) for _ in range(3))).map(np.array)
 
 
 @st.composite
@@ -117,9 +60,9 @@ def thin_triangle(
         tri[2, :2] = [draw(st.floats(0.2, 0.8)), 2 * area]
     h = draw(st.floats(*height)) * draw(st.sampled_from([-1.0, 1.0]))
     pt = np.array([draw(st.floats(-0.75, 1.75)), draw(st.floats(-0.75, 0.75)), h])
-    scale = draw(_scale(*scale_exponents))
-    off = draw(_offset(max_offset)) * scale
-    return _finish(tri, pt, draw(_angles), scale, off, dtype)
+    scale = draw(scales(*scale_exponents))
+    off = draw(offsets(max_offset)) * scale
+    return finish(tri, pt, draw(angles), scale, off, dtype)
 
 
 @st.composite
@@ -161,8 +104,8 @@ def near_plane(
     h = 0.0 if zero else 10.0 ** draw(st.floats(min_log_height, -1.0))
     h *= draw(st.sampled_from([-1.0, 1.0]))
     pt = np.array([draw(st.floats(-0.5, 1.5)), draw(st.floats(-0.5, 1.5)), h])
-    scale = draw(_scale(*scale_exponents))
-    return _finish(tri, pt, draw(_angles), scale, draw(_offset(max_offset)) * scale, dtype)
+    scale = draw(scales(*scale_exponents))
+    return finish(tri, pt, draw(angles), scale, draw(offsets(max_offset)) * scale, dtype)
 
 
 @st.composite
@@ -186,8 +129,8 @@ def both_singularities(draw: st.DrawFn, *, dtype: Any = "float64", min_log: floa
     a = 10.0 ** draw(st.floats(min_log, -1.0))
     tri = np.array([[0.0, 0, 0], [1, 0, 0], [draw(st.floats(0.2, 0.8)), 2 * a, 0]])
     pt = np.array([draw(st.floats(-0.5, 1.5)), draw(st.floats(-0.5, 0.5)), a])
-    scale = draw(_scale(-10.0, 10.0))
-    return _finish(tri, pt, draw(_angles), scale, draw(_offset(10.0)) * scale, dtype)
+    scale = draw(scales(-10.0, 10.0))
+    return finish(tri, pt, draw(angles), scale, draw(offsets(10.0)) * scale, dtype)
 
 
 @st.composite
@@ -216,11 +159,11 @@ def far_from_origin(
     pt = np.array(
         [draw(st.floats(-0.5, 1.5)), draw(st.floats(-0.5, 1.5)), draw(st.floats(0.3, 1.0))]
     )
-    d = draw(_offset(1.0))
+    d = draw(offsets(1.0))
     norm = float(np.linalg.norm(d)) or 1.0
     off = d / norm * 10.0 ** draw(st.floats(0.0, max_log_offset))
-    scale = draw(_scale(-10.0, 10.0))
-    return _finish(tri, pt, draw(_angles), scale, off * scale, dtype)
+    scale = draw(scales(-10.0, 10.0))
+    return finish(tri, pt, draw(angles), scale, off * scale, dtype)
 
 
 @st.composite
@@ -256,7 +199,7 @@ def extreme_magnitudes(draw: st.DrawFn, *, dtype: Any = "float64", which: str = 
     pt = np.array(
         [draw(st.floats(-0.5, 1.5)), draw(st.floats(-0.5, 1.5)), draw(st.floats(0.3, 1.0))]
     )
-    return _finish(tri, pt, draw(_angles), 2.0**exp, np.zeros(3), dtype)
+    return finish(tri, pt, draw(angles), 2.0**exp, np.zeros(3), dtype)
 
 
 @st.composite
@@ -326,8 +269,8 @@ def inconsistent_ranges(draw: st.DrawFn, *, dtype: Any = "float64") -> Case:
         [[0.0, 0, 0], [1, 0, 0], [draw(st.floats(0.2, 0.8)), draw(st.floats(0.5, 1.0)), 0]]
     )
     pt = np.array([draw(st.floats(-0.5, 1.5)), draw(st.floats(-0.5, 1.5)), 0.0])
-    scale = draw(_scale(-10.0, 10.0))
-    stations, ranges = _finish(tri, pt, draw(_angles), scale, np.zeros(3), "float64")
+    scale = draw(scales(-10.0, 10.0))
+    stations, ranges = finish(tri, pt, draw(angles), scale, np.zeros(3), "float64")
     i = draw(st.integers(0, 2))
     grow = 1.0 + 10.0 ** draw(st.floats(-12.0 if dt == np.float64 else -6.0, 0.0))
     options = []
@@ -342,159 +285,3 @@ def inconsistent_ranges(draw: st.DrawFn, *, dtype: Any = "float64") -> Case:
 
     assume(good)
     return good[0]
-
-
-def _from_generator(name: str, value: float, seed: int, dtype: Any, **params: float) -> Case:
-    """One case of a registered family generator (:mod:`roundoff.cases.generators.edges`),
-    ranges the exact distances correctly rounded to ``dtype``."""
-    dt = float_dtype(dtype, argument="dtype")
-    spec = get_generator(name)
-    made = spec.func(np.random.default_rng(seed), value, 1, **{**spec.defaults, **params})
-    stations, points = made[0], made[1]
-    ranges = exact_ranges(stations, points, np.zeros_like(points), dt)
-    if len(made) == 3:
-        ranges = nudge(ranges, made[2])
-    with np.errstate(over="ignore"):
-        return stations[0].astype(dt), ranges[0]
-
-
-_seeds = st.integers(0, 2**32 - 1)
-
-
-@st.composite
-def far_apex(draw: st.DrawFn, *, dtype: Any = "float64") -> Case:
-    """One station 10^4..10^14 times farther than the other two are apart, the point
-    near the pair; station order shuffled.
-
-    Parameters
-    ----------
-    draw : hypothesis draw function
-        Supplied by ``@st.composite``.
-    dtype : float32 or float64
-        The dtype of the drawn arrays.
-
-    Returns
-    -------
-    tuple of ndarray
-        (stations (3, 3), ranges (3,)) in ``dtype``.
-    """
-    return _from_generator("far_apex", 10.0 ** draw(st.floats(4.0, 14.0)), draw(_seeds), dtype)
-
-
-@st.composite
-def mixed_magnitudes(draw: st.DrawFn, *, dtype: Any = "float64") -> Case:
-    """Every coordinate log-uniform over up to 12 decades (1e-6..1e6), random signs.
-
-    Parameters
-    ----------
-    draw : hypothesis draw function
-        Supplied by ``@st.composite``.
-    dtype : float32 or float64
-        The dtype of the drawn arrays.
-
-    Returns
-    -------
-    tuple of ndarray
-        (stations (3, 3), ranges (3,)) in ``dtype``.
-    """
-    return _from_generator("mixed_magnitudes", draw(st.floats(1.0, 12.0)), draw(_seeds), dtype)
-
-
-@st.composite
-def range_ends(draw: st.DrawFn, *, dtype: Any = "float64") -> Case:
-    """Well-shaped cases at the ends of the dtype's range: near overflow, all-subnormal,
-    or normal coordinates 2^-120 (2^-1000) from the origin with subnormal spacing.
-
-    Parameters
-    ----------
-    draw : hypothesis draw function
-        Supplied by ``@st.composite``.
-    dtype : float32 or float64
-        The dtype of the drawn arrays.
-
-    Returns
-    -------
-    tuple of ndarray
-        (stations (3, 3), ranges (3,)) in ``dtype``.
-    """
-    dt = float_dtype(dtype, argument="dtype")
-    info = np.finfo(dt)
-    top, bottom = int(info.maxexp), int(info.minexp)  # 128 / 1024, -125 / -1021
-    kind = draw(st.sampled_from(["overflow", "subnormal", "spacing"]))
-    seed = draw(_seeds)
-    if kind == "overflow":
-        return _from_generator("binary_scale", draw(st.integers(top - 4, top)), seed, dt)
-    if kind == "subnormal":
-        value = draw(st.integers(bottom - info.nmant + 8, bottom - 1))
-        return _from_generator("binary_scale", value, seed, dt)
-    offset = bottom + 5 + (0 if dt == np.float32 else 16)
-    value = draw(st.integers(bottom - info.nmant // 2, bottom - 2))
-    return _from_generator("tiny_spacing", value, seed, dt, offset_log2=float(offset))
-
-
-@st.composite
-def exact_tangency(draw: st.DrawFn, *, dtype: Any = "float64") -> Case:
-    """D4 = 0 exactly (integer Pythagorean stations around a point in their plane), then
-    every range moved by -1, 0 or +1 ulp; station order shuffled.
-
-    Parameters
-    ----------
-    draw : hypothesis draw function
-        Supplied by ``@st.composite``.
-    dtype : float32 or float64
-        The dtype of the drawn arrays.
-
-    Returns
-    -------
-    tuple of ndarray
-        (stations (3, 3), ranges (3,)) in ``dtype``.
-    """
-    return _from_generator("tangent", float(draw(st.integers(-1, 1))), draw(_seeds), dtype)
-
-
-@st.composite
-def exact_collinear(draw: st.DrawFn, *, dtype: Any = "float64") -> Case:
-    """Exactly collinear or coincident integer stations scaled by 2^k, in any order.
-
-    Parameters
-    ----------
-    draw : hypothesis draw function
-        Supplied by ``@st.composite``.
-    dtype : float32 or float64
-        The dtype of the drawn arrays.
-
-    Returns
-    -------
-    tuple of ndarray
-        (stations (3, 3), ranges (3,)) in ``dtype``.
-    """
-    return _from_generator("collinear", float(draw(st.integers(-30, 30))), draw(_seeds), dtype)
-
-
-def any_case(dtype: Any = "float64") -> st.SearchStrategy[Case]:
-    """Any of the strategies above.
-
-    Parameters
-    ----------
-    dtype : float32 or float64
-        The dtype of the drawn arrays.
-
-    Returns
-    -------
-    hypothesis.strategies.SearchStrategy
-        Of (stations (3, 3), ranges (3,)).
-    """
-    return st.one_of(
-        thin_triangle(dtype=dtype),
-        near_plane(dtype=dtype),
-        both_singularities(dtype=dtype),
-        far_from_origin(dtype=dtype),
-        extreme_magnitudes(dtype=dtype),
-        exact_degeneracy(dtype=dtype),
-        inconsistent_ranges(dtype=dtype),
-        far_apex(dtype=dtype),
-        mixed_magnitudes(dtype=dtype),
-        range_ends(dtype=dtype),
-        exact_tangency(dtype=dtype),
-        exact_collinear(dtype=dtype),
-    )
