@@ -186,3 +186,23 @@ def test_a_cache_restarts_when_the_configuration_changed(tmp_path):
     again = harness.run(*args, **kw, resume=True, localize_errors=True, restart_if_changed=True)
     assert again.schema == harness.LOCALIZED_SCHEMA
     assert same_table(pq.read_table(tmp_path / "results.parquet"), again)
+
+
+def test_one_column_list_gives_the_schema_and_every_row(monkeypatch):
+    from roundoff.harness import schema
+
+    fam = cases.load_families()["near_plane"]
+    batch = fam.generate_block("float32", 3, 0, 6)
+    cols = harness.measure_batch(batch, "float32", ["float32", "mixed"], ["naive"], True)
+    assert list(cols) == [c.name for c in schema.COLUMNS + schema.WHERE_COLUMNS]
+    assert harness.LOCALIZED_SCHEMA.names == list(cols)
+    assert all(c.doc for c in schema.COLUMNS + schema.WHERE_COLUMNS)
+    assert all(v.shape == (12,) for v in cols.values())
+    # A new metric is one entry of the list: the rows carry it without other changes.
+    extra = schema.Column(
+        "twice_e_u", harness.SCHEMA.field("e_u").type, "2 e_u", lambda m: 2 * m.judgement.e_u
+    )
+    monkeypatch.setattr(schema, "COLUMNS", (*schema.COLUMNS, extra))
+    more = harness.measure_batch(batch, "float32", ["float32"], ["naive"])
+    assert list(more)[-1] == "twice_e_u"
+    np.testing.assert_array_equal(more["twice_e_u"], 2 * more["e_u"])
