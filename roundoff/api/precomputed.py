@@ -62,7 +62,7 @@ class ManolakisConstants:
         r = rg.astype(self.compute_dtype, copy=False)
         if self.batch_shape == ():
             # One station triple: every fix uses the same constants.
-            out = _solve_fixed(self, r)
+            out = _solve_tracking(self, r)
             return finish(out, rstatus, self.dtype, rshape, manolakis.NAME, self.compute_dtype)
         try:
             shape = np.broadcast_shapes(self.batch_shape, rshape)
@@ -112,8 +112,21 @@ def precompute(
     return ManolakisConstants(A, b, Q, g, c, n_hat, status, batch.batch_shape, dt, cdt)
 
 
+def _solve_tracking(k: ManolakisConstants, ranges: FloatArray) -> MethodOutput:
+    """Fixes for ranges (N, 3) with the constants of one station triple, compiled
+    (bit for bit :func:`_solve_fixed`, the numpy form)."""
+    from roundoff.methods.registry import load_kernel
+
+    load_kernel("manolakis")  # numba, or a clear message without it
+    from roundoff.methods.compiled.manolakis import solve_tracking
+
+    return solve_tracking(
+        k.A[0], k.b[0], k.Q[0], k.g[0], k.c[0], k.n_hat[0], int(k.status[0]), ranges
+    )
+
+
 def _solve_fixed(k: ManolakisConstants, ranges: FloatArray) -> MethodOutput:
-    """Fixes for ranges (N, 3) with the constants of one station triple (tracking)."""
+    """Fixes for ranges (N, 3) with the constants of one station triple (tracking), numpy."""
     n = ranges.shape[0]
     upper = np.empty_like(ranges)
     lower = np.empty_like(ranges)

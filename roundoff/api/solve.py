@@ -43,9 +43,11 @@ def evaluate_batch(
     """
     n = stations.shape[0]
     parts: list[MethodOutput] = []
+    # A compiled kernel keeps each case in registers: no chunks needed to stay in cache.
+    chunk = max(n, 1) if method.reference is not None else CHUNK
     with np.errstate(all="ignore"):
-        for start in range(0, max(n, 1), CHUNK):
-            sl = slice(start, start + CHUNK)
+        for start in range(0, max(n, 1), chunk):
+            sl = slice(start, start + chunk)
             out = method.evaluate(stations[sl], ranges[sl])
             if method.degree > 0:
                 out = _flag_underflow(out, stations[sl], ranges[sl], method.degree)

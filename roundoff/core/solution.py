@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -63,14 +64,26 @@ def underflow_risk(
         range: there the answer would be lost to underflow without any NaN or inf.
     """
     info = np.finfo(compute_dtype)
+    limit = np.log2(float(info.tiny)) - np.log2(float(info.eps) / 2)  # an integer
+    rmax = np.maximum(np.maximum(ranges[:, 0], ranges[:, 1]), ranges[:, 2])
+    # L ≥ the largest range: a range of at least 2^ceil(limit / degree) decides the case
+    # at once (its log2 is exact), and only the others need the stations' spread.
+    risk = np.zeros(rmax.shape[0], dtype=bool)
+    if degree <= 0:
+        return risk
+    with np.errstate(invalid="ignore"):
+        rest = np.flatnonzero(~(rmax >= 2.0 ** math.ceil(limit / degree)))
+    if not rest.size:
+        return risk
     # max_ij |p_i - p_j|_∞ is the largest per-coordinate spread of the three stations.
-    a, b, c = stations[:, 0], stations[:, 1], stations[:, 2]
+    st = stations[rest]
+    a, b, c = st[:, 0], st[:, 1], st[:, 2]
     spread = np.maximum(np.maximum(a, b), c) - np.minimum(np.minimum(a, b), c)
     L = np.maximum(np.maximum(spread[:, 0], spread[:, 1]), spread[:, 2])
-    L = np.maximum(L, np.maximum(np.maximum(ranges[:, 0], ranges[:, 1]), ranges[:, 2]))
-    L = L.astype(np.float64)
+    L = np.maximum(L, rmax[rest]).astype(np.float64)
     with np.errstate(divide="ignore"):
-        return degree * np.log2(L) < np.log2(float(info.tiny)) - np.log2(float(info.eps) / 2)
+        risk[rest] = degree * np.log2(L) < limit
+    return risk
 
 
 def _rows_finite(a: FloatArray) -> npt.NDArray[np.bool_]:

@@ -140,6 +140,37 @@ def _cross_component_certain(s: FloatArray, i: int, j: int) -> npt.NDArray[np.bo
     return _trusted(m, c, 4)
 
 
+def _filter_decides(st: FloatArray) -> npt.NDArray[np.bool_]:
+    """Where some cross component is certainly nonzero: compiled, or in numpy."""
+    try:
+        from roundoff.kernels.signs_compiled import certainly_not_collinear
+    except ImportError:  # no numba: the same filter in numpy
+        return filter_decides_numpy(st)
+    return certainly_not_collinear(st)
+
+
+def filter_decides_numpy(st: FloatArray) -> npt.NDArray[np.bool_]:
+    """The float filter of :func:`exactly_degenerate` in numpy (the reference).
+
+    Parameters
+    ----------
+    st : ndarray, shape (N, 3, 3)
+        float32 or float64 stations.
+
+    Returns
+    -------
+    ndarray of bool, shape (N,)
+        True where some component of (p2 - p1) × (p3 - p1) is certainly nonzero.
+    """
+    decided = _cross_component_certain(st, 0, 1)
+    for i, j in ((1, 2), (2, 0)):
+        rest = np.flatnonzero(~decided)
+        if not rest.size:
+            break
+        decided[rest] = _cross_component_certain(st[rest], i, j)
+    return decided
+
+
 def exactly_degenerate(stations: FloatArray) -> npt.NDArray[np.bool_]:
     """Where three stations are exactly collinear or coincident.
 
@@ -160,12 +191,9 @@ def exactly_degenerate(stations: FloatArray) -> npt.NDArray[np.bool_]:
     st = np.asarray(stations)
     if st.dtype not in (np.float32, np.float64):
         st = st.astype(np.float64)
-    # The filter runs in the data's own dtype (its bound holds in any precision).
-    undecided = np.flatnonzero(~_cross_component_certain(st, 0, 1))
-    for i, j in ((1, 2), (2, 0)):
-        if not undecided.size:
-            break
-        undecided = undecided[~_cross_component_certain(st[undecided], i, j)]
+    # The filter runs in the data's own dtype (its bound holds in any precision); the
+    # compiled form makes the same decisions (tests/test_compiled.py).
+    undecided = np.flatnonzero(~_filter_decides(st))
     out = np.zeros(st.shape[0], dtype=bool)
     if undecided.size:
         k = undecided.size

@@ -84,6 +84,7 @@ DOUBLE_WORD = _DoubleWordArithmetic()
     "stable in double-word arithmetic of the working precision (TwoSum, Dekker) (ours)",
     faithful=False,
     degree=0,
+    compiled=True,
 )
 def evaluate(stations: FloatArray, ranges: FloatArray) -> MethodOutput:
     """Both branches by the frame algorithm in double-word arithmetic.

@@ -60,7 +60,9 @@ def gram_quantities(stations: FloatArray, ranges: FloatArray) -> GramQuantities:
     return GramQuantities(p1, v1, v2, n, D3, B1, B2, D4)
 
 
-@register("formula12", "formula (12) from coordinates and Gram entries (law of cosines)")
+@register(
+    "formula12", "formula (12) from coordinates and Gram entries (law of cosines)", compiled=True
+)
 def evaluate(stations: FloatArray, ranges: FloatArray) -> MethodOutput:
     """Both branches of formula (12) from Gram entries (law of cosines).
 

@@ -15,7 +15,13 @@ from roundoff.methods._common import cross, dot, nonfinite, output, split
 from roundoff.methods.registry import register
 
 
-@register("frame", "textbook local frame (ex, ey, ez) — baseline", faithful=False, degree=2)
+@register(
+    "frame",
+    "textbook local frame (ex, ey, ez) — baseline",
+    faithful=False,
+    degree=2,
+    compiled=True,
+)
 def evaluate(stations: FloatArray, ranges: FloatArray) -> MethodOutput:
     """Both branches in the local frame of p1, p2, p3 (the textbook method).
 

@@ -129,6 +129,7 @@ def evaluate_with_apex(
     "kahan",
     "formula (12) with Kahan's area/volume factorizations, identity (8), robust signs",
     degree=12,
+    compiled=True,
 )
 def evaluate(stations: FloatArray, ranges: FloatArray) -> MethodOutput:
     """Both branches of formula (12) with Kahan's factorized area and volume.

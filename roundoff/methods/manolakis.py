@@ -150,7 +150,10 @@ def finish_solve(
 
 
 @register(
-    NAME, "Manolakis' matrix form (13): precomputed constants, mat-vec + quadratic form", degree=4
+    NAME,
+    "Manolakis' matrix form (13): precomputed constants, mat-vec + quadratic form",
+    degree=4,
+    compiled=True,
 )
 def evaluate(stations: FloatArray, ranges: FloatArray) -> MethodOutput:
     """Both branches by Manolakis' matrix form (13), constants and all per case.

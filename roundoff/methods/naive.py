@@ -43,7 +43,7 @@ def determinants(stations: FloatArray, ranges: FloatArray) -> dict[str, FloatArr
     }
 
 
-@register("naive", "formula (12), Cayley–Menger determinants by cofactor expansion")
+@register("naive", "formula (12), Cayley–Menger determinants by cofactor expansion", compiled=True)
 def evaluate(stations: FloatArray, ranges: FloatArray) -> MethodOutput:
     """Both branches of formula (12) with the expanded determinants.
 

@@ -26,6 +26,15 @@ class Method:
     degree: int = 6
     #: Too slow for full sweeps: the report measures it on a stated subsample.
     expensive: bool = False
+    #: The numpy form of the evaluation: the readable reference the compiled kernel
+    #: (``evaluate``) agrees with bit for bit, and what operation counting and tracing
+    #: run on. For an evaluation without a kernel, ``evaluate`` itself.
+    reference: Evaluate | None = None
+
+    @property
+    def numpy_form(self) -> Evaluate:
+        """The numpy form (:attr:`reference`, or ``evaluate`` where there is no kernel)."""
+        return self.reference or self.evaluate
 
 
 _REGISTRY: dict[str, Method] = {}
@@ -131,7 +140,13 @@ def tracer(name: str) -> Tracer | None:
 
 
 def register(
-    name: str, summary: str, *, faithful: bool = True, degree: int = 6, expensive: bool = False
+    name: str,
+    summary: str,
+    *,
+    faithful: bool = True,
+    degree: int = 6,
+    expensive: bool = False,
+    compiled: bool = False,
 ) -> Callable[[Evaluate], Evaluate]:
     """Decorator registering an evaluation under a name.
 
@@ -147,6 +162,11 @@ def register(
         Degree in lengths of its highest-degree intermediate (see :class:`Method`).
     expensive : bool
         Too slow for full sweeps.
+    compiled : bool
+        The decorated function is the numpy form, and
+        ``roundoff.methods.compiled.<name>.evaluate`` its compiled kernel: the method
+        evaluates with the kernel (compiled on first use) and keeps the numpy form as
+        its :attr:`Method.reference`.
 
     Returns
     -------
@@ -157,10 +177,54 @@ def register(
     def decorate(func: Evaluate) -> Evaluate:
         if name in _REGISTRY:
             raise ValueError(f"method {name!r} is already registered")
-        _REGISTRY[name] = Method(name, func, summary, faithful, degree, expensive)
+        evaluate = _compiled(name) if compiled else func
+        reference = func if compiled else None
+        _REGISTRY[name] = Method(name, evaluate, summary, faithful, degree, expensive, reference)
         return func
 
     return decorate
+
+
+def _compiled(name: str) -> Evaluate:
+    """The compiled kernel of ``name``, imported (and numba with it) on first use."""
+    kernel: list[Evaluate] = []
+
+    def evaluate(stations: FloatArray, ranges: FloatArray) -> MethodOutput:
+        if not kernel:
+            kernel.append(load_kernel(name))
+        return kernel[0](stations, ranges)
+
+    evaluate.__doc__ = f"The compiled kernel of {name!r} (roundoff.methods.compiled.{name})."
+    return evaluate
+
+
+def load_kernel(name: str) -> Evaluate:
+    """Import a method's compiled kernel.
+
+    Parameters
+    ----------
+    name : str
+        The method; its kernel is ``roundoff.methods.compiled.<name>.evaluate``.
+
+    Returns
+    -------
+    callable
+        The kernel, with the common signature. Without numba (an unsupported
+        platform) a RuntimeError says so and how to run the numpy forms instead.
+    """
+    import importlib
+
+    try:
+        module = importlib.import_module(f"roundoff.methods.compiled.{name}")
+    except ImportError as exc:
+        if "numba" not in str(exc) and "llvmlite" not in str(exc):
+            raise
+        raise RuntimeError(
+            f"method {name!r} runs as a numba-compiled kernel, and numba cannot be imported "
+            f"here ({exc}); install numba (pip install numba), or evaluate the numpy form "
+            f"get_method({name!r}).reference directly"
+        ) from exc
+    return module.evaluate
 
 
 def method_names(*, expensive: bool = True) -> list[str]:

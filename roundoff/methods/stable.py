@@ -86,6 +86,7 @@ PLAIN = _PlainArithmetic()
     "frame along the longest edge, products of sums and differences, exact scaling (ours)",
     faithful=False,
     degree=0,
+    compiled=True,
 )
 def evaluate(stations: FloatArray, ranges: FloatArray) -> MethodOutput:
     """Both branches by the frame algorithm in working precision.

@@ -119,7 +119,7 @@ def operation_count(method: str, dtype: Any = "float64") -> float:
     np.linalg.det = counted_det
     try:
         with np.errstate(all="ignore"):
-            out = m.evaluate(st.view(CountingArray), rg.view(CountingArray))
+            out = m.numpy_form(st.view(CountingArray), rg.view(CountingArray))
     finally:
         np.linalg.det = det
         _current.pop()

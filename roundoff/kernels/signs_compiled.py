@@ -1,0 +1,54 @@
+"""The float filter of :func:`roundoff.kernels.signs.exactly_degenerate`, compiled: per
+case, whether some component of (p2 - p1) × (p3 - p1) is certainly nonzero (the same
+operations, bound and thresholds as ``signs._cross_component_certain``)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from roundoff.kernels.jit import half_eps, kernel, like, tiny
+
+
+@kernel
+def _component_certain(s: Any, c: int, i: int, j: int) -> bool:
+    xi0, xi1, xi2 = s[c, 0, i], s[c, 1, i], s[c, 2, i]
+    xj0, xj1, xj2 = s[c, 0, j], s[c, 1, j], s[c, 2, j]
+    value = (xi1 - xi0) * (xj2 - xj0) - (xj1 - xj0) * (xi2 - xi0)
+    m = (abs(xi1) + abs(xi0)) * (abs(xj2) + abs(xj0)) + (abs(xj1) + abs(xj0)) * (
+        abs(xi2) + abs(xi0)
+    )
+    bound = like(m, 8.0) * half_eps(m) * m
+    return abs(value) > bound and m > tiny(m) * like(m, 2.0**60) and np.isfinite(m)
+
+
+@kernel
+def _loop(s: Any, out: Any) -> None:
+    for c in range(s.shape[0]):
+        out[c] = (
+            _component_certain(s, c, 0, 1)
+            or _component_certain(s, c, 1, 2)
+            or _component_certain(s, c, 2, 0)
+        )
+
+
+def certainly_not_collinear(stations: Any) -> Any:
+    """Where the float filter proves the three stations not collinear.
+
+    Parameters
+    ----------
+    stations : ndarray, shape (N, 3, 3)
+        float32 or float64 (the filter runs in their dtype).
+
+    Returns
+    -------
+    ndarray of bool, shape (N,)
+        True where some cross component is certainly nonzero; the other cases go to
+        the exact integer test.
+    """
+    st = np.ascontiguousarray(stations)
+    out = np.empty(st.shape[0], dtype=np.bool_)
+    with np.errstate(all="ignore"):
+        _loop(st, out)
+    return out

@@ -1,0 +1,28 @@
+"""``compensated`` compiled: the frame algorithm (:mod:`._frame`) over double-word arithmetic."""
+
+from __future__ import annotations
+
+from roundoff.core.contract import FloatArray, MethodOutput
+from roundoff.methods.compiled import _double_word
+from roundoff.methods.compiled._frame import compile_over
+from roundoff.methods.compiled._shared import run
+
+loop = compile_over(_double_word, "compensated_loop")
+
+
+def evaluate(stations: FloatArray, ranges: FloatArray) -> MethodOutput:
+    """Both branches by the frame algorithm, compiled.
+
+    Parameters
+    ----------
+    stations : ndarray, shape (N, 3, 3)
+        p1, p2, p3 in the compute dtype.
+    ranges : ndarray, shape (N, 3)
+        r1, r2, r3 in the same dtype.
+
+    Returns
+    -------
+    MethodOutput
+        Bit for bit :func:`roundoff.methods.compensated.evaluate`'s.
+    """
+    return run(loop, stations, ranges)

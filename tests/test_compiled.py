@@ -1,0 +1,179 @@
+"""The compiled kernels (issue 16): bit for bit their numpy forms on every family and
+dtype, float32 arithmetic throughout the float32 kernels, one source for the generated
+expansions, and a clear message without numba."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import roundoff
+from roundoff import cases
+from roundoff.kernels import signs
+from roundoff.methods import get_method, method_names
+from roundoff.methods.registry import load_kernel
+
+COMPILED = [m for m in method_names() if get_method(m).reference is not None]
+FAMILIES = cases.load_families()
+
+
+def _same(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Elementwise: the same bits (so -0.0 ≠ +0.0), or both NaN (payloads are not data)."""
+    if a.dtype.kind != "f":
+        return a == b
+    view = np.int32 if a.dtype == np.float32 else np.int64
+    return (a.view(view) == b.view(view)) | (np.isnan(a) & np.isnan(b))
+
+
+def _inputs(family: str, dtype: str, compute: str) -> tuple[np.ndarray, np.ndarray]:
+    batch = FAMILIES[family].generate(dtype, instances=24)
+    return batch.stations.astype(dtype).astype(compute), batch.ranges.astype(compute)
+
+
+def test_the_compiled_methods_are_every_evaluation_but_numpy_det_and_lsq():
+    assert set(COMPILED) == set(method_names()) - {"numpy_det", "lsq"}
+
+
+@pytest.mark.parametrize("method", COMPILED)
+def test_kernel_is_bit_for_bit_its_numpy_form_on_every_family(method):
+    m = get_method(method)
+    groups = 0
+    for family, fam in FAMILIES.items():
+        for dtype in fam.dtypes:
+            computes = [dtype] + (["float64"] if dtype == "float32" else [])
+            for compute in computes:
+                st, rg = _inputs(family, dtype, compute)
+                with np.errstate(all="ignore"):
+                    want = m.numpy_form(st, rg)
+                got = m.evaluate(st, rg)
+                for name, a, b in zip(("upper", "lower", "status"), want, got, strict=True):
+                    assert b.dtype == a.dtype, (family, compute, name)
+                    same = _same(np.asarray(a), np.asarray(b))
+                    assert same.all(), (family, dtype, compute, name, int((~same).sum()))
+                groups += 1
+    assert groups >= 2 * len(FAMILIES)
+
+
+def test_manolakis_tracking_kernel_is_bit_for_bit_the_numpy_tracking_path():
+    from roundoff.api import precomputed
+
+    for family in ("generic", "near_plane", "needle", "near_overflow_f64", "all_subnormal_f32"):
+        fam = FAMILIES[family]
+        for dtype in fam.dtypes:
+            batch = fam.generate(dtype, instances=40)
+            k = roundoff.precompute(batch.stations[0], dtype=dtype)
+            rg = batch.ranges.astype(dtype)
+            with np.errstate(all="ignore"):
+                want = precomputed._solve_fixed(k, rg)
+            got = precomputed._solve_tracking(k, rg)
+            for a, b in zip(want, got, strict=True):
+                assert _same(np.asarray(a), np.asarray(b)).all(), (family, dtype)
+
+
+def test_degeneracy_filter_compiled_decides_as_in_numpy():
+    from roundoff.kernels.signs_compiled import certainly_not_collinear
+
+    for family in ("collinear", "needle", "generic", "all_subnormal_f64", "near_overflow_f32"):
+        fam = FAMILIES[family]
+        for dtype in fam.dtypes:
+            st = fam.generate(dtype, instances=60).stations.astype(dtype)
+            np.testing.assert_array_equal(
+                certainly_not_collinear(st), signs.filter_decides_numpy(st)
+            )
+
+
+_IR_PROBE = """
+import json, re, sys
+import numpy as np
+from roundoff.methods.registry import load_kernel
+from roundoff import cases
+batch = cases.load_families()["needle"].generate("float32", instances=8)
+st, rg = batch.stations.astype(np.float32), batch.ranges
+out = {}
+for method in sys.argv[1:]:
+    kernel = load_kernel(method)
+    kernel(st, rg)
+    loop = sys.modules[kernel.__module__].loop
+    sig = next(s for s in loop.signatures if str(s[0].dtype) == "float32")
+    ir = loop.inspect_llvm(sig)
+    out[method] = {
+        "float32_ops": len(re.findall(r"\\b(fadd|fsub|fmul|fdiv) float\\b", ir)),
+        "float64_ops": re.findall(r"\\b(fadd|fsub|fmul|fdiv|frem) double\\b|sqrt\\.f64", ir),
+    }
+print(json.dumps(out))
+"""
+
+
+def test_float32_kernels_compute_in_float32(tmp_path):
+    """The float32 kernels' LLVM code has float32 arithmetic and no float64 arithmetic at
+    all (a Python float literal would have widened it). Compiled afresh into an empty
+    cache: numba cannot show the code of a kernel loaded from its cache."""
+    import json
+    import os
+
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
+    out = subprocess.run(
+        [sys.executable, "-c", _IR_PROBE, *COMPILED],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        env=env,
+    )
+    assert out.returncode == 0, out.stderr
+    found = json.loads(out.stdout)
+    for method in COMPILED:
+        assert found[method]["float32_ops"] > 20, (method, found[method])
+        assert found[method]["float64_ops"] == [], (method, found[method])
+
+
+@pytest.mark.parametrize("method", COMPILED)
+def test_float32_kernel_answers_differ_from_the_float64_twin(method):
+    st, rg = _inputs("needle", "float32", "float32")
+    kernel = load_kernel(method)
+    out32 = kernel(st, rg)
+    out64 = kernel(st.astype(np.float64), rg.astype(np.float64))
+    assert out32.upper.dtype == np.float32 and out64.upper.dtype == np.float64
+    ok = (out32.status == 0) & (out64.status == 0)
+    assert ok.any()
+    assert (out32.upper[ok].astype(np.float64) != out64.upper[ok]).any()
+
+
+def test_generated_expansions_are_regenerated_from_the_numpy_code():
+    from pathlib import Path
+
+    from roundoff.methods.compiled import _codegen
+
+    path = Path(_codegen.__file__).with_name("_cayley_menger.py")
+    assert path.read_text() == _codegen.source(), (
+        "regenerate: python -c 'from roundoff.methods.compiled._codegen import source; "
+        'print(source(), end="")\' > roundoff/methods/compiled/_cayley_menger.py'
+    )
+
+
+def test_without_numba_a_compiled_method_says_so_in_one_line():
+    code = (
+        "import sys; sys.modules['numba'] = None\n"
+        "import numpy as np, roundoff\n"
+        "st = np.array([[0., 0, 0], [4, 0, 0], [0, 4, 0]]); rg = np.sqrt([17., 17, 17])\n"
+        "try:\n"
+        "    roundoff.trilaterate(st, rg, method='stable')\n"
+        "except RuntimeError as e:\n"
+        "    print('RuntimeError:', e)\n"
+        "m = roundoff.get_method('stable')\n"
+        "print(m.numpy_form(st[None], rg[None]).upper.tolist())\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    first, second = out.stdout.splitlines()
+    assert first.startswith("RuntimeError: method 'stable' runs as a numba-compiled kernel")
+    assert "pip install numba" in first
+    np.testing.assert_allclose(eval(second)[0], [2.0, 2.0, 3.0])
+
+
+def test_import_roundoff_does_not_import_numba():
+    code = "import sys, roundoff; print('numba' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert out.stdout.strip() == "False"
