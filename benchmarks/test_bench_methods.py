@@ -1,25 +1,28 @@
 """Solves per second of every method × precision on 10⁶ generic cases (one core).
 
-Run with ``make bench``; each result's ``extra_info`` holds solves/s.
+Run with ``make bench``: each result's ``extra_info`` holds solves/s and the ratios to
+the memory floor and to the Python loop measured in the same run, and a summary table
+closes the run. ``trilaterate`` is the whole call (input checks, the kernel, statuses);
+``kernel`` the evaluation alone, compiled or in numpy.
 """
 
 from __future__ import annotations
-
-import math
 
 import numpy as np
 import pytest
 
 import roundoff
 from roundoff import truth
+from roundoff.methods import get_method
 
-from .conftest import N, generic_inputs
+from .conftest import N, generic_inputs, record, textbook
 
 
 @pytest.mark.parametrize("dtype", ["float32", "float64"])
 @pytest.mark.parametrize("method", roundoff.method_names(expensive=False))
-def test_bench_method(benchmark, million, method, dtype):
+def test_bench_method(benchmark, million, baselines, method, dtype):
     st, rg = (a.astype(dtype) for a in million)
+    roundoff.trilaterate(st[:8], rg[:8], method=method, dtype=dtype)  # compile or load
     sol = benchmark.pedantic(
         roundoff.trilaterate,
         args=(st, rg),
@@ -27,43 +30,35 @@ def test_bench_method(benchmark, million, method, dtype):
         rounds=3,
         iterations=1,
     )
-    benchmark.extra_info["solves_per_second"] = N / benchmark.stats["min"]
+    record(benchmark, baselines, f"trilaterate {method}", dtype, N)
     assert sol.ok.mean() > 0.99
 
 
+@pytest.mark.parametrize("form", ["compiled", "numpy"])
+@pytest.mark.parametrize("method", roundoff.method_names(expensive=False))
+def test_bench_kernel(benchmark, million, baselines, method, form):
+    m = get_method(method)
+    if form == "compiled" and m.reference is None:
+        pytest.skip(f"{method} has no compiled kernel")
+    fn = m.evaluate if form == "compiled" else m.numpy_form
+    n = N if form == "compiled" else N // 4
+    st, rg = million[0][:n], million[1][:n]
+    fn(st[:8], rg[:8])
+    with np.errstate(all="ignore"):
+        benchmark.pedantic(fn, args=(st, rg), rounds=3, iterations=1)
+    record(benchmark, baselines, f"kernel {method} ({form})", "float64", n)
+
+
 @pytest.mark.parametrize("dtype", ["float32", "float64"])
-def test_bench_manolakis_precomputed(benchmark, million, dtype):
+def test_bench_manolakis_precomputed(benchmark, million, baselines, dtype):
     st, rg = million
     k = roundoff.precompute(st[0], dtype=dtype)
     rg0 = np.linalg.norm(st[0] - (rg[:, :1] * 0 + [0.3, 0.4, 0.9])[:, None, :], axis=2)
     rg0 = (rg0 + 1e-3 * rg).astype(dtype)
+    k.solve(rg0[:8])
     sol = benchmark.pedantic(k.solve, args=(rg0,), rounds=5, iterations=1)
-    benchmark.extra_info["solves_per_second"] = N / benchmark.stats["min"]
+    record(benchmark, baselines, "manolakis precomputed (tracking)", dtype, N)
     assert sol.ok.mean() > 0.99
-
-
-def _textbook(p1, p2, p3, r1, r2, r3):
-    """What a user writes first: the local frame, one point at a time, in Python."""
-    ex = [p2[i] - p1[i] for i in range(3)]
-    d = math.sqrt(sum(c * c for c in ex))
-    ex = [c / d for c in ex]
-    t = [p3[k] - p1[k] for k in range(3)]
-    i = sum(ex[k] * t[k] for k in range(3))
-    ey = [t[k] - i * ex[k] for k in range(3)]
-    n = math.sqrt(sum(c * c for c in ey))
-    ey = [c / n for c in ey]
-    ez = [
-        ex[1] * ey[2] - ex[2] * ey[1],
-        ex[2] * ey[0] - ex[0] * ey[2],
-        ex[0] * ey[1] - ex[1] * ey[0],
-    ]
-    j = sum(ey[k] * t[k] for k in range(3))
-    x = (r1 * r1 - r2 * r2 + d * d) / (2 * d)
-    y = (r1 * r1 - r3 * r3 + i * i + j * j) / (2 * j) - i / j * x
-    z = math.sqrt(max(r1 * r1 - x * x - y * y, 0.0))
-    up = [p1[k] + x * ex[k] + y * ey[k] + z * ez[k] for k in range(3)]
-    lo = [p1[k] + x * ex[k] + y * ey[k] - z * ez[k] for k in range(3)]
-    return up, lo
 
 
 def test_bench_textbook_python_loop(benchmark):
@@ -72,7 +67,7 @@ def test_bench_textbook_python_loop(benchmark):
     stl, rgl = st.tolist(), rg.tolist()
 
     def loop():
-        return [_textbook(*s, *r) for s, r in zip(stl, rgl, strict=True)]
+        return [textbook(*s, *r) for s, r in zip(stl, rgl, strict=True)]
 
     out = benchmark.pedantic(loop, rounds=3, iterations=1)
     benchmark.extra_info["solves_per_second"] = n / benchmark.stats["min"]

@@ -20,8 +20,8 @@ from typing import Any
 
 import numba
 import numpy as np
-from numba import types
 from llvmlite import ir
+from numba import types
 from numba.extending import intrinsic, overload
 
 #: The compiler options of every kernel.
@@ -162,8 +162,7 @@ def nonneg_max(a: Any) -> Any:
     return a if (a >= zero or a != a) else zero
 
 
-@intrinsic
-def _bits(typingctx, x):  # type: ignore[no-untyped-def]
+def _bits_typing(typingctx, x):  # type: ignore[no-untyped-def]
     """The IEEE bit pattern of a float as a signed integer of its width."""
     if x == types.float32:
         sig, width = types.int32(x), 32
@@ -178,8 +177,7 @@ def _bits(typingctx, x):  # type: ignore[no-untyped-def]
     return sig, codegen
 
 
-@intrinsic
-def _from_bits(typingctx, bits, x):  # type: ignore[no-untyped-def]
+def _from_bits_typing(typingctx, bits, x):  # type: ignore[no-untyped-def]
     """The float of ``x``'s type whose bit pattern is ``bits``."""
     if x == types.float32:
         sig, kind = types.float32(bits, x), ir.FloatType()
@@ -194,6 +192,11 @@ def _from_bits(typingctx, bits, x):  # type: ignore[no-untyped-def]
         return builder.bitcast(value, kind)
 
     return sig, codegen
+
+
+# Typed as Any: numba's intrinsic wrappers take the typing context mypy cannot see.
+_bits: Any = intrinsic(_bits_typing)
+_from_bits: Any = intrinsic(_from_bits_typing)
 
 
 @kernel
@@ -240,4 +243,3 @@ def exp2i(k: int, x: Any) -> Any:
     if -1022 <= k <= 1023:
         return _from_bits(np.int64(k + 1023) << 52, x)
     return like(x, math.ldexp(1.0, k))
-

@@ -47,7 +47,9 @@ def certainly_not_collinear(stations: Any) -> Any:
         True where some cross component is certainly nonzero; the other cases go to
         the exact integer test.
     """
-    st = np.ascontiguousarray(stations)
+    st = np.asarray(stations)
+    if not (st.flags.c_contiguous and st.flags.writeable):
+        st = np.array(st, order="C", copy=True)  # one compiled signature per dtype
     out = np.empty(st.shape[0], dtype=np.bool_)
     with np.errstate(all="ignore"):
         _loop(st, out)

@@ -83,6 +83,21 @@ def edge(qi: Any, qj: Any, m: int, f: Any) -> Any:
 
 
 def frame_loop(stations: Any, ranges: Any, upper: Any, lower: Any, status: Any) -> None:
+    """The frame algorithm over every case of the batch, in the loop's arithmetic.
+
+    It is long because it is the algorithm of :func:`roundoff.methods._frame.solve`, in
+    the same five steps read top to bottom, so that the two can be read side by side.
+
+    Parameters
+    ----------
+    stations : ndarray, shape (N, 3, 3)
+    ranges : ndarray, shape (N, 3)
+        In one float dtype.
+    upper, lower : ndarray, shape (N, 3)
+        Written: both branches.
+    status : ndarray of uint8, shape (N,)
+        Written: the flags.
+    """
     for c in range(stations.shape[0]):
         P = stations[c]
         R = ranges[c]

@@ -100,6 +100,16 @@ def assemble(
     return status
 
 
+def writable(a: Any) -> Any:
+    """``a`` as a C-contiguous, writable array (copied only when it is not one): every
+    call then has one signature per dtype, so each kernel is compiled (and cached) once
+    per dtype, not again for read-only or strided inputs."""
+    a = np.asarray(a)
+    if a.flags.c_contiguous and a.flags.writeable:
+        return a
+    return np.array(a, order="C", copy=True)
+
+
 def run(loop: Any, stations: FloatArray, ranges: FloatArray) -> MethodOutput:
     """Run a compiled loop ``loop(stations, ranges, upper, lower, status)`` over a batch.
 
@@ -115,8 +125,8 @@ def run(loop: Any, stations: FloatArray, ranges: FloatArray) -> MethodOutput:
     -------
     MethodOutput
     """
-    st = np.ascontiguousarray(stations)
-    rg = np.ascontiguousarray(ranges)
+    st = writable(stations)
+    rg = writable(ranges)
     n = st.shape[0]
     upper = np.empty((n, 3), dtype=st.dtype)
     lower = np.empty((n, 3), dtype=st.dtype)

@@ -15,7 +15,16 @@ import numpy as np
 
 from roundoff.core.contract import FloatArray, MethodOutput
 from roundoff.kernels.jit import half_eps, kernel, like, tiny
-from roundoff.methods.compiled._shared import NO_REAL, assemble, cross, dot, run, station, sub
+from roundoff.methods.compiled._shared import (
+    NO_REAL,
+    assemble,
+    cross,
+    dot,
+    run,
+    station,
+    sub,
+    writable,
+)
 
 # The labellings of kernels.factorizations: per apex, (U, V, W, u, v, w) as indices
 # into the edges (e01, e02, e03, e12, e13, e23).
@@ -24,40 +33,40 @@ _FACES = ((0, 1, 3), (0, 2, 4), (1, 2, 5), (3, 4, 5))
 
 
 @kernel
-def npmax(a: Any, b: Any) -> Any:
+def _npmax(a: Any, b: Any) -> Any:
     """``np.maximum``: NaN propagates, a tie keeps ``a``."""
     return a if (a >= b or a != a) else b
 
 
 @kernel
-def npmin(a: Any, b: Any) -> Any:
+def _npmin(a: Any, b: Any) -> Any:
     """``np.minimum``: NaN propagates, a tie keeps ``a``."""
     return a if (a <= b or a != a) else b
 
 
 @kernel
-def sign(x: Any) -> int:
-    """``np.sign(x).astype(np.int8)`` for the filter's decided values."""
+def _sign(x: Any) -> int:
+    """``np._sign(x).astype(np.int8)`` for the filter's decided values."""
     zero = like(x, 0.0)
     return 1 if x > zero else (-1 if x < zero else 0)
 
 
 @kernel
-def facial(a: Any, b: Any, c: Any) -> Any:
-    return (npmax(a, c) - b) + npmin(a, c)
+def _facial(a: Any, b: Any, c: Any) -> Any:
+    return (_npmax(a, c) - b) + _npmin(a, c)
 
 
 @kernel
-def triangle16(a: Any, b: Any, c: Any) -> Any:
-    hi_xy, lo_xy = npmax(a, b), npmin(a, b)
-    x = npmax(hi_xy, c)
-    z = npmin(lo_xy, c)
-    y = npmax(lo_xy, npmin(hi_xy, c))
+def _triangle16(a: Any, b: Any, c: Any) -> Any:
+    hi_xy, lo_xy = _npmax(a, b), _npmin(a, b)
+    x = _npmax(hi_xy, c)
+    z = _npmin(lo_xy, c)
+    y = _npmax(lo_xy, _npmin(hi_xy, c))
     return (x + (y + z)) * (z - (x - y)) * (z + (x - y)) * (x + (y - z))
 
 
 @kernel
-def tetrahedron(edges: Any) -> Any:
+def _tetrahedron(edges: Any) -> Any:
     """(P, uvw, ok) of Kahan's formula with the stable apex; ``edges`` e01..e23."""
     best = 0
     least = edges[0]
@@ -65,7 +74,7 @@ def tetrahedron(edges: Any) -> Any:
     found_nan = False
     for f in range(4):
         a, b, c = edges[_FACES[f][0]], edges[_FACES[f][1]], edges[_FACES[f][2]]
-        for val in (facial(b, a, c), facial(a, b, c), facial(a, c, b)):
+        for val in (_facial(b, a, c), _facial(a, b, c), _facial(a, c, b)):
             if not found_nan:
                 if val != val:
                     best, found_nan = k, True
@@ -76,14 +85,14 @@ def tetrahedron(edges: Any) -> Any:
     lab = _LABELS[apex]
     U, V, W = edges[lab[0]], edges[lab[1]], edges[lab[2]]
     u, v, w = edges[lab[3]], edges[lab[4]], edges[lab[5]]
-    X = facial(w, U, v) * (U + v + w)
-    x = facial(U, v, w) * facial(v, w, U)
-    Y = facial(u, V, w) * (V + w + u)
-    y = facial(V, w, u) * facial(w, u, V)
-    Z = facial(v, W, u) * (W + u + v)
-    z = facial(W, u, v) * facial(u, v, W)
+    X = _facial(w, U, v) * (U + v + w)
+    x = _facial(U, v, w) * _facial(v, w, U)
+    Y = _facial(u, V, w) * (V + w + u)
+    y = _facial(V, w, u) * _facial(w, u, V)
+    Z = _facial(v, W, u) * (W + u + v)
+    z = _facial(W, u, v) * _facial(u, v, W)
     zero = like(x, 0.0)
-    ok = npmin(npmin(x, y), z) >= zero and npmin(npmin(X, Y), Z) >= zero
+    ok = _npmin(_npmin(x, y), z) >= zero and _npmin(_npmin(X, Y), Z) >= zero
     xi = np.sqrt(x * Y * Z)
     eta = np.sqrt(y * Z * X)
     zeta = np.sqrt(z * X * Y)
@@ -98,14 +107,14 @@ def tetrahedron(edges: Any) -> Any:
 
 
 @kernel
-def trusted(m: Any, value: Any, depth: int) -> bool:
+def _trusted(m: Any, value: Any, depth: int) -> bool:
     """The filter of :func:`roundoff.kernels.signs._trusted`."""
     bound = like(m, 2.0 * depth) * half_eps(m) * m
     return abs(value) > bound and m > tiny(m) * like(m, 2.0**60) and np.isfinite(m)
 
 
 @kernel
-def filtered_signs(p1: Any, p2: Any, p3: Any, r1: Any, r2: Any, r3: Any) -> Any:
+def _filtered_signs(p1: Any, p2: Any, p3: Any, r1: Any, r2: Any, r3: Any) -> Any:
     """Signs of B1 and B2 by the float filter, and whether it decided all three signs."""
     v1 = sub(p2, p1)
     v2 = sub(p3, p1)
@@ -127,12 +136,26 @@ def filtered_signs(p1: Any, p2: Any, p3: Any, r1: Any, r2: Any, r3: Any) -> Any:
     four = like(r1, 4.0)
     F = four * q1 * D3g + E1 * b1 - E2 * b2
     mF = four * q1 * mD3g + mE1 * mb1 + mE2 * mb2
-    decided = trusted(mb1, b1, 10) and trusted(mb2, b2, 10) and trusted(mF, F, 14)
-    return sign(b1), sign(b2), decided
+    decided = _trusted(mb1, b1, 10) and _trusted(mb2, b2, 10) and _trusted(mF, F, 14)
+    return _sign(b1), _sign(b2), decided
 
 
 @kernel
 def loop(stations: Any, ranges: Any, upper: Any, lower: Any, status: Any, undecided: Any) -> None:
+    """The kernel: every case of the batch into ``upper``, ``lower``, ``status``.
+
+    Parameters
+    ----------
+    stations : ndarray, shape (N, 3, 3)
+    ranges : ndarray, shape (N, 3)
+        In one float dtype (C order, writable).
+    upper, lower : ndarray, shape (N, 3)
+        Written: both branches.
+    status : ndarray of uint8, shape (N,)
+        Written: the flags the evaluation decides.
+    undecided : ndarray of bool, shape (N,)
+        Written: where the sign filter could not decide (the exact evaluation must).
+    """
     for i in range(stations.shape[0]):
         p1 = station(stations, i, 0)
         p2 = station(stations, i, 1)
@@ -147,14 +170,14 @@ def loop(stations: Any, ranges: Any, upper: Any, lower: Any, status: Any, undeci
         d23 = np.sqrt(dot(v3, v3))
         r1, r2, r3 = ranges[i, 0], ranges[i, 1], ranges[i, 2]
         quarter = like(r1, 0.25)
-        D3 = triangle16(d12, d13, d23) * quarter
-        D124 = triangle16(d12, r1, r2) * quarter
-        D134 = triangle16(d13, r1, r3) * quarter
+        D3 = _triangle16(d12, d13, d23) * quarter
+        D124 = _triangle16(d12, r1, r2) * quarter
+        D134 = _triangle16(d13, r1, r3) * quarter
         # Apex p4: u, v, w = r1, r2, r3 and U, V, W = |p2p3|, |p3p1|, |p1p2|.
-        P, uvw, ok = tetrahedron((d12, d13, r1, d23, r2, r3))
+        P, uvw, ok = _tetrahedron((d12, d13, r1, d23, r2, r3))
         D4 = P / ((uvw * uvw) * like(r1, 1024.0))
         zero = like(r1, 0.0)
-        sqrt_D4 = np.sqrt(npmax(P, zero) if ok else zero) / (uvw * like(r1, 32.0))
+        sqrt_D4 = np.sqrt(_npmax(P, zero) if ok else zero) / (uvw * like(r1, 32.0))
         n = cross(v1, v2)
         if not ok:
             # Formula (12)'s Gram D4 where Kahan's formula is undefined.
@@ -164,9 +187,9 @@ def loop(stations: Any, ranges: Any, upper: Any, lower: Any, status: Any, undeci
             e1 = ((s12 + s14) - s24) * half
             e2 = ((s13 + s14) - s34) * half
             D4 = (s14 * dot(n, n) + e1 * (g * e2 - e1 * s13)) - e2 * (s12 * e2 - e1 * g)
-        B2_abs = np.sqrt(npmax(D3 * D124 - s12 * D4, zero))
-        B1_abs = np.sqrt(npmax(D3 * D134 - s13 * D4, zero))
-        s1, s2, decided = filtered_signs(p1, p2, p3, r1, r2, r3)
+        B2_abs = np.sqrt(_npmax(D3 * D124 - s12 * D4, zero))
+        B1_abs = np.sqrt(_npmax(D3 * D134 - s13 * D4, zero))
+        s1, s2, decided = _filtered_signs(p1, p2, p3, r1, r2, r3)
         undecided[i] = not decided
         B1 = B1_abs * like(r1, s1)
         B2 = B2_abs * like(r1, s2)
@@ -193,8 +216,8 @@ def evaluate(stations: FloatArray, ranges: FloatArray) -> MethodOutput:
     """
     from roundoff.methods.kahan import evaluate as numpy_form
 
-    st = np.ascontiguousarray(stations)
-    rg = np.ascontiguousarray(ranges)
+    st = writable(stations)
+    rg = writable(ranges)
     undecided = np.zeros(st.shape[0], dtype=np.bool_)
     out = run(lambda s, r, u, lo, f: loop(s, r, u, lo, f, undecided), st, rg)
     if undecided.any():

@@ -20,11 +20,27 @@ from roundoff.methods.compiled._shared import (
     run,
     station,
     sub,
+    writable,
 )
 
 
 @kernel
 def loop(stations: Any, ranges: Any, upper: Any, lower: Any, status: Any) -> None:
+    """The kernel: every case of the batch into ``upper``, ``lower``, ``status``.
+
+    Parameters
+    ----------
+    stations : ndarray, shape (N, 3, 3)
+    ranges : ndarray, shape (N, 3)
+        In one float dtype (C order, writable).
+    upper, lower : ndarray, shape (N, 3)
+        Written: both branches.
+    status : ndarray of uint8, shape (N,)
+        Written: the flags the evaluation decides.
+
+    It is long because form (13) is written out entry by entry (A, b, Q, g, c, n̂ and
+    the quadratic form), as its numpy form is: one line per formula.
+    """
     for i in range(stations.shape[0]):
         p1 = station(stations, i, 0)
         v1 = sub(station(stations, i, 1), p1)
@@ -100,11 +116,11 @@ def loop(stations: Any, ranges: Any, upper: Any, lower: Any, status: Any) -> Non
         )
         h2 = h2 + c0
         root = np.sqrt(nonneg_max(h2))
-        status[i] = finish(flags, ps, root, n_hat, h2, upper, lower, i)
+        status[i] = _finish(flags, ps, root, n_hat, h2, upper, lower, i)
 
 
 @kernel
-def finish(
+def _finish(
     flags: int, ps: Any, root: Any, n_hat: Any, h2: Any, upper: Any, lower: Any, i: int
 ) -> int:
     """Both branches p ± root n̂ into row i; the flags of
@@ -135,6 +151,22 @@ def tracking_loop(
     lower: Any,
     status: Any,
 ) -> None:
+    """The tracking kernel: fixes of one station triple's constants into the outputs.
+
+    Parameters
+    ----------
+    A, Q : ndarray, shape (3, 3)
+    b, g, n_hat : ndarray, shape (3,)
+    c : scalar
+        Form (13)'s constants, in the compute dtype.
+    station_status : int
+        The stations' flags.
+    ranges : ndarray, shape (N, 3)
+    upper, lower : ndarray, shape (N, 3)
+        Written: both branches.
+    status : ndarray of uint8, shape (N,)
+        Written: the flags.
+    """
     for i in range(ranges.shape[0]):
         r1, r2, r3 = ranges[i, 0], ranges[i, 1], ranges[i, 2]
         s0, s1, s2 = r1 * r1, r2 * r2, r3 * r3
@@ -205,7 +237,7 @@ def solve_tracking(
     MethodOutput
         Bit for bit the numpy tracking path's.
     """
-    rg = np.ascontiguousarray(ranges)
+    rg = writable(ranges)
     n = rg.shape[0]
     upper = np.empty((n, 3), dtype=rg.dtype)
     lower = np.empty((n, 3), dtype=rg.dtype)

@@ -13,6 +13,18 @@ from roundoff.methods.compiled._shared import assemble, cross, dot, run, station
 
 @kernel
 def loop(stations: Any, ranges: Any, upper: Any, lower: Any, status: Any) -> None:
+    """The kernel: every case of the batch into ``upper``, ``lower``, ``status``.
+
+    Parameters
+    ----------
+    stations : ndarray, shape (N, 3, 3)
+    ranges : ndarray, shape (N, 3)
+        In one float dtype (C order, writable).
+    upper, lower : ndarray, shape (N, 3)
+        Written: both branches.
+    status : ndarray of uint8, shape (N,)
+        Written: the flags the evaluation decides.
+    """
     for i in range(stations.shape[0]):
         p1 = station(stations, i, 0)
         p3 = station(stations, i, 2)
