@@ -177,3 +177,40 @@ def test_import_roundoff_does_not_import_numba():
     code = "import sys, roundoff; print('numba' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert out.stdout.strip() == "False"
+
+
+_CACHE_PROBE = """
+import sys
+import numpy as np
+from roundoff import cases
+from roundoff.methods import get_method
+batch = cases.load_families()["needle"].generate("float64", instances=30)
+st, rg = batch.stations, batch.ranges
+bad = 0
+for name in sys.argv[1:]:
+    m = get_method(name)
+    with np.errstate(all="ignore"):
+        want = m.numpy_form(st, rg)
+    got = m.evaluate(st, rg)
+    for a, b in zip(want, got):
+        bad += int(((a != b) & ~(np.isnan(a) & np.isnan(b))).sum()) if a.dtype.kind == "f" else 0
+print(bad)
+"""
+
+
+def test_the_two_frame_kernels_never_share_a_cache_entry(tmp_path):
+    """stable and compensated are one loop compiled over two arithmetics: loaded from the
+    disk cache in either order, each is still its own numpy form."""
+    import os
+
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
+    for order in (["stable", "compensated"], ["compensated", "stable"], ["stable"]):
+        out = subprocess.run(
+            [sys.executable, "-c", _CACHE_PROBE, *order],
+            capture_output=True,
+            text=True,
+            timeout=600,
+            env=env,
+        )
+        assert out.returncode == 0, out.stderr
+        assert out.stdout.strip() == "0", (order, out.stdout)

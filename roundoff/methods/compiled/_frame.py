@@ -241,7 +241,9 @@ def compile_over(arithmetic: Any, name: str) -> Any:
     scope = dict(frame_loop.__globals__)
     scope.update(ops)
     # The edge helper is compiled over the same arithmetic, inside the same scope.
-    scope["edge"] = kernel(types.FunctionType(edge.__code__, scope, f"{name}_edge"))
+    helper = types.FunctionType(edge.__code__, scope, f"{name}_edge")
+    helper.__qualname__ = f"{name}_edge"  # its own name: no cache entry is shared
+    scope["edge"] = kernel(helper)
     fn = types.FunctionType(frame_loop.__code__, scope, name)
     fn.__qualname__ = name
     return kernel(fn)
