@@ -88,8 +88,14 @@ def prepare(stations: Any, ranges: Any, dtype: Any) -> Batch:
         raise ValueError(
             f"batch shapes of stations {st.shape[:-2]} and ranges {rg.shape[:-1]} do not broadcast"
         ) from exc
-    st = np.broadcast_to(st, (*batch_shape, 3, 3)).reshape(-1, 3, 3)
-    rg = np.broadcast_to(rg, (*batch_shape, 3)).reshape(-1, 3)
+    # Broadcast only where needed: a broadcast view is read-only, and the compiled
+    # kernels would copy it (or need a second compiled form for read-only arrays).
+    if st.shape[:-2] != batch_shape:
+        st = np.broadcast_to(st, (*batch_shape, 3, 3))
+    if rg.shape[:-1] != batch_shape:
+        rg = np.broadcast_to(rg, (*batch_shape, 3))
+    st = st.reshape(-1, 3, 3)
+    rg = rg.reshape(-1, 3)
 
     with np.errstate(over="ignore", invalid="ignore"):
         # Rounding to the data dtype is the one place where a finite input may
