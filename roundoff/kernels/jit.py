@@ -97,6 +97,29 @@ def _tiny(x):  # type: ignore[no-untyped-def]  # numba compares signatures
     return None
 
 
+def significand_bits(x: Any) -> int:
+    """The significand bits of ``x``'s float type.
+
+    Parameters
+    ----------
+    x : float32 or float64 scalar
+
+    Returns
+    -------
+    int
+        24 or 53 (a compile-time constant in a kernel).
+    """
+    return int(np.finfo(type(x)).nmant) + 1
+
+
+@overload(significand_bits, inline="always")
+def _significand_bits(x):  # type: ignore[no-untyped-def]  # numba compares signatures
+    if isinstance(x, types.Float):
+        bits = 24 if x.bitwidth == 32 else 53
+        return lambda x: bits
+    return None
+
+
 def splitter(x: Any) -> Any:
     """Veltkamp's splitting constant 2^ceil(p/2) + 1 of ``x``'s float type.
 
@@ -216,7 +239,7 @@ def frexp_exponent(m: Any) -> int:
     if m < tiny(m):
         return math.frexp(float(m))[1]
     b = _bits(m)
-    if tiny(m) > like(m, 1e-300):  # float32: 8 exponent bits, bias 127
+    if significand_bits(m) == 24:  # float32: 8 exponent bits, bias 127
         return int((b >> 23) & 0xFF) - 126
     return int((b >> 52) & 0x7FF) - 1022
 
@@ -236,7 +259,7 @@ def exp2i(k: int, x: Any) -> Any:
     float32 or float64
         From the bit pattern where 2^k is normal; through math.ldexp otherwise.
     """
-    if tiny(x) > like(x, 1e-300):
+    if significand_bits(x) == 24:
         if -126 <= k <= 127:
             return _from_bits(np.int64(k + 127) << 23, x)
         return like(x, math.ldexp(1.0, k))

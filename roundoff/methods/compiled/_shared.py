@@ -44,13 +44,6 @@ def station(stations: Any, i: int, k: int) -> Any:
 
 
 @kernel
-def put(out: Any, i: int, v: Any) -> None:
-    out[i, 0] = v[0]
-    out[i, 1] = v[1]
-    out[i, 2] = v[2]
-
-
-@kernel
 def assemble(
     p1: Any,
     v1: Any,
