@@ -63,9 +63,9 @@ def pick(i: int, x0: Any, x1: Any, x2: Any) -> Any:
 
 
 @kernel
-def scaled(P: Any, s: int, f: Any) -> Any:
-    """Station s of P scaled by the factors ``f``, as a 3-tuple."""
-    return ((P[s, 0] * f[0]) * f[1], (P[s, 1] * f[0]) * f[1], (P[s, 2] * f[0]) * f[1])
+def scaled(P: Any, c: int, s: int, f: Any) -> Any:
+    """Station s of case c scaled by the factors ``f``, as a 3-tuple."""
+    return ((P[c, s, 0] * f[0]) * f[1], (P[c, s, 1] * f[0]) * f[1], (P[c, s, 2] * f[0]) * f[1])
 
 
 @kernel
@@ -99,18 +99,19 @@ def frame_loop(stations: Any, ranges: Any, upper: Any, lower: Any, status: Any) 
         Written: the flags.
     """
     for c in range(stations.shape[0]):
-        P = stations[c]
-        R = ranges[c]
+        # Indexed in place: a view per case (stations[c]) costs reference counting.
+        P = stations
+        R = (ranges[c, 0], ranges[c, 1], ranges[c, 2])
         # Step 1: exact scaling below 1, edges from the stations, lengths to about 1.
         big = max(max(R[0], R[1]), R[2])
         for s in range(3):
             for m in range(3):
-                big = max(big, abs(P[s, m]))
+                big = max(big, abs(P[c, s, m]))
         k1 = exponent_below_one(big)
         f1 = pow2(k1, R[0])
-        q0 = scaled(P, 0, f1)
-        q1 = scaled(P, 1, f1)
-        q2 = scaled(P, 2, f1)
+        q0 = scaled(P, c, 0, f1)
+        q1 = scaled(P, c, 1, f1)
+        q2 = scaled(P, c, 2, f1)
         rr = ((R[0] * f1[0]) * f1[1], (R[1] * f1[0]) * f1[1], (R[2] * f1[0]) * f1[1])
         longest = max(max(rr[0], rr[1]), rr[2])
         for m in range(3):
@@ -216,7 +217,7 @@ def frame_loop(stations: Any, ranges: Any, upper: Any, lower: Any, status: Any) 
         for m in range(3):
             inplane = add(mul(ox, ex[m]), mul(oy, ey[m]))
             up_lift = mul(z, ez[m])
-            p = lift(P[k_idx, m])
+            p = lift(P[c, k_idx, m])
             upper[c, m] = rounded(add(p, scale(add(inplane, up_lift), unscale)))
             lower[c, m] = rounded(add(p, scale(sub(inplane, up_lift), unscale)))
 
