@@ -71,101 +71,94 @@ def _like(x, value):  # type: ignore[no-untyped-def]  # numba compares signature
     return None
 
 
-def tiny(x: Any) -> Any:
-    """The smallest normal number of ``x``'s float type.
+def _per_float_type(rule: Callable[[type], Any], name: str, doc: str) -> Callable[[Any], Any]:
+    """A function of a float x giving ``rule(type of x)``: in Python, and in a kernel as
+    a compile-time constant of x's type (one rule for both, so no constant is written twice)."""
+
+    def fn(x: Any) -> Any:
+        return rule(type(x))
+
+    @overload(fn, inline="always")
+    def _typed(x):  # type: ignore[no-untyped-def]  # numba compares signatures
+        if isinstance(x, types.Float):
+            value = rule(np.float32 if x.bitwidth == 32 else np.float64)
+            return lambda x: value
+        return None
+
+    fn.__name__ = fn.__qualname__ = name
+    fn.__doc__ = doc
+    return fn
+
+
+_ONE_ARG = """
 
     Parameters
     ----------
     x : float32 or float64 scalar
+
+    Returns
+    -------
+    {returns}
+    """
+
+#: The smallest normal number of x's float type, typed like x.
+tiny = _per_float_type(
+    lambda t: t(np.finfo(t).tiny),
+    "tiny",
+    "The smallest normal number of ``x``'s float type."
+    + _ONE_ARG.format(returns="float32 or float64\n        ``np.finfo(type(x)).tiny``."),
+)
+#: The significand bits of x's float type: 24 or 53.
+significand_bits = _per_float_type(
+    lambda t: int(np.finfo(t).nmant) + 1,
+    "significand_bits",
+    "The significand bits of ``x``'s float type."
+    + _ONE_ARG.format(returns="int\n        24 or 53 (a compile-time constant in a kernel)."),
+)
+#: Veltkamp's splitting constant 2^ceil(p/2) + 1: 4097 (float32), 134217729 (float64).
+splitter = _per_float_type(
+    lambda t: t(2 ** ((np.finfo(t).nmant + 2) // 2) + 1),
+    "splitter",
+    "Veltkamp's splitting constant 2^ceil(p/2) + 1 of ``x``'s float type."
+    + _ONE_ARG.format(returns="float32 or float64\n        4097 or 134217729, typed like ``x``."),
+)
+#: The unit roundoff u of x's float type: 2^-24 or 2^-53.
+half_eps = _per_float_type(
+    lambda t: t(np.finfo(t).eps / 2),
+    "half_eps",
+    "The unit roundoff u of ``x``'s float type."
+    + _ONE_ARG.format(returns="float32 or float64\n        2^-24 or 2^-53, typed like ``x``."),
+)
+
+
+@kernel
+def np_maximum(a: Any, b: Any) -> Any:
+    """``np.maximum`` of two scalars exactly: NaN propagates, a tie keeps ``a``.
+
+    Parameters
+    ----------
+    a, b : float32 or float64 scalars
 
     Returns
     -------
     float32 or float64
-        ``np.finfo(type(x)).tiny``, typed like ``x``.
     """
-    return type(x)(np.finfo(type(x)).tiny)
+    return a if (a >= b or a != a) else b
 
 
-@overload(tiny, inline="always")
-def _tiny(x):  # type: ignore[no-untyped-def]  # numba compares signatures
-    if isinstance(x, types.Float):
-        if x.bitwidth == 32:
-            t32 = np.float32(np.finfo(np.float32).tiny)
-            return lambda x: t32
-        t64 = np.float64(np.finfo(np.float64).tiny)
-        return lambda x: t64
-    return None
-
-
-def significand_bits(x: Any) -> int:
-    """The significand bits of ``x``'s float type.
+@kernel
+def np_minimum(a: Any, b: Any) -> Any:
+    """``np.minimum`` of two scalars exactly: NaN propagates, a tie keeps ``a``.
 
     Parameters
     ----------
-    x : float32 or float64 scalar
-
-    Returns
-    -------
-    int
-        24 or 53 (a compile-time constant in a kernel).
-    """
-    return int(np.finfo(type(x)).nmant) + 1
-
-
-@overload(significand_bits, inline="always")
-def _significand_bits(x):  # type: ignore[no-untyped-def]  # numba compares signatures
-    if isinstance(x, types.Float):
-        bits = 24 if x.bitwidth == 32 else 53
-        return lambda x: bits
-    return None
-
-
-def splitter(x: Any) -> Any:
-    """Veltkamp's splitting constant 2^ceil(p/2) + 1 of ``x``'s float type.
-
-    Parameters
-    ----------
-    x : float32 or float64 scalar
+    a, b : float32 or float64 scalars
 
     Returns
     -------
     float32 or float64
-        4097 for float32, 134217729 for float64, typed like ``x``.
     """
-    return type(x)(2 ** ((np.finfo(type(x)).nmant + 2) // 2) + 1)
-
-
-@overload(splitter, inline="always")
-def _splitter(x):  # type: ignore[no-untyped-def]  # numba compares signatures
-    if isinstance(x, types.Float):
-        if x.bitwidth == 32:
-            return lambda x: np.float32(4097.0)
-        return lambda x: np.float64(134217729.0)
-    return None
-
-
-def half_eps(x: Any) -> Any:
-    """The unit roundoff u of ``x``'s float type.
-
-    Parameters
-    ----------
-    x : float32 or float64 scalar
-
-    Returns
-    -------
-    float32 or float64
-        2^-24 or 2^-53, typed like ``x``.
-    """
-    return type(x)(np.finfo(type(x)).eps / 2)
-
-
-@overload(half_eps, inline="always")
-def _half_eps(x):  # type: ignore[no-untyped-def]  # numba compares signatures
-    if isinstance(x, types.Float):
-        if x.bitwidth == 32:
-            return lambda x: np.float32(2.0**-24)
-        return lambda x: np.float64(2.0**-53)
-    return None
+    return a if (a <= b or a != a) else b
 
 
 @kernel
@@ -181,8 +174,7 @@ def nonneg_max(a: Any) -> Any:
     float32 or float64
         a where a ≥ 0 or a is NaN, else +0 (typed like ``a``).
     """
-    zero = like(a, 0.0)
-    return a if (a >= zero or a != a) else zero
+    return np_maximum(a, like(a, 0.0))
 
 
 def _bits_typing(typingctx, x):  # type: ignore[no-untyped-def]
@@ -220,6 +212,26 @@ def _from_bits_typing(typingctx, bits, x):  # type: ignore[no-untyped-def]
 # Typed as Any: numba's intrinsic wrappers take the typing context mypy cannot see.
 _bits: Any = intrinsic(_bits_typing)
 _from_bits: Any = intrinsic(_from_bits_typing)
+
+
+def writable(a: Any) -> Any:
+    """An array as C-contiguous and writable, copied only when it is not one.
+
+    Every kernel call then has one signature per dtype: each kernel is compiled (and
+    cached) once per dtype, not again for read-only or strided inputs.
+
+    Parameters
+    ----------
+    a : array-like
+
+    Returns
+    -------
+    ndarray
+    """
+    a = np.asarray(a)
+    if a.flags.c_contiguous and a.flags.writeable:
+        return a
+    return np.array(a, order="C", copy=True)
 
 
 @kernel

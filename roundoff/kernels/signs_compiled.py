@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from roundoff.kernels.jit import half_eps, kernel, like, tiny
+from roundoff.kernels.jit import half_eps, kernel, like, tiny, writable
 
 
 @kernel
@@ -47,9 +47,7 @@ def certainly_not_collinear(stations: Any) -> Any:
         True where some cross component is certainly nonzero; the other cases go to
         the exact integer test.
     """
-    st = np.asarray(stations)
-    if not (st.flags.c_contiguous and st.flags.writeable):
-        st = np.array(st, order="C", copy=True)  # one compiled signature per dtype
+    st = writable(stations)
     out = np.empty(st.shape[0], dtype=np.bool_)
     with np.errstate(all="ignore"):
         _loop(st, out)

@@ -10,7 +10,7 @@ import numpy as np
 
 from roundoff.core.contract import FloatArray, MethodOutput
 from roundoff.core.status import Status
-from roundoff.kernels.jit import kernel, like, nonneg_max
+from roundoff.kernels.jit import kernel, like, nonneg_max, writable
 
 OVERFLOW = int(Status.OVERFLOW)
 DEGENERATE = int(Status.DEGENERATE_STATIONS)
@@ -91,16 +91,6 @@ def assemble(
         upper[i, k] = p1[k] + (foot + lift) / D3
         lower[i, k] = p1[k] + (foot - lift) / D3
     return status
-
-
-def writable(a: Any) -> Any:
-    """``a`` as a C-contiguous, writable array (copied only when it is not one): every
-    call then has one signature per dtype, so each kernel is compiled (and cached) once
-    per dtype, not again for read-only or strided inputs."""
-    a = np.asarray(a)
-    if a.flags.c_contiguous and a.flags.writeable:
-        return a
-    return np.array(a, order="C", copy=True)
 
 
 def run(loop: Any, stations: FloatArray, ranges: FloatArray) -> MethodOutput:

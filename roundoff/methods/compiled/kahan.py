@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from roundoff.core.contract import FloatArray, MethodOutput
-from roundoff.kernels.jit import half_eps, kernel, like, tiny
+from roundoff.kernels.jit import half_eps, kernel, like, np_maximum, np_minimum, tiny, writable
 from roundoff.methods.compiled._shared import (
     NO_REAL,
     assemble,
@@ -23,25 +23,12 @@ from roundoff.methods.compiled._shared import (
     run,
     station,
     sub,
-    writable,
 )
 
 # The labellings of kernels.factorizations: per apex, (U, V, W, u, v, w) as indices
 # into the edges (e01, e02, e03, e12, e13, e23).
 _LABELS = ((5, 4, 3, 0, 1, 2), (5, 2, 1, 0, 3, 4), (4, 2, 0, 1, 3, 5), (3, 1, 0, 2, 4, 5))
 _FACES = ((0, 1, 3), (0, 2, 4), (1, 2, 5), (3, 4, 5))
-
-
-@kernel
-def _npmax(a: Any, b: Any) -> Any:
-    """``np.maximum``: NaN propagates, a tie keeps ``a``."""
-    return a if (a >= b or a != a) else b
-
-
-@kernel
-def _npmin(a: Any, b: Any) -> Any:
-    """``np.minimum``: NaN propagates, a tie keeps ``a``."""
-    return a if (a <= b or a != a) else b
 
 
 @kernel
@@ -53,15 +40,15 @@ def _sign(x: Any) -> int:
 
 @kernel
 def _facial(a: Any, b: Any, c: Any) -> Any:
-    return (_npmax(a, c) - b) + _npmin(a, c)
+    return (np_maximum(a, c) - b) + np_minimum(a, c)
 
 
 @kernel
 def _triangle16(a: Any, b: Any, c: Any) -> Any:
-    hi_xy, lo_xy = _npmax(a, b), _npmin(a, b)
-    x = _npmax(hi_xy, c)
-    z = _npmin(lo_xy, c)
-    y = _npmax(lo_xy, _npmin(hi_xy, c))
+    hi_xy, lo_xy = np_maximum(a, b), np_minimum(a, b)
+    x = np_maximum(hi_xy, c)
+    z = np_minimum(lo_xy, c)
+    y = np_maximum(lo_xy, np_minimum(hi_xy, c))
     return (x + (y + z)) * (z - (x - y)) * (z + (x - y)) * (x + (y - z))
 
 
@@ -92,7 +79,7 @@ def _tetrahedron(edges: Any) -> Any:
     Z = _facial(v, W, u) * (W + u + v)
     z = _facial(W, u, v) * _facial(u, v, W)
     zero = like(x, 0.0)
-    ok = _npmin(_npmin(x, y), z) >= zero and _npmin(_npmin(X, Y), Z) >= zero
+    ok = np_minimum(np_minimum(x, y), z) >= zero and np_minimum(np_minimum(X, Y), Z) >= zero
     xi = np.sqrt(x * Y * Z)
     eta = np.sqrt(y * Z * X)
     zeta = np.sqrt(z * X * Y)
@@ -177,7 +164,7 @@ def loop(stations: Any, ranges: Any, upper: Any, lower: Any, status: Any, undeci
         P, uvw, ok = _tetrahedron((d12, d13, r1, d23, r2, r3))
         D4 = P / ((uvw * uvw) * like(r1, 1024.0))
         zero = like(r1, 0.0)
-        sqrt_D4 = np.sqrt(_npmax(P, zero) if ok else zero) / (uvw * like(r1, 32.0))
+        sqrt_D4 = np.sqrt(np_maximum(P, zero) if ok else zero) / (uvw * like(r1, 32.0))
         n = cross(v1, v2)
         if not ok:
             # Formula (12)'s Gram D4 where Kahan's formula is undefined.
@@ -187,8 +174,8 @@ def loop(stations: Any, ranges: Any, upper: Any, lower: Any, status: Any, undeci
             e1 = ((s12 + s14) - s24) * half
             e2 = ((s13 + s14) - s34) * half
             D4 = (s14 * dot(n, n) + e1 * (g * e2 - e1 * s13)) - e2 * (s12 * e2 - e1 * g)
-        B2_abs = np.sqrt(_npmax(D3 * D124 - s12 * D4, zero))
-        B1_abs = np.sqrt(_npmax(D3 * D134 - s13 * D4, zero))
+        B2_abs = np.sqrt(np_maximum(D3 * D124 - s12 * D4, zero))
+        B1_abs = np.sqrt(np_maximum(D3 * D134 - s13 * D4, zero))
         s1, s2, decided = _filtered_signs(p1, p2, p3, r1, r2, r3)
         undecided[i] = not decided
         B1 = B1_abs * like(r1, s1)

@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 from roundoff.core.contract import FloatArray, MethodOutput
-from roundoff.kernels.jit import kernel, like, nonneg_max
+from roundoff.kernels.jit import kernel, like, nonneg_max, writable
 from roundoff.methods.compiled._shared import (
     DEGENERATE,
     NO_REAL,
@@ -20,7 +20,6 @@ from roundoff.methods.compiled._shared import (
     run,
     station,
     sub,
-    writable,
 )
 
 
