@@ -100,8 +100,12 @@ for method in sys.argv[1:]:
     sig = next(s for s in loop.signatures if str(s[0].dtype) == "float32")
     ir = loop.inspect_llvm(sig)
     out[method] = {
-        "float32_ops": len(re.findall(r"\\b(fadd|fsub|fmul|fdiv) float\\b", ir)),
-        "float64_ops": re.findall(r"\\b(fadd|fsub|fmul|fdiv|frem) double\\b|sqrt\\.f64", ir),
+        # Scalar or vector (<4 x double>: several cases at once) operations alike.
+        "float32_ops": len(re.findall(r"\\b(fadd|fsub|fmul|fdiv) (<\\d+ x )?float\\b", ir)),
+        "float64_ops": re.findall(
+            r"\\b(?:fadd|fsub|fmul|fdiv|frem) (?:<\\d+ x )?double\\b|sqrt\\.(?:v\\d+)?f64", ir
+        ),
+        "vector_divisions": len(re.findall(r"\\bfdiv <\\d+ x float>", ir)),
     }
 print(json.dumps(out))
 """
@@ -127,6 +131,10 @@ def test_float32_kernels_compute_in_float32(tmp_path):
     for method in COMPILED:
         assert found[method]["float32_ops"] > 20, (method, found[method])
         assert found[method]["float64_ops"] == [], (method, found[method])
+    # The frame kernels' block loop has no branch nor call left: the compiler runs it on
+    # several cases at once (all nine divisions of the frame, in vector form).
+    for method in ("stable", "compensated"):
+        assert found[method]["vector_divisions"] >= 9, (method, found[method])
 
 
 @pytest.mark.parametrize("method", COMPILED)

@@ -14,7 +14,6 @@ type of a value of the kernel's own dtype.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from typing import Any
 
@@ -42,6 +41,25 @@ def kernel(fn: Callable[..., Any]) -> Any:
         Callable from Python and from other kernels.
     """
     return numba.njit(**OPTIONS)(fn)
+
+
+def inline_kernel(fn: Callable[..., Any]) -> Any:
+    """A kernel inlined into its callers when they are compiled (numba IR inlining).
+
+    For the double-word operations: each is too large for LLVM's inliner to copy into
+    its many call sites, and a call left in a loop keeps the loop from running several
+    cases at once in vector registers.
+
+    Parameters
+    ----------
+    fn : callable
+        Scalar code over float32 or float64 values.
+
+    Returns
+    -------
+    numba dispatcher
+    """
+    return numba.njit(inline="always", **OPTIONS)(fn)
 
 
 def like(x: Any, value: float) -> Any:
@@ -234,9 +252,22 @@ def writable(a: Any) -> Any:
     return np.array(a, order="C", copy=True)
 
 
+#: 2^(p + 1), p the significand bits: lifts every positive subnormal of x's type into the
+#: normal range (2^-1074 · 2^54 = 2^-1020, 2^-149 · 2^25 = 2^-124) exactly.
+subnormal_lift = _per_float_type(
+    lambda t: t(2.0 ** (np.finfo(t).nmant + 2)),
+    "subnormal_lift",
+    "2^(p+1) in ``x``'s float type (p its significand bits), exact."
+    + _ONE_ARG.format(returns="float32 or float64\n        2^25 or 2^54, typed like ``x``."),
+)
+
+
 @kernel
 def frexp_exponent(m: Any) -> int:
     """The exponent e of ``math.frexp(m)`` (m = f 2^e, f in [0.5, 1)) for finite m > 0.
+
+    Branch-free (selects only, no call), so that a loop calling it can be vectorized;
+    for m that is 0 or not finite the value is meaningless, and callers select it away.
 
     Parameters
     ----------
@@ -246,19 +277,22 @@ def frexp_exponent(m: Any) -> int:
     Returns
     -------
     int
-        e, read from the bit pattern for normal m (subnormal m through math.frexp).
+        e, read from the bit pattern (of m · 2^(p+1), exactly, where m is subnormal).
     """
-    if m < tiny(m):
-        return math.frexp(float(m))[1]
-    b = _bits(m)
-    if significand_bits(m) == 24:  # float32: 8 exponent bits, bias 127
-        return int((b >> 23) & 0xFF) - 126
-    return int((b >> 52) & 0x7FF) - 1022
+    small = m < tiny(m)
+    b = _bits(m * subnormal_lift(m) if small else m)
+    shift = significand_bits(m) + 1 if small else 0
+    if significand_bits(m) == 24:  # float32: 8 exponent bits, bias 127 (a constant test)
+        return int((b >> 23) & 0xFF) - 126 - shift
+    return int((b >> 52) & 0x7FF) - 1022 - shift
 
 
 @kernel
 def exp2i(k: int, x: Any) -> Any:
     """2^k in ``x``'s float type, exactly as ``np.ldexp(1, k)`` in that type.
+
+    Branch-free: built from the bit pattern for every k (normal, subnormal, 0 below the
+    subnormal range, inf above the normal one).
 
     Parameters
     ----------
@@ -269,12 +303,21 @@ def exp2i(k: int, x: Any) -> Any:
     Returns
     -------
     float32 or float64
-        From the bit pattern where 2^k is normal; through math.ldexp otherwise.
     """
+    one = np.int64(1)
     if significand_bits(x) == 24:
-        if -126 <= k <= 127:
-            return _from_bits(np.int64(k + 127) << 23, x)
-        return like(x, math.ldexp(1.0, k))
-    if -1022 <= k <= 1023:
-        return _from_bits(np.int64(k + 1023) << 52, x)
-    return like(x, math.ldexp(1.0, k))
+        emin, emax, width, sub = -126, 127, 23, 149
+    else:
+        emin, emax, width, sub = -1022, 1023, 52, 1074
+    kk = np.int64(min(max(k, emin - width - 2), emax + 1))
+    normal = (kk - emin + 1) << width
+    # 2^k below the normal range is the subnormal with one bit set; 2^(emin - width - 1)
+    # is a tie between 0 and the smallest subnormal and rounds to even: 0.
+    subnormal = one << np.int64(min(max(kk + sub, 0), 62))
+    infinite = np.int64(2 * emax + 1) << width
+    bits = (
+        infinite
+        if kk > emax
+        else (normal if kk >= emin else (subnormal if kk >= emin - width else np.int64(0)))
+    )
+    return _from_bits(bits, x)

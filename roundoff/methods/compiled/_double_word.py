@@ -9,7 +9,8 @@ from typing import Any
 
 import numpy as np
 
-from roundoff.kernels.jit import kernel, like, splitter, tiny
+from roundoff.kernels.jit import inline_kernel as kernel
+from roundoff.kernels.jit import like, splitter, tiny
 
 
 @kernel

@@ -1,10 +1,15 @@
 """The frame algorithm of ``stable`` and ``compensated``, as scalar code over an arithmetic.
 
-:func:`frame_loop` is the scalar form of :func:`roundoff.methods._frame.solve`, step for
+:func:`frame_block` is the scalar form of :func:`roundoff.methods._frame.solve`, step for
 step. Its arithmetic (``lift``, ``add``, ``mul``, … and ``zero``) are free names: the
 loop is compiled twice (:func:`compile_over`), once over plain working-precision
 operations (:mod:`._plain`) and once over double-word pairs (:mod:`._double_word`), so
 the algorithm is written once here as it is once in numpy.
+
+:func:`frame_driver` copies the batch into blocks laid out one row per input (structure
+of arrays) and back; the block loop has no branch and no call, so the compiler runs
+several cases at once in vector registers (4 float64 or 8 float32 on AVX2/AVX-512) with
+the same IEEE operations, rounding for rounding, as one case alone.
 """
 
 from __future__ import annotations
@@ -15,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from roundoff.core.status import Status
-from roundoff.kernels.jit import exp2i, frexp_exponent, kernel, like
+from roundoff.kernels.jit import exp2i, frexp_exponent, inline_kernel, kernel, like
 
 # The loop's arithmetic by default: plain working precision. compile_over() replaces
 # these names with another arithmetic's.
@@ -45,9 +50,8 @@ _NO_REAL = int(Status.NO_REAL_SOLUTION)
 @kernel
 def exponent_below_one(m: Any) -> int:
     """k with m · 2^k in [0.5, 1) (0 where m is 0 or not finite)."""
-    if not (m > like(m, 0.0) and np.isfinite(m)):
-        return 0
-    return -frexp_exponent(m)
+    e = -frexp_exponent(m)
+    return e if (m > like(m, 0.0)) & np.isfinite(m) else 0
 
 
 @kernel
@@ -63,9 +67,20 @@ def pick(i: int, x0: Any, x1: Any, x2: Any) -> Any:
 
 
 @kernel
-def scaled(P: Any, c: int, s: int, f: Any) -> Any:
-    """Station s of case c scaled by the factors ``f``, as a 3-tuple."""
-    return ((P[c, s, 0] * f[0]) * f[1], (P[c, s, 1] * f[0]) * f[1], (P[c, s, 2] * f[0]) * f[1])
+def row(r: int, c: int) -> Any:
+    """Index of row r, case c of a block: unsigned, so that no negative-index wraparound
+    is compiled in and every address is the loop's affine function of c."""
+    return np.uint64(r * BLOCK + c)
+
+
+@kernel
+def scaled(W: Any, c: int, s: int, f: Any) -> Any:
+    """Station s of case c of a block scaled by the factors ``f``, as a 3-tuple."""
+    return (
+        (W[row(3 * s, c)] * f[0]) * f[1],
+        (W[row(3 * s + 1, c)] * f[0]) * f[1],
+        (W[row(3 * s + 2, c)] * f[0]) * f[1],
+    )
 
 
 @kernel
@@ -77,47 +92,69 @@ def squared_length(qi: Any, qj: Any, f: Any) -> Any:
     return e0 * e0 + e1 * e1 + e2 * e2
 
 
-def edge(qi: Any, qj: Any, m: int, f: Any) -> Any:
-    """Component m of q_j - q_i in the loop's arithmetic, scaled by ``f``."""
-    return scale(diff(qj[m], qi[m]), f)
+@kernel
+def widest(m: Any, qi: Any, qj: Any) -> Any:
+    """max(m, |q_j - q_i| componentwise), in the order of the numpy form."""
+    m = max(m, abs(qj[0] - qi[0]))
+    m = max(m, abs(qj[1] - qi[1]))
+    return max(m, abs(qj[2] - qi[2]))
 
 
-def frame_loop(stations: Any, ranges: Any, upper: Any, lower: Any, status: Any) -> None:
-    """The frame algorithm over every case of the batch, in the loop's arithmetic.
+def edge(qi: Any, qj: Any, f: Any) -> Any:
+    """q_j - q_i in the loop's arithmetic, scaled by ``f``, as a 3-tuple."""
+    return (
+        scale(diff(qj[0], qi[0]), f),
+        scale(diff(qj[1], qi[1]), f),
+        scale(diff(qj[2], qi[2]), f),
+    )
+
+
+def point(p: Any, ox: Any, oy: Any, z: Any, ex: Any, ey: Any, ez: Any, unscale: Any) -> Any:
+    """One coordinate of both branches: p + unscale · (ox ex + oy ey ± z ez)."""
+    inplane = add(mul(ox, ex), mul(oy, ey))
+    up_lift = mul(z, ez)
+    lp = lift(p)
+    return (
+        rounded(add(lp, scale(add(inplane, up_lift), unscale))),
+        rounded(add(lp, scale(sub(inplane, up_lift), unscale))),
+    )
+
+
+def frame_block(W: Any, F: Any, count: int) -> None:
+    """The frame algorithm over the first ``count`` cases of a block, in the loop's arithmetic.
 
     It is long because it is the algorithm of :func:`roundoff.methods._frame.solve`, in
     the same five steps read top to bottom, so that the two can be read side by side.
+    The block is laid out one row per input and output (structure of arrays) and the
+    body has no branch and no call that stays one: the compiler runs several cases at
+    once in vector registers, each with the same IEEE operations as alone.
 
     Parameters
     ----------
-    stations : ndarray, shape (N, 3, 3)
-    ranges : ndarray, shape (N, 3)
-        In one float dtype.
-    upper, lower : ndarray, shape (N, 3)
-        Written: both branches.
-    status : ndarray of uint8, shape (N,)
+    W : ndarray, shape (18 · BLOCK,)
+        Row r (W[r · BLOCK + c], case c) in one float dtype: rows 3s..3s+2 station s,
+        rows 9..11 the ranges; written: rows 12..14 the upper branch, 15..17 the lower
+        one. One flat array with rows a constant apart lets the compiler prove that
+        the writes never meet the reads.
+    F : ndarray of uint8, shape (BLOCK,)
         Written: the flags.
+    count : int
+        Cases in the block.
     """
-    for c in range(stations.shape[0]):
-        # Indexed in place: a view per case (stations[c]) costs reference counting.
-        P = stations
-        R = (ranges[c, 0], ranges[c, 1], ranges[c, 2])
+    for c in range(count):
+        R = (W[row(9, c)], W[row(10, c)], W[row(11, c)])
         # Step 1: exact scaling below 1, edges from the stations, lengths to about 1.
         big = max(max(R[0], R[1]), R[2])
-        for s in range(3):
-            for m in range(3):
-                big = max(big, abs(P[c, s, m]))
+        for k in range(9):
+            big = max(big, abs(W[row(k, c)]))
         k1 = exponent_below_one(big)
         f1 = pow2(k1, R[0])
-        q0 = scaled(P, c, 0, f1)
-        q1 = scaled(P, c, 1, f1)
-        q2 = scaled(P, c, 2, f1)
+        q0 = scaled(W, c, 0, f1)
+        q1 = scaled(W, c, 1, f1)
+        q2 = scaled(W, c, 2, f1)
         rr = ((R[0] * f1[0]) * f1[1], (R[1] * f1[0]) * f1[1], (R[2] * f1[0]) * f1[1])
         longest = max(max(rr[0], rr[1]), rr[2])
-        for m in range(3):
-            longest = max(longest, abs(q1[m] - q0[m]))
-            longest = max(longest, abs(q2[m] - q0[m]))
-            longest = max(longest, abs(q2[m] - q1[m]))
+        longest = widest(widest(widest(longest, q0, q1), q0, q2), q1, q2)
         k2 = exponent_below_one(longest)
         f2 = pow2(k2, R[0])
         l01 = squared_length(q0, q1, f2)
@@ -128,7 +165,7 @@ def frame_loop(stations: Any, ranges: Any, upper: Any, lower: Any, status: Any) 
         c_idx = 2 if (l01 >= l02 and l01 >= l12) else (1 if l02 >= l12 else 0)
         end0 = 1 if c_idx == 0 else 0
         end1 = 1 if c_idx == 2 else 2
-        swap = rr[end1] < rr[end0]
+        swap = pick(end1, rr[0], rr[1], rr[2]) < pick(end0, rr[0], rr[1], rr[2])
         a_idx = end1 if swap else end0
         b_idx = end0 if swap else end1
         odd = (b_idx - a_idx) % 3 == 2
@@ -136,24 +173,12 @@ def frame_loop(stations: Any, ranges: Any, upper: Any, lower: Any, status: Any) 
         qa = pick(a_idx, q0, q1, q2)
         qb = pick(b_idx, q0, q1, q2)
         qc = pick(c_idx, q0, q1, q2)
-        ab = (
-            scale(diff(qb[0], qa[0]), f2),
-            scale(diff(qb[1], qa[1]), f2),
-            scale(diff(qb[2], qa[2]), f2),
-        )
-        ac = (
-            scale(diff(qc[0], qa[0]), f2),
-            scale(diff(qc[1], qa[1]), f2),
-            scale(diff(qc[2], qa[2]), f2),
-        )
-        bc = (
-            scale(diff(qc[0], qb[0]), f2),
-            scale(diff(qc[1], qb[1]), f2),
-            scale(diff(qc[2], qb[2]), f2),
-        )
-        ra = lift((rr[a_idx] * f2[0]) * f2[1])
-        rb = lift((rr[b_idx] * f2[0]) * f2[1])
-        rc = lift((rr[c_idx] * f2[0]) * f2[1])
+        ab = edge(qa, qb, f2)
+        ac = edge(qa, qc, f2)
+        bc = edge(qb, qc, f2)
+        ra = lift((pick(a_idx, rr[0], rr[1], rr[2]) * f2[0]) * f2[1])
+        rb = lift((pick(b_idx, rr[0], rr[1], rr[2]) * f2[0]) * f2[1])
+        rc = lift((pick(c_idx, rr[0], rr[1], rr[2]) * f2[0]) * f2[1])
 
         # Step 3: the frame.
         d = sqrt(add(add(mul(ab[0], ab[0]), mul(ab[1], ab[1])), mul(ab[2], ab[2])))
@@ -201,29 +226,65 @@ def frame_loop(stations: Any, ranges: Any, upper: Any, lower: Any, status: Any) 
         nought = like(lead_d, 0.0)
         degenerate = not (lead_d > nought) or not (lead_nn > nought)
         overflow = not (np.isfinite(lead_z2) or degenerate)
-        flags = 0
-        if degenerate:
-            flags |= _DEGENERATE
-        if overflow and not degenerate:
-            flags |= _OVERFLOW
+        flags = _DEGENERATE if degenerate else (_OVERFLOW if overflow else 0)
         if not degenerate and not overflow and lead_z2 < nought:
-            flags |= _NO_REAL
-        status[c] = flags
+            flags = _NO_REAL
+        F[c] = flags
         z = sqrt(where(lead_z2 > nought, z2, zero(lead_z2)))
 
         unscale = pow2(-(k1 + k2), R[0])
         # An odd relabelling turned n around: the upper branch is then on the -n side.
         z = where(odd, neg(z), z)
-        for m in range(3):
-            inplane = add(mul(ox, ex[m]), mul(oy, ey[m]))
-            up_lift = mul(z, ez[m])
-            p = lift(P[c, k_idx, m])
-            upper[c, m] = rounded(add(p, scale(add(inplane, up_lift), unscale)))
-            lower[c, m] = rounded(add(p, scale(sub(inplane, up_lift), unscale)))
+        # The apex is one of the three stations as given (not scaled): a select, not a
+        # data-dependent load, keeps the loop vectorizable.
+        px = pick(k_idx, W[row(0, c)], W[row(3, c)], W[row(6, c)])
+        py = pick(k_idx, W[row(1, c)], W[row(4, c)], W[row(7, c)])
+        pz = pick(k_idx, W[row(2, c)], W[row(5, c)], W[row(8, c)])
+        W[row(12, c)], W[row(15, c)] = point(px, ox, oy, z, ex[0], ey[0], ez[0], unscale)
+        W[row(13, c)], W[row(16, c)] = point(py, ox, oy, z, ex[1], ey[1], ez[1], unscale)
+        W[row(14, c)], W[row(17, c)] = point(pz, ox, oy, z, ex[2], ey[2], ez[2], unscale)
+
+
+#: The block kernel :func:`frame_driver` calls, bound by :func:`compile_over`.
+block: Any = None
+
+#: Cases per block: the block's 19 rows stay in the first-level cache.
+BLOCK = 256
+
+
+def frame_driver(stations: Any, ranges: Any, upper: Any, lower: Any, status: Any) -> None:
+    """Run :func:`frame_block` over a batch, BLOCK cases at a time.
+
+    Parameters
+    ----------
+    stations : ndarray, shape (N, 3, 3)
+    ranges : ndarray, shape (N, 3)
+        In one float dtype.
+    upper, lower : ndarray, shape (N, 3)
+        Written: both branches.
+    status : ndarray of uint8, shape (N,)
+        Written: the flags.
+    """
+    n = stations.shape[0]
+    W = np.empty(18 * BLOCK, dtype=stations.dtype)
+    F = np.empty(BLOCK, dtype=np.uint8)
+    for start in range(0, n, BLOCK):
+        count = min(BLOCK, n - start)
+        for c in range(count):
+            for s in range(3):
+                for m in range(3):
+                    W[(3 * s + m) * BLOCK + c] = stations[start + c, s, m]
+                W[(9 + s) * BLOCK + c] = ranges[start + c, s]
+        block(W, F, count)
+        for c in range(count):
+            for m in range(3):
+                upper[start + c, m] = W[(12 + m) * BLOCK + c]
+                lower[start + c, m] = W[(15 + m) * BLOCK + c]
+            status[start + c] = F[c]
 
 
 def compile_over(arithmetic: Any, name: str) -> Any:
-    """:func:`frame_loop` compiled over an arithmetic module.
+    """The frame algorithm compiled over an arithmetic module.
 
     Parameters
     ----------
@@ -238,16 +299,21 @@ def compile_over(arithmetic: Any, name: str) -> Any:
     numba dispatcher
         ``loop(stations, ranges, upper, lower, status)``.
     """
-    ops = {k: getattr(arithmetic, k) for k in _OPS}
-    scope = dict(frame_loop.__globals__)
-    scope.update(ops)
-    # The edge helper is compiled over the same arithmetic, inside the same scope.
-    helper = types.FunctionType(edge.__code__, scope, f"{name}_edge")
-    helper.__qualname__ = f"{name}_edge"  # its own name: no cache entry is shared
-    scope["edge"] = kernel(helper)
-    fn = types.FunctionType(frame_loop.__code__, scope, name)
-    fn.__qualname__ = name
-    return kernel(fn)
+    scope = dict(frame_block.__globals__)
+    scope.update({k: getattr(arithmetic, k) for k in _OPS})
+
+    def bound(fn: Any, suffix: str, compile: Any = kernel) -> Any:
+        # The same code compiled inside this arithmetic's scope, under its own name so
+        # that no on-disk cache entry is shared between arithmetics.
+        copy = types.FunctionType(fn.__code__, scope, f"{name}_{suffix}")
+        copy.__qualname__ = f"{name}_{suffix}"
+        return compile(copy)
+
+    # Inlined like the arithmetic's operations: no call stays in the block's loop.
+    scope["edge"] = bound(edge, "edge", inline_kernel)
+    scope["point"] = bound(point, "point", inline_kernel)
+    scope["block"] = bound(frame_block, "block")
+    return bound(frame_driver, "driver")
 
 
 _OPS = (
