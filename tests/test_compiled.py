@@ -222,3 +222,41 @@ def test_the_two_frame_kernels_never_share_a_cache_entry(tmp_path):
         )
         assert out.returncode == 0, out.stderr
         assert out.stdout.strip() == "0", (order, out.stdout)
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_branch_free_exponent_helpers_are_exact_everywhere(dtype):
+    """exp2i is np.ldexp(1, k) for every k (normal, subnormal, 0 and inf beyond), and
+    frexp_exponent is math.frexp's exponent for every positive finite value, subnormals
+    included: the frame kernels' scaling is exact however far out a case is."""
+    import math
+
+    from roundoff.kernels.jit import exp2i, frexp_exponent, kernel
+
+    @kernel
+    def powers(ks, x):
+        out = np.empty(ks.size, dtype=x.dtype)
+        for i in range(ks.size):
+            out[i] = exp2i(ks[i], x[0])
+        return out
+
+    @kernel
+    def exponents(ms):
+        out = np.empty(ms.size, dtype=np.int64)
+        for i in range(ms.size):
+            out[i] = frexp_exponent(ms[i])
+        return out
+
+    ks = np.arange(-1200, 1200)
+    with np.errstate(over="ignore"):
+        want = np.ldexp(dtype(1), ks).astype(dtype)
+    got = powers(ks, np.ones(1, dtype))
+    assert got.dtype == dtype
+    assert np.array_equal(got, want)
+    info = np.finfo(dtype)
+    rng = np.random.default_rng(5)
+    lo, hi = np.log2(float(info.smallest_subnormal)), np.log2(float(info.max))
+    ms = np.exp2(rng.uniform(lo, hi, 4000)).astype(dtype)
+    ms = np.concatenate([ms, [info.smallest_subnormal, info.tiny, info.max, 1, 0.5]]).astype(dtype)
+    ms = ms[(ms > 0) & np.isfinite(ms)]
+    assert np.array_equal(exponents(ms), [math.frexp(float(m))[1] for m in ms])

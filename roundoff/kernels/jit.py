@@ -313,7 +313,7 @@ def exp2i(k: int, x: Any) -> Any:
     normal = (kk - emin + 1) << width
     # 2^k below the normal range is the subnormal with one bit set; 2^(emin - width - 1)
     # is a tie between 0 and the smallest subnormal and rounds to even: 0.
-    subnormal = one << np.int64(min(max(kk + sub, 0), 62))
+    subnormal = one << min(max(int(kk) + sub, 0), 62)
     infinite = np.int64(2 * emax + 1) << width
     bits = (
         infinite
