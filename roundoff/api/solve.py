@@ -136,7 +136,10 @@ def input_status(batch: Batch) -> np.ndarray[Any, np.dtype[np.uint8]]:
         stations as rounded to the data dtype are exactly collinear or coincident.
     """
     status = batch.status.copy()
+    if not status.any():
+        status[exactly_degenerate(batch.stations)] = int(Status.DEGENERATE_STATIONS)
+        return status
     fine = status == 0
-    degenerate = exactly_degenerate(batch.stations[fine] if not fine.all() else batch.stations)
+    degenerate = exactly_degenerate(batch.stations[fine])
     status[np.flatnonzero(fine)[degenerate]] = int(Status.DEGENERATE_STATIONS)
     return status

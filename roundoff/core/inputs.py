@@ -64,6 +64,17 @@ def _input_flags(
     return status
 
 
+def _nothing_to_flag(st_r: npt.NDArray[Any] | None, rg_r: npt.NDArray[Any]) -> bool:
+    """The fast path of input checking: three reductions, no temporary array, show that
+    every value is finite and no range negative. A finite sum has finite terms; a sum
+    that overflows (or a NaN minimum) only sends the batch to the per-case checks."""
+    if rg_r.size == 0:
+        return True
+    with np.errstate(over="ignore", invalid="ignore"):
+        finite = st_r is None or np.isfinite(st_r.sum())
+        return bool(finite and np.isfinite(rg_r.sum()) and rg_r.min() >= 0)
+
+
 def _batch_shape(st: npt.NDArray[Any], rg: npt.NDArray[Any]) -> tuple[int, ...]:
     """The broadcast batch shape of stations (..., k, 3) and ranges (..., k)."""
     try:
@@ -123,8 +134,7 @@ def prepare(stations: Any, ranges: Any, dtype: Any) -> Batch:
         rg_r = rg.astype(dt, copy=False)
     n = st_r.shape[0]
     status = new_status((n,))
-    # Fast path: one pass over the whole batch finds nothing to flag.
-    if np.isfinite(st_r).all() and np.isfinite(rg_r).all() and not (rg_r < 0).any():
+    if _nothing_to_flag(st_r, rg_r):
         return Batch(st_r, rg_r, status, tuple(batch_shape), dt)
     status = _input_flags(st, rg, st_r, rg_r)
     bad = status != 0
@@ -165,7 +175,7 @@ def prepare_ranges(
     with np.errstate(over="ignore", invalid="ignore"):
         rg_r = rg.astype(dt, copy=False)
     status = new_status((rg.shape[0],))
-    if np.isfinite(rg_r).all() and not (rg_r < 0).any():
+    if _nothing_to_flag(None, rg_r):
         return rg_r, status, tuple(shape)
     invalid = ~np.isfinite(rg).all(axis=1) | (rg < 0).any(axis=1)
     status[invalid] |= int(Status.INVALID_INPUT)

@@ -65,14 +65,18 @@ def underflow_risk(
     """
     info = np.finfo(compute_dtype)
     limit = np.log2(float(info.tiny)) - np.log2(float(info.eps) / 2)  # an integer
-    rmax = np.maximum(np.maximum(ranges[:, 0], ranges[:, 1]), ranges[:, 2])
     # L ≥ the largest range: a range of at least 2^ceil(limit / degree) decides the case
     # at once (its log2 is exact), and only the others need the stations' spread.
-    risk = np.zeros(rmax.shape[0], dtype=bool)
-    if degree <= 0:
+    risk = np.zeros(ranges.shape[0], dtype=bool)
+    if degree <= 0 or ranges.shape[0] == 0:
         return risk
+    decisive = 2.0 ** math.ceil(limit / degree)
+    # One reduction decides the usual batch: every case has a decisive range.
+    if ranges.min() >= decisive:
+        return risk
+    rmax = np.maximum(np.maximum(ranges[:, 0], ranges[:, 1]), ranges[:, 2])
     with np.errstate(invalid="ignore"):
-        rest = np.flatnonzero(~(rmax >= 2.0 ** math.ceil(limit / degree)))
+        rest = np.flatnonzero(~(rmax >= decisive))
     if not rest.size:
         return risk
     # max_ij |p_i - p_j|_∞ is the largest per-coordinate spread of the three stations.
@@ -138,13 +142,17 @@ def finish(
                 "an intermediate was promoted"
             )
     # A case rejected on input was evaluated on a placeholder: keep its input flags only.
-    status = np.where(prior != 0, prior, st).astype(prior.dtype)
+    status = np.where(prior != 0, prior, st).astype(prior.dtype) if prior.any() else st.copy()
     with np.errstate(over="ignore", invalid="ignore"):
         # The method's arrays are its own fresh results: no copy needed when dtypes agree.
         up = upper.astype(dtype, copy=False)
         lo = lower.astype(dtype, copy=False)
-    finite = _rows_finite(up) & _rows_finite(lo)
-    status[~finite & ((status & int(NO_ANSWER)) == 0)] |= int(Status.OVERFLOW)
+    with np.errstate(over="ignore", invalid="ignore"):
+        # A finite sum has finite terms: one reduction each clears the usual batch.
+        all_finite = bool(np.isfinite(up.sum()) and np.isfinite(lo.sum()))
+    if not all_finite:
+        finite = _rows_finite(up) & _rows_finite(lo)
+        status[~finite & ((status & int(NO_ANSWER)) == 0)] |= int(Status.OVERFLOW)
     blank = (status & int(NO_ANSWER)) != 0
     if blank.any():
         up[blank] = np.nan

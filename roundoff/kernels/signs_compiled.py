@@ -20,7 +20,8 @@ def _component_certain(s: Any, c: int, i: int, j: int) -> bool:
         abs(xi2) + abs(xi0)
     )
     bound = like(m, 8.0) * half_eps(m) * m
-    return abs(value) > bound and m > tiny(m) * like(m, 2.0**60) and np.isfinite(m)
+    # & and |, not and/or: no branch, so the loop runs several cases at once.
+    return (abs(value) > bound) & (m > tiny(m) * like(m, 2.0**60)) & np.isfinite(m)
 
 
 @kernel
@@ -28,8 +29,8 @@ def _loop(s: Any, out: Any) -> None:
     for c in range(s.shape[0]):
         out[c] = (
             _component_certain(s, c, 0, 1)
-            or _component_certain(s, c, 1, 2)
-            or _component_certain(s, c, 2, 0)
+            | _component_certain(s, c, 1, 2)
+            | _component_certain(s, c, 2, 0)
         )
 
 
