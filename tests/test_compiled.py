@@ -14,7 +14,7 @@ import roundoff
 from roundoff import cases
 from roundoff.kernels import signs
 from roundoff.methods import get_method, method_names
-from roundoff.methods.registry import load_kernel
+from roundoff.methods.registry import load_fused, load_kernel
 
 COMPILED = [m for m in method_names() if get_method(m).reference is not None]
 FAMILIES = cases.load_families()
@@ -57,6 +57,69 @@ def test_kernel_is_bit_for_bit_its_numpy_form_on_every_family(method):
     assert groups >= 2 * len(FAMILIES)
 
 
+ONE_PASS = [m for m in COMPILED if load_fused(get_method(m)) is not None]
+
+
+def test_the_block_kernels_have_a_one_pass_trilaterate():
+    assert set(ONE_PASS) == {"stable", "compensated", "kahan"}
+
+
+def _planted(st: np.ndarray, rg: np.ndarray, rng: np.random.Generator) -> tuple:
+    """A batch with every kind of case the one pass must leave to the general path,
+    planted at random rows: NaN, inf, a negative range, -0.0 ranges, coincident and
+    collinear stations, a tiny case, a huge one, one whose answer is beyond the dtype."""
+    st, rg = st.copy(), rg.copy()
+    rows = rng.permutation(len(rg))[:9]
+    if len(rows) < 9:
+        return st, rg
+    rg[rows[0], rng.integers(3)] = np.nan
+    st[rows[1], rng.integers(3), rng.integers(3)] = -np.inf
+    rg[rows[2], rng.integers(3)] = -rg[rows[2]].max()
+    rg[rows[3]] = -0.0
+    st[rows[4], 2] = st[rows[4], 0]
+    st[rows[5], 2] = 2 * st[rows[5], 1] - st[rows[5], 0]
+    tiny = np.finfo(st.dtype).tiny
+    st[rows[6]] *= tiny
+    rg[rows[6]] *= tiny
+    big = float(np.finfo(st.dtype).max)
+    st[rows[7]] *= big / 4
+    # Stations in the plane x = 0.8 max, the point at x = 1.1 max: finite input whose
+    # upper branch overflows (the collinearity filter's magnitudes overflow first, so
+    # the case goes to the general path, which flags OVERFLOW).
+    far = np.array([[0.8, 0.0, 0.0], [0.8, 0.1, 0.0], [0.8, 0.0, 0.1]]) * big
+    st[rows[8]] = far
+    rg[rows[8]] = np.linalg.norm(far / big - [1.1, 0.0, 0.0], axis=1) * big
+    return st, rg
+
+
+@pytest.mark.parametrize("method", ONE_PASS)
+def test_one_pass_trilaterate_is_bit_for_bit_the_general_path(method):
+    """The one pass (screening, block kernel, finishing) answers every case as the general
+    path does, on every family and dtype with bad cases planted among good ones."""
+    from roundoff.api.solve import _general
+    from roundoff.core.inputs import shaped
+    from roundoff.core.solution import decisive_length
+
+    m = get_method(method)
+    rng = np.random.default_rng(abs(hash(method)) % 2**32)
+    slow_seen = 0
+    for family, fam in FAMILIES.items():
+        for dtype in fam.dtypes:
+            with np.errstate(all="ignore"):
+                st, rg = _planted(*_inputs(family, dtype, dtype), rng)
+            dt = np.dtype(dtype)
+            got = roundoff.trilaterate(st, rg, method=method, dtype=dtype)
+            want = _general(m, *shaped(st, rg), dt, dt)
+            _, slow = load_fused(m)(st, rg, decisive_length(m.degree, dt))
+            slow_seen += int(slow.sum())
+            for name in ("upper", "lower", "status"):
+                a, b = getattr(want, name), getattr(got, name)
+                assert b.dtype == a.dtype, (family, dtype, name)
+                same = _same(a, b)
+                assert same.all(), (family, dtype, name, int((~same).sum()))
+    assert slow_seen > 0  # the planted cases did reach the general path
+
+
 def test_manolakis_tracking_kernel_is_bit_for_bit_the_numpy_tracking_path():
     from roundoff.api import precomputed
 
@@ -88,7 +151,7 @@ def test_degeneracy_filter_compiled_decides_as_in_numpy():
 _IR_PROBE = """
 import json, re, sys
 import numpy as np
-from roundoff.methods.registry import load_kernel
+from roundoff.methods.registry import load_fused, load_kernel
 from roundoff import cases
 batch = cases.load_families()["needle"].generate("float32", instances=8)
 st, rg = batch.stations.astype(np.float32), batch.ranges
@@ -131,10 +194,10 @@ def test_float32_kernels_compute_in_float32(tmp_path):
     for method in COMPILED:
         assert found[method]["float32_ops"] > 20, (method, found[method])
         assert found[method]["float64_ops"] == [], (method, found[method])
-    # The frame kernels' block loop has no branch nor call left: the compiler runs it on
-    # several cases at once (all nine divisions of the frame, in vector form).
-    for method in ("stable", "compensated"):
-        assert found[method]["vector_divisions"] >= 9, (method, found[method])
+    # The block kernels' loop has no branch nor call left: the compiler runs it on several
+    # cases at once (the frame's nine divisions, kahan's eight, in vector form).
+    for method, divisions in (("stable", 9), ("compensated", 9), ("kahan", 8)):
+        assert found[method]["vector_divisions"] >= divisions, (method, found[method])
 
 
 @pytest.mark.parametrize("method", COMPILED)

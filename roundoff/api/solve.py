@@ -7,11 +7,12 @@ from typing import Any
 import numpy as np
 
 from roundoff.core.dtypes import float_dtype
-from roundoff.core.inputs import Batch, prepare
-from roundoff.core.solution import Solution, finish, underflow_risk
+from roundoff.core.inputs import Batch, flagged, shaped
+from roundoff.core.solution import Solution, decisive_length, finish, underflow_risk
 from roundoff.core.status import Status
 from roundoff.kernels.signs import exactly_degenerate
 from roundoff.methods import Method, MethodOutput, get_method
+from roundoff.methods.registry import load_fused
 
 #: The evaluation used when none is named: the one the committed report recommends
 #: for general use (float64, overall); tests/test_report.py keeps the two consistent.
@@ -114,10 +115,40 @@ def trilaterate(
     m = get_method(method)
     dt = float_dtype(dtype, argument="dtype")
     cdt = dt if compute_dtype is None else float_dtype(compute_dtype, argument="compute_dtype")
-    batch = prepare(stations, ranges, dt)
-    st = batch.stations.astype(cdt, copy=False)
-    rg = batch.ranges.astype(cdt, copy=False)
-    out = evaluate_batch(m, st, rg)
+    st, rg, shape = shaped(stations, ranges)
+    one_pass = load_fused(m) if st.dtype == rg.dtype == dt == cdt else None
+    if one_pass is None:
+        return _general(m, st, rg, shape, dt, cdt)
+    out, slow = one_pass(st, rg, decisive_length(m.degree, cdt))
+    if slow.any():
+        # Cases the one pass does not decide by their own floats: the general path,
+        # case by case the same rules (tests/test_compiled.py).
+        rows = np.flatnonzero(slow)
+        rest = _general(m, st[rows], rg[rows], (rows.size,), dt, cdt)
+        out.upper[rows], out.lower[rows], out.status[rows] = rest.upper, rest.lower, rest.status
+    return Solution(
+        out.upper.reshape(*shape, 3),
+        out.lower.reshape(*shape, 3),
+        out.status.reshape(shape),
+        m.name,
+        dt,
+        cdt,
+    )
+
+
+def _general(
+    m: Method,
+    st: np.ndarray[Any, Any],
+    rg: np.ndarray[Any, Any],
+    shape: tuple[int, ...],
+    dt: np.dtype[Any],
+    cdt: np.dtype[Any],
+) -> Solution:
+    """trilaterate's general path: flag the input, evaluate, finish (any dtypes)."""
+    batch = flagged(st, rg, shape, dt)
+    out = evaluate_batch(
+        m, batch.stations.astype(cdt, copy=False), batch.ranges.astype(cdt, copy=False)
+    )
     return finish(out, input_status(batch), dt, batch.batch_shape, m.name, cdt)
 
 

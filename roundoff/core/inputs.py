@@ -90,6 +90,42 @@ _PLACEHOLDER_STATIONS = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0
 _PLACEHOLDER_RANGES = np.array([1.0, 2.0**0.5, 2.0**0.5])
 
 
+def shaped(
+    stations: Any, ranges: Any
+) -> tuple[npt.NDArray[Any], npt.NDArray[Any], tuple[int, ...]]:
+    """Check shapes and types, broadcast and flatten (no rounding, no value checked).
+
+    Parameters
+    ----------
+    stations : array-like, shape (..., 3, 3)
+        Rows p1, p2, p3 (any length unit).
+    ranges : array-like, shape (..., 3)
+        r1, r2, r3 (same unit); the batch shapes broadcast against each other.
+
+    Returns
+    -------
+    stations : ndarray, shape (N, 3, 3)
+    ranges : ndarray, shape (N, 3)
+        In their own dtypes, N = prod(batch shape).
+    batch_shape : tuple of int
+        Malformed shapes or types raise ValueError or TypeError naming the argument.
+    """
+    st = _as_real_array(stations, "stations")
+    rg = _as_real_array(ranges, "ranges")
+    if st.ndim < 2 or st.shape[-2:] != (3, 3):
+        raise ValueError(f"stations must have shape (..., 3, 3), got {st.shape}")
+    if rg.ndim < 1 or rg.shape[-1] != 3:
+        raise ValueError(f"ranges must have shape (..., 3), got {rg.shape}")
+    batch_shape = _batch_shape(st, rg)
+    # Broadcast only where needed: a broadcast view is read-only, and the compiled
+    # kernels would copy it (or need a second compiled form for read-only arrays).
+    if st.shape[:-2] != batch_shape:
+        st = np.broadcast_to(st, (*batch_shape, 3, 3))
+    if rg.shape[:-1] != batch_shape:
+        rg = np.broadcast_to(rg, (*batch_shape, 3))
+    return st.reshape(-1, 3, 3), rg.reshape(-1, 3), tuple(batch_shape)
+
+
 def prepare(stations: Any, ranges: Any, dtype: Any) -> Batch:
     """Check shapes and types, broadcast, round to ``dtype`` and flag bad cases.
 
@@ -111,22 +147,31 @@ def prepare(stations: Any, ranges: Any, dtype: Any) -> Batch:
         TypeError naming the argument.
     """
     dt = float_dtype(dtype, argument="dtype")
-    st = _as_real_array(stations, "stations")
-    rg = _as_real_array(ranges, "ranges")
-    if st.ndim < 2 or st.shape[-2:] != (3, 3):
-        raise ValueError(f"stations must have shape (..., 3, 3), got {st.shape}")
-    if rg.ndim < 1 or rg.shape[-1] != 3:
-        raise ValueError(f"ranges must have shape (..., 3), got {rg.shape}")
-    batch_shape = _batch_shape(st, rg)
-    # Broadcast only where needed: a broadcast view is read-only, and the compiled
-    # kernels would copy it (or need a second compiled form for read-only arrays).
-    if st.shape[:-2] != batch_shape:
-        st = np.broadcast_to(st, (*batch_shape, 3, 3))
-    if rg.shape[:-1] != batch_shape:
-        rg = np.broadcast_to(rg, (*batch_shape, 3))
-    st = st.reshape(-1, 3, 3)
-    rg = rg.reshape(-1, 3)
+    st, rg, batch_shape = shaped(stations, ranges)
+    return flagged(st, rg, batch_shape, dt)
 
+
+def flagged(
+    st: npt.NDArray[Any], rg: npt.NDArray[Any], batch_shape: tuple[int, ...], dtype: Any
+) -> Batch:
+    """Round flattened input (:func:`shaped`) to ``dtype`` and flag bad cases.
+
+    Parameters
+    ----------
+    st : ndarray, shape (N, 3, 3)
+    rg : ndarray, shape (N, 3)
+        As :func:`shaped` returns them.
+    batch_shape : tuple of int
+        The batch shape.
+    dtype : float32 or float64
+        The data dtype.
+
+    Returns
+    -------
+    Batch
+        As :func:`prepare`.
+    """
+    dt = float_dtype(dtype, argument="dtype")
     with np.errstate(over="ignore", invalid="ignore"):
         # Rounding to the data dtype is the one place where a finite input may
         # become inf: that is an overflow, not an invalid input.

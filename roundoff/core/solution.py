@@ -42,6 +42,30 @@ class Solution:
         return self.status == 0
 
 
+def decisive_length(degree: int, compute_dtype: np.dtype[Any]) -> float:
+    """The length from which a case's largest range rules underflow out.
+
+    Parameters
+    ----------
+    degree : int
+        Degree in lengths of the evaluation's highest-degree intermediate (0: none).
+    compute_dtype : numpy.dtype
+        The dtype it computes in.
+
+    Returns
+    -------
+    float
+        2^ceil(limit / degree), limit = log2(tiny / u) of ``compute_dtype`` (an integer):
+        a range at least this long makes u · L^degree a normal number
+        (:func:`underflow_risk`); 0 for degree 0.
+    """
+    if degree <= 0:
+        return 0.0
+    info = np.finfo(compute_dtype)
+    limit = np.log2(float(info.tiny)) - np.log2(float(info.eps) / 2)
+    return float(2.0 ** math.ceil(limit / degree))
+
+
 def underflow_risk(
     stations: FloatArray, ranges: FloatArray, degree: int, compute_dtype: np.dtype[Any]
 ) -> npt.NDArray[np.bool_]:
@@ -70,7 +94,7 @@ def underflow_risk(
     risk = np.zeros(ranges.shape[0], dtype=bool)
     if degree <= 0 or ranges.shape[0] == 0:
         return risk
-    decisive = 2.0 ** math.ceil(limit / degree)
+    decisive = decisive_length(degree, compute_dtype)
     # One reduction decides the usual batch: every case has a decisive range.
     if ranges.min() >= decisive:
         return risk

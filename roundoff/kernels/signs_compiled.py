@@ -8,20 +8,25 @@ from typing import Any
 
 import numpy as np
 
-from roundoff.kernels.jit import half_eps, kernel, like, tiny, writable
+from roundoff.kernels.jit import half_eps, inline_kernel, kernel, like, tiny, writable
 
 
-@kernel
-def _component_certain(s: Any, c: int, i: int, j: int) -> bool:
-    xi0, xi1, xi2 = s[c, 0, i], s[c, 1, i], s[c, 2, i]
-    xj0, xj1, xj2 = s[c, 0, j], s[c, 1, j], s[c, 2, j]
+@inline_kernel
+def component_certain(xi0: Any, xi1: Any, xi2: Any, xj0: Any, xj1: Any, xj2: Any) -> bool:
+    """Whether (x_i1 - x_i0)(x_j2 - x_j0) - (x_j1 - x_j0)(x_i2 - x_i0), a component of
+    (p2 - p1) × (p3 - p1) from coordinates i and j of the three stations, is certainly
+    nonzero (no branch: a loop calling it runs several cases at once)."""
     value = (xi1 - xi0) * (xj2 - xj0) - (xj1 - xj0) * (xi2 - xi0)
     m = (abs(xi1) + abs(xi0)) * (abs(xj2) + abs(xj0)) + (abs(xj1) + abs(xj0)) * (
         abs(xi2) + abs(xi0)
     )
     bound = like(m, 8.0) * half_eps(m) * m
-    # & and |, not and/or: no branch, so the loop runs several cases at once.
     return (abs(value) > bound) & (m > tiny(m) * like(m, 2.0**60)) & np.isfinite(m)
+
+
+@inline_kernel
+def _component_certain(s: Any, c: int, i: int, j: int) -> bool:
+    return component_certain(s[c, 0, i], s[c, 1, i], s[c, 2, i], s[c, 0, j], s[c, 1, j], s[c, 2, j])
 
 
 @kernel

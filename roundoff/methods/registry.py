@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -225,6 +226,37 @@ def load_kernel(name: str) -> Evaluate:
             f"get_method({name!r}).reference directly"
         ) from exc
     return module.evaluate
+
+
+def load_fused(method: Method) -> Callable[..., Any] | None:
+    """A registered method's one-pass form of ``trilaterate``, where it has one.
+
+    Parameters
+    ----------
+    method : Method
+        A method as :func:`get_method` returns it.
+
+    Returns
+    -------
+    callable or None
+        ``solve(stations, ranges, decisive) -> (MethodOutput, slow)``
+        (:func:`roundoff.methods.compiled._shared.run_fused`): for a registered method
+        whose compiled module has a ``fused`` driver (a block kernel), else None —
+        also where numba cannot be imported (the general path then says so).
+    """
+    import importlib
+
+    if method.reference is None or _REGISTRY.get(method.name) is not method:
+        return None
+    try:
+        module = importlib.import_module(f"roundoff.methods.compiled.{method.name}")
+        from roundoff.methods.compiled._shared import run_fused
+    except ImportError:
+        return None
+    driver = getattr(module, "fused", None)
+    if driver is None:
+        return None
+    return functools.partial(run_fused, driver)
 
 
 def method_names(*, expensive: bool = True) -> list[str]:

@@ -41,6 +41,7 @@ from roundoff.methods.compiled._plain import (
     where,
     zero,
 )
+from roundoff.methods.compiled._shared import BLOCK, from_block, row, to_block
 
 _OVERFLOW = int(Status.OVERFLOW)
 _DEGENERATE = int(Status.DEGENERATE_STATIONS)
@@ -64,13 +65,6 @@ def pow2(k: int, x: Any) -> Any:
 @kernel
 def pick(i: int, x0: Any, x1: Any, x2: Any) -> Any:
     return x0 if i == 0 else (x1 if i == 1 else x2)
-
-
-@kernel
-def row(r: int, c: int) -> Any:
-    """Index of row r, case c of a block: unsigned, so that no negative-index wraparound
-    is compiled in and every address is the loop's affine function of c."""
-    return np.uint64(r * BLOCK + c)
 
 
 @kernel
@@ -120,7 +114,7 @@ def point(p: Any, ox: Any, oy: Any, z: Any, ex: Any, ey: Any, ez: Any, unscale: 
     )
 
 
-def frame_block(W: Any, F: Any, count: int) -> None:
+def frame_block(W: Any, F: Any, U: Any, count: int) -> None:
     """The frame algorithm over the first ``count`` cases of a block, in the loop's arithmetic.
 
     It is long because it is the algorithm of :func:`roundoff.methods._frame.solve`, in
@@ -138,6 +132,9 @@ def frame_block(W: Any, F: Any, count: int) -> None:
         the writes never meet the reads.
     F : ndarray of uint8, shape (BLOCK,)
         Written: the flags.
+    U : ndarray of uint8, shape (BLOCK,)
+        Written: 0 (the frame algorithm leaves no case to an exact evaluation; the
+        argument is the block kernels' common signature, :mod:`._fused`).
     count : int
         Cases in the block.
     """
@@ -230,6 +227,7 @@ def frame_block(W: Any, F: Any, count: int) -> None:
         if not degenerate and not overflow and lead_z2 < nought:
             flags = _NO_REAL
         F[c] = flags
+        U[c] = 0
         z = sqrt(where(lead_z2 > nought, z2, zero(lead_z2)))
 
         unscale = pow2(-(k1 + k2), R[0])
@@ -248,9 +246,6 @@ def frame_block(W: Any, F: Any, count: int) -> None:
 #: The block kernel :func:`frame_driver` calls, bound by :func:`compile_over`.
 block: Any = None
 
-#: Cases per block: the block's 19 rows stay in the first-level cache.
-BLOCK = 256
-
 
 def frame_driver(stations: Any, ranges: Any, upper: Any, lower: Any, status: Any) -> None:
     """Run :func:`frame_block` over a batch, BLOCK cases at a time.
@@ -268,22 +263,15 @@ def frame_driver(stations: Any, ranges: Any, upper: Any, lower: Any, status: Any
     n = stations.shape[0]
     W = np.empty(18 * BLOCK, dtype=stations.dtype)
     F = np.empty(BLOCK, dtype=np.uint8)
+    U = np.empty(BLOCK, dtype=np.uint8)
     for start in range(0, n, BLOCK):
         count = min(BLOCK, n - start)
-        for c in range(count):
-            for s in range(3):
-                for m in range(3):
-                    W[(3 * s + m) * BLOCK + c] = stations[start + c, s, m]
-                W[(9 + s) * BLOCK + c] = ranges[start + c, s]
-        block(W, F, count)
-        for c in range(count):
-            for m in range(3):
-                upper[start + c, m] = W[(12 + m) * BLOCK + c]
-                lower[start + c, m] = W[(15 + m) * BLOCK + c]
-            status[start + c] = F[c]
+        to_block(stations, ranges, start, count, W)
+        block(W, F, U, count)
+        from_block(W, F, start, count, upper, lower, status)
 
 
-def compile_over(arithmetic: Any, name: str) -> Any:
+def compile_over(arithmetic: Any, name: str) -> tuple[Any, Any]:
     """The frame algorithm compiled over an arithmetic module.
 
     Parameters
@@ -296,8 +284,10 @@ def compile_over(arithmetic: Any, name: str) -> Any:
 
     Returns
     -------
-    numba dispatcher
+    loop : numba dispatcher
         ``loop(stations, ranges, upper, lower, status)``.
+    block : numba dispatcher
+        ``block(W, F, U, count)``, the block kernel it runs (for :mod:`._fused`).
     """
     scope = dict(frame_block.__globals__)
     scope.update({k: getattr(arithmetic, k) for k in _OPS})
@@ -313,7 +303,7 @@ def compile_over(arithmetic: Any, name: str) -> Any:
     scope["edge"] = bound(edge, "edge", inline_kernel)
     scope["point"] = bound(point, "point", inline_kernel)
     scope["block"] = bound(frame_block, "block")
-    return bound(frame_driver, "driver")
+    return bound(frame_driver, "driver"), scope["block"]
 
 
 _OPS = (

@@ -7,40 +7,87 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from roundoff.core.contract import FloatArray, MethodOutput
 from roundoff.core.status import Status
-from roundoff.kernels.jit import kernel, like, nonneg_max, writable
+from roundoff.kernels.jit import inline_kernel, kernel, like, nonneg_max, writable
 
 OVERFLOW = int(Status.OVERFLOW)
 DEGENERATE = int(Status.DEGENERATE_STATIONS)
 NO_REAL = int(Status.NO_REAL_SOLUTION)
 
 
-@kernel
+@inline_kernel
 def sub(a: Any, b: Any) -> Any:
     return (a[0] - b[0], a[1] - b[1], a[2] - b[2])
 
 
-@kernel
+@inline_kernel
 def dot(a: Any, b: Any) -> Any:
     # Summed left to right, as roundoff.methods._common.dot.
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
-@kernel
+@inline_kernel
 def cross(a: Any, b: Any) -> Any:
     return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
 
 
-@kernel
+@inline_kernel
 def finite3(a: Any) -> bool:
-    return np.isfinite(a[0]) and np.isfinite(a[1]) and np.isfinite(a[2])
+    return np.isfinite(a[0]) & np.isfinite(a[1]) & np.isfinite(a[2])
 
 
 @kernel
 def station(stations: Any, i: int, k: int) -> Any:
     return (stations[i, k, 0], stations[i, k, 1], stations[i, k, 2])
+
+
+@inline_kernel
+def assembled(
+    p1: Any,
+    v1: Any,
+    v2: Any,
+    n: Any,
+    D3: Any,
+    B1: Any,
+    B2: Any,
+    D4: Any,
+    sqrt_D4: Any,
+    has_root: bool,
+) -> Any:
+    """Formula (12) for one case: (flags, upper 3-tuple, lower 3-tuple).
+
+    Selects only (``&``, ``|``, conditional values), no branch: a loop over cases
+    calling it can run several cases at once.
+    """
+    zero = like(D4, 0.0)
+    degenerate = np.isfinite(D3) & (not (D3 > like(D3, 0.0)))
+    overflow = not (
+        np.isfinite(D3)
+        & np.isfinite(B1)
+        & np.isfinite(B2)
+        & np.isfinite(D4)
+        & finite3(v1)
+        & finite3(v2)
+        & finite3(n)
+    )
+    if has_root:  # a compile-time constant
+        overflow = overflow | ((not np.isfinite(sqrt_D4)) & (D4 >= zero))
+    overflow = overflow & (not degenerate)
+    status = (OVERFLOW if overflow else 0) | (DEGENERATE if degenerate else 0)
+    status = status | (NO_REAL if (not overflow) & (not degenerate) & (D4 < zero) else 0)
+    if has_root:
+        root = sqrt_D4 if D4 > zero else zero
+    else:
+        root = np.sqrt(nonneg_max(D4))
+    mB1 = -B1
+    f0, f1, f2 = mB1 * v1[0] + B2 * v2[0], mB1 * v1[1] + B2 * v2[1], mB1 * v1[2] + B2 * v2[2]
+    l0, l1, l2 = root * n[0], root * n[1], root * n[2]
+    upper = (p1[0] + (f0 + l0) / D3, p1[1] + (f1 + l1) / D3, p1[2] + (f2 + l2) / D3)
+    lower = (p1[0] + (f0 - l0) / D3, p1[1] + (f1 - l1) / D3, p1[2] + (f2 - l2) / D3)
+    return status, upper, lower
 
 
 @kernel
@@ -60,37 +107,56 @@ def assemble(
     i: int,
 ) -> int:
     """Formula (12) for case i into upper[i], lower[i]; returns its flags."""
-    degenerate = np.isfinite(D3) and not (D3 > like(D3, 0.0))
-    overflow = not (
-        np.isfinite(D3)
-        and np.isfinite(B1)
-        and np.isfinite(B2)
-        and np.isfinite(D4)
-        and finite3(v1)
-        and finite3(v2)
-        and finite3(n)
-    )
-    if has_root:
-        overflow = overflow or (not np.isfinite(sqrt_D4) and D4 >= like(D4, 0.0))
-    overflow = overflow and not degenerate
-    status = 0
-    if overflow:
-        status |= OVERFLOW
-    if degenerate:
-        status |= DEGENERATE
-    if not overflow and not degenerate and D4 < like(D4, 0.0):
-        status |= NO_REAL
-    if has_root:
-        root = sqrt_D4 if D4 > like(D4, 0.0) else like(D4, 0.0)
-    else:
-        root = np.sqrt(nonneg_max(D4))
-    mB1 = -B1
+    status, up, lo = assembled(p1, v1, v2, n, D3, B1, B2, D4, sqrt_D4, has_root)
     for k in range(3):
-        foot = mB1 * v1[k] + B2 * v2[k]
-        lift = root * n[k]
-        upper[i, k] = p1[k] + (foot + lift) / D3
-        lower[i, k] = p1[k] + (foot - lift) / D3
+        upper[i, k] = up[k]
+        lower[i, k] = lo[k]
     return status
+
+
+#: Cases per block of a block kernel: its rows stay in the first-level cache.
+BLOCK = 256
+
+
+@inline_kernel
+def row(r: int, c: int) -> Any:
+    """Index of row r, case c of a block (W[r · BLOCK + c]): unsigned, so that no
+    negative-index wraparound is compiled in and every address is the loop's affine
+    function of c (the compiler then proves that writes never meet reads)."""
+    return np.uint64(r * BLOCK + c)
+
+
+@kernel
+def to_block(stations: Any, ranges: Any, start: int, count: int, W: Any) -> None:
+    """Cases start.. start+count into a block: rows 3s..3s+2 station s, 9..11 ranges."""
+    for c in range(count):
+        for s in range(3):
+            for m in range(3):
+                W[row(3 * s + m, c)] = stations[start + c, s, m]
+            W[row(9 + s, c)] = ranges[start + c, s]
+
+
+@kernel
+def from_block(W: Any, F: Any, start: int, count: int, upper: Any, lower: Any, status: Any) -> None:
+    """A block's answers (rows 12..14 upper, 15..17 lower, flags F) into the batch."""
+    for c in range(count):
+        for m in range(3):
+            upper[start + c, m] = W[row(12 + m, c)]
+            lower[start + c, m] = W[row(15 + m, c)]
+        status[start + c] = F[c]
+
+
+@inline_kernel
+def block_station(W: Any, s: int, c: int) -> Any:
+    """Station s of case c of a block, as a 3-tuple."""
+    return (W[row(3 * s, c)], W[row(3 * s + 1, c)], W[row(3 * s + 2, c)])
+
+
+@inline_kernel
+def to_rows(W: Any, c: int, upper: Any, lower: Any) -> None:
+    """Both branches of case c into the block's answer rows."""
+    W[row(12, c)], W[row(13, c)], W[row(14, c)] = upper
+    W[row(15, c)], W[row(16, c)], W[row(17, c)] = lower
 
 
 def run(loop: Any, stations: FloatArray, ranges: FloatArray) -> MethodOutput:
@@ -117,3 +183,37 @@ def run(loop: Any, stations: FloatArray, ranges: FloatArray) -> MethodOutput:
     with np.errstate(all="ignore"):
         loop(st, rg, upper, lower, status)
     return MethodOutput(upper, lower, status)
+
+
+def run_fused(
+    driver: Any, stations: FloatArray, ranges: FloatArray, decisive: float
+) -> tuple[MethodOutput, npt.NDArray[np.bool_]]:
+    """Run a fused driver (:mod:`._fused`) over a batch.
+
+    Parameters
+    ----------
+    driver : numba dispatcher
+        ``driver(stations, ranges, decisive, upper, lower, status, slow)``.
+    stations : ndarray, shape (N, 3, 3)
+    ranges : ndarray, shape (N, 3)
+        In the data dtype, which is the compute dtype.
+    decisive : float
+        :func:`roundoff.core.solution.decisive_length` of the method.
+
+    Returns
+    -------
+    out : MethodOutput
+        Finished branches and flags where ``slow`` is False.
+    slow : ndarray of bool, shape (N,)
+        The cases the general path must evaluate.
+    """
+    st = writable(stations)
+    rg = writable(ranges)
+    n = st.shape[0]
+    upper = np.empty((n, 3), dtype=st.dtype)
+    lower = np.empty((n, 3), dtype=st.dtype)
+    status = np.empty(n, dtype=np.uint8)
+    slow = np.empty(n, dtype=np.bool_)
+    with np.errstate(all="ignore"):
+        driver(st, rg, st.dtype.type(decisive), upper, lower, status, slow)
+    return MethodOutput(upper, lower, status), slow

@@ -5,9 +5,12 @@ from __future__ import annotations
 from roundoff.core.contract import FloatArray, MethodOutput
 from roundoff.methods.compiled import _double_word
 from roundoff.methods.compiled._frame import compile_over
+from roundoff.methods.compiled._fused import fuse
 from roundoff.methods.compiled._shared import run
 
-loop = compile_over(_double_word, "compensated_loop")
+loop, block = compile_over(_double_word, "compensated_loop")
+#: The block kernel in trilaterate's one-pass form (:mod:`._fused`).
+fused = fuse(block, "compensated_fused")
 
 
 def evaluate(stations: FloatArray, ranges: FloatArray) -> MethodOutput:

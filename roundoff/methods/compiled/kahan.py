@@ -14,15 +14,30 @@ from typing import Any
 import numpy as np
 
 from roundoff.core.contract import FloatArray, MethodOutput
-from roundoff.kernels.jit import half_eps, kernel, like, np_maximum, np_minimum, tiny, writable
+from roundoff.kernels.jit import (
+    half_eps,
+    inline_kernel,
+    kernel,
+    like,
+    np_maximum,
+    np_minimum,
+    tiny,
+    writable,
+)
+from roundoff.methods.compiled._fused import fuse
 from roundoff.methods.compiled._shared import (
+    BLOCK,
     NO_REAL,
-    assemble,
+    assembled,
+    block_station,
     cross,
     dot,
+    from_block,
+    row,
     run,
-    station,
     sub,
+    to_block,
+    to_rows,
 )
 
 # The labellings of kernels.factorizations: per apex, (U, V, W, u, v, w) as indices
@@ -31,19 +46,19 @@ _LABELS = ((5, 4, 3, 0, 1, 2), (5, 2, 1, 0, 3, 4), (4, 2, 0, 1, 3, 5), (3, 1, 0,
 _FACES = ((0, 1, 3), (0, 2, 4), (1, 2, 5), (3, 4, 5))
 
 
-@kernel
+@inline_kernel
 def _sign(x: Any) -> int:
     """``np._sign(x).astype(np.int8)`` for the filter's decided values."""
     zero = like(x, 0.0)
     return 1 if x > zero else (-1 if x < zero else 0)
 
 
-@kernel
+@inline_kernel
 def _facial(a: Any, b: Any, c: Any) -> Any:
     return (np_maximum(a, c) - b) + np_minimum(a, c)
 
 
-@kernel
+@inline_kernel
 def _triangle16(a: Any, b: Any, c: Any) -> Any:
     hi_xy, lo_xy = np_maximum(a, b), np_minimum(a, b)
     x = np_maximum(hi_xy, c)
@@ -52,26 +67,47 @@ def _triangle16(a: Any, b: Any, c: Any) -> Any:
     return (x + (y + z)) * (z - (x - y)) * (z + (x - y)) * (x + (y - z))
 
 
-@kernel
+@inline_kernel
+def _consider(k: int, val: Any, best: int, least: Any, found_nan: bool) -> Any:
+    """One step of np.argmin over the facial differences: the first NaN wins, else the
+    first least value (selects, no branch)."""
+    nan = val != val
+    take = (not found_nan) & (nan | (k == 0) | (val < least))
+    return (k if take else best), (val if take else least), found_nan | nan
+
+
+@inline_kernel
+def _stable_apex(e: Any) -> int:
+    """0 or 1: the apex of Kahan's stable choice, from the least of the 12 facial
+    differences of the faces _FACES (three per face, in the numpy form's order)."""
+    best, least, nan = 0, e[0], False
+    # Face by face (_FACES), written out: constant edge indices, no loop to vectorize.
+    best, least, nan = _consider(0, _facial(e[1], e[0], e[3]), best, least, nan)
+    best, least, nan = _consider(1, _facial(e[0], e[1], e[3]), best, least, nan)
+    best, least, nan = _consider(2, _facial(e[0], e[3], e[1]), best, least, nan)
+    best, least, nan = _consider(3, _facial(e[2], e[0], e[4]), best, least, nan)
+    best, least, nan = _consider(4, _facial(e[0], e[2], e[4]), best, least, nan)
+    best, least, nan = _consider(5, _facial(e[0], e[4], e[2]), best, least, nan)
+    best, least, nan = _consider(6, _facial(e[2], e[1], e[5]), best, least, nan)
+    best, least, nan = _consider(7, _facial(e[1], e[2], e[5]), best, least, nan)
+    best, least, nan = _consider(8, _facial(e[1], e[5], e[2]), best, least, nan)
+    best, least, nan = _consider(9, _facial(e[4], e[3], e[5]), best, least, nan)
+    best, least, nan = _consider(10, _facial(e[3], e[4], e[5]), best, least, nan)
+    best, least, nan = _consider(11, _facial(e[3], e[5], e[4]), best, least, nan)
+    return 1 if best // 3 == 3 else 0
+
+
+@inline_kernel
 def _tetrahedron(edges: Any) -> Any:
     """(P, uvw, ok) of Kahan's formula with the stable apex; ``edges`` e01..e23."""
-    best = 0
-    least = edges[0]
-    k = 0
-    found_nan = False
-    for f in range(4):
-        a, b, c = edges[_FACES[f][0]], edges[_FACES[f][1]], edges[_FACES[f][2]]
-        for val in (_facial(b, a, c), _facial(a, b, c), _facial(a, c, b)):
-            if not found_nan:
-                if val != val:
-                    best, found_nan = k, True
-                elif k == 0 or val < least:
-                    best, least = k, val
-            k += 1
-    apex = 1 if best // 3 == 3 else 0
-    lab = _LABELS[apex]
-    U, V, W = edges[lab[0]], edges[lab[1]], edges[lab[2]]
-    u, v, w = edges[lab[3]], edges[lab[4]], edges[lab[5]]
+    first = _stable_apex(edges) == 0
+    # _LABELS[0] and _LABELS[1], chosen by selects.
+    U = edges[5]
+    V = edges[4] if first else edges[2]
+    W = edges[3] if first else edges[1]
+    u = edges[0]
+    v = edges[1] if first else edges[3]
+    w = edges[2] if first else edges[4]
     X = _facial(w, U, v) * (U + v + w)
     x = _facial(U, v, w) * _facial(v, w, U)
     Y = _facial(u, V, w) * (V + w + u)
@@ -79,7 +115,7 @@ def _tetrahedron(edges: Any) -> Any:
     Z = _facial(v, W, u) * (W + u + v)
     z = _facial(W, u, v) * _facial(u, v, W)
     zero = like(x, 0.0)
-    ok = np_minimum(np_minimum(x, y), z) >= zero and np_minimum(np_minimum(X, Y), Z) >= zero
+    ok = (np_minimum(np_minimum(x, y), z) >= zero) & (np_minimum(np_minimum(X, Y), Z) >= zero)
     xi = np.sqrt(x * Y * Z)
     eta = np.sqrt(y * Z * X)
     zeta = np.sqrt(z * X * Y)
@@ -93,14 +129,14 @@ def _tetrahedron(edges: Any) -> Any:
     return P, u * v * w, ok
 
 
-@kernel
+@inline_kernel
 def _trusted(m: Any, value: Any, depth: int) -> bool:
     """The filter of :func:`roundoff.kernels.signs._trusted`."""
     bound = like(m, 2.0 * depth) * half_eps(m) * m
-    return abs(value) > bound and m > tiny(m) * like(m, 2.0**60) and np.isfinite(m)
+    return (abs(value) > bound) & (m > tiny(m) * like(m, 2.0**60)) & np.isfinite(m)
 
 
-@kernel
+@inline_kernel
 def _filtered_signs(p1: Any, p2: Any, p3: Any, r1: Any, r2: Any, r3: Any) -> Any:
     """Signs of B1 and B2 by the float filter, and whether it decided all three signs."""
     v1 = sub(p2, p1)
@@ -123,13 +159,72 @@ def _filtered_signs(p1: Any, p2: Any, p3: Any, r1: Any, r2: Any, r3: Any) -> Any
     four = like(r1, 4.0)
     F = four * q1 * D3g + E1 * b1 - E2 * b2
     mF = four * q1 * mD3g + mE1 * mb1 + mE2 * mb2
-    decided = _trusted(mb1, b1, 10) and _trusted(mb2, b2, 10) and _trusted(mF, F, 14)
+    decided = _trusted(mb1, b1, 10) & _trusted(mb2, b2, 10) & _trusted(mF, F, 14)
     return _sign(b1), _sign(b2), decided
 
 
 @kernel
+def block(W: Any, F: Any, U: Any, count: int) -> None:
+    """The kernel over the first ``count`` cases of a block (:mod:`._shared`'s layout).
+
+    No branch and no call: the compiler runs several cases at once.
+
+    Parameters
+    ----------
+    W : ndarray, shape (18 · BLOCK,)
+        Rows 0..11 the cases (stations, ranges); written: rows 12..17 both branches.
+    F : ndarray of uint8, shape (BLOCK,)
+        Written: the flags the evaluation decides.
+    U : ndarray of uint8, shape (BLOCK,)
+        Written: 1 where the sign filter could not decide (the exact evaluation must).
+    count : int
+        Cases in the block.
+    """
+    for c in range(count):
+        p1 = block_station(W, 0, c)
+        p2 = block_station(W, 1, c)
+        p3 = block_station(W, 2, c)
+        v1 = sub(p2, p1)
+        v2 = sub(p3, p1)
+        v3 = sub(p3, p2)
+        s12 = dot(v1, v1)
+        s13 = dot(v2, v2)
+        d12 = np.sqrt(s12)
+        d13 = np.sqrt(s13)
+        d23 = np.sqrt(dot(v3, v3))
+        r1, r2, r3 = W[row(9, c)], W[row(10, c)], W[row(11, c)]
+        quarter = like(r1, 0.25)
+        D3 = _triangle16(d12, d13, d23) * quarter
+        D124 = _triangle16(d12, r1, r2) * quarter
+        D134 = _triangle16(d13, r1, r3) * quarter
+        # Apex p4: u, v, w = r1, r2, r3 and U, V, W = |p2p3|, |p3p1|, |p1p2|.
+        P, uvw, ok = _tetrahedron((d12, d13, r1, d23, r2, r3))
+        zero = like(r1, 0.0)
+        sqrt_D4 = np.sqrt(np_maximum(P, zero) if ok else zero) / (uvw * like(r1, 32.0))
+        n = cross(v1, v2)
+        # Formula (12)'s Gram D4 where Kahan's formula is undefined (computed always,
+        # used there only: a select, not a branch).
+        half = like(r1, 0.5)
+        g = dot(v1, v2)
+        s14, s24, s34 = r1 * r1, r2 * r2, r3 * r3
+        e1 = ((s12 + s14) - s24) * half
+        e2 = ((s13 + s14) - s34) * half
+        gram = (s14 * dot(n, n) + e1 * (g * e2 - e1 * s13)) - e2 * (s12 * e2 - e1 * g)
+        D4 = P / ((uvw * uvw) * like(r1, 1024.0)) if ok else gram
+        B2_abs = np.sqrt(np_maximum(D3 * D124 - s12 * D4, zero))
+        B1_abs = np.sqrt(np_maximum(D3 * D134 - s13 * D4, zero))
+        s1, s2, decided = _filtered_signs(p1, p2, p3, r1, r2, r3)
+        U[c] = 0 if decided else 1
+        B1 = B1_abs * like(r1, s1)
+        B2 = B2_abs * like(r1, s2)
+        flags, upper, lower = assembled(p1, v1, v2, n, D3, B1, B2, D4, sqrt_D4, True)
+        to_rows(W, c, upper, lower)
+        F[c] = flags | NO_REAL if (not ok) & (flags == 0) else flags
+
+
+@kernel
 def loop(stations: Any, ranges: Any, upper: Any, lower: Any, status: Any, undecided: Any) -> None:
-    """The kernel: every case of the batch into ``upper``, ``lower``, ``status``.
+    """The kernel over a batch, BLOCK cases at a time.
 
     Parameters
     ----------
@@ -143,47 +238,21 @@ def loop(stations: Any, ranges: Any, upper: Any, lower: Any, status: Any, undeci
     undecided : ndarray of bool, shape (N,)
         Written: where the sign filter could not decide (the exact evaluation must).
     """
-    for i in range(stations.shape[0]):
-        p1 = station(stations, i, 0)
-        p2 = station(stations, i, 1)
-        p3 = station(stations, i, 2)
-        v1 = sub(p2, p1)
-        v2 = sub(p3, p1)
-        v3 = sub(p3, p2)
-        s12 = dot(v1, v1)
-        s13 = dot(v2, v2)
-        d12 = np.sqrt(s12)
-        d13 = np.sqrt(s13)
-        d23 = np.sqrt(dot(v3, v3))
-        r1, r2, r3 = ranges[i, 0], ranges[i, 1], ranges[i, 2]
-        quarter = like(r1, 0.25)
-        D3 = _triangle16(d12, d13, d23) * quarter
-        D124 = _triangle16(d12, r1, r2) * quarter
-        D134 = _triangle16(d13, r1, r3) * quarter
-        # Apex p4: u, v, w = r1, r2, r3 and U, V, W = |p2p3|, |p3p1|, |p1p2|.
-        P, uvw, ok = _tetrahedron((d12, d13, r1, d23, r2, r3))
-        D4 = P / ((uvw * uvw) * like(r1, 1024.0))
-        zero = like(r1, 0.0)
-        sqrt_D4 = np.sqrt(np_maximum(P, zero) if ok else zero) / (uvw * like(r1, 32.0))
-        n = cross(v1, v2)
-        if not ok:
-            # Formula (12)'s Gram D4 where Kahan's formula is undefined.
-            half = like(r1, 0.5)
-            g = dot(v1, v2)
-            s14, s24, s34 = r1 * r1, r2 * r2, r3 * r3
-            e1 = ((s12 + s14) - s24) * half
-            e2 = ((s13 + s14) - s34) * half
-            D4 = (s14 * dot(n, n) + e1 * (g * e2 - e1 * s13)) - e2 * (s12 * e2 - e1 * g)
-        B2_abs = np.sqrt(np_maximum(D3 * D124 - s12 * D4, zero))
-        B1_abs = np.sqrt(np_maximum(D3 * D134 - s13 * D4, zero))
-        s1, s2, decided = _filtered_signs(p1, p2, p3, r1, r2, r3)
-        undecided[i] = not decided
-        B1 = B1_abs * like(r1, s1)
-        B2 = B2_abs * like(r1, s2)
-        flags = assemble(p1, v1, v2, n, D3, B1, B2, D4, sqrt_D4, True, upper, lower, i)
-        if not ok and flags == 0:
-            flags |= NO_REAL
-        status[i] = flags
+    n = stations.shape[0]
+    W = np.empty(18 * BLOCK, dtype=stations.dtype)
+    F = np.empty(BLOCK, dtype=np.uint8)
+    U = np.empty(BLOCK, dtype=np.uint8)
+    for start in range(0, n, BLOCK):
+        count = min(BLOCK, n - start)
+        to_block(stations, ranges, start, count, W)
+        block(W, F, U, count)
+        from_block(W, F, start, count, upper, lower, status)
+        for c in range(count):
+            undecided[start + c] = U[c] != 0
+
+
+#: The block kernel in trilaterate's one-pass form (:mod:`._fused`).
+fused = fuse(block, "kahan_fused")
 
 
 def evaluate(stations: FloatArray, ranges: FloatArray) -> MethodOutput:

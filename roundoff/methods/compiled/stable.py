@@ -6,9 +6,12 @@ from __future__ import annotations
 from roundoff.core.contract import FloatArray, MethodOutput
 from roundoff.methods.compiled import _plain
 from roundoff.methods.compiled._frame import compile_over
+from roundoff.methods.compiled._fused import fuse
 from roundoff.methods.compiled._shared import run
 
-loop = compile_over(_plain, "stable_loop")
+loop, block = compile_over(_plain, "stable_loop")
+#: The block kernel in trilaterate's one-pass form (:mod:`._fused`).
+fused = fuse(block, "stable_fused")
 
 
 def evaluate(stations: FloatArray, ranges: FloatArray) -> MethodOutput:
