@@ -15,7 +15,20 @@ from roundoff.kernels.jit import half_eps, inline_kernel, kernel, like, tiny, wr
 def component_certain(xi0: Any, xi1: Any, xi2: Any, xj0: Any, xj1: Any, xj2: Any) -> bool:
     """Whether (x_i1 - x_i0)(x_j2 - x_j0) - (x_j1 - x_j0)(x_i2 - x_i0), a component of
     (p2 - p1) × (p3 - p1) from coordinates i and j of the three stations, is certainly
-    nonzero (no branch: a loop calling it runs several cases at once)."""
+    nonzero (no branch: a loop calling it runs several cases at once).
+
+    Parameters
+    ----------
+    xi0, xi1, xi2 : float32 or float64
+        Coordinate i of p1, p2, p3.
+    xj0, xj1, xj2 : float32 or float64
+        Coordinate j of p1, p2, p3.
+
+    Returns
+    -------
+    bool
+        True where the float value's magnitude exceeds its rigorous error bound.
+    """
     value = (xi1 - xi0) * (xj2 - xj0) - (xj1 - xj0) * (xi2 - xi0)
     m = (abs(xi1) + abs(xi0)) * (abs(xj2) + abs(xj0)) + (abs(xj1) + abs(xj0)) * (
         abs(xi2) + abs(xi0)

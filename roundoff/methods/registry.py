@@ -249,14 +249,16 @@ def load_fused(method: Method) -> Callable[..., Any] | None:
     if method.reference is None or _REGISTRY.get(method.name) is not method:
         return None
     try:
+        # By name, as load_kernel: the compiled modules import the numpy forms, which
+        # import this registry.
         module = importlib.import_module(f"roundoff.methods.compiled.{method.name}")
-        from roundoff.methods.compiled._shared import run_fused
+        shared = importlib.import_module("roundoff.methods.compiled._shared")
     except ImportError:
         return None
     driver = getattr(module, "fused", None)
     if driver is None:
         return None
-    return functools.partial(run_fused, driver)
+    return functools.partial(shared.run_fused, driver)
 
 
 def method_names(*, expensive: bool = True) -> list[str]:
