@@ -323,3 +323,25 @@ def test_branch_free_exponent_helpers_are_exact_everywhere(dtype):
     ms = np.concatenate([ms, [info.smallest_subnormal, info.tiny, info.max, 1, 0.5]]).astype(dtype)
     ms = ms[(ms > 0) & np.isfinite(ms)]
     assert np.array_equal(exponents(ms), [math.frexp(float(m))[1] for m in ms])
+
+
+def test_the_kernel_cache_folder_changes_with_any_source_compiled_code_uses(tmp_path):
+    """numba checks a cached kernel against its own file only; the cache folder is keyed
+    by all the files compiled code depends on, so an edit of a callee's file (here the
+    plain arithmetic the stable loop is compiled over) never loads stale machine code."""
+    import shutil
+    from pathlib import Path
+
+    from roundoff.kernels import jit
+
+    package = Path(jit.__file__).resolve().parents[1]
+    copy = tmp_path / "roundoff"
+    shutil.copytree(package, copy, ignore=shutil.ignore_patterns("__pycache__"))
+    before = jit._kernel_sources_digest(copy)
+    assert before == jit._kernel_sources_digest(package)
+    (copy / "report" / "render.py").write_text("# not compiled code\n")
+    assert jit._kernel_sources_digest(copy) == before
+    plain = copy / "methods" / "compiled" / "_plain.py"
+    plain.write_text(plain.read_text().replace("return a * b", "return b * a"))
+    assert jit._kernel_sources_digest(copy) != before
+    assert jit._versioned_cache_dir().endswith(f"kernels-{before}")

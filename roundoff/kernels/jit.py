@@ -14,7 +14,10 @@ type of a value of the kernel's own dtype.
 
 from __future__ import annotations
 
+import hashlib
+import os
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import numba
@@ -22,6 +25,42 @@ import numpy as np
 from llvmlite import ir
 from numba import types
 from numba.extending import intrinsic, overload
+
+
+def _kernel_sources_digest(root: Path | None = None) -> str:
+    """A digest of every source file compiled code depends on (the kernels, the compiled
+    evaluations, the status values they embed) in the package folder ``root``."""
+    root = Path(__file__).resolve().parents[1] if root is None else root
+    files = [
+        *sorted((root / "kernels").glob("*.py")),
+        *sorted((root / "methods" / "compiled").glob("*.py")),
+        root / "core" / "status.py",
+    ]
+    digest = hashlib.sha256()
+    for path in files:
+        digest.update(path.name.encode())
+        digest.update(path.read_bytes())
+    return digest.hexdigest()[:16]
+
+
+def _versioned_cache_dir() -> str:
+    """The on-disk cache of the kernels, one folder per version of their sources.
+
+    numba checks a cached kernel against its own source file only, not against the
+    files of the kernels it calls (an arithmetic, a shared helper): after an edit of
+    one of those it would load stale machine code. Keyed by a digest of all of them,
+    any edit compiles afresh. Under NUMBA_CACHE_DIR if set, else the user's cache
+    folder (XDG_CACHE_HOME or ~/.cache)."""
+    base = numba.config.CACHE_DIR or os.path.join(  # type: ignore[attr-defined]
+        os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"),
+        "roundoff",
+    )
+    return os.path.join(base, f"kernels-{_kernel_sources_digest()}")
+
+
+# Read by numba when each kernel's cache is set up (at decoration, below and in the
+# kernel modules, all of which import this one first).
+numba.config.CACHE_DIR = _versioned_cache_dir()  # type: ignore[attr-defined]
 
 #: The compiler options of every kernel.
 OPTIONS: dict[str, Any] = {"cache": True, "error_model": "numpy", "fastmath": False, "nogil": True}
