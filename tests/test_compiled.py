@@ -61,7 +61,7 @@ ONE_PASS = [m for m in COMPILED if load_fused(get_method(m)) is not None]
 
 
 def test_the_block_kernels_have_a_one_pass_trilaterate():
-    assert set(ONE_PASS) == {"stable", "compensated", "kahan"}
+    assert set(ONE_PASS) == {"naive", "formula12", "kahan", "frame", "stable", "compensated"}
 
 
 def _planted(st: np.ndarray, rg: np.ndarray, rng: np.random.Generator) -> tuple:
@@ -195,8 +195,9 @@ def test_float32_kernels_compute_in_float32(tmp_path):
         assert found[method]["float32_ops"] > 20, (method, found[method])
         assert found[method]["float64_ops"] == [], (method, found[method])
     # The block kernels' loop has no branch nor call left: the compiler runs it on several
-    # cases at once (the frame's nine divisions, kahan's eight, in vector form).
-    for method, divisions in (("stable", 9), ("compensated", 9), ("kahan", 8)):
+    # cases at once (their divisions in vector form: the frame's nine, kahan's eight, ...).
+    blocks = (("stable", 9), ("compensated", 9), ("kahan", 8), ("frame", 4), ("naive", 3))
+    for method, divisions in (*blocks, ("formula12", 3)):
         assert found[method]["vector_divisions"] >= divisions, (method, found[method])
 
 

@@ -6,24 +6,24 @@ from __future__ import annotations
 
 from typing import Any
 
-from roundoff.kernels.jit import kernel, like
+from roundoff.kernels.jit import inline_kernel, like
 
 
-@kernel
+@inline_kernel
 def cm_triangle(s12: Any, s13: Any, s23: Any) -> Any:
     return ((((-(((-(s23 * s23)) - (s12 * (like(s12, 0.0) - (s23 * like(s12, 1.0))))) + (s13 * s23))) + (((s12 * like(s12, 0.0)) - (s23 * s13)) + (s13 * (s13 - (s12 * like(s12, 1.0)))))) - ((s12 * s23) + (s12 * (s13 - (s12 * like(s12, 1.0)))))) * like(s12, -0.25))
 
 
-@kernel
+@inline_kernel
 def cm_tetrahedron(s12: Any, s13: Any, s14: Any, s23: Any, s24: Any, s34: Any) -> Any:
     return (((((-(((((-(s23 * ((s23 * like(s12, 0.0)) - (s34 * s24)))) + (s24 * (s23 * s34))) - (s12 * (((-(s34 * s34)) - (s23 * (like(s12, 0.0) - (s34 * like(s12, 1.0))))) + (s24 * s34)))) + (s13 * (((s23 * like(s12, 0.0)) - (s34 * s24)) + (s24 * (s24 - (s23 * like(s12, 1.0))))))) - (s14 * ((s23 * s34) + (s23 * (s24 - (s23 * like(s12, 1.0)))))))) + (((((s12 * (-(s34 * s34))) - (s23 * ((s13 * like(s12, 0.0)) - (s34 * s14)))) + (s24 * (s13 * s34))) + (s13 * ((((s13 * like(s12, 0.0)) - (s34 * s14)) - (s12 * (like(s12, 0.0) - (s34 * like(s12, 1.0))))) + (s24 * (s14 - (s13 * like(s12, 1.0))))))) - (s14 * (((s13 * s34) - (s12 * s34)) + (s23 * (s14 - (s13 * like(s12, 1.0)))))))) - ((((s12 * ((s23 * like(s12, 0.0)) - (s34 * s24))) + (s24 * ((s13 * s24) - (s23 * s14)))) + (s12 * ((((s13 * like(s12, 0.0)) - (s34 * s14)) - (s12 * (like(s12, 0.0) - (s34 * like(s12, 1.0))))) + (s24 * (s14 - (s13 * like(s12, 1.0))))))) - (s14 * (((s13 * s24) - (s23 * s14)) - (s12 * (s24 - (s23 * like(s12, 1.0)))))))) + ((((s12 * (s23 * s34)) + (s23 * ((s13 * s24) - (s23 * s14)))) + (s12 * (((s13 * s34) - (s12 * s34)) + (s23 * (s14 - (s13 * like(s12, 1.0))))))) - (s13 * (((s13 * s24) - (s23 * s14)) - (s12 * (s24 - (s23 * like(s12, 1.0)))))))) * like(s12, 0.125))
 
 
-@kernel
+@inline_kernel
 def cm_B2(s12: Any, s13: Any, s14: Any, s23: Any, s24: Any, s34: Any) -> Any:
     return ((((-(((-(s24 * s23)) - (s12 * (s34 - (s24 * like(s12, 1.0))))) + (s14 * s23))) + (((s12 * s34) - (s24 * s13)) + (s14 * (s13 - (s12 * like(s12, 1.0)))))) - ((s12 * s23) + (s12 * (s13 - (s12 * like(s12, 1.0)))))) * like(s12, -0.25))
 
 
-@kernel
+@inline_kernel
 def cm_B1(s12: Any, s13: Any, s14: Any, s23: Any, s24: Any, s34: Any) -> Any:
     return ((((-((((s23 * s34) - (s24 * like(s12, 0.0))) - (s13 * (s34 - (s24 * like(s12, 1.0))))) + (s14 * (like(s12, 0.0) - (s23 * like(s12, 1.0)))))) + (((s12 * s34) - (s24 * s13)) + (s14 * (s13 - (s12 * like(s12, 1.0)))))) - (((s12 * like(s12, 0.0)) - (s23 * s13)) + (s13 * (s13 - (s12 * like(s12, 1.0)))))) * like(s12, -0.25))

@@ -91,7 +91,7 @@ def source() -> str:
         "",
         "from typing import Any",
         "",
-        "from roundoff.kernels.jit import kernel, like",
+        "from roundoff.kernels.jit import inline_kernel, like",
         "",
     ]
     for name, e in exprs.items():
@@ -99,7 +99,7 @@ def source() -> str:
         typed = ", ".join(f"{a}: Any" for a in args.split(", "))
         lines += [
             "",
-            "@kernel",
+            "@inline_kernel",
             f"def {name}({typed}) -> Any:",
             f"    return {_Sym.of(e).text()}",
             "",

@@ -6,15 +6,14 @@ loop is compiled twice (:func:`compile_over`), once over plain working-precision
 operations (:mod:`._plain`) and once over double-word pairs (:mod:`._double_word`), so
 the algorithm is written once here as it is once in numpy.
 
-:func:`frame_driver` copies the batch into blocks laid out one row per input (structure
-of arrays) and back; the block loop has no branch and no call, so the compiler runs
-several cases at once in vector registers (4 float64 or 8 float32 on AVX2/AVX-512) with
-the same IEEE operations, rounding for rounding, as one case alone.
+The driver (:func:`._shared.block_driver`) copies the batch into blocks laid out one row
+per input (structure of arrays) and back; the block loop has no branch and no call, so
+the compiler runs several cases at once in vector registers (4 float64 or 8 float32 on
+AVX2/AVX-512) with the same IEEE operations, rounding for rounding, as one case alone.
 """
 
 from __future__ import annotations
 
-import types
 from typing import Any
 
 import numpy as np
@@ -41,7 +40,7 @@ from roundoff.methods.compiled._plain import (
     where,
     zero,
 )
-from roundoff.methods.compiled._shared import BLOCK, from_block, row, to_block
+from roundoff.methods.compiled._shared import drive, rebind, row
 
 _OVERFLOW = int(Status.OVERFLOW)
 _DEGENERATE = int(Status.DEGENERATE_STATIONS)
@@ -243,34 +242,6 @@ def frame_block(W: Any, F: Any, U: Any, count: int) -> None:
         W[row(14, c)], W[row(17, c)] = point(pz, ox, oy, z, ex[2], ey[2], ez[2], unscale)
 
 
-#: The block kernel :func:`frame_driver` calls, bound by :func:`compile_over`.
-block: Any = None
-
-
-def frame_driver(stations: Any, ranges: Any, upper: Any, lower: Any, status: Any) -> None:
-    """Run :func:`frame_block` over a batch, BLOCK cases at a time.
-
-    Parameters
-    ----------
-    stations : ndarray, shape (N, 3, 3)
-    ranges : ndarray, shape (N, 3)
-        In one float dtype.
-    upper, lower : ndarray, shape (N, 3)
-        Written: both branches.
-    status : ndarray of uint8, shape (N,)
-        Written: the flags.
-    """
-    n = stations.shape[0]
-    W = np.empty(18 * BLOCK, dtype=stations.dtype)
-    F = np.empty(BLOCK, dtype=np.uint8)
-    U = np.empty(BLOCK, dtype=np.uint8)
-    for start in range(0, n, BLOCK):
-        count = min(BLOCK, n - start)
-        to_block(stations, ranges, start, count, W)
-        block(W, F, U, count)
-        from_block(W, F, start, count, upper, lower, status)
-
-
 def compile_over(arithmetic: Any, name: str) -> tuple[Any, Any]:
     """The frame algorithm compiled over an arithmetic module.
 
@@ -289,21 +260,15 @@ def compile_over(arithmetic: Any, name: str) -> tuple[Any, Any]:
     block : numba dispatcher
         ``block(W, F, U, count)``, the block kernel it runs (for :mod:`._fused`).
     """
-    scope = dict(frame_block.__globals__)
-    scope.update({k: getattr(arithmetic, k) for k in _OPS})
-
-    def bound(fn: Any, suffix: str, compile: Any = kernel) -> Any:
-        # The same code compiled inside this arithmetic's scope, under its own name so
-        # that no on-disk cache entry is shared between arithmetics.
-        copy = types.FunctionType(fn.__code__, scope, f"{name}_{suffix}")
-        copy.__qualname__ = f"{name}_{suffix}"
-        return compile(copy)
-
-    # Inlined like the arithmetic's operations: no call stays in the block's loop.
-    scope["edge"] = bound(edge, "edge", inline_kernel)
-    scope["point"] = bound(point, "point", inline_kernel)
-    scope["block"] = bound(frame_block, "block")
-    return bound(frame_driver, "driver"), scope["block"]
+    ops = {k: getattr(arithmetic, k) for k in _OPS}
+    # The helpers are compiled over the same arithmetic, and inlined like its
+    # operations: no call stays in the block's loop.
+    helpers = {
+        "edge": rebind(edge, f"{name}_edge", inline_kernel, **ops),
+        "point": rebind(point, f"{name}_point", inline_kernel, **ops),
+    }
+    block_kernel = rebind(frame_block, f"{name}_block", kernel, **ops, **helpers)
+    return drive(block_kernel, f"{name}_driver"), block_kernel
 
 
 _OPS = (

@@ -19,15 +19,14 @@ method did not explain is an OVERFLOW, and a case without an answer gets NaN bra
 
 from __future__ import annotations
 
-import types
 from typing import Any
 
 import numpy as np
 
 from roundoff.core.status import NO_ANSWER, Status
-from roundoff.kernels.jit import inline_kernel, kernel, like
+from roundoff.kernels.jit import inline_kernel, like
 from roundoff.kernels.signs_compiled import component_certain
-from roundoff.methods.compiled._shared import BLOCK, finite3, from_block, row, to_block
+from roundoff.methods.compiled._shared import BLOCK, finite3, from_block, rebind, row, to_block
 
 _NO_ANSWER = int(NO_ANSWER)
 _OVERFLOW = int(Status.OVERFLOW)
@@ -125,8 +124,4 @@ def fuse(block_kernel: Any, name: str) -> Any:
     numba dispatcher
         ``driver(stations, ranges, decisive, upper, lower, status, slow)``.
     """
-    scope = dict(fused_driver.__globals__)
-    scope["block"] = block_kernel
-    fn = types.FunctionType(fused_driver.__code__, scope, name)
-    fn.__qualname__ = name
-    return kernel(fn)
+    return rebind(fused_driver, name, block=block_kernel)

@@ -1,9 +1,10 @@
 """What the compiled evaluations share: vectors as 3-tuples, formula (12)'s assembly with
-its statuses (the scalar form of :func:`roundoff.methods._common.assemble_formula12`) and
-the loop that runs a per-case kernel over a batch."""
+its statuses (the scalar form of :func:`roundoff.methods._common.assemble_formula12`), the
+block layout of the block kernels with their driver, and the loops' Python entry points."""
 
 from __future__ import annotations
 
+import types
 from typing import Any
 
 import numpy as np
@@ -90,30 +91,6 @@ def assembled(
     return status, upper, lower
 
 
-@kernel
-def assemble(
-    p1: Any,
-    v1: Any,
-    v2: Any,
-    n: Any,
-    D3: Any,
-    B1: Any,
-    B2: Any,
-    D4: Any,
-    sqrt_D4: Any,
-    has_root: bool,
-    upper: Any,
-    lower: Any,
-    i: int,
-) -> int:
-    """Formula (12) for case i into upper[i], lower[i]; returns its flags."""
-    status, up, lo = assembled(p1, v1, v2, n, D3, B1, B2, D4, sqrt_D4, has_root)
-    for k in range(3):
-        upper[i, k] = up[k]
-        lower[i, k] = lo[k]
-    return status
-
-
 #: Cases per block of a block kernel: its rows stay in the first-level cache.
 BLOCK = 256
 
@@ -157,6 +134,80 @@ def to_rows(W: Any, c: int, upper: Any, lower: Any) -> None:
     """Both branches of case c into the block's answer rows."""
     W[row(12, c)], W[row(13, c)], W[row(14, c)] = upper
     W[row(15, c)], W[row(16, c)], W[row(17, c)] = lower
+
+
+def rebind(fn: Any, name: str, compile: Any = kernel, **names: Any) -> Any:
+    """``fn``'s code compiled with some of its global names bound to other objects.
+
+    How one algorithm is compiled over several arithmetics or block kernels: the copy
+    has its own name, so that no on-disk cache entry is shared between bindings.
+
+    Parameters
+    ----------
+    fn : function
+        Python source of a kernel.
+    name : str
+        The copy's name.
+    compile : callable
+        :func:`roundoff.kernels.jit.kernel` or ``inline_kernel``.
+    **names
+        Global names of ``fn`` and what they mean in the copy.
+
+    Returns
+    -------
+    numba dispatcher
+    """
+    scope = dict(fn.__globals__)
+    scope.update(names)
+    copy = types.FunctionType(fn.__code__, scope, name)
+    copy.__qualname__ = name
+    return compile(copy)
+
+
+#: The block kernel :func:`block_driver` calls, bound by :func:`drive`.
+block: Any = None
+
+
+def block_driver(stations: Any, ranges: Any, upper: Any, lower: Any, status: Any) -> None:
+    """Run a block kernel ``block(W, F, U, count)`` over a batch, BLOCK cases at a time.
+
+    Parameters
+    ----------
+    stations : ndarray, shape (N, 3, 3)
+    ranges : ndarray, shape (N, 3)
+        In one float dtype.
+    upper, lower : ndarray, shape (N, 3)
+        Written: both branches.
+    status : ndarray of uint8, shape (N,)
+        Written: the flags.
+    """
+    n = stations.shape[0]
+    W = np.empty(18 * BLOCK, dtype=stations.dtype)
+    F = np.empty(BLOCK, dtype=np.uint8)
+    U = np.empty(BLOCK, dtype=np.uint8)
+    for start in range(0, n, BLOCK):
+        count = min(BLOCK, n - start)
+        to_block(stations, ranges, start, count, W)
+        block(W, F, U, count)
+        from_block(W, F, start, count, upper, lower, status)
+
+
+def drive(block_kernel: Any, name: str) -> Any:
+    """:func:`block_driver` compiled over a block kernel.
+
+    Parameters
+    ----------
+    block_kernel : numba dispatcher
+        ``block(W, F, U, count)``.
+    name : str
+        The compiled loop's name.
+
+    Returns
+    -------
+    numba dispatcher
+        ``loop(stations, ranges, upper, lower, status)``.
+    """
+    return rebind(block_driver, name, block=block_kernel)
 
 
 def run(loop: Any, stations: FloatArray, ranges: FloatArray) -> MethodOutput:
