@@ -200,8 +200,11 @@ def test_an_installed_package_sweeps_outside_the_checkout(tmp_path):
     )
     assert Path(where.stdout.strip()).is_relative_to(site)
     cmd = [str(site / "bin" / "roundoff"), "sweep", "--family", "generic", "--instances", "5"]
+    # One compiled method and precision: the installed copy compiles its own kernels
+    # (numba keys its cache by source path), and the point here is the package, not them.
+    one = ["--method", "formula12", "--precision", "float64"]
     out = subprocess.run(
-        [*cmd, "--workers", "1", "--out", "o"],
+        [*cmd, *one, "--workers", "1", "--out", "o"],
         cwd=elsewhere,
         env=env,
         capture_output=True,
@@ -209,5 +212,5 @@ def test_an_installed_package_sweeps_outside_the_checkout(tmp_path):
         timeout=300,
     )
     assert out.returncode == 0, out.stderr
-    assert "| generic | float64 | compensated | 5 |" in out.stdout
+    assert "| generic | float64 | formula12 | 5 |" in out.stdout
     assert (elsewhere / "o" / "results.parquet").is_file()

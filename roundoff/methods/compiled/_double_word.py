@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from roundoff.kernels.jit import inline_kernel as kernel
+from roundoff.kernels.jit import inline_kernel, kernel
 from roundoff.kernels.jit import like, splitter, tiny
 
 
@@ -81,7 +81,7 @@ def mul(x: Any, y: Any) -> Any:
     return fast_two_sum(p, e)
 
 
-@kernel
+@inline_kernel
 def div(x: Any, y: Any) -> Any:
     q1 = x[0] / y[0]
     r = sub(x, mul(lift(q1), y))
@@ -91,7 +91,7 @@ def div(x: Any, y: Any) -> Any:
     return add(fast_two_sum(q1, q2), lift(q3))
 
 
-@kernel
+@inline_kernel
 def sqrt(x: Any) -> Any:
     zero = like(x[0], 0.0)
     pos = x[0] > zero
