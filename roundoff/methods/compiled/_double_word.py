@@ -1,7 +1,11 @@
 """Double-word arithmetic for the frame algorithm: pairs (hi, lo) of working-precision
 scalars, the scalar form of :mod:`roundoff.kernels.eft` and of
 :class:`roundoff.methods.compensated._DoubleWordArithmetic` (TwoSum, Dekker's
-splitting and TwoProduct, Joldes–Muller–Popescu's sum; no fused multiply-add)."""
+splitting and TwoProduct, Joldes–Muller–Popescu's sum; no fused multiply-add).
+
+``div`` and ``sqrt`` are inlined by numba into their callers: too large for LLVM's
+inliner at their many call sites, a call left in the frame's block loop would keep it
+from running several cases at once. LLVM inlines the smaller operations itself."""
 
 from __future__ import annotations
 
@@ -9,8 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from roundoff.kernels.jit import inline_kernel, kernel
-from roundoff.kernels.jit import like, splitter, tiny
+from roundoff.kernels.jit import inline_kernel, kernel, like, splitter, tiny
 
 
 @kernel
