@@ -18,11 +18,9 @@ from concurrent.futures import Executor, Future, ProcessPoolExecutor, as_complet
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import numpy.typing as npt
 import pyarrow as pa
 
-from roundoff.api import trilaterate
 from roundoff.cases import Family, load_families
 from roundoff.core.dtypes import PRECISIONS
 from roundoff.harness import store
@@ -182,22 +180,6 @@ def run(
     return table
 
 
-def _compile_once(pending: list[Task]) -> None:
-    """Compile (or load) the tasks' kernels here, before the workers start: they then
-    load them from the on-disk cache instead of each compiling the same kernels."""
-    methods = {m for t in pending for m in t.methods}
-    stations = np.array([[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]])
-    ranges = np.array([[1.0, 2.0**0.5, 2.0**0.5]])
-    with np.errstate(all="ignore"):
-        for name in sorted(methods):
-            if get_method(name).reference is None:
-                continue  # not compiled
-            for dtype in ("float32", "float64"):
-                st, rg = stations.astype(dtype), ranges.astype(dtype)
-                trilaterate(st, rg, method=name, dtype=dtype)  # the one pass
-                get_method(name).evaluate(st, rg)  # the batch loop
-
-
 def _measure_pending(
     pending: list[Task],
     record: Callable[[Task, dict[str, npt.NDArray[Any]]], None],
@@ -213,8 +195,6 @@ def _measure_pending(
             record(t, measure_block(t))
     else:
         own = executor is None
-        if own:
-            _compile_once(pending)
         pool = executor or ProcessPoolExecutor(max_workers=n_workers)
         try:
             futures: dict[Future[dict[str, npt.NDArray[Any]]], Task] = {
