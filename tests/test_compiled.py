@@ -152,6 +152,7 @@ _IR_PROBE = """
 import json, re, sys
 import numpy as np
 from roundoff.methods.registry import load_fused, load_kernel
+from roundoff.methods import get_method
 from roundoff import cases
 batch = cases.load_families()["needle"].generate("float32", instances=8)
 st, rg = batch.stations.astype(np.float32), batch.ranges
@@ -159,9 +160,17 @@ out = {}
 for method in sys.argv[1:]:
     kernel = load_kernel(method)
     kernel(st, rg)
-    loop = sys.modules[kernel.__module__].loop
-    sig = next(s for s in loop.signatures if str(s[0].dtype) == "float32")
-    ir = loop.inspect_llvm(sig)
+    module = sys.modules[kernel.__module__]
+    ir = ""
+    # The batch loop and, for a block kernel, trilaterate's one pass (screening, finishing).
+    for name in ("loop", "fused"):
+        if not hasattr(module, name):
+            continue
+        if name == "fused":
+            load_fused(get_method(method))(st, rg, 0.0)
+        fn = getattr(module, name)
+        sig = next(s for s in fn.signatures if str(s[0].dtype) == "float32")
+        ir += fn.inspect_llvm(sig)
     out[method] = {
         # Scalar or vector (<4 x double>: several cases at once) operations alike.
         "float32_ops": len(re.findall(r"\\b(fadd|fsub|fmul|fdiv) (<\\d+ x )?float\\b", ir)),

@@ -40,10 +40,9 @@ from roundoff.methods.compiled._shared import (
     to_rows,
 )
 
-# The labellings of kernels.factorizations: per apex, (U, V, W, u, v, w) as indices
-# into the edges (e01, e02, e03, e12, e13, e23).
-_LABELS = ((5, 4, 3, 0, 1, 2), (5, 2, 1, 0, 3, 4), (4, 2, 0, 1, 3, 5), (3, 1, 0, 2, 4, 5))
-_FACES = ((0, 1, 3), (0, 2, 4), (1, 2, 5), (3, 4, 5))
+# Edges are indexed e01, e02, e03, e12, e13, e23; the faces and the per-apex labellings
+# (U, V, W, u, v, w) written out below are roundoff.kernels.factorizations' _FACES and
+# _LABELS (the bit-identity tests hold the two to each other).
 
 
 @inline_kernel
@@ -79,9 +78,9 @@ def _consider(k: int, val: Any, best: int, least: Any, found_nan: bool) -> Any:
 @inline_kernel
 def _stable_apex(e: Any) -> int:
     """0 or 1: the apex of Kahan's stable choice, from the least of the 12 facial
-    differences of the faces _FACES (three per face, in the numpy form's order)."""
+    differences of the faces (factorizations._FACES, three per face, in the numpy form's order)."""
     best, least, nan = 0, e[0], False
-    # Face by face (_FACES), written out: constant edge indices, no loop to vectorize.
+    # Face by face, written out: constant edge indices, no loop to vectorize.
     best, least, nan = _consider(0, _facial(e[1], e[0], e[3]), best, least, nan)
     best, least, nan = _consider(1, _facial(e[0], e[1], e[3]), best, least, nan)
     best, least, nan = _consider(2, _facial(e[0], e[3], e[1]), best, least, nan)
@@ -101,7 +100,7 @@ def _stable_apex(e: Any) -> int:
 def _tetrahedron(edges: Any) -> Any:
     """(P, uvw, ok) of Kahan's formula with the stable apex; ``edges`` e01..e23."""
     first = _stable_apex(edges) == 0
-    # _LABELS[0] and _LABELS[1], chosen by selects.
+    # factorizations._LABELS[0] and [1], chosen by selects.
     U = edges[5]
     V = edges[4] if first else edges[2]
     W = edges[3] if first else edges[1]
