@@ -26,6 +26,7 @@ from roundoff.cases.model import (
     Sweep,
 )
 from roundoff.cases.registry import known_generators
+from roundoff.core.portable import log_spaced
 
 
 class FamilyError(ValueError):
@@ -68,7 +69,7 @@ def _sweep(data: dict[str, Any], where: str) -> Sweep:
             raise FamilyError(
                 f"{where}: sweep.logspace points = {points}; at most {MAX_SWEEP_VALUES}"
             )
-        values += [float(v) for v in np.logspace(math.log10(start), math.log10(stop), points)]
+        values += log_spaced(start, stop, points)
     values += _finite_list(data.get("extra", []), where, "extra")
     if not values:
         raise FamilyError(f"{where}: the sweep has no values")

@@ -1,10 +1,17 @@
 """Geometry the generators share: random orientations, well-shaped triangles,
-points over or near a triangle's plane. Everything float64, seeded by ``rng``."""
+points over or near a triangle's plane. Everything float64, seeded by ``rng``.
+
+Only :mod:`roundoff.core.portable` arithmetic is used (no LAPACK, BLAS or numpy
+transcendental functions), so a seed gives the same cases on every machine.
+"""
 
 from __future__ import annotations
 
 import numpy as np
 import numpy.typing as npt
+
+from roundoff.core import portable
+from roundoff.core.portable import uniform
 
 #: Geometry is built in float64 (rounded to a data dtype only by the ranges).
 FloatArray = npt.NDArray[np.float64]
@@ -14,7 +21,9 @@ MAX_ROUNDS = 200
 
 
 def random_rotations(rng: np.random.Generator, count: int) -> FloatArray:
-    """Uniformly random rotation matrices (QR of Gaussians, signs fixed).
+    """Uniformly random rotation matrices, from integer quaternions
+    (:func:`roundoff.core.portable.rotations`: exactly orthogonal before each entry's
+    one rounding).
 
     Parameters
     ----------
@@ -26,11 +35,7 @@ def random_rotations(rng: np.random.Generator, count: int) -> FloatArray:
     -------
     ndarray, shape (count, 3, 3)
     """
-    q, r = np.linalg.qr(rng.normal(size=(count, 3, 3)))
-    q = q * np.sign(np.diagonal(r, axis1=1, axis2=2))[:, None, :]
-    det = np.linalg.det(q)
-    q[:, :, 0] *= det[:, None]
-    return q
+    return portable.rotations(rng, count)
 
 
 def place(
@@ -54,11 +59,10 @@ def place(
     """
     count = local_stations.shape[0]
     rot = random_rotations(rng, count)
-    st = np.einsum("nij,nkj->nki", rot, local_stations)
-    pt = np.einsum("nij,nj->ni", rot, local_points)
+    st = portable.matvec(rot[:, None, :, :], local_stations)
+    pt = portable.matvec(rot, local_points)
     if offset:
-        d = rng.normal(size=(count, 3))
-        d = d / np.linalg.norm(d, axis=1, keepdims=True) * offset
+        d = portable.unit_vectors(rng, count) * offset
         st = st + d[:, None, :]
         pt = pt + d
     return st, pt
@@ -85,8 +89,8 @@ def place_exact(
         The placed stations (N, 3, 3) and points (N, 3).
     """
     count = local_stations.shape[0]
-    perm = np.argsort(rng.uniform(size=(count, 3)), axis=1)
-    sign = np.where(rng.uniform(size=(count, 3)) < 0.5, -1.0, 1.0)
+    perm = np.argsort(uniform(rng, size=(count, 3)), axis=1)
+    sign = np.where(uniform(rng, size=(count, 3)) < 0.5, -1.0, 1.0)
     st = np.take_along_axis(local_stations, perm[:, None, :], axis=2) * sign[:, None, :]
     pt = np.take_along_axis(local_points, perm, axis=1) * sign
     return st, pt
@@ -112,23 +116,22 @@ def well_shaped_triangles(rng: np.random.Generator, count: int, min_angle_deg: f
         raise ValueError(
             f"min_angle must lie strictly between 0 and 60 degrees, got {min_angle_deg}"
         )
+    cos_min = float(portable.cos(min_angle_deg * (np.pi / 180.0)))
     out = np.empty((0, 3, 3))
     for _ in range(MAX_ROUNDS):
         if out.shape[0] >= count:
             break
         t = np.zeros((2 * count + 8, 3, 3))
-        t[:, :, :2] = rng.uniform(-0.5, 0.5, size=(2 * count + 8, 3, 2))
+        t[:, :, :2] = uniform(rng, -0.5, 0.5, size=(2 * count + 8, 3, 2))
         e = [t[:, (i + 1) % 3] - t[:, i] for i in range(3)]
-        ang = []
+        # Every angle ≥ min_angle ⇔ every angle's cosine ≤ cos(min_angle).
+        cosines = []
         for i in range(3):
             a, b = -e[(i - 1) % 3], e[i]
-            c = np.einsum("ij,ij->i", a, b) / (
-                np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1)
-            )
-            ang.append(np.degrees(np.arccos(np.clip(c, -1, 1))))
-        good = np.min(ang, axis=0) >= min_angle_deg
+            cosines.append(portable.dot(a, b) / (portable.norm(a) * portable.norm(b)))
+        good = np.max(cosines, axis=0) <= cos_min
         t = t[good]
-        longest = np.max([np.linalg.norm(x, axis=1) for x in e], axis=0)[good]
+        longest = np.max([portable.norm(x) for x in e], axis=0)[good]
         t = (t - t.mean(axis=1, keepdims=True)) / longest[:, None, None]
         out = np.concatenate([out, t])
     if out.shape[0] < count:
@@ -157,8 +160,8 @@ def points_over(
     ndarray, shape (N, 3)
     """
     count = triangles.shape[0]
-    a = np.asarray(rng.uniform(-spread, 1 + spread, size=count))
-    b = np.asarray(rng.uniform(-spread, 1 + spread, size=count))
+    a = np.asarray(uniform(rng, -spread, 1 + spread, size=count))
+    b = np.asarray(uniform(rng, -spread, 1 + spread, size=count))
     p1, p2, p3 = triangles[:, 0], triangles[:, 1], triangles[:, 2]
     q = p1 + a[:, None] * (p2 - p1) + b[:, None] * (p3 - p1)
     q[:, 2] = heights
@@ -181,7 +184,7 @@ def points_near(rng: np.random.Generator, heights: FloatArray, half_width: float
     ndarray, shape (N, 3)
     """
     count = heights.shape[0]
-    xy = rng.uniform(-half_width, half_width, (count, 2))
+    xy = uniform(rng, -half_width, half_width, (count, 2))
     return np.concatenate([xy, heights[:, None]], axis=1)
 
 
@@ -198,7 +201,7 @@ def random_signs(rng: np.random.Generator, count: int) -> FloatArray:
     -------
     ndarray, shape (count,)
     """
-    return np.where(rng.uniform(size=count) < 0.5, -1.0, 1.0)
+    return np.where(uniform(rng, size=count) < 0.5, -1.0, 1.0)
 
 
 def well_shaped_configs(
@@ -222,7 +225,7 @@ def well_shaped_configs(
         Stations (count, 3, 3) and points (count, 3).
     """
     tri = well_shaped_triangles(rng, count, min_angle)
-    h = rng.uniform(0.3, 1.0, size=count) * random_signs(rng, count)
+    h = uniform(rng, 0.3, 1.0, size=count) * random_signs(rng, count)
     pts = points_over(rng, tri, h, 0.5)
     return place(rng, tri, pts, offset)
 
@@ -239,7 +242,7 @@ def normalise(tri: FloatArray) -> FloatArray:
     ndarray, shape (N, 3, 3)
     """
     e = np.stack([tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0], tri[:, 2] - tri[:, 1]], axis=1)
-    longest = np.linalg.norm(e, axis=2).max(axis=1)
+    longest = portable.norm(e, axis=2).max(axis=1)
     return (tri - tri.mean(axis=1, keepdims=True)) / longest[:, None, None]
 
 
@@ -277,4 +280,4 @@ def sub_ulp(rng: np.random.Generator, points: FloatArray) -> FloatArray:
     ndarray, shape (N, 3)
     """
     ulp = np.spacing(np.abs(points))
-    return rng.uniform(-0.5, 0.5, size=points.shape) * ulp
+    return uniform(rng, -0.5, 0.5, size=points.shape) * ulp

@@ -25,6 +25,7 @@ import numpy.typing as npt
 from roundoff.cases.files import FamilyError
 from roundoff.cases.generators.multi import GEOMETRIES, FloatArray
 from roundoff.cases.model import NAME_PATTERN
+from roundoff.core import portable
 from roundoff.core.dtypes import float_dtype
 
 #: Most cases one family may ask for per (n, sweep value).
@@ -95,8 +96,8 @@ class MultiFamily:
         sigma = sigma_rel * size
         with np.errstate(over="ignore"):
             st_r = st.astype(dt).astype(np.float64)
-            dist = np.linalg.norm(st_r - pt[:, None, :], axis=2)
-            noisy = np.maximum(dist + sigma[:, None] * rng.standard_normal(dist.shape), 0.0)
+            dist = portable.norm(st_r - pt[:, None, :], axis=2)
+            noisy = np.maximum(dist + sigma[:, None] * portable.normal(rng, dist.shape), 0.0)
         ids = index * 1_000_000 + n * 100_000 + np.arange(count)
         return MultiCaseBatch(
             self.name, self.parameter, value, n, st_r, noisy.astype(dt), pt, sigma, ids

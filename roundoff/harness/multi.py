@@ -23,6 +23,7 @@ import pyarrow.parquet as pq
 
 from roundoff import truth
 from roundoff.cases.multistation import MultiCaseBatch, MultiFamily
+from roundoff.core import portable
 from roundoff.core.dtypes import PRECISION_BITS, PRECISIONS
 from roundoff.harness.store import _NOT_MEASURING, code_fingerprint
 from roundoff.metrics.multistation import crb, error_to_true, judge_multi
@@ -83,7 +84,7 @@ def _local_reference(
     up = sol.upper.astype(np.float64)
     bits = PRECISION_BITS[prec]
     with np.errstate(invalid="ignore"):
-        far = np.abs(up - uh).max(axis=1) > 2.0 ** (-bits / 2) * np.fmax(
+        far = np.abs(up - uh).max(axis=1) > portable.exp2(-bits / 2) * np.fmax(
             np.abs(uh).max(axis=1), np.abs(st).max(axis=(1, 2))
         )
     far &= (ts == 0) & (sol.status == 0) & np.isfinite(up).all(axis=1)

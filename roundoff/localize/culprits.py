@@ -17,6 +17,7 @@ import numpy as np
 import numpy.typing as npt
 
 from roundoff.analysis.table import Cols, groups
+from roundoff.core import portable
 from roundoff.core.dtypes import unit_roundoff
 
 #: A case "loses" when it loses at least this many bits; only those are localized
@@ -102,7 +103,9 @@ def _frequent(names: Sequence[tuple[str, float]]) -> str:
 
 def _recovered(e_u: npt.NDArray[Any], fixed: npt.NDArray[Any]) -> npt.NDArray[np.float64]:
     with np.errstate(all="ignore"):
-        return np.log2(np.fmax(e_u, 1.0)) - np.log2(np.fmax(fixed.astype(np.float64), 1.0))
+        return portable.log2(np.fmax(e_u, 1.0)) - portable.log2(
+            np.fmax(fixed.astype(np.float64), 1.0)
+        )
 
 
 def _median(x: npt.NDArray[Any]) -> float:

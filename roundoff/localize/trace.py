@@ -25,6 +25,7 @@ import numpy as np
 import numpy.typing as npt
 
 from roundoff.api import input_status, trilaterate
+from roundoff.core import portable
 from roundoff.core.contract import MethodOutput
 from roundoff.core.dtypes import float_dtype, unit_roundoff
 from roundoff.core.inputs import prepare
@@ -166,7 +167,7 @@ def intermediate_bits_lost(
             else:
                 mag = np.abs(ref).max(axis=-1) if vector else np.abs(ref)
                 rel = np.where(err == 0, 0.0, err / mag)
-            out[name] = np.log2(np.fmax(rel / u, 1.0))
+            out[name] = portable.log2(np.fmax(rel / u, 1.0))
     return out
 
 
@@ -213,7 +214,7 @@ class Localization:
         ndarray
         """
         with np.errstate(all="ignore"):
-            return np.log2(np.fmax(self.e_u, 1)) - np.log2(np.fmax(self.fixed[name], 1))
+            return portable.log2(np.fmax(self.e_u, 1)) - portable.log2(np.fmax(self.fixed[name], 1))
 
 
 #: The final e_u of given branches and flags (the case's own truth and scale).

@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from roundoff.core import portable
 from roundoff.core.dtypes import unit_roundoff
 from roundoff.core.solution import Solution
 from roundoff.core.status import Status
@@ -127,7 +128,7 @@ def bits_lost(e_u: npt.NDArray[Any] | float, bits: float | None = None) -> Float
     """
     x = np.asarray(e_u, dtype=np.float64)
     with np.errstate(invalid="ignore", divide="ignore"):
-        out = np.where(np.isnan(x), np.nan, np.log2(np.where(x > 1.0, x, 1.0)))
+        out = np.where(np.isnan(x), np.nan, portable.log2(np.where(x > 1.0, x, 1.0)))
     if bits is not None:
         out = np.where(np.isnan(out), np.nan, np.minimum(out, float(bits)))
     return out
@@ -233,7 +234,7 @@ def bits_of_error(solution: Solution, truth: ExactSolution) -> FloatArray:
         with np.errstate(over="ignore"):
             exact_gap = np.abs(np.where(same, a - b, 0)).astype(np.float64)
         gap = np.where(same, exact_gap, np.abs(a.astype(np.float64)) + np.abs(b.astype(np.float64)))
-        bits = np.log2(1.0 + gap)
+        bits = portable.log2(1.0 + gap)
         per_branch.append(np.where(ok, bits, np.nan).max(axis=-1))
     return np.maximum(per_branch[0], per_branch[1])
 
@@ -291,7 +292,7 @@ def condition_number(
             adj = np.stack([np.cross(b, c), np.cross(c, a), np.cross(a, b)], axis=2)
             det = sign * root_D3n * h
             weight = (np.abs(rows) * np.abs(sn)).sum(axis=2) + rn * rn  # (N, 3)
-            sens = np.einsum("nij,nj->ni", np.abs(adj), weight) / np.abs(det)[:, None]
+            sens = portable.matvec(np.abs(adj), weight) / np.abs(det)[:, None]
             worst = np.fmax(worst, sens.max(axis=1))
     ok = truth.status.reshape(-1) == 0
     kappa = np.where(ok, worst, np.nan)

@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from roundoff.core import portable
 from roundoff.methods import get_method
 
 #: Cases of the counting batch (branch-free evaluations count the same per case for any).
@@ -83,10 +84,10 @@ def counting_batch(dtype: Any, n: int = COUNT_CASES, seed: int = 0) -> tuple[Any
     """
     rng = np.random.default_rng(seed)
     st = np.zeros((n, 3, 3))
-    st[:, 1, 0] = rng.uniform(0.8, 1.2, n)
-    st[:, 2, :2] = rng.uniform(0.2, 0.8, (n, 2))
-    pt = rng.uniform(0.0, 1.0, (n, 3)) + [0, 0, 0.5]
-    rg = np.linalg.norm(st - pt[:, None, :], axis=2)
+    st[:, 1, 0] = portable.uniform(rng, 0.8, 1.2, n)
+    st[:, 2, :2] = portable.uniform(rng, 0.2, 0.8, (n, 2))
+    pt = portable.uniform(rng, 0.0, 1.0, (n, 3)) + [0, 0, 0.5]
+    rg = portable.norm(st - pt[:, None, :], axis=2)
     return st.astype(dtype), rg.astype(dtype)
 
 

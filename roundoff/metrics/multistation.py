@@ -38,6 +38,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from roundoff.core import portable
 from roundoff.core.status import NO_ANSWER, Status
 
 FloatArray = npt.NDArray[np.floating[Any]]
@@ -49,7 +50,7 @@ _NONE = int(NO_ANSWER) | _NOT_CONVERGED
 
 def _norm(d: FloatArray) -> FloatArray:
     with np.errstate(invalid="ignore", over="ignore"):
-        return np.sqrt((d * d).sum(axis=-1))
+        return portable.norm(d, axis=-1)
 
 
 def coplanar_band(stations: FloatArray, bits: int) -> npt.NDArray[np.bool_]:
@@ -69,7 +70,7 @@ def coplanar_band(stations: FloatArray, bits: int) -> npt.NDArray[np.bool_]:
     """
     st = np.asarray(stations, dtype=np.float64)
     a = st - st.mean(axis=1, keepdims=True)
-    s = np.linalg.svd(a, compute_uv=False)
+    s, _ = portable.singular_values(a)
     return s[:, 2] <= 64 * st.shape[1] * 2.0**-bits * s[:, 0]
 
 
@@ -141,7 +142,7 @@ def judge_multi(
     e_u = np.where(answered, e_u, np.inf)
     e_u = np.where(truth_answers, e_u, np.nan)
     with np.errstate(divide="ignore", invalid="ignore"):
-        lost = np.minimum(np.log2(np.fmax(e_u, 1.0)), float(bits))
+        lost = np.minimum(portable.log2(np.fmax(e_u, 1.0)), float(bits))
     status_ok = np.where(truth_answers, True, (st & _NONE) != 0)
     return {
         "e_u": e_u,
@@ -174,11 +175,12 @@ def crb(stations: FloatArray, point: FloatArray, sigma: FloatArray) -> FloatArra
         stations, or coplanar stations with the point on their plane).
     """
     d = np.asarray(point, dtype=np.float64)[:, None, :] - np.asarray(stations, dtype=np.float64)
-    u = d / np.linalg.norm(d, axis=2, keepdims=True)
-    G = np.einsum("nki,nkj->nij", u, u)
-    ev = np.linalg.eigvalsh(G)
     with np.errstate(divide="ignore", invalid="ignore"):
-        tr = np.where(ev[:, 0] > 1e-14 * ev[:, 2], (1.0 / ev).sum(axis=1), np.inf)
+        u = d / portable.norm(d, axis=2)[..., None]
+        # The eigenvalues of Σ uᵢuᵢᵀ are the squared singular values of the rows uᵢ.
+        sv, _ = portable.singular_values(u)
+        ev = sv * sv  # decreasing
+        tr = np.where(ev[:, 2] > 1e-14 * ev[:, 0], portable.total(1.0 / ev, axis=1), np.inf)
         return np.asarray(sigma, dtype=np.float64) * np.sqrt(tr)
 
 

@@ -45,6 +45,7 @@ import numpy as np
 import numpy.typing as npt
 
 from roundoff.api import trilaterate
+from roundoff.core import portable
 from roundoff.core.status import Status
 
 FloatArray = npt.NDArray[np.float64]
@@ -104,9 +105,9 @@ def propagate(stations: Any, points: Any) -> Propagation:
     a, b, c = rows[:, 0], rows[:, 1], rows[:, 2]
     # Face normals times twice their areas: (p4 - p_j) × (p4 - p_k), i opposite.
     faces = np.stack([np.cross(b, c), np.cross(c, a), np.cross(a, b)], axis=1)  # (N, 3, 3)
-    det = np.einsum("ij,ij->i", a, np.cross(b, c))  # det J = ±6V
+    det = portable.dot(a, np.cross(b, c))  # det J = ±6V
     nrm = np.cross(st[:, 1] - st[:, 0], st[:, 2] - st[:, 0])
-    nn = np.linalg.norm(nrm, axis=1)
+    nn = portable.norm(nrm)
     status = np.zeros(st.shape[0], dtype=np.uint8)
     degenerate = ~(nn > 0)
     flat = ~degenerate & (det == 0)
@@ -114,10 +115,11 @@ def propagate(stations: Any, points: Any) -> Propagation:
     status[flat] = int(Status.ON_BASE_PLANE)
     with np.errstate(divide="ignore", invalid="ignore"):
         g = faces / det[:, None, None]  # row i: J⁻¹ e_i (columns of J⁻¹)
-        cov = np.einsum("ni,nij,nik->njk", r2, g, g)  # Σ_i r_i² g_i g_iᵀ
-        T = np.einsum("ni,ni->n", r2, (g * g).sum(axis=2))  # trace(cov) = Σ r_i² |g_i|²
+        # Σ_i r_i² g_i g_iᵀ, and its trace Σ r_i² |g_i|²
+        cov = portable.total((r2[:, :, None, None] * g[:, :, :, None]) * g[:, :, None, :], axis=1)
+        T = portable.dot(r2, portable.total(g * g, axis=2))
         n_hat = nrm / nn[:, None]
-        h = np.einsum("ij,ij->i", p4 - st[:, 0], n_hat)
+        h = portable.dot(p4 - st[:, 0], n_hat)
         bias = ((1 - T) / (2 * h))[:, None] * n_hat
         sbias = (-(1 + T) / (2 * h))[:, None] * n_hat
     bad = status != 0
@@ -125,7 +127,7 @@ def propagate(stations: Any, points: Any) -> Propagation:
     cov[bad] = np.inf
     T = np.where(bad, np.inf, T)
     bias[bad] = np.inf
-    normal = np.einsum("ij,ij->i", bias, np.where(bad[:, None], 0, n_hat))
+    normal = portable.dot(bias, np.where(bad[:, None], 0, n_hat))
     normal = np.where(bad, np.inf, normal)
     # inf · 0 on the flagged rows is NaN by design: they are overwritten just below.
     with np.errstate(invalid="ignore"):
@@ -256,9 +258,10 @@ def jacobian(stations: Any, points: Any) -> tuple[FloatArray, FloatArray]:
     """
     st, p4 = _geometry(stations, points)
     rows = p4[:, None, :] - st
-    Jinv = np.linalg.inv(rows)
-    r = np.linalg.norm(rows, axis=2)
-    d_st = np.einsum("nij,njk->nijk", Jinv, rows).reshape(-1, 3, 9)
+    eye = np.broadcast_to(np.eye(3), rows.shape)
+    Jinv = np.stack([portable.solve(rows, eye[:, :, k]) for k in range(3)], axis=2)
+    r = portable.norm(rows, axis=2)
+    d_st = (Jinv[:, :, :, None] * rows[:, None, :, :]).reshape(-1, 3, 9)
     d_r = Jinv * r[:, None, :]
     return d_st, d_r
 
@@ -310,26 +313,28 @@ def monte_carlo(
     p4 = np.asarray(point, dtype=np.float64)
     half = samples // 2
     rng = np.random.default_rng(seed)
-    r = np.linalg.norm(st - p4, axis=1)
-    e_st = sigma_p * rng.normal(size=(half, 3, 3))
-    e_r = sigma_r * rng.normal(size=(half, 3))
+    r = portable.norm(st - p4, axis=1)
+    e_st = sigma_p * portable.normal(rng, (half, 3, 3))
+    e_r = sigma_r * portable.normal(rng, (half, 3))
     n = np.cross(st[1] - st[0], st[2] - st[0])
-    side = np.sign((p4 - st[0]) @ n) or 1.0
+    side = np.sign(float(portable.dot(p4 - st[0], n))) or 1.0
     errs = []
     for sgn in (1.0, -1.0):
         noisy_st = st + sgn * e_st
         sol = trilaterate(noisy_st, r + sgn * e_r, method=method)
         nn = np.cross(noisy_st[:, 1] - noisy_st[:, 0], noisy_st[:, 2] - noisy_st[:, 0])
-        upper_side = np.sign(nn @ n) == side
+        upper_side = np.sign(portable.dot(nn, n)) == side
         errs.append(np.where(upper_side[:, None], sol.upper, sol.lower) - p4)
     pair_mean = (errs[0] + errs[1]) / 2
     all_err = np.concatenate(errs)
-    return MonteCarlo(
-        pair_mean.mean(axis=0),
-        pair_mean.std(axis=0, ddof=1) / np.sqrt(half),
-        np.cov(all_err, rowvar=False),
-        2 * half,
-    )
+    # Sums over the samples run row after row (numpy reduces a leading axis in order);
+    # np.cov would go through BLAS.
+    mean = pair_mean.sum(axis=0) / half
+    dev = pair_mean - mean
+    se = np.sqrt((dev * dev).sum(axis=0) / (half - 1)) / np.sqrt(half)
+    centred = all_err - all_err.sum(axis=0) / all_err.shape[0]
+    cov = (centred[:, :, None] * centred[:, None, :]).sum(axis=0) / (all_err.shape[0] - 1)
+    return MonteCarlo(mean, se, cov, 2 * half)
 
 
 def foot_point_relative_error(stations: Any, points: Any, step: float = 1e-4) -> FloatArray:
@@ -352,10 +357,10 @@ def foot_point_relative_error(stations: Any, points: Any, step: float = 1e-4) ->
         The batch shape.
     """
     st, p4 = _geometry(stations, points)
-    r = np.linalg.norm(st - p4[:, None, :], axis=2)
+    r = portable.norm(st - p4[:, None, :], axis=2)
     size = float(np.abs(st[:, [1, 2]] - st[:, [0]]).max())
     h = step * size
-    total = np.zeros(st.shape[0])
+    acc = np.zeros(st.shape[0])
     for k in range(9):
         d = np.zeros((3, 3))
         d[k // 3, k % 3] = h
@@ -363,5 +368,6 @@ def foot_point_relative_error(stations: Any, points: Any, step: float = 1e-4) ->
         dn = trilaterate(st - d, r, method="compensated")
         fu = (up.upper + up.lower) / 2  # the foot point (midpoint of the branches)
         fd = (dn.upper + dn.lower) / 2
-        total += (((fu - fd) / (2 * h)) ** 2).sum(axis=1)
-    return np.sqrt(total)
+        slope = (fu - fd) / (2 * h)
+        acc += portable.total(slope * slope, axis=1)
+    return np.sqrt(acc)

@@ -8,12 +8,13 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from roundoff.core import portable
 from roundoff.metrics import propagation
 from roundoff.report import Figure, Section, Table, _plt, _png, fmt
 
-ANG = np.radians([90.0, 210.0, 330.0])
+ANG = np.array([90.0, 210.0, 330.0]) * (np.pi / 180.0)
 #: Fig. 4(a): equilateral stations on a circle of radius 1000 in the XY plane.
-FIG4A = np.stack([1000 * np.cos(ANG), 1000 * np.sin(ANG), np.zeros(3)], axis=1)
+FIG4A = np.stack([1000 * portable.cos(ANG), 1000 * portable.sin(ANG), np.zeros(3)], axis=1)
 #: Fig. 4(b): stations almost aligned along the X axis (the offset 50 is our choice).
 FIG4B = np.array([[-1000.0, 0.0, 0.0], [1000.0, 0.0, 0.0], [0.0, 50.0, 0.0]])
 HALF = 4000.0
@@ -47,7 +48,7 @@ def _check_points(values: npt.NDArray[Any], pts: npt.NDArray[Any]) -> list[int]:
         int(np.argmax(finite)),
         int(np.argmin(np.where(np.isfinite(values), np.abs(values), np.inf))),
     ]
-    centre = int(np.argmin(np.linalg.norm(pts[:, :2], axis=1)))
+    centre = int(np.argmin(portable.norm(pts[:, :2], axis=1)))
     idx += [centre, 0, len(pts) - 1]
     return list(dict.fromkeys(idx))
 
@@ -210,8 +211,10 @@ def _foot_point_mc(stations: Any, point: Any, sigma: float, samples: int, seed: 
     st = np.asarray(stations, dtype=np.float64)
     p = np.asarray(point, dtype=np.float64)
     rng = np.random.default_rng(seed)
-    r = np.linalg.norm(st - p, axis=1)
-    noisy = st + sigma * rng.normal(size=(samples, 3, 3))
+    r = portable.norm(st - p, axis=1)
+    noisy = st + sigma * portable.normal(rng, (samples, 3, 3))
     sol = trilaterate(noisy, np.broadcast_to(r, (samples, 3)), method="compensated")
-    q = (sol.upper + sol.lower) / 2
-    return float(np.sqrt(np.trace(np.cov(q - p, rowvar=False)))) / sigma
+    q = (sol.upper + sol.lower) / 2 - p
+    dev = q - q.sum(axis=0) / samples
+    # trace of the sample covariance, summed row after row (np.cov goes through BLAS)
+    return float(np.sqrt((dev * dev).sum() / (samples - 1))) / sigma

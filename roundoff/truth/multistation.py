@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from roundoff.core import portable
 from roundoff.core.dtypes import float_dtype
 from roundoff.core.inputs import prepare_multi
 from roundoff.core.status import NO_ANSWER, Status
@@ -264,11 +265,12 @@ def _float_mirror(stations: npt.NDArray[Any], p: npt.NDArray[np.float64]) -> lis
     Newton from there never finds minima off it)."""
     st = np.asarray(stations, dtype=np.float64)
     c = st.mean(axis=0)
-    _, s, vt = np.linalg.svd(st - c)
-    normal = vt[-1]
-    size = np.sqrt(((st - c) ** 2).sum(axis=1).max())
-    height = abs(float(np.dot(p - c, normal)))
-    out = [p - 2.0 * height * np.sign(np.dot(p - c, normal)) * normal]
+    s, v = portable.singular_values((st - c)[None])
+    s, normal = s[0], v[0, :, 2]
+    size = float(portable.norm(st - c).max())
+    along = float(portable.dot(p - c, normal))
+    height = abs(along)
+    out = [p - 2.0 * height * np.sign(along) * normal]
     if s[-1] <= 1e-3 * s[0] and height <= 0.05 * size:
         out += [p + 0.05 * size * normal, p - 0.05 * size * normal]
     return out

@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from roundoff.core.linalg import solve
+from roundoff.core import portable
 
 Vec = list[int]
 
@@ -59,16 +59,17 @@ def float_newton(
     with np.errstate(all="ignore"):
         for _ in range(FLOAT_STEPS):
             d = x[:, None, :] - a
-            dist = np.linalg.norm(d, axis=2)
+            dist = portable.norm(d, axis=2)
             res = dist - ranges
             u = d / dist[..., None]
-            g = np.einsum("ni,nij->nj", res, u)
+            g = portable.total(res[..., None] * u, axis=1)
             w = ranges / dist
-            H = (1 - w).sum(axis=1)[:, None, None] * eye + np.einsum("ni,nij,nik->njk", w, u, u)
-            f0 = (res * res).sum(axis=1)
-            step = -solve(H + lam[:, None, None] * eye, g)
-            dn = np.linalg.norm(x[:, None, :] + step[:, None, :] - a, axis=2)
-            f1 = ((dn - ranges) ** 2).sum(axis=1)
+            outer = (w[..., None, None] * u[..., :, None]) * u[..., None, :]
+            H = portable.total(1 - w, axis=1)[:, None, None] * eye + portable.total(outer, axis=1)
+            f0 = portable.total(res * res, axis=1)
+            step = -portable.solve(H + lam[:, None, None] * eye, g)
+            dn = portable.norm(x[:, None, :] + step[:, None, :] - a, axis=2)
+            f1 = portable.total((dn - ranges) * (dn - ranges), axis=1)
             better = f1 <= f0
             x = np.where(better[:, None], x + step, x)
             lam = np.where(better, lam * 0.1, lam * 10.0)

@@ -6,6 +6,8 @@ import numpy as np
 
 from roundoff.cases.geometry import MAX_ROUNDS, FloatArray
 from roundoff.cases.registry import generator
+from roundoff.core import portable
+from roundoff.core.portable import uniform
 
 
 @generator("uwb", room=10.0, ceiling=3.0, resolution=0.001)
@@ -26,16 +28,16 @@ def _uwb(
         if st.shape[0] >= count:
             break
         c = np.empty((2 * count + 8, 3, 3))
-        c[:, :, :2] = rng.uniform(0, room, (2 * count + 8, 3, 2))
-        c[:, :, 2] = rng.uniform(ceiling - 0.5, ceiling, (2 * count + 8, 3))
-        d = np.linalg.norm(c[:, [1, 2, 2]] - c[:, [0, 0, 1]], axis=2)
+        c[:, :, :2] = uniform(rng, 0, room, (2 * count + 8, 3, 2))
+        c[:, :, 2] = uniform(rng, ceiling - 0.5, ceiling, (2 * count + 8, 3))
+        d = portable.norm(c[:, [1, 2, 2]] - c[:, [0, 0, 1]], axis=2)
         c = c[((d >= 3) & (d <= 10)).all(axis=1)]
         st = np.concatenate([st, c])
     if st.shape[0] < count:
         raise ValueError(f"room = {room}: anchors 3–10 m apart do not fit (too few found)")
     st = np.round(st[:count] / resolution) * resolution
     pts = np.stack(
-        [rng.uniform(0, room, count), rng.uniform(0, room, count), rng.uniform(0, 2, count)],
+        [uniform(rng, 0, room, count), uniform(rng, 0, room, count), uniform(rng, 0, 2, count)],
         axis=1,
     )
     return st, pts
@@ -58,10 +60,11 @@ def _aero(
         if st.shape[0] >= count:
             break
         m = 2 * count + 8
-        ang = rng.uniform(0, 2 * np.pi, (m, 3))
-        rad = rng.uniform(baseline_min, baseline_max, (m, 3)) / np.sqrt(3)
-        c = np.stack([rad * np.cos(ang), rad * np.sin(ang), rng.uniform(0, 500, (m, 3))], axis=2)
-        d = np.linalg.norm(c[:, [1, 2, 2]] - c[:, [0, 0, 1]], axis=2)
+        ang = uniform(rng, 0, 2 * np.pi, (m, 3))
+        rad = uniform(rng, baseline_min, baseline_max, (m, 3)) / np.sqrt(3)
+        sin_a, cos_a = portable.sin_cos(ang)
+        c = np.stack([rad * cos_a, rad * sin_a, uniform(rng, 0, 500, (m, 3))], axis=2)
+        d = portable.norm(c[:, [1, 2, 2]] - c[:, [0, 0, 1]], axis=2)
         c = c[((d >= baseline_min) & (d <= baseline_max)).all(axis=1)]
         st = np.concatenate([st, c])
     if st.shape[0] < count:
@@ -70,9 +73,8 @@ def _aero(
             "triangles with every baseline in range"
         )
     st = st[:count]
-    bearing = rng.uniform(0, 2 * np.pi, count)
-    rho = distance * rng.uniform(0.8, 1.2, count)
-    pts = np.stack(
-        [rho * np.cos(bearing), rho * np.sin(bearing), rng.uniform(3e3, 12e3, count)], axis=1
-    )
+    bearing = uniform(rng, 0, 2 * np.pi, count)
+    rho = distance * uniform(rng, 0.8, 1.2, count)
+    sin_b, cos_b = portable.sin_cos(bearing)
+    pts = np.stack([rho * cos_b, rho * sin_b, uniform(rng, 3e3, 12e3, count)], axis=1)
     return st, pts

@@ -17,6 +17,8 @@ from roundoff.cases.geometry import (
     well_shaped_triangles,
 )
 from roundoff.cases.registry import generator
+from roundoff.core import portable
+from roundoff.core.portable import uniform
 
 
 @generator("generic", size=1.0, offset=0.0, min_angle=25.0)
@@ -63,14 +65,15 @@ def _needle(
     p3 sits at distance ε from p2 in a random direction; the sweep value is the
     relative area A/L² (L the longest edge) = ε sin φ / 2 up to a factor 1 + O(ε).
     Point 0.3–1 L off the plane."""
-    phi = rng.uniform(np.pi / 6, 5 * np.pi / 6, count)
-    eps = 2 * value / np.sin(phi)
+    phi = uniform(rng, np.pi / 6, 5 * np.pi / 6, count)
+    sin_phi, cos_phi = portable.sin_cos(phi)
+    eps = 2 * value / sin_phi
     tri = np.zeros((count, 3, 3))
     tri[:, 1, 0] = 1.0
-    tri[:, 2, 0] = 1.0 + eps * np.cos(phi)
-    tri[:, 2, 1] = eps * np.sin(phi)
+    tri[:, 2, 0] = 1.0 + eps * cos_phi
+    tri[:, 2, 1] = eps * sin_phi
     tri = normalise(tri)
-    h = rng.uniform(0.3, 1.0, count) * random_signs(rng, count)
+    h = uniform(rng, 0.3, 1.0, count) * random_signs(rng, count)
     pts = points_near(rng, h, 0.75)
     st, pt = place(rng, tri, pts, offset)
     return st * size, pt * size
@@ -85,10 +88,10 @@ def _cap(
     Feet anywhere in [-0.75, 0.75]² around the centred triangle."""
     tri = np.zeros((count, 3, 3))
     tri[:, 1, 0] = 1.0
-    tri[:, 2, 0] = rng.uniform(0.2, 0.8, count)
+    tri[:, 2, 0] = uniform(rng, 0.2, 0.8, count)
     tri[:, 2, 1] = 2 * value
     tri = normalise(tri)
-    h = rng.uniform(0.3, 1.0, count) * random_signs(rng, count)
+    h = uniform(rng, 0.3, 1.0, count) * random_signs(rng, count)
     pts = points_near(rng, h, 0.75)
     st, pt = place(rng, tri, pts, offset)
     return st * size, pt * size
@@ -104,7 +107,7 @@ def _both(
     plane by more than the height being studied."""
     tri = np.zeros((count, 3, 3))
     tri[:, 1, 0] = 1.0
-    tri[:, 2, 0] = rng.uniform(0.2, 0.8, count)
+    tri[:, 2, 0] = uniform(rng, 0.2, 0.8, count)
     tri[:, 2, 1] = 2 * value
     tri = normalise(tri)
     pts = points_near(rng, value * random_signs(rng, count), 0.5)
@@ -146,16 +149,16 @@ def _foot_near_edge(
     from the line p1 p2 or p1 p3 (B2 or B1 → 0), the point 0.3–1 L off the plane."""
     tri = well_shaped_triangles(rng, count, min_angle)
     p1, p2, p3 = tri[:, 0], tri[:, 1], tri[:, 2]
-    use3 = rng.uniform(size=count) < 0.5
+    use3 = uniform(rng, size=count) < 0.5
     other = np.where(use3[:, None], p3, p2)
     third = np.where(use3[:, None], p2, p3)
-    t = rng.uniform(-0.5, 1.5, count)
+    t = uniform(rng, -0.5, 1.5, count)
     along = other - p1
     # Unit in-plane normal to the chosen line, pointing towards the third station.
     nrm = np.stack([-along[:, 1], along[:, 0], np.zeros(count)], axis=1)
-    nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
-    nrm *= np.sign(np.einsum("ij,ij->i", nrm, third - p1))[:, None]
+    nrm /= portable.norm(nrm)[:, None]
+    nrm *= np.sign(portable.dot(nrm, third - p1))[:, None]
     foot = p1 + t[:, None] * along + value * random_signs(rng, count)[:, None] * nrm
-    foot[:, 2] = rng.uniform(0.3, 1.0, count) * random_signs(rng, count)
+    foot[:, 2] = uniform(rng, 0.3, 1.0, count) * random_signs(rng, count)
     st, pt = place(rng, tri, foot, offset)
     return st * size, pt * size

@@ -19,6 +19,8 @@ from roundoff.cases.geometry import (
     well_shaped_configs,
 )
 from roundoff.cases.registry import generator
+from roundoff.core import portable
+from roundoff.core.portable import uniform
 
 #: Integer vectors (x, y) of integer length: the stations of the tangency family.
 _PYTHAGOREAN = np.array(
@@ -57,13 +59,12 @@ def shuffle_stations(rng: np.random.Generator, stations: FloatArray) -> FloatArr
     -------
     ndarray, shape (N, 3, 3)
     """
-    perm = np.argsort(rng.uniform(size=stations.shape[:2]), axis=1)
+    perm = np.argsort(uniform(rng, size=stations.shape[:2]), axis=1)
     return np.take_along_axis(stations, perm[:, :, None], axis=1)
 
 
 def _unit_vectors(rng: np.random.Generator, count: int) -> FloatArray:
-    v = rng.normal(size=(count, 3))
-    return v / np.linalg.norm(v, axis=1, keepdims=True)
+    return portable.unit_vectors(rng, count)
 
 
 @generator("far_apex", size=1.0)
@@ -75,11 +76,11 @@ def _far_apex(
     ``value`` × size in a random direction, the point at 0.3–1 × sqrt(value) × size
     from the pair in a random direction (so the problem stays well conditioned
     relative to the coordinates' magnitude). Station order shuffled."""
-    a = rng.uniform(-0.5, 0.5, (count, 3)) * size
-    b = a + _unit_vectors(rng, count) * size * rng.uniform(0.5, 1.0, (count, 1))
+    a = uniform(rng, -0.5, 0.5, (count, 3)) * size
+    b = a + _unit_vectors(rng, count) * size * uniform(rng, 0.5, 1.0, (count, 1))
     far = _unit_vectors(rng, count) * size * value
     st = shuffle_stations(rng, np.stack([a, b, far], axis=1))
-    reach = size * np.sqrt(value) * rng.uniform(0.3, 1.0, (count, 1))
+    reach = size * np.sqrt(value) * uniform(rng, 0.3, 1.0, (count, 1))
     pt = (a + b) / 2 + _unit_vectors(rng, count) * reach
     return st, pt
 
@@ -93,8 +94,8 @@ def _mixed_magnitudes(
     of decades spanned."""
 
     def draw(shape: tuple[int, ...]) -> FloatArray:
-        mag = 10.0 ** rng.uniform(-value / 2, value / 2, shape)
-        return mag * np.where(rng.uniform(size=shape) < 0.5, -1.0, 1.0)
+        mag = portable.power(10.0, uniform(rng, -value / 2, value / 2, shape))
+        return mag * np.where(uniform(rng, size=shape) < 0.5, -1.0, 1.0)
 
     return draw((count, 3, 3)), draw((count, 3))
 
@@ -107,7 +108,7 @@ def _normalised_configs(
     st = shuffle_stations(rng, st)
     reach = np.maximum(
         np.abs(st).max(axis=(1, 2)),
-        np.maximum(np.abs(pt).max(axis=1), np.linalg.norm(st - pt[:, None, :], axis=2).max(1)),
+        np.maximum(np.abs(pt).max(axis=1), portable.norm(st - pt[:, None, :], axis=2).max(1)),
     )
     k = -np.frexp(reach)[1]  # reach · 2^k in [0.5, 1): exact power-of-two scaling
     return np.ldexp(st, k[:, None, None]), np.ldexp(pt, k[:, None])
@@ -134,7 +135,7 @@ def _tiny_spacing(
     ranges down in the subnormal one. Station order shuffled."""
     st, pt = _normalised_configs(rng, count, min_angle)
     e = int(value)
-    off = _unit_vectors(rng, count) * 2.0**offset_log2
+    off = _unit_vectors(rng, count) * float(portable.exp2(offset_log2))
     return np.ldexp(st, e) + off[:, None, :], np.ldexp(pt, e) + off
 
 
@@ -153,14 +154,14 @@ def _tangent(
         m = 2 * count + 8
         idx = rng.integers(0, len(_PYTHAGOREAN), (m, 3))
         vec = _PYTHAGOREAN[idx]
-        swap = rng.uniform(size=(m, 3)) < 0.5
+        swap = uniform(rng, size=(m, 3)) < 0.5
         vec = np.where(swap[:, :, None], vec[:, :, ::-1], vec)
-        vec = vec * np.where(rng.uniform(size=(m, 3, 2)) < 0.5, -1.0, 1.0)
+        vec = vec * np.where(uniform(rng, size=(m, 3, 2)) < 0.5, -1.0, 1.0)
         cross = (vec[:, 1, 0] - vec[:, 0, 0]) * (vec[:, 2, 1] - vec[:, 0, 1]) - (
             vec[:, 1, 1] - vec[:, 0, 1]
         ) * (vec[:, 2, 0] - vec[:, 0, 0])
         keep = cross != 0
-        p = np.round(rng.uniform(-spread, spread, (m, 3)))
+        p = np.round(uniform(rng, -spread, spread, (m, 3)))
         p[:, 2] = 0
         s = p[:, None, :] + np.concatenate([vec, np.zeros((m, 3, 1))], axis=2)
         st = np.concatenate([st, s[keep]])
@@ -182,13 +183,12 @@ def _collinear(
     d = rng.integers(-5, 6, (count, 3)).astype(np.float64)
     d[(d == 0).all(axis=1), 0] = 1.0
     t = rng.integers(-6, 7, (count, 3)).astype(np.float64)
-    p1 = np.round(rng.uniform(-spread, spread, (count, 3)))
+    p1 = np.round(uniform(rng, -spread, spread, (count, 3)))
     st = p1[:, None, :] + t[:, :, None] * d[:, None, :]
     rot = random_rotations(rng, count)
     pt = (
         p1
-        + np.einsum("nij,nj->ni", rot, np.full((count, 3), spread / 4))
-        * random_signs(rng, count)[:, None]
+        + portable.matvec(rot, np.full((count, 3), spread / 4)) * random_signs(rng, count)[:, None]
     )
     e = int(value)
     return np.ldexp(st, e), np.ldexp(pt, e)

@@ -11,6 +11,9 @@ from collections.abc import Callable
 import numpy as np
 import numpy.typing as npt
 
+from roundoff.core import portable
+from roundoff.core.portable import uniform
+
 FloatArray = npt.NDArray[np.float64]
 #: geometry(rng, value, count, n, **parameters) -> stations (count, n, 3), points
 #: (count, 3), size (count,): the array's size that σ_r is relative to.
@@ -49,19 +52,19 @@ def _room_anchors(
     """Anchors on the walls of a room × room × height box, at varied heights."""
     st = np.empty((count, n, 3))
     wall = rng.integers(0, 4, (count, n))
-    along = rng.uniform(0, room, (count, n))
+    along = uniform(rng, 0, room, (count, n))
     st[..., 0] = np.select([wall == 0, wall == 1, wall == 2], [along, room, along], 0.0)
     st[..., 1] = np.select([wall == 0, wall == 1, wall == 2], [0.0, along, room], along)
-    st[..., 2] = rng.uniform(0.3, height - 0.1, (count, n))
+    st[..., 2] = uniform(rng, 0.3, height - 0.1, (count, n))
     return st
 
 
 def _tags(rng: np.random.Generator, count: int, room: float) -> FloatArray:
     return np.stack(
         [
-            rng.uniform(0.5, room - 0.5, count),
-            rng.uniform(0.5, room - 0.5, count),
-            rng.uniform(0.5, 2.0, count),
+            uniform(rng, 0.5, room - 0.5, count),
+            uniform(rng, 0.5, room - 0.5, count),
+            uniform(rng, 0.5, 2.0, count),
         ],
         axis=1,
     )
@@ -93,7 +96,7 @@ def _one_height(
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Anchors mounted at one height ± value·room (value 0: exactly coplanar)."""
     st = _room_anchors(rng, count, n, room, height)
-    st[..., 2] = height - 0.2 + value * room * rng.uniform(-1, 1, (count, n))
+    st[..., 2] = height - 0.2 + value * room * uniform(rng, -1, 1, (count, n))
     return st, _tags(rng, count, room), np.full(count, room)
 
 
@@ -119,24 +122,27 @@ def _gnss(
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Satellites on a sphere of radius 2.656e7 m above a receiver on the Earth's surface,
     at elevations above ``mask`` degrees; Earth-centred coordinates."""
-    lat = np.arcsin(rng.uniform(-1, 1, count))
-    lon = rng.uniform(-np.pi, np.pi, count)
-    up = np.stack([np.cos(lat) * np.cos(lon), np.cos(lat) * np.sin(lon), np.sin(lat)], axis=1)
+    # sin(latitude) uniform (uniform over the sphere); cos from it, no arcsin needed.
+    sin_lat = uniform(rng, -1, 1, count)
+    cos_lat = np.sqrt((1.0 - sin_lat) * (1.0 + sin_lat))
+    sin_lon, cos_lon = portable.sin_cos(uniform(rng, -np.pi, np.pi, count))
+    up = np.stack([cos_lat * cos_lon, cos_lat * sin_lon, sin_lat], axis=1)
     rx = EARTH * up
     # Directions above the mask in the receiver's local frame, then to the orbit sphere.
     east = np.cross([0.0, 0.0, 1.0], up)
-    east /= np.linalg.norm(east, axis=1, keepdims=True)
+    east /= portable.norm(east)[:, None]
     north = np.cross(up, east)
-    el = np.arcsin(rng.uniform(np.sin(np.radians(mask)), 1.0, (count, n)))
-    az = rng.uniform(0, 2 * np.pi, (count, n))
+    sin_el = uniform(rng, float(portable.sin(mask * (np.pi / 180.0))), 1.0, (count, n))
+    cos_el = np.sqrt((1.0 - sin_el) * (1.0 + sin_el))
+    sin_az, cos_az = portable.sin_cos(uniform(rng, 0, 2 * np.pi, (count, n)))
     d = (
-        (np.cos(el) * np.sin(az))[..., None] * east[:, None]
-        + (np.cos(el) * np.cos(az))[..., None] * north[:, None]
-        + np.sin(el)[..., None] * up[:, None]
+        (cos_el * sin_az)[..., None] * east[:, None]
+        + (cos_el * cos_az)[..., None] * north[:, None]
+        + sin_el[..., None] * up[:, None]
     )
     # Distance t along d from the receiver to the orbit sphere: |rx + t d| = GPS_ORBIT.
-    b = (rx[:, None, :] * d).sum(axis=2)
-    t = -b + np.sqrt(b * b - EARTH**2 + GPS_ORBIT**2)
+    b = portable.dot(rx[:, None, :], d)
+    t = -b + np.sqrt(b * b - EARTH * EARTH + GPS_ORBIT * GPS_ORBIT)
     st = rx[:, None, :] + t[..., None] * d
     return st, rx, np.full(count, GPS_ORBIT)
 
@@ -147,6 +153,6 @@ def _line(
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Anchors along a line across the room, off it by value·room at most (near-collinear)."""
     st = np.zeros((count, n, 3))
-    st[..., 0] = rng.uniform(0, room, (count, n))
-    st[..., 1:] = 2.0 + value * room * rng.uniform(-1, 1, (count, n, 2))
+    st[..., 0] = uniform(rng, 0, room, (count, n))
+    st[..., 1:] = 2.0 + value * room * uniform(rng, -1, 1, (count, n, 2))
     return st, _tags(rng, count, room), np.full(count, room)

@@ -6,6 +6,7 @@ import numpy as np
 
 from roundoff.cases.geometry import FloatArray, grid
 from roundoff.cases.registry import generator
+from roundoff.core import portable
 
 
 @generator("paper_fig4a", radius=1000.0, height=8000.0, half_width=4000.0)
@@ -22,8 +23,9 @@ def _fig4a(
     XY plane, points on a grid of the square |x|, |y| ≤ 4000 at z = 8000."""
     ang = np.array([90.0, 210.0, 330.0]) * np.pi / 180
     st = np.zeros((count, 3, 3))
-    st[:, :, 0] = radius * np.cos(ang)
-    st[:, :, 1] = radius * np.sin(ang)
+    sin_a, cos_a = portable.sin_cos(ang)
+    st[:, :, 0] = radius * cos_a
+    st[:, :, 1] = radius * sin_a
     x, y = grid(count, -half_width, half_width)
     return st, np.stack([x, y, np.full(count, height)], axis=1)
 

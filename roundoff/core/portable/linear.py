@@ -1,0 +1,168 @@
+"""Sums, dot products, norms, matrix-vector products, a small linear solve and singular
+values in a fixed order of elementwise operations (no BLAS, no LAPACK)."""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+
+FloatArray = npt.NDArray[np.float64]
+
+
+def total(x: npt.ArrayLike, axis: int = -1) -> FloatArray:
+    """Sum along one axis, left to right (a fixed order on every machine).
+
+    Parameters
+    ----------
+    x : array-like
+    axis : int
+
+    Returns
+    -------
+    ndarray
+        The input's shape without ``axis``.
+    """
+    a = np.moveaxis(np.asarray(x), axis, -1)
+    if a.shape[-1] == 0:
+        return np.zeros(a.shape[:-1], dtype=a.dtype)
+    acc = a[..., 0].copy()
+    for i in range(1, a.shape[-1]):
+        acc = acc + a[..., i]
+    return acc
+
+
+def dot(a: npt.ArrayLike, b: npt.ArrayLike) -> FloatArray:
+    """Σ a_i b_i over the last axis, left to right (no BLAS).
+
+    Parameters
+    ----------
+    a, b : array-like, broadcastable, shape (..., k)
+
+    Returns
+    -------
+    ndarray, shape (...)
+    """
+    return total(np.asarray(a) * np.asarray(b), axis=-1)
+
+
+def norm(v: npt.ArrayLike, axis: int = -1) -> FloatArray:
+    """Euclidean norm along one axis: sqrt of the left-to-right sum of squares.
+
+    Parameters
+    ----------
+    v : array-like
+    axis : int
+
+    Returns
+    -------
+    ndarray
+    """
+    a = np.asarray(v)
+    return np.sqrt(total(a * a, axis=axis))
+
+
+def matvec(m: npt.ArrayLike, v: npt.ArrayLike) -> FloatArray:
+    """(…, r, c) matrices times (…, c) vectors, each entry a left-to-right sum.
+
+    Parameters
+    ----------
+    m : array-like, shape (..., r, c)
+    v : array-like, shape (..., c)
+
+    Returns
+    -------
+    ndarray, shape (..., r)
+    """
+    mm, vv = np.asarray(m), np.asarray(v)
+    return total(mm * vv[..., None, :], axis=-1)
+
+
+def singular_values(a: npt.ArrayLike, sweeps: int = 12) -> tuple[FloatArray, FloatArray]:
+    """Singular values and right singular vectors of (…, m, 3) matrices by one-sided
+    Jacobi (Hestenes), with a fixed number of sweeps and a fixed rotation order.
+
+    One-sided Jacobi orthogonalises the columns by plane rotations and so keeps the
+    small singular values to high relative accuracy (Demmel & Veselić, "Jacobi's method
+    is more accurate than QR", SIAM J. Matrix Anal. Appl. 13(4), 1992), as LAPACK's SVD
+    does, but from elementwise operations only.
+
+    Parameters
+    ----------
+    a : array-like, shape (..., m, 3)
+    sweeps : int
+        Rounds over the three column pairs (quadratic convergence: 12 is far more
+        than float64 needs for 3 columns).
+
+    Returns
+    -------
+    tuple of ndarray
+        σ (..., 3) in decreasing order, and V (..., 3, 3) whose columns are the
+        matching right singular vectors.
+    """
+    u = np.array(a, dtype=np.float64, copy=True)
+    shape = u.shape[:-2]
+    v = np.broadcast_to(np.eye(3), (*shape, 3, 3)).copy()
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        for _ in range(sweeps):
+            for p, q in ((0, 1), (0, 2), (1, 2)):
+                up, uq = u[..., :, p], u[..., :, q]
+                alpha = total(up * up, axis=-1)
+                beta = total(uq * uq, axis=-1)
+                gamma = total(up * uq, axis=-1)
+                act = np.abs(gamma) > 0
+                g = np.where(act, gamma, 1.0)
+                zeta = (beta - alpha) / (2.0 * g)
+                t = np.where(zeta >= 0, 1.0, -1.0) / (np.abs(zeta) + np.sqrt(1.0 + zeta * zeta))
+                t = np.where(np.isfinite(zeta), t, 0.0)
+                cs = np.where(act, 1.0 / np.sqrt(1.0 + t * t), 1.0)
+                sn = np.where(act, cs * t, 0.0)
+                for m in (u, v):
+                    mp, mq = m[..., :, p].copy(), m[..., :, q]
+                    m[..., :, p] = cs[..., None] * mp - sn[..., None] * mq
+                    m[..., :, q] = sn[..., None] * mp + cs[..., None] * mq
+    sigma = norm(u, axis=-2)
+    order = np.argsort(-sigma, axis=-1, kind="stable")
+    sigma = np.take_along_axis(sigma, order, axis=-1)
+    v = np.take_along_axis(v, order[..., None, :], axis=-1)
+    return sigma, v
+
+
+def solve(A: npt.ArrayLike, b: npt.ArrayLike) -> FloatArray:
+    """Batched A x = b by Gaussian elimination with partial pivoting, elementwise.
+
+    Parameters
+    ----------
+    A : array-like, shape (N, k, k)
+    b : array-like, shape (N, k)
+
+    Returns
+    -------
+    ndarray, shape (N, k)
+        NaN rows where a pivot is exactly zero (a singular matrix).
+    """
+    M = np.array(A, dtype=np.float64, copy=True)
+    x = np.array(b, dtype=np.float64, copy=True)
+    N, k = x.shape
+    rows = np.arange(N)
+    bad = np.zeros(N, dtype=bool)
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        for j in range(k):
+            piv = j + np.argmax(np.abs(M[:, j:, j]), axis=1)
+            Mj, Mp = M[rows, j].copy(), M[rows, piv].copy()
+            M[rows, j], M[rows, piv] = Mp, Mj
+            xj, xp = x[rows, j].copy(), x[rows, piv].copy()
+            x[rows, j], x[rows, piv] = xp, xj
+            d = M[:, j, j]
+            bad |= ~(d != 0)
+            d = np.where(d != 0, d, 1.0)
+            for i in range(j + 1, k):
+                f = M[:, i, j] / d
+                M[:, i, j:] = M[:, i, j:] - f[:, None] * M[:, j, j:]
+                x[:, i] = x[:, i] - f * x[:, j]
+        for j in range(k - 1, -1, -1):
+            s = x[:, j]
+            for i in range(j + 1, k):
+                s = s - M[:, j, i] * x[:, i]
+            x[:, j] = s / M[:, j, j]
+    x[bad] = np.nan
+    return x
