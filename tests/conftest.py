@@ -53,3 +53,100 @@ settings.register_profile(
     "dev", deadline=None, max_examples=300, suppress_health_check=[HealthCheck.too_slow]
 )
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
+
+
+# One quick report for every test that reads one (session scope; under pytest-xdist the
+# tests that use it share the group "quick_report", so one worker builds it once). It
+# includes a user's solver, and a second, independent run of the same command in a
+# subprocess with numpy's dispatched SIMD features turned off is started beside it: the
+# two must agree outside the Cost section (tests/test_reproducible.py).
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+ROOT = Path(__file__).resolve().parent.parent
+USER_SOLVER = "examples.my_solver:solve"
+
+
+def quick_report_args(out: Path) -> list[str]:
+    return [
+        "report",
+        "--quick",
+        "--method",
+        USER_SOLVER,
+        "--out",
+        str(out / "rep"),
+        "--run-dir",
+        str(out / "run"),
+    ]
+
+
+def widest_dispatched_features() -> list[str]:
+    """The SIMD features numpy dispatches to on this CPU (baseline excluded)."""
+    from numpy._core._multiarray_umath import __cpu_dispatch__, __cpu_features__
+
+    return [f for f in __cpu_dispatch__ if __cpu_features__.get(f)]
+
+
+@dataclass
+class QuickReports:
+    here: Path  # in this process, this machine's SIMD level
+    other: Path  # in a subprocess, the dispatched SIMD features off
+    other_log: str
+    other_code: int
+    disabled: list[str]
+
+
+@pytest.fixture(scope="session")
+def quick_reports(tmp_path_factory: pytest.TempPathFactory) -> QuickReports:
+    from roundoff.cli import main
+
+    base = tmp_path_factory.mktemp("quick")
+    disabled = widest_dispatched_features()
+    env = dict(os.environ, NPY_DISABLE_CPU_FEATURES=" ".join(disabled))
+    code = "import sys; from roundoff.cli import main; sys.exit(main(sys.argv[1:]))"
+    other = subprocess.Popen(
+        [sys.executable, "-c", code, *quick_report_args(base / "other")],
+        cwd=ROOT,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    try:
+        assert main(quick_report_args(base / "here")) == 0
+        log, _ = other.communicate(timeout=900)
+    finally:
+        if other.poll() is None:
+            other.kill()
+    return QuickReports(
+        base / "here" / "rep", base / "other" / "rep", log, other.returncode, disabled
+    )
+
+
+# Compile every kernel once, before pytest-xdist starts its workers: two processes
+# split the methods (about 80 s of compiling on an empty cache, ~40 s on 2 cores), and
+# every worker then loads the kernels from the on-disk cache instead of compiling them
+# again itself. With the cache warm this costs about 2 s.
+_WARM = """
+import sys
+import roundoff
+from roundoff.cases import load_families
+b = load_families()["generic"].generate("float64", instances=8)
+for m in sys.argv[1].split(","):
+    for dt, cdt in (("float32", None), ("float64", None), ("float32", "float64")):
+        st = b.stations.astype(dt)
+        roundoff.trilaterate(st, b.ranges.astype(dt), method=m, dtype=dt, compute_dtype=cdt)
+        roundoff.trilaterate(b.stations, b.ranges, method=m, dtype=dt, compute_dtype=cdt)
+"""
+_WARM_GROUPS = ("compensated,naive,formula12", "kahan,stable,frame,manolakis")
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    if hasattr(config, "workerinput") or os.environ.get("ROUNDOFF_NO_WARMUP"):
+        return  # an xdist worker (the controller warmed the cache), or asked not to
+    procs = [
+        subprocess.Popen([sys.executable, "-c", _WARM, group], cwd=ROOT) for group in _WARM_GROUPS
+    ]
+    for p in procs:
+        p.wait(timeout=600)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import os
 import re
 import signal
@@ -10,6 +11,7 @@ import sys
 import time
 
 import pyarrow.parquet as pq
+import pytest
 
 from roundoff import harness, method_names
 from roundoff.cli import main
@@ -27,23 +29,9 @@ def test_cases_lists_every_family_with_a_description(capsys):
     assert all(len(line.split()) > 3 for line in out)
 
 
-def test_report_quick_writes_measured_numbers(tmp_path, capsys):
-    args = [
-        "report",
-        "--quick",
-        "--out",
-        str(tmp_path / "rep"),
-        "--run-dir",
-        str(tmp_path / "run"),
-        "--family",
-        "generic",
-        "--family",
-        "near_plane",
-        "--workers",
-        "1",
-    ]
-    assert main(args) == 0
-    text = (tmp_path / "rep" / "README.md").read_text()
+@pytest.mark.xdist_group("quick_report")
+def test_report_quick_writes_measured_numbers(quick_reports):
+    text = (quick_reports.here / "README.md").read_text()
     for name in method_names():
         assert f"| {name} |" in text
     rows = [
@@ -51,16 +39,44 @@ def test_report_quick_writes_measured_numbers(tmp_path, capsys):
         for line in text.splitlines()
         if line.startswith("| generic | float64 |") and line.count("|") > 12
     ]
-    assert len(rows) == len(method_names())  # the summary table: every method, lsq included
+    # The summary table: every method, lsq and the user's solver included, each measured.
+    assert len(rows) == len(method_names()) + 1
     assert all(re.search(r"\| \d", r.split("|", 5)[5]) for r in rows)
-    # A second report reuses the measured blocks: same text, but for the timings.
-    assert main(args) == 0
 
-    def measured(t):
-        # Everything but the Cost section, whose timings vary by run.
-        return re.sub(r"\n## Cost.*?(?=\n## |\Z)", "\n", t, flags=re.S)
 
-    assert measured((tmp_path / "rep" / "README.md").read_text()) == measured(text)
+_VERBS = ["cases", "methods", "sweep", "report", "recommend", "errors", "fuzz", "solve"]
+
+
+@pytest.mark.parametrize("verb", _VERBS)
+def test_every_help_has_a_description_an_example_the_defaults_and_debug(verb, capsys):
+    from roundoff.cli.parser import build_parser
+
+    with pytest.raises(SystemExit) as exc:
+        main([verb, "--help"])
+    assert exc.value.code == 0
+    out = capsys.readouterr().out
+    assert "--debug" in out
+    assert f"examples:\n  roundoff {verb}" in out
+    description = out.split("\n\n")[1]
+    assert description and "\n" not in description.strip() and description.strip().endswith(".")
+    # Every option that has a default says it.
+    sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
+    for action in sub.choices[verb]._actions:
+        if action.default not in (None, False) and action.option_strings and action.help:
+            if action.default == argparse.SUPPRESS:
+                continue
+            flag = action.option_strings[-1]
+            block = out.split(flag, 1)[1].split("\n  -", 1)[0]
+            assert "default" in block, (verb, flag)
+
+
+def test_main_help_lists_every_verb_and_debug(capsys):
+    with pytest.raises(SystemExit):
+        main(["--help"])
+    out = capsys.readouterr().out
+    assert "--debug" in out and "examples:" in out
+    for verb in _VERBS:
+        assert f"\n    {verb}" in out
 
 
 def test_solve_prints_a_table_with_errors_against_the_truth(capsys):

@@ -10,7 +10,7 @@ from roundoff import metrics, truth
 from roundoff.methods.formula12 import gram_quantities
 
 # Worst e_u = err / (u S) measured on 20 000 generic cases per dtype (seed of
-# roundoff/cases/families/generic.toml), times ~1.4 for margin. Measured maxima, float32 / float64:
+# cases/generic.toml), times ~1.4 for margin. Measured maxima, float32 / float64:
 # naive 46 / 40, formula12 112 / 94, manolakis 65 / 67, frame 31 / 24,
 # numpy_det 13 / 30. kahan is bounded separately (identity (8), below).
 GENERIC_BOUND = {

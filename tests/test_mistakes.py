@@ -18,7 +18,7 @@ from roundoff import cases, harness
 from roundoff.cli import main
 
 ROOT = Path(__file__).resolve().parent.parent
-FAMILIES = ROOT / "roundoff" / "cases" / "families"
+FAMILIES = ROOT / "cases"
 
 
 def _answer(capsys, argv: list[str]) -> tuple[int, list[str]]:

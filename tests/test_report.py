@@ -233,77 +233,29 @@ def test_html_page_has_a_working_table_of_contents_and_scrolling_tables(small_ta
     assert "<i>Where the bits go</i>" not in html or "*Where" not in html
 
 
-def _report(tmp_path: Path, name: str) -> Path:
-    out = tmp_path / name
-    args = [
-        "report",
-        "--quick",
-        "--instances",
-        "6",
-        "--family",
-        "generic",
-        "--family",
-        "needle",
-        "--family",
-        "collinear",
-        "--workers",
-        "1",
-        "--slow-instances",
-        "0",
-        "--found",
-        str(tmp_path / "no-found"),
-        "--out",
-        str(out),
-        "--run-dir",
-        str(tmp_path / "run"),
-    ]
-    assert main(args) == 0
-    return out
-
-
 def _without_cost(md: str) -> str:
     return re.sub(r"\n## Cost.*?(?=\n## |\Z)", "\n", md, flags=re.S)
 
 
-def test_two_report_runs_agree_outside_the_cost_section(tmp_path, capsys):
-    a = (_report(tmp_path, "a") / "README.md").read_text()
-    b = (_report(tmp_path, "b") / "README.md").read_text()
-    assert "## Cost" in a
-    assert _without_cost(a) == _without_cost(b)
-    html = (tmp_path / "a" / "index.html").read_text()
+@pytest.mark.xdist_group("quick_report")
+def test_quick_report_page_is_well_formed(quick_reports):
+    html = (quick_reports.here / "index.html").read_text()
     _check_page(html)
-    capsys.readouterr()
+    assert "## Cost" in (quick_reports.here / "README.md").read_text()
 
 
-def test_user_method_appears_in_sweep_report_and_recommendation(tmp_path, capsys):
+@pytest.mark.xdist_group("quick_report")
+def test_user_method_appears_in_sweep_report_and_recommendation(quick_reports, capsys):
     spec = "examples.my_solver:solve"
     t = harness.run(
         ["generic"], [*method_names(expensive=False), spec], ["float64"], instances=20, workers=1
     )
     assert spec in set(t.column("method").to_numpy(zero_copy_only=False))
-    args = [
-        "report",
-        "--quick",
-        "--family",
-        "generic",
-        "--family",
-        "near_plane",
-        "--workers",
-        "1",
-        "--slow-instances",
-        "0",
-        "--out",
-        str(tmp_path / "rep"),
-        "--run-dir",
-        str(tmp_path / "run"),
-        "--method",
-        spec,
-    ]
-    assert main(args) == 0
-    md = (tmp_path / "rep" / "README.md").read_text()
+    md = (quick_reports.here / "README.md").read_text()
     assert spec in md
-    assert (tmp_path / "rep" / "index.html").exists()
-    assert any(p.read_bytes().startswith(PNG) for p in (tmp_path / "rep" / "figures").glob("*.png"))
+    assert (quick_reports.here / "index.html").exists()
+    figures = quick_reports.here / "figures"
+    assert any(p.read_bytes().startswith(PNG) for p in figures.glob("*.png"))
     capsys.readouterr()
     assert (
         main(

@@ -186,7 +186,8 @@ def test_an_installed_package_sweeps_outside_the_checkout(tmp_path):
         timeout=300,
     )
     assert pip.returncode == 0, pip.stderr
-    assert (site / "roundoff" / "cases" / "families" / "generic.toml").is_file()
+    assert (site / "roundoff" / "families" / "generic.toml").is_file()
+    assert (site / "roundoff" / "families" / "multi" / "gnss.toml").is_file()
     elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()
     # The installed copy comes first on the path; the checkout is not on it.
@@ -214,3 +215,29 @@ def test_an_installed_package_sweeps_outside_the_checkout(tmp_path):
     assert out.returncode == 0, out.stderr
     assert "| generic | float64 | formula12 | 5 |" in out.stdout
     assert (elsewhere / "o" / "results.parquet").is_file()
+
+
+def test_the_package_list_in_pyproject_is_every_package_of_the_tree():
+    import tomllib
+
+    listed = set(
+        tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"]
+    )
+    tree = {
+        p.parent.relative_to(ROOT).as_posix().replace("/", ".")
+        for p in (ROOT / "roundoff").rglob("__init__.py")
+    }
+    # The top-level cases/ folder is shipped as the data package roundoff.families.
+    assert listed == tree | {"roundoff.families", "roundoff.families.multi"}
+
+
+def test_the_top_level_cases_folder_is_what_roundoff_cases_lists_by_default():
+    from roundoff.cases import default_cases_dir, load_families
+    from roundoff.cases.multistation import load_multi_families
+
+    assert Path(str(default_cases_dir())).resolve() == (ROOT / "cases").resolve()
+    assert {f.name for f in (ROOT / "cases").glob("*.toml")} == {
+        Path(f.source).name for f in load_families().values()
+    }
+    assert len(load_multi_families()) == len(list((ROOT / "cases" / "multi").glob("*.toml")))
+    assert not (ROOT / "roundoff" / "cases" / "families").exists()

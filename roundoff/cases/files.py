@@ -1,9 +1,9 @@
 """The family file format: TOML read, validated and turned into a :class:`Family`.
 
 Every mistake in a file is a :class:`FamilyError` naming the file and the
-key. The families that ship with roundoff are package data
-(``roundoff/cases/families/*.toml``), found through :mod:`importlib.resources`
-so that an installed package works outside a source checkout.
+key. The families that ship with roundoff are the files of the top-level ``cases/``
+folder; the build copies them into the package (``roundoff/families``), so that an
+installed package works outside a source checkout.
 """
 
 from __future__ import annotations
@@ -282,14 +282,21 @@ def load_family(path: str | Path | Traversable) -> Family:
 
 
 def default_cases_dir() -> Traversable:
-    """The families that ship with roundoff (package data, also when installed).
+    """The families that ship with roundoff: the checkout's top-level ``cases/`` folder.
+
+    An installed copy carries the same files as package data (``roundoff/families``,
+    mapped from ``cases/`` by the build); a checkout (also an editable install) reads
+    ``cases/`` itself, so an edit there is what ``roundoff cases`` lists.
 
     Returns
     -------
     Traversable
-        The folder ``roundoff/cases/families`` of the installed package.
+        The installed copy's ``roundoff/families``, else the checkout's ``cases/``.
     """
-    return resources.files("roundoff.cases").joinpath("families")
+    installed = resources.files("roundoff").joinpath("families")
+    if installed.is_dir():
+        return installed
+    return Path(__file__).resolve().parents[2] / "cases"
 
 
 def load_families(directory: str | Path | Traversable | None = None) -> dict[str, Family]:

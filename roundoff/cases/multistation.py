@@ -1,6 +1,6 @@
 """Case families for more than three stations: geometries, noise, and their files.
 
-A multi-station family (``cases/families/multi/*.toml``) names a geometry
+A multi-station family (``cases/multi/*.toml``) names a geometry
 generator, the station counts n it is run with, a sweep (the distance to its
 singularity, or the noise level) and the range noise σ_r as a fraction of the
 array's size. Each case draws stations and a true point; its ranges are the
@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from roundoff.cases.files import FamilyError
+from roundoff.cases.files import FamilyError, default_cases_dir
 from roundoff.cases.generators.multi import GEOMETRIES, FloatArray
 from roundoff.cases.model import NAME_PATTERN
 from roundoff.core import portable
@@ -185,13 +185,13 @@ def parse_multi_family(data: dict[str, Any], source: str = "<dict>") -> MultiFam
 
 
 def multi_families_dir() -> Traversable:
-    """Where the shipped multi-station family files are (package data).
+    """Where the shipped multi-station family files are: ``cases/multi``.
 
     Returns
     -------
     Traversable
     """
-    return resources.files("roundoff.cases").joinpath("families", "multi")
+    return default_cases_dir().joinpath("multi")
 
 
 def load_multi_families(directory: Traversable | None = None) -> dict[str, MultiFamily]:

@@ -10,6 +10,97 @@ from roundoff.cli.values import instances, positive_float, positive_int
 from roundoff.core.dtypes import PRECISIONS
 
 
+class _Help(argparse.RawDescriptionHelpFormatter):
+    """Help that shows every option's default (unless its text already says it) and
+    keeps the examples' line breaks."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        default = action.default
+        if (
+            "default" in text
+            or default is None
+            or default is False
+            or default == argparse.SUPPRESS
+            or action.option_strings == []
+            or isinstance(action, argparse._HelpAction)
+        ):
+            return text
+        shown = ", ".join(map(str, default)) if isinstance(default, list) else default
+        return f"{text} (default: {shown})" if text else f"default: {shown}"
+
+
+#: One line of what each verb does, and the examples its --help ends with.
+_VERBS: dict[str, tuple[str, list[str]]] = {
+    "cases": (
+        "List the case families: name, cases, description (default: the folder cases/).",
+        ["roundoff cases", "roundoff cases --hash", "roundoff cases --cases my_families/"],
+    ),
+    "methods": ("List the registered evaluations and what each computes.", ["roundoff methods"]),
+    "sweep": (
+        "Measure every case x method x precision against the exact truth, as Parquet.",
+        [
+            "roundoff sweep --family near_plane --method kahan --precision float32",
+            "roundoff sweep --out runs/big --resume",
+        ],
+    ),
+    "report": (
+        "Sweep (reusing blocks measured by the same code) and write README.md, index.html, "
+        "figures/.",
+        [
+            "roundoff report --quick",
+            "roundoff report --quick --method examples.my_solver:solve",
+            "roundoff report --out reports",
+        ],
+    ),
+    "recommend": (
+        "Rank every method on your stations and region, with advice.",
+        [
+            "roundoff recommend --stations 0,0,0,4,0,0,0,4,0 --region -5,5,-5,5,1,3",
+            "roundoff recommend --stations 0,0,0,10,0,0,0,10,0,10,10,0.5 --sigma 0.01",
+        ],
+    ),
+    "errors": (
+        "Error propagation (the paper's Section IV): Figs. 4 and 5 from closed forms, each "
+        "checked by Monte Carlo.",
+        ["roundoff errors --out runs/errors --grid 21 --samples 20000"],
+    ),
+    "fuzz": (
+        "Search for the inputs on which a method loses most bits; writes a replayable family file.",
+        ["roundoff fuzz --method stable --precision float32 --seconds 10"],
+    ),
+    "solve": (
+        "One case: every method's two solutions, status and error against the exact truth.",
+        [
+            "roundoff solve --stations 0,0,0,4,0,0,0,4,0 --ranges 3,3,3",
+            "roundoff solve --stations 0,0,0,4,0,0,0,4,0 --ranges 3,3,3 --dtype float32 --trace",
+        ],
+    ),
+}
+
+
+def _verb(sub: Any, name: str, summary: str) -> argparse.ArgumentParser:
+    """A subcommand with its one-line summary, description, examples and --debug."""
+    description, examples = _VERBS[name]
+    p: argparse.ArgumentParser = sub.add_parser(
+        name,
+        help=summary,
+        description=description,
+        epilog="examples:\n" + "\n".join(f"  {e}" for e in examples),
+        formatter_class=_Help,
+    )
+    _debug_option(p)
+    return p
+
+
+def _debug_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--debug",
+        action="store_true",
+        help="show the traceback of an error instead of one line (anywhere on the line)",
+    )
+
+
 def _sweep_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--family", action="append", help="family name (repeatable; default all)")
     p.add_argument("--method", action="append", help="method name (repeatable; default all)")
@@ -28,9 +119,7 @@ def _sweep_options(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--workers", type=positive_int, default=None, help="processes (default: all cores)"
     )
-    p.add_argument(
-        "--cases", default=None, help="folder of family files (default: the shipped families)"
-    )
+    p.add_argument("--cases", default=None, help="folder of family files (default: cases/)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -46,21 +135,33 @@ def build_parser() -> argparse.ArgumentParser:
     """
     parser = _Parser(
         prog="roundoff",
-        description="Round-off in closed-form trilateration, measured. "
-        "--debug (anywhere) shows tracebacks instead of one-line errors.",
+        description="Round-off in closed-form trilateration, measured against an exact truth.",
+        epilog="examples:\n  roundoff report --quick\n  roundoff solve --stations "
+        "0,0,0,4,0,0,0,4,0 --ranges 3,3,3\n  roundoff VERB --help",
+        formatter_class=_Help,
     )
-    sub = parser.add_subparsers(dest="command", required=True)
+    _debug_option(parser)
+    sub = parser.add_subparsers(dest="command", required=True, metavar="VERB")
 
-    p = sub.add_parser("cases", help="list the case families")
+    p = _verb(sub, "cases", "list the case families")
+    p.add_argument("--cases", default=None, help="folder of family files (default: cases/)")
     p.add_argument(
-        "--cases", default=None, help="folder of family files (default: the shipped families)"
+        "--hash",
+        action="store_true",
+        help="print each family's SHA-256 case digest per data dtype (compare across machines)",
+    )
+    p.add_argument(
+        "--instances",
+        type=instances,
+        default=None,
+        help="with --hash: cases per sweep point (default: the family file's)",
     )
     p.set_defaults(func=sweeps.cmd_cases)
 
-    p = sub.add_parser("methods", help="list the registered evaluations")
+    p = _verb(sub, "methods", "list the registered evaluations")
     p.set_defaults(func=sweeps.cmd_methods)
 
-    p = sub.add_parser("sweep", help="measure families × methods × precisions into a table")
+    p = _verb(sub, "sweep", "measure families × methods × precisions into a table")
     _sweep_options(p)
     p.add_argument("--out", default="runs/sweep", help="output folder (default: runs/sweep)")
     p.add_argument("--resume", action="store_true", help="keep blocks already measured in --out")
@@ -71,18 +172,23 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.set_defaults(func=sweeps.cmd_sweep)
 
-    p = sub.add_parser("report", help="sweep (reusing what is current) and write reports/")
+    p = _verb(sub, "report", "sweep (reusing what is current) and write a report (runs/report)")
     _sweep_options(p)
     p.add_argument(
         "--out",
         default="runs/report",
         help="report folder (default: runs/report; `make report` writes the tracked reports/)",
     )
-    p.add_argument("--quick", action="store_true", help="20 cases per sweep point")
     p.add_argument(
-        "--run-dir", default=None, help="where the sweep is kept (default: runs/default)"
+        "--quick", action="store_true", help="a small sweep (a few cases per sweep point)"
     )
-    p.add_argument("--found", default="found", help="fuzzing results to include")
+    p.add_argument(
+        "--run-dir",
+        default=None,
+        help="where the sweep is kept (default: runs/default/full, or runs/default/quick "
+        "with --quick)",
+    )
+    p.add_argument("--found", default="found", help="folder of fuzzing results to replay")
     p.add_argument(
         "--slow-instances",
         type=lambda t: 0 if t.strip() == "0" else positive_int(t),
@@ -97,7 +203,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.set_defaults(func=sweeps.cmd_report)
 
-    p = sub.add_parser("recommend", help="rank every method on your stations and region")
+    p = _verb(sub, "recommend", "rank every method on your stations and region")
     p.add_argument(
         "--stations",
         required=True,
@@ -110,46 +216,61 @@ def build_parser() -> argparse.ArgumentParser:
         default=0.0,
         help="range noise standard deviation for more than three stations (length unit)",
     )
-    p.add_argument("--region", default=None, help="xmin,xmax,ymin,ymax,zmin,zmax (a box)")
+    p.add_argument(
+        "--region",
+        default=None,
+        help="xmin,xmax,ymin,ymax,zmin,zmax: a box of points (default: the stations' "
+        "bounding box grown by its largest side on every side)",
+    )
     p.add_argument("--points", default=None, help="CSV file of x,y,z points instead of a box")
-    p.add_argument("--dtype", choices=["float32", "float64"], default="float64")
+    p.add_argument("--dtype", choices=["float32", "float64"], default="float64", help="data dtype")
     p.add_argument("--samples", type=positive_int, default=2000, help="points drawn in the box")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--method", action="append", help="method name or package.module:function")
+    p.add_argument("--seed", type=int, default=0, help="seed of the drawn points")
+    p.add_argument(
+        "--method",
+        action="append",
+        help="method name or package.module:function (repeatable; default all)",
+    )
     p.set_defaults(func=single.cmd_recommend)
 
-    p = sub.add_parser(
-        "errors", help="error propagation: the paper's Figs. 4 and 5 with Monte Carlo"
-    )
+    p = _verb(sub, "errors", "error propagation: the paper's Figs. 4 and 5 with Monte Carlo")
     p.add_argument("--out", default="reports/errors", help="output folder (default reports/errors)")
     p.add_argument(
         "--grid", type=positive_int, default=81, help="grid points per side (default 81)"
     )
     p.add_argument(
-        "--samples", type=positive_int, default=200_000, help="Monte Carlo samples per point"
+        "--samples",
+        type=positive_int,
+        default=200_000,
+        help="Monte Carlo samples per point (default 200000)",
     )
     p.set_defaults(func=sweeps.cmd_errors)
 
-    p = sub.add_parser("fuzz", help="search for the inputs on which a method loses most bits")
+    p = _verb(sub, "fuzz", "search for the inputs on which a method loses most bits")
     p.add_argument("--method", required=True, help="method name")
-    p.add_argument("--precision", choices=list(PRECISIONS), default="float64")
+    p.add_argument(
+        "--precision", choices=list(PRECISIONS), default="float64", help="precision scheme"
+    )
     p.add_argument("--seconds", type=positive_float, default=60.0, help="time budget (default 60)")
     p.add_argument("--family", action="append", help="start from this family (default all)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0, help="seed of the search")
     p.add_argument(
         "--keep", type=positive_int, default=10, help="worst cases to write (default 10)"
     )
     p.add_argument("--out", default="found", help="folder for the replayable family file")
-    p.add_argument(
-        "--cases", default=None, help="folder of family files (default: the shipped families)"
-    )
+    p.add_argument("--cases", default=None, help="folder of family files (default: cases/)")
     p.set_defaults(func=sweeps.cmd_fuzz)
 
-    p = sub.add_parser("solve", help="one case: every method's solutions, status and error")
+    p = _verb(sub, "solve", "one case: every method's solutions, status and error")
     p.add_argument("--stations", required=True, help="x1,y1,z1,x2,y2,z2,x3,y3,z3")
     p.add_argument("--ranges", required=True, help="r1,r2,r3")
-    p.add_argument("--dtype", choices=["float32", "float64"], default="float64")
-    p.add_argument("--compute-dtype", choices=["float32", "float64"], default=None)
+    p.add_argument("--dtype", choices=["float32", "float64"], default="float64", help="data dtype")
+    p.add_argument(
+        "--compute-dtype",
+        choices=["float32", "float64"],
+        default=None,
+        help="dtype of every intermediate (default: --dtype)",
+    )
     p.add_argument("--method", action="append", help="method name (repeatable; default all)")
     p.add_argument(
         "--trace",

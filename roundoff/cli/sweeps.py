@@ -10,6 +10,7 @@ from pathlib import Path
 import pyarrow as pa
 
 from roundoff import cases, harness, report
+from roundoff.cases.digest import family_digest, multi_family_digest
 from roundoff.cases.multistation import load_multi_families
 from roundoff.cli.progress import ProgressBar, notice
 from roundoff.cli.values import UsageError
@@ -48,6 +49,18 @@ def cmd_cases(args: argparse.Namespace) -> int:
         The exit status (0).
     """
     fams = cases.load_families(args.cases)
+    if args.hash:
+        # Three-station families per data dtype, then (default folder only) the
+        # multi-station ones: the digests a reader compares with another machine's.
+        for name, fam in fams.items():
+            for dt in fam.dtypes:
+                print(f"{name:<24} {dt:<8} {family_digest(fam, dt, args.instances)}")
+        if args.cases is None:
+            for name, mf in load_multi_families().items():
+                for dt in ("float32", "float64"):
+                    digest = multi_family_digest(mf, dt, args.instances)
+                    print(f"multi/{name:<18} {dt:<8} {digest}")
+        return 0
     for name, fam in fams.items():
         n = sum(c for _, _, c in fam.blocks())
         print(f"{name:<15} {n:>6} cases  {fam.description}")
@@ -163,6 +176,13 @@ def _write_sections(
     (out / "index.html").write_text(report.to_html(sections, meta), encoding="utf-8")
 
 
+#: ``report --quick``: cases per sweep point, per sweep point of the slow methods (lsq),
+#: and per multi-station block. A smoke test of every section, not a measurement to quote.
+QUICK_INSTANCES = 20
+QUICK_SLOW = 1
+QUICK_MULTI = 2
+
+
 def cmd_report(args: argparse.Namespace) -> int:
     """Sweep (reusing every current block), time the methods and write the report.
 
@@ -177,7 +197,7 @@ def cmd_report(args: argparse.Namespace) -> int:
         The exit status (0).
     """
     fams = _families(args)
-    instances = args.instances or (20 if args.quick else None)
+    instances = args.instances or (QUICK_INSTANCES if args.quick else None)
     default_dir = DEFAULT_RUN_DIR / ("quick" if args.quick else "full")
     run_dir = Path(args.run_dir) if args.run_dir else default_dir
     precisions = args.precision or list(PRECISIONS)
@@ -196,7 +216,7 @@ def cmd_report(args: argparse.Namespace) -> int:
             list(fams.values()),
             slow,
             precisions,
-            instances=args.slow_instances if not args.quick else min(args.slow_instances, 3),
+            instances=min(args.slow_instances, QUICK_SLOW) if args.quick else args.slow_instances,
             out=run_dir / "slow",
             resume=True,
             workers=args.workers,
@@ -207,11 +227,11 @@ def cmd_report(args: argparse.Namespace) -> int:
         table = pa.concat_tables([table, sub])
     all_methods = methods_to_measure(args) + slow
     ops = cost.operation_counts(all_methods)
-    n_timing = 1 << (14 if args.quick else 17)
+    n_timing = 1 << (12 if args.quick else 17)
     timings = harness.measure_costs(
         all_methods,
         n=n_timing,
-        slow_n=1 << 9,
+        slow_n=1 << (6 if args.quick else 9),
         progress=ProgressBar(f"timing on {n_timing} cases (information only)", "methods"),
     )
     multi = _multi_sweep(args, run_dir)
@@ -245,8 +265,9 @@ def _multi_sweep(args: argparse.Namespace, run_dir: Path) -> pa.Table | None:
     return run_multi(
         list(load_multi_families().values()),
         run_dir / "multi",
-        instances=args.multi_instances or (4 if args.quick else None),
+        instances=args.multi_instances or (QUICK_MULTI if args.quick else None),
         progress=ProgressBar("multi-station sweep", "blocks"),
+        workers=args.workers,
     )
 
 

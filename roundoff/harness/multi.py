@@ -13,7 +13,9 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Any
 
@@ -218,6 +220,7 @@ def run_multi(
     precisions: Sequence[str] = tuple(PRECISIONS),
     instances: int | None = None,
     progress: Callable[[int, int], None] | None = None,
+    workers: int | None = None,
 ) -> pa.Table:
     """The sweep over every block, reusing the current ones found in ``out``.
 
@@ -234,6 +237,8 @@ def run_multi(
         Cases per block (default each family's).
     progress : callable, optional
         ``progress(done, total)`` after each block.
+    workers : int, optional
+        Processes measuring blocks (default all cores; 1 measures in this process).
 
     Returns
     -------
@@ -255,18 +260,46 @@ def run_multi(
         for i in range(len(fam.values))
         for dt in dict.fromkeys(PRECISIONS[p][0] for p in precisions)
     ]
-    tables = []
-    for done, (fam, n, i, dt) in enumerate(tasks, 1):
-        path = out / f"{fam.name}-n{n}-{i}-{dt}-{_block_key(fam, n, i, dt, config)}.parquet"
-        if path.exists():
-            tables.append(pq.read_table(path))
-        else:
-            batch = fam.generate(dt, n, i, instances)
-            table = measure_block(batch, fam.regime, names, precisions)
-            tmp = path.with_suffix(".tmp")
-            pq.write_table(table, tmp)
-            tmp.replace(path)  # a block is on disk whole or not at all
-            tables.append(table)
+    paths = [
+        out / f"{fam.name}-n{n}-{i}-{dt}-{_block_key(fam, n, i, dt, config)}.parquet"
+        for fam, n, i, dt in tasks
+    ]
+    tables: dict[int, pa.Table] = {
+        k: pq.read_table(path) for k, path in enumerate(paths) if path.exists()
+    }
+    pending = [k for k in range(len(tasks)) if k not in tables]
+    done = len(tables)
+    if progress:
+        progress(done, len(tasks))
+
+    def keep(k: int, table: pa.Table) -> None:
+        nonlocal done
+        tmp = paths[k].with_suffix(f".{os.getpid()}.tmp")
+        pq.write_table(table, tmp)
+        tmp.replace(paths[k])  # a block is on disk whole or not at all
+        tables[k] = table
+        done += 1
         if progress:
             progress(done, len(tasks))
-    return pa.concat_tables(tables) if tables else SCHEMA.empty_table()
+
+    jobs = [(*tasks[k], instances, names, tuple(precisions)) for k in pending]
+    n_workers = min(workers or os.cpu_count() or 1, max(len(jobs), 1))
+    if n_workers == 1:
+        for k, job in zip(pending, jobs, strict=True):
+            keep(k, _measure_task(job))
+    else:
+        with ProcessPoolExecutor(max_workers=n_workers) as pool:
+            futures = {
+                pool.submit(_measure_task, job): k for k, job in zip(pending, jobs, strict=True)
+            }
+            for fut in as_completed(futures):
+                keep(futures[fut], fut.result())
+    ordered = [tables[k] for k in range(len(tasks))]
+    return pa.concat_tables(ordered) if ordered else SCHEMA.empty_table()
+
+
+def _measure_task(job: tuple[Any, ...]) -> pa.Table:
+    """One block of :func:`run_multi` (a top-level function: it runs in a worker)."""
+    fam, n, i, dt, instances, names, precisions = job
+    batch = fam.generate(dt, n, i, instances)
+    return measure_block(batch, fam.regime, names, precisions)

@@ -133,6 +133,8 @@ def sweep_figure(cols: Cols, family: str, parameter: str) -> Figure | None:
     if len(values) < 2 or not any(v > 0 for v in values):
         return None
     plt = plt_module()
+    from matplotlib.ticker import NullLocator
+
     precisions = list(dict.fromkeys(cols["precision"].tolist()))
     methods = _method_order(list(dict.fromkeys(cols["method"].tolist())))
     main = [m for m in methods if m not in OWN_PANEL]
@@ -176,6 +178,9 @@ def sweep_figure(cols: Cols, family: str, parameter: str) -> Figure | None:
                 ax.plot(xs, np.fmax(qs[:, 2], floor), color=st["color"], ls=":", lw=0.8)
             ax.set_xscale("log")
             ax.set_yscale("log")
+            # Minor ticks over some twenty decades cost most of the drawing time.
+            ax.xaxis.set_minor_locator(NullLocator())
+            ax.yaxis.set_minor_locator(NullLocator())
             if metric == "e_u":
                 ax.axhspan(top * 1.2, top * 4, color="#cccccc", alpha=0.5, hatch="//", lw=0)
                 ax.text(

@@ -3,6 +3,8 @@ values in a fixed order of elementwise operations (no BLAS, no LAPACK)."""
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import numpy.typing as npt
 
@@ -22,12 +24,15 @@ def total(x: npt.ArrayLike, axis: int = -1) -> FloatArray:
     ndarray
         The input's shape without ``axis``.
     """
-    a = np.moveaxis(np.asarray(x), axis, -1)
-    if a.shape[-1] == 0:
-        return np.zeros(a.shape[:-1], dtype=a.dtype)
-    acc = a[..., 0].copy()
-    for i in range(1, a.shape[-1]):
-        acc = acc + a[..., i]
+    a = np.asarray(x)
+    ax = axis % a.ndim
+    n = a.shape[ax]
+    if n == 0:
+        return np.zeros(a.shape[:ax] + a.shape[ax + 1 :], dtype=a.dtype)
+    lead: tuple[Any, ...] = (slice(None),) * ax
+    acc = a[(*lead, 0)].copy()
+    for i in range(1, n):
+        acc = acc + a[(*lead, i)]
     return acc
 
 
@@ -77,6 +82,10 @@ def matvec(m: npt.ArrayLike, v: npt.ArrayLike) -> FloatArray:
     return total(mm * vv[..., None, :], axis=-1)
 
 
+#: Columns this close to orthogonal (relative to their lengths) are left as they are.
+_CONVERGED = 2.0**-53
+
+
 def singular_values(a: npt.ArrayLike, sweeps: int = 12) -> tuple[FloatArray, FloatArray]:
     """Singular values and right singular vectors of (…, m, 3) matrices by one-sided
     Jacobi (Hestenes), with a fixed number of sweeps and a fixed rotation order.
@@ -90,8 +99,9 @@ def singular_values(a: npt.ArrayLike, sweeps: int = 12) -> tuple[FloatArray, Flo
     ----------
     a : array-like, shape (..., m, 3)
     sweeps : int
-        Rounds over the three column pairs (quadratic convergence: 12 is far more
-        than float64 needs for 3 columns).
+        At most this many rounds over the three column pairs (convergence is
+        quadratic; the loop ends as soon as no pair needs a rotation, i.e. every
+        |a_p · a_q| ≤ 2⁻⁵³ ‖a_p‖ ‖a_q‖).
 
     Returns
     -------
@@ -104,12 +114,16 @@ def singular_values(a: npt.ArrayLike, sweeps: int = 12) -> tuple[FloatArray, Flo
     v = np.broadcast_to(np.eye(3), (*shape, 3, 3)).copy()
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
         for _ in range(sweeps):
+            rotated = False
             for p, q in ((0, 1), (0, 2), (1, 2)):
                 up, uq = u[..., :, p], u[..., :, q]
                 alpha = total(up * up, axis=-1)
                 beta = total(uq * uq, axis=-1)
                 gamma = total(up * uq, axis=-1)
-                act = np.abs(gamma) > 0
+                act = np.abs(gamma) > _CONVERGED * (np.sqrt(alpha) * np.sqrt(beta))
+                if not act.any():
+                    continue
+                rotated = True
                 g = np.where(act, gamma, 1.0)
                 zeta = (beta - alpha) / (2.0 * g)
                 t = np.where(zeta >= 0, 1.0, -1.0) / (np.abs(zeta) + np.sqrt(1.0 + zeta * zeta))
@@ -120,6 +134,8 @@ def singular_values(a: npt.ArrayLike, sweeps: int = 12) -> tuple[FloatArray, Flo
                     mp, mq = m[..., :, p].copy(), m[..., :, q]
                     m[..., :, p] = cs[..., None] * mp - sn[..., None] * mq
                     m[..., :, q] = sn[..., None] * mp + cs[..., None] * mq
+            if not rotated:
+                break
     sigma = norm(u, axis=-2)
     order = np.argsort(-sigma, axis=-1, kind="stable")
     sigma = np.take_along_axis(sigma, order, axis=-1)

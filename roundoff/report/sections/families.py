@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+from concurrent.futures import ProcessPoolExecutor
 from typing import Any
 
 import numpy as np
@@ -139,6 +141,31 @@ def _heatmap(ctx: Context, fcols: Cols, family: str) -> Any:
     return figures.heatmap_figure(fcols, family, b.stations[0], (-w, w, -w, w))
 
 
+#: The columns a sweep figure reads (all a worker process is sent).
+_FIGURE_COLUMNS = ("value", "precision", "method", "e_u", "rho")
+
+
+def _sweep_figure_job(job: tuple[Cols, str, str]) -> Any:
+    return figures.sweep_figure(*job)
+
+
+def _sweep_figures(ctx: Context) -> dict[str, Any]:
+    """Every family's sweep figure, drawn on all cores (drawing is most of a report's
+    building time; the figures do not depend on one another)."""
+    cols = ctx.cols
+    jobs = {}
+    for family in ctx.family_names:
+        sel = cols["family"] == family
+        fcols = {k: cols[k][sel] for k in _FIGURE_COLUMNS}
+        if len(set(fcols["value"].tolist())) > 1:
+            jobs[family] = (fcols, family, str(cols["parameter"][sel][0]))
+    workers = min(os.cpu_count() or 1, len(jobs))
+    if workers <= 1:
+        return {f: _sweep_figure_job(j) for f, j in jobs.items()}
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        return dict(zip(jobs, pool.map(_sweep_figure_job, jobs.values()), strict=True))
+
+
 def build(ctx: Context) -> list[Section]:
     """One section per family: description, inputs, table, sweep and figures.
 
@@ -153,6 +180,7 @@ def build(ctx: Context) -> list[Section]:
     """
     out = []
     cols = ctx.cols
+    drawn = _sweep_figures(ctx) if ctx.figures else {}
     for family in ctx.family_names:
         fcols = select(cols, cols["family"] == family)
         fam = ctx.families.get(family)
@@ -164,10 +192,9 @@ def build(ctx: Context) -> list[Section]:
             f = _heatmap(ctx, fcols, family)
             if f:
                 blocks.append(f)
-        if ctx.figures:
-            f = figures.sweep_figure(fcols, family, str(fcols["parameter"][0]))
-            if f:
-                blocks.append(f)
+        f = drawn.get(family)
+        if f:
+            blocks.append(f)
         if len(set(fcols["value"].tolist())) > 1:
             for precision in dict.fromkeys(fcols["precision"].tolist()):
                 t = sweep_table(fcols, family, precision)
