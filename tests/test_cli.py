@@ -66,7 +66,8 @@ def test_every_help_has_a_description_an_example_the_defaults_and_debug(verb, ca
             if action.default == argparse.SUPPRESS:
                 continue
             flag = action.option_strings[-1]
-            block = out.split(flag, 1)[1].split("\n  -", 1)[0]
+            options = out.split("\noptions:\n", 1)[1]
+            block = options.split(f"\n  {flag}", 1)[1].split("\n  -", 1)[0]
             assert "default" in block, (verb, flag)
 
 

@@ -118,3 +118,28 @@ def test_kappa_is_infinite_on_the_plane_and_nan_without_solution():
     k = metrics.condition_number(st, rg, ref)
     assert np.isinf(k[0]) and np.isnan(k[1])
     assert metrics.stability_ratio(np.array([2.0]), np.array([4.0]))[0] == 0.5
+
+
+def test_band_constants_are_pinned_just_inside_and_just_outside():
+    """BAND and BAND_HEIGHT2 decide in_band: 5% inside is in, 5% outside is out (doubling
+    either constant moves the outside case in, halving moves the inside case out)."""
+    from roundoff import truth
+    from roundoff.core.dtypes import unit_roundoff
+    from roundoff.metrics import BAND, BAND_HEIGHT2, near_boundary
+
+    st = np.array([[[0.0, 0, 0], [4, 0, 0], [0, 4, 0]]] * 2)
+    # A real solution at height 1e-3, and inconsistent ranges (a range too short).
+    rg = np.array([np.linalg.norm(st[0] - [1.0, 1.0, 1e-3], axis=1), [0.2, 3.5, 3.5]])
+    ref = truth.solve(st, rg, dtype="float64")
+    assert list(ref.status) == [0, int(Status.NO_REAL_SOLUTION)]
+    u = unit_roundoff("float64")
+    S = np.full(2, 4.0)
+    height = np.asarray(ref.intermediates["height"], dtype=np.float64)
+    L = rg.max(axis=1)
+    d4_shape = np.abs(ref.intermediates["D4_rel"]) * ref.intermediates["shape"]
+    for factor, inside in ((1.05, True), (0.95, False)):
+        kappa = np.full(2, height[0] / (S[0] * u * BAND)) * factor
+        assert bool(near_boundary(ref, kappa, rg, S)[0]) is inside
+        # The inconsistent case: S sets the bound 256 u S / L against |D4| shape.
+        S2 = np.full(2, d4_shape[1] * L[1] / (BAND_HEIGHT2 * u)) * factor
+        assert bool(near_boundary(ref, np.zeros(2), rg, S2)[1]) is inside

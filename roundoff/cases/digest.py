@@ -1,6 +1,6 @@
 """Fingerprints of generated cases: a SHA-256 of a family's arrays, byte for byte.
 
-A seed must give the same cases on every machine (DESIGN §7). The digests below are
+A seed must give the same cases on every machine (docs/reproducibility.md). The digests below are
 what the tests compare with a committed table, and what ``roundoff cases --hash``
 prints for a reader to compare with theirs.
 """

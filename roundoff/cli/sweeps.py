@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
@@ -172,8 +173,20 @@ def _write_sections(
         for b in sec.blocks:
             if isinstance(b, report.Figure):
                 (figdir / b.name).write_bytes(b.png)
-    (out / "README.md").write_text(report.to_markdown(sections), encoding="utf-8")
-    (out / "index.html").write_text(report.to_html(sections, meta), encoding="utf-8")
+    docs = _docs_root(out)
+    (out / "README.md").write_text(report.to_markdown(sections, docs_root=docs), encoding="utf-8")
+    (out / "index.html").write_text(report.to_html(sections, meta, docs), encoding="utf-8")
+
+
+def _docs_root(out: Path) -> str:
+    """The path from a report folder to the project's docs/ (its citations' target): relative
+    where the report is written inside the checkout, absolute otherwise."""
+    docs = Path(__file__).resolve().parents[2] / "docs"
+    out = out.resolve()
+    try:
+        return Path(os.path.relpath(docs, out)).as_posix() if docs.is_dir() else "docs"
+    except ValueError:  # another drive
+        return docs.as_posix()
 
 
 #: ``report --quick``: cases per sweep point, per sweep point of the slow methods (lsq),

@@ -18,7 +18,7 @@ FloatArray = npt.NDArray[np.floating[Any]]
 class MethodOutput(NamedTuple):
     """What an evaluation returns for N cases, all in the compute dtype.
 
-    upper, lower: (N, 3) arrays (DESIGN §3 branch order); status: (N,) uint8
+    upper, lower: (N, 3) arrays (docs/math.md#formula-12-and-the-branch-order); status: (N,) uint8
     flags of :class:`roundoff.Status` that the evaluation itself decided
     (NO_REAL_SOLUTION, DEGENERATE_STATIONS, OVERFLOW).
     """

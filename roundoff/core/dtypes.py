@@ -1,4 +1,4 @@
-"""The two working precisions and their unit roundoffs (DESIGN §6, §7)."""
+"""The two working precisions and their unit roundoffs (docs/metrics.md#precisions)."""
 
 from __future__ import annotations
 

@@ -19,7 +19,8 @@ class Solution:
     """Both solutions of a batch of trilateration problems.
 
     upper, lower: (..., 3) arrays of ``dtype``: the solution on the side of the
-    base plane that v1 × v2 points to, and the mirror one (DESIGN §3).
+    base plane that v1 × v2 points to, and the mirror one
+    (docs/math.md#formula-12-and-the-branch-order).
     status: (...) uint8 flags of :class:`roundoff.Status`. ``method``,
     ``dtype`` and ``compute_dtype`` say what produced it.
     """

@@ -25,7 +25,7 @@ class Measured:
     """What one method at one precision measured on a batch of N cases.
 
     ``kappa`` (N,) and ``in_band`` (N,) describe the cases (the exact problem);
-    ``judgement`` is DESIGN §7's rule applied to ``solution`` against ``truth``;
+    ``judgement`` is the rule of docs/failure-rule.md applied to ``solution`` against ``truth``;
     ``localization`` is present in a localized sweep only.
     """
 
@@ -71,7 +71,9 @@ COLUMNS: tuple[Column, ...] = (
     Column("precision", pa.string(), "float32, float64 or mixed", lambda m: m.precision),
     Column("dtype", pa.string(), "the data dtype", lambda m: str(m.solution.dtype)),
     Column("compute_dtype", pa.string(), "the compute dtype", lambda m: m.compute_dtype),
-    Column("e_u", pa.float64(), "error in units of u·S (DESIGN §7)", lambda m: m.judgement.e_u),
+    Column(
+        "e_u", pa.float64(), "error in units of u·S (docs/metrics.md)", lambda m: m.judgement.e_u
+    ),
     Column(
         "bits_lost",
         pa.float64(),
@@ -91,7 +93,7 @@ COLUMNS: tuple[Column, ...] = (
     Column(
         "lost",
         pa.bool_(),
-        "no answer where the exact problem has one (DESIGN §7's total loss)",
+        "no answer where the exact problem has one (docs/failure-rule.md#total-loss)",
         lambda m: m.judgement.lost,
     ),
     Column(

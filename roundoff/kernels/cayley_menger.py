@@ -1,6 +1,7 @@
 """Cayley–Menger determinants by cofactor (Laplace) expansion, written out.
 
-The bordered matrices of squared distances (DESIGN §2) have literal 0 and 1
+The bordered matrices of squared distances (docs/math.md#notation-and-the-cayley-menger-quantities)
+have literal 0 and 1
 entries; the expansions below skip a term whose entry is the literal 0 and
 omit a multiplication by the literal 1, and otherwise expand along the first
 row exactly as a textbook would. Entries are arrays of one dtype (or those

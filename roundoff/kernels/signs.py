@@ -1,4 +1,4 @@
-"""Robust signs of B1, B2 and D4 (DESIGN §4.3): a filter, then exact integers.
+"""Robust signs of B1, B2 and D4 (docs/methods.md#robust-signs): a filter, then exact integers.
 
 Each quantity is a polynomial in the twelve input floats. It is evaluated in
 the working dtype together with a bound on its rounding error; where

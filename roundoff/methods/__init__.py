@@ -5,7 +5,7 @@ Every method has the signature ``evaluate(stations (N, 3, 3), ranges (N, 3))
 :func:`method_names` and never name a method in code.
 """
 
-# ruff: noqa: I001 — the import order is the registration order, the order of DESIGN §4.
+# ruff: noqa: I001 — the import order is the registration order, the order of docs/methods.md.
 from roundoff.core.contract import MethodOutput
 from roundoff.methods.registry import Method, get_method, method_names, register
 from roundoff.methods import naive

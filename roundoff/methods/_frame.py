@@ -28,7 +28,8 @@ as an integer exponent with ``ldexp``, so it is exact and never overflows):
    the point's offset from that station; the answer is assembled relative to
    that station and unscaled by the integer exponent -(k1 + k2).
 
-The branch order follows DESIGN §3: ``upper`` is on the side v1 × v2 points
+The branch order follows docs/math.md#formula-12-and-the-branch-order: ``upper`` is on the side v1
+× v2 points
 to; an odd relabelling turns n around, and the height's sign with it.
 """
 

@@ -2,7 +2,7 @@
 
 v1, v2, n = v1 × v2 and D3 = |n|² from the coordinates; B1, B2 and D4 from
 the Gram entries v1·v1, v2·v2, v1·v2 (coordinates) and v1·w, v2·w (law of
-cosines from the ranges), as DESIGN §2 writes them.
+cosines from the ranges), as docs/math.md writes them.
 """
 
 from __future__ import annotations
@@ -76,7 +76,8 @@ def evaluate(stations: FloatArray, ranges: FloatArray) -> MethodOutput:
     Returns
     -------
     MethodOutput
-        upper, lower (N, 3) in the compute dtype (DESIGN §3 branch order) and the
+        upper, lower (N, 3) in the compute dtype (docs/math.md#formula-12-and-the-branch-order) and
+        the
         (N,) flags the evaluation decides itself.
     """
     return assemble_formula12(*gram_quantities(stations, ranges))

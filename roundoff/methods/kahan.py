@@ -111,7 +111,8 @@ def evaluate_with_apex(
     Returns
     -------
     MethodOutput
-        upper, lower (N, 3) in the compute dtype (DESIGN §3 branch order) and the
+        upper, lower (N, 3) in the compute dtype (docs/math.md#formula-12-and-the-branch-order) and
+        the
         (N,) flags the evaluation decides itself.
     """
     q = kahan_quantities(stations, ranges, apex)
@@ -144,7 +145,8 @@ def evaluate(stations: FloatArray, ranges: FloatArray) -> MethodOutput:
     Returns
     -------
     MethodOutput
-        upper, lower (N, 3) in the compute dtype (DESIGN §3 branch order) and the
+        upper, lower (N, 3) in the compute dtype (docs/math.md#formula-12-and-the-branch-order) and
+        the
         (N,) flags the evaluation decides itself.
     """
     return evaluate_with_apex(stations, ranges, "stable")

@@ -44,7 +44,8 @@ def evaluate(stations: FloatArray, ranges: FloatArray) -> MethodOutput:
     Returns
     -------
     MethodOutput
-        upper, lower (N, 3) cast back to the compute dtype (DESIGN §3 branch order) and the
+        upper, lower (N, 3) cast back to the compute dtype
+        (docs/math.md#formula-12-and-the-branch-order) and the
         (N,) flags the evaluation decides itself.
     """
     n = stations.shape[0]

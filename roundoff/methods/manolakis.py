@@ -1,5 +1,5 @@
 """``manolakis``: the matrix form (13) — constants from the stations, then one
-mat-vec and one quadratic form per range triple (DESIGN §4.1).
+mat-vec and one quadratic form per range triple (docs/methods.md#manolakis-matrix-form).
 
 With s = (r1², r2², r3²):  p4 = A s + b ± sqrt(sᵀ Q s + gᵀ s + c) n̂, where
 A = V G⁻¹ E, b = p1 + V G⁻¹ e0, Q = -Eᵀ G⁻¹ E, g = (1, 0, 0) - 2 Eᵀ G⁻¹ e0,
@@ -168,7 +168,8 @@ def evaluate(stations: FloatArray, ranges: FloatArray) -> MethodOutput:
     Returns
     -------
     MethodOutput
-        upper, lower (N, 3) in the compute dtype (DESIGN §3 branch order) and the
+        upper, lower (N, 3) in the compute dtype (docs/math.md#formula-12-and-the-branch-order) and
+        the
         (N,) flags the evaluation decides itself.
     """
     k = constants(stations)

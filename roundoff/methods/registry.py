@@ -20,7 +20,7 @@ class Method:
     name: str
     evaluate: Evaluate
     summary: str
-    faithful: bool = True  # one of the paper's evaluations as DESIGN §4 defines it
+    faithful: bool = True  # one of the paper's evaluations as docs/methods.md defines it
     #: Degree (in lengths) of the evaluation's highest-degree intermediate; cases
     #: whose lengths L have u·L^degree below the dtype's smallest normal number
     #: get the UNDERFLOW status instead of a silently wrong answer.
@@ -158,7 +158,7 @@ def register(
     summary : str
         One line for ``roundoff methods``.
     faithful : bool
-        One of the paper's evaluations as DESIGN §4 defines it.
+        One of the paper's evaluations as docs/methods.md defines it.
     degree : int
         Degree in lengths of its highest-degree intermediate (see :class:`Method`).
     expensive : bool

@@ -1,4 +1,4 @@
-"""Error: how wrong an answer is (DESIGN §7), how hard the case is (κ), when a status is
+"""Error: how wrong an answer is (docs/metrics.md), how hard the case is (κ), when a status is
 within rounding of its boundary, what a solve costs (``cost``) and how station and range
 errors propagate (``propagation``, the paper's variance and bias)."""
 

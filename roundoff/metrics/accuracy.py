@@ -1,4 +1,4 @@
-"""Error metrics of DESIGN §7, measured against the exact truth.
+"""Error metrics (docs/metrics.md), measured against the exact truth.
 
 Pure functions of arrays: no I/O.
 """
@@ -136,7 +136,7 @@ def bits_lost(e_u: npt.NDArray[Any] | float, bits: float | None = None) -> Float
 
 @dataclass(frozen=True)
 class Judgement:
-    """One rule for the cases that went wrong (DESIGN §7), per case (batch shape).
+    """One rule for the cases that went wrong (docs/failure-rule.md), per case (batch shape).
 
     - the exact problem has a real solution and the method gives none (NaN, or any
       non-OK status): a total loss — ``e_u`` = ``rho`` = inf, ``bits_lost`` = the data
@@ -182,7 +182,8 @@ def judge(
     """
     e_u = error_in_units(solution, truth, stations)
     real = truth.status == 0
-    # Within the band a NO_REAL_SOLUTION is allowed (DESIGN §7): its foot point is an
+    # Within the band a NO_REAL_SOLUTION is allowed (docs/failure-rule.md#the-band): its foot point
+    # is an
     # answer within rounding of the exact one, and is measured as such.
     allowed = (solution.status == int(Status.NO_REAL_SOLUTION)) & np.asarray(in_band, dtype=bool)
     lost = real & (((solution.status != 0) & ~allowed) | ~np.isfinite(e_u))
@@ -242,7 +243,8 @@ def bits_of_error(solution: Solution, truth: ExactSolution) -> FloatArray:
 def condition_number(
     stations: npt.NDArray[Any], ranges: npt.NDArray[Any], truth: ExactSolution
 ) -> FloatArray:
-    """κ = max_i Σ_j |∂p4_i/∂x_j| |x_j| / S over the 12 inputs and both branches (DESIGN §7).
+    """κ = max_i Σ_j |∂p4_i/∂x_j| |x_j| / S over the 12 inputs and both branches
+    (docs/metrics.md#condition-number-and-stability-ratio).
 
     Differentiating |p4 - p_j|² = r_j² gives J dp4 = c with J's rows (p4 - p_j)ᵀ
     and c_j = (p4 - p_j)·dp_j + r_j dr_j, so
@@ -322,7 +324,8 @@ def stability_ratio(e_u: npt.NDArray[Any], kappa: npt.NDArray[Any]) -> FloatArra
         return np.asarray(e_u, dtype=np.float64) / np.where(k < 1, 1.0, k)
 
 
-#: The band of DESIGN §7 within which a status may disagree with the exact one. For a
+#: The band of docs/failure-rule.md#the-band within which a status may disagree with the exact one.
+#: For a
 #: real solution: its height h ≤ BAND · κ · u · S — perturbing the inputs at their
 #: rounding level moves the point, and its height, by about κ u S, so such a height can
 #: round to zero or below (near-degenerate stations, with κ u ≳ 1/BAND, are inside too).

@@ -1,7 +1,7 @@
 """A deterministic cost per solve: floating-point operations counted, not timed.
 
 Timings vary from run to run and from machine to machine; a recommendation that
-depended on them would not be reproducible (DESIGN §7). So the decisions use
+depended on them would not be reproducible (docs/metrics.md#cost). So the decisions use
 the number of elementwise numpy operations an evaluation performs per case —
 every application of a ufunc to one element (+, -, ×, /, sqrt, comparisons,
 abs, frexp, ...), counted by running the method on an array type that tallies

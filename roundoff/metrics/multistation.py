@@ -1,7 +1,7 @@
 """Measuring multi-station solvers: round-off against the exact minimizer of their own
 objective, and statistical efficiency against the Cramér–Rao bound.
 
-The rules for the cases that go wrong (DESIGN §7 carried over to n stations):
+The rules for the cases that go wrong (docs/multistation.md#the-rule-for-n-stations):
 
 - The truth has no answer (collinear stations, the truth's own NOT_CONVERGED): the
   case is judged by status alone — right if the solver also gives no answer.

@@ -20,7 +20,19 @@ def _unique_anchors(sections: Sequence[Section]) -> list[str]:
     return out
 
 
-def to_markdown(sections: Sequence[Section], figure_dir: str = "figures") -> str:
+#: Blocks cite the project's documentation as ``[text](docs:page.md#anchor)``; the
+#: renderers turn ``docs:`` into the path from the report's folder to ``docs/``.
+DOCS = "docs:"
+_LINK = re.compile(r"\[([^\]\[]+)\]\(([^)\s]+)\)")
+
+
+def _docs_links(text: str, docs_root: str) -> str:
+    return text.replace("](" + DOCS, f"]({docs_root.rstrip('/')}/")
+
+
+def to_markdown(
+    sections: Sequence[Section], figure_dir: str = "figures", docs_root: str = "../docs"
+) -> str:
     """The report as Markdown.
 
     Parameters
@@ -28,11 +40,17 @@ def to_markdown(sections: Sequence[Section], figure_dir: str = "figures") -> str
     sections : sequence of Section
     figure_dir : str
         Where the figures' PNG files are referenced.
+    docs_root : str
+        The path from the report's folder to the project's ``docs/`` (for its citations).
 
     Returns
     -------
     str
     """
+    return _docs_links(_markdown(sections, figure_dir), docs_root)
+
+
+def _markdown(sections: Sequence[Section], figure_dir: str) -> str:
     out: list[str] = []
     anchors = _unique_anchors(sections)
     for i, sec in enumerate(sections):
@@ -60,22 +78,25 @@ def to_markdown(sections: Sequence[Section], figure_dir: str = "figures") -> str
     return "\n".join(out)
 
 
-def inline(text: str) -> str:
-    """HTML of a line of the Markdown subset the blocks use: `code`, **bold**, *italic*.
+def inline(text: str, docs_root: str = "../docs") -> str:
+    """HTML of a line of the Markdown subset the blocks use: `code`, **bold**, *italic*,
+    [links](target).
 
     Parameters
     ----------
     text : str
+    docs_root : str
+        Where ``docs:`` link targets point (see :func:`to_markdown`).
 
     Returns
     -------
     str
         Escaped HTML.
     """
-    t = html.escape(text)
+    t = html.escape(_docs_links(text, docs_root))
     parts = t.split("`")
     t = "".join(f"<code>{p}</code>" if i % 2 else _emph(p) for i, p in enumerate(parts))
-    return t
+    return _LINK.sub(lambda m: f"<a href='{m[2]}'>{m[1]}</a>", t)
 
 
 _BOLD = re.compile(r"\*\*(?=\S)(.+?)(?<=\S)\*\*")
@@ -105,7 +126,11 @@ _STYLE = (
 )
 
 
-def to_html(sections: Sequence[Section], meta: Mapping[str, str] | None = None) -> str:
+def to_html(
+    sections: Sequence[Section],
+    meta: Mapping[str, str] | None = None,
+    docs_root: str = "../docs",
+) -> str:
     """The report as one self-contained static HTML page.
 
     A header with ``meta``, a table of contents, sections with anchors, scrollable
@@ -119,6 +144,8 @@ def to_html(sections: Sequence[Section], meta: Mapping[str, str] | None = None) 
     ----------
     sections : sequence of Section
     meta : mapping of str to str, optional
+    docs_root : str
+        Where ``docs:`` citations point (see :func:`to_markdown`).
 
     Returns
     -------
@@ -177,7 +204,7 @@ def to_html(sections: Sequence[Section], meta: Mapping[str, str] | None = None) 
                 lis = "".join(f"<li>{inline(line[2:])}</li>" for line in b.splitlines())
                 body.append(f"<ul>{lis}</ul>")
             else:
-                body.append(f"<p>{inline(b)}</p>")
+                body.append(f"<p>{inline(b, docs_root)}</p>")
     title = html.escape(sections[0].title if sections else "report")
     return (
         "<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>"

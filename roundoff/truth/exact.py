@@ -5,7 +5,7 @@ two, see :mod:`roundoff.truth.dyadic`). Everything here is a polynomial in them,
 evaluated with + - × only, so it works unchanged on Python ints and on numpy
 object arrays of Python ints (one case or a batch). No floats, no I/O.
 
-To stay integral, some quantities are kept doubled (notation of DESIGN §2):
+To stay integral, some quantities are kept doubled (notation of docs/math.md):
 E1 = 2 v1·w, E2 = 2 v2·w, b1 = 2 B1, b2 = 2 B2, F = 4 D4.
 """
 
@@ -58,7 +58,7 @@ class Quantities:
 
 
 def quantities(p1: Vec, p2: Vec, p3: Vec, r: Vec) -> Quantities:
-    """The Cayley–Menger quantities of DESIGN §2 from integer inputs.
+    """The Cayley–Menger quantities of docs/math.md from integer inputs.
 
     Parameters
     ----------

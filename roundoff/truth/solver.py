@@ -1,4 +1,4 @@
-"""The exact reference solution of a batch (DESIGN §5).
+"""The exact reference solution of a batch (docs/truth.md#what-is-exact).
 
 The inputs are rounded to the working dtype and then taken as exact binary
 rationals: every polynomial part of formula (12) is evaluated in Python
@@ -24,7 +24,7 @@ from roundoff.core.status import NO_ANSWER, Status
 from roundoff.truth import exact
 from roundoff.truth.dyadic import scaled_integers
 
-#: Default precision in bits of the reference values (DESIGN §5 asks ≥ 2·53 + 30).
+#: Default precision in bits of the reference values (docs/truth.md#what-is-exact: ≥ 2·53 + 30).
 DEFAULT_PREC = 192
 
 _isqrt_shifted = np.frompyfunc(exact.sqrt_floor, 2, 1)
@@ -66,7 +66,7 @@ class ExactSolution:
     prec: int
     D3: npt.NDArray[np.float64]  # exact D3, D4 correctly rounded to float64 (batch shape)
     D4: npt.NDArray[np.float64]
-    #: Exact named intermediates (DESIGN §2) in float64, batch shape (vectors (..., 3)):
+    #: Exact named intermediates (docs/math.md) in float64, batch shape (vectors (..., 3)):
     #: D3, D4, B1, B2, D124 = D(p1,p2,p4), D134 = D(p1,p3,p4) correctly rounded; the
     #: geometric parts p± = foot ± height · normal: ``foot`` correctly rounded, ``height``
     #: = sqrt(D4/D3), ``sqrt_D4`` (= 6V) and the unit ``normal`` (v1 × v2)/|v1 × v2|
@@ -327,7 +327,7 @@ def _blanked(
 def solve(
     stations: Any, ranges: Any, *, dtype: Any = "float64", prec: int = DEFAULT_PREC
 ) -> ExactSolution:
-    """Exact solution of the inputs as rounded to ``dtype`` (DESIGN §5).
+    """Exact solution of the inputs as rounded to ``dtype`` (docs/truth.md#what-is-exact).
 
     Parameters
     ----------

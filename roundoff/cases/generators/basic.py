@@ -1,5 +1,5 @@
 """The first families: well-shaped, near the plane, needles, caps, both singularities, far and
-large configurations, and feet near an edge (DESIGN §8)."""
+large configurations, and feet near an edge (docs/cases.md)."""
 
 from __future__ import annotations
 

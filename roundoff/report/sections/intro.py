@@ -30,8 +30,11 @@ def build(ctx: Context) -> list[Section]:
                 f"{len(set(c['method'].tolist()))} evaluations, precisions "
                 f"{', '.join(dict.fromkeys(c['precision'].tolist()))}). Every number below is "
                 "measured, and every sentence is derived from the same table by a stated rule; "
-                "only the Cost section's timings depend on the machine.",
-                "Metrics (DESIGN §7): e_u = max over both branches of ‖p̂ − p*‖₂ / (u·S), p* "
+                "only the Cost section's timings depend on the machine "
+                "([why](docs:reproducibility.md)). What every term means is in the "
+                "project's documentation, [docs/](docs:README.md).",
+                "Metrics ([docs/metrics.md](docs:metrics.md)): e_u = max over both branches of "
+                "‖p̂ − p*‖₂ / (u·S), p* "
                 "the exact solution of the inputs as rounded to the data dtype, u = 2⁻²⁴ "
                 "(float32 data) or 2⁻⁵³ (float64 data), S the largest coordinate magnitude "
                 "(at least the dtype's smallest normal number); bits lost = log2(max(e_u, 1)), "
@@ -39,7 +42,8 @@ def build(ctx: Context) -> list[Section]:
                 "number in the 12 inputs; ρ = e_u / max(κ, 1) the stability ratio (order 1 or "
                 "below for a backward-stable evaluation). Precisions: float32, float64, and "
                 "mixed (float32 data evaluated in float64, errors in float32 units).",
-                "**The rule for the cases that went wrong, everywhere in this report.** Where "
+                "**The rule for the cases that went wrong, everywhere in this report** "
+                "([docs/failure-rule.md](docs:failure-rule.md)). Where "
                 "the exact problem has a real solution and an evaluation gives none (NaN, or "
                 "any status other than OK), the case is a total loss: P bits lost, e_u = ρ = "
                 "inf, counted in every table, figure, verdict and recommendation — except "

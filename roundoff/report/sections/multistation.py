@@ -134,7 +134,8 @@ def _ranking(advice: am.MultiAdvice) -> Table:
 def _intro(cols: Any) -> str:
     cases = int(np.unique(np.char.add(cols["family"].astype(str), cols["case"].astype(str))).size)
     return (
-        "With more than three stations the position is a least-squares estimate. Each "
+        "With more than three stations the position is a least-squares estimate "
+        "([docs/multistation.md](docs:multistation.md)). Each "
         "solver is measured twice: **numerically**, e_u against the exact minimizer of *its "
         "own* objective for the same noisy, rounded ranges "
         "(`roundoff.truth.multilaterate`: squared-range least squares exactly and globally "

@@ -72,9 +72,12 @@ def build(ctx: Context) -> list[Section]:
         return []
     blocks: list[Block] = [
         "Every answer is p± = foot ± height · normal, and formula (12) builds foot and height "
-        "from D3, D4, B1, B2 (DESIGN §2). For every answered case the harness re-assembled the "
+        "from D3, D4, B1, B2 "
+        "([docs/math.md](docs:math.md#notation-and-the-cayley-menger-quantities)). "
+        "For every answered case the harness re-assembled the "
         "answer with one intermediate replaced by its exact value rounded to the compute dtype "
-        "and measured the final error again (`roundoff.trace.localize`). A case's culprit is "
+        "and measured the final error again (`roundoff.localize.trace.localize`). A case's "
+        "culprit is "
         "the intermediate whose fixing recovers the most bits (within "
         f"{where.TIE_BITS} bit a Cayley–Menger quantity is named before foot or height: the "
         "cause before the symptom). Cases without an answer have no error to localize and are "
