@@ -166,8 +166,8 @@ CONTRACT = [
     ROOT / "harness" / "multi.py",
 ]
 #: Not under the contract: hypothesis strategies draw property-test inputs (never a
-#: report's); cost.py wraps numpy.linalg.det only to count the numpy_det baseline's calls.
-EXEMPT = {ROOT / "cases" / "strategies", ROOT / "metrics" / "cost.py"}
+#: report's).
+EXEMPT = {ROOT / "cases" / "strategies"}
 
 FORBIDDEN_CALLS = {
     "dot", "vdot", "inner", "outer", "matmul", "tensordot", "einsum", "kron", "cov",
@@ -331,3 +331,38 @@ def test_the_refusing_fixture_really_refuses(no_machine_dependent_numpy: None) -
     with pytest.raises(AssertionError, match=r"Generator\.normal"):
         np.random.default_rng(0).normal()
     assert math.isfinite(float(portable.log2(3.0)))
+
+
+@pytest.mark.parametrize("dtype", ["float32", "float64"])
+def test_det_is_numpys_determinant_up_to_rounding_in_the_same_dtype(dtype):
+    rng = np.random.default_rng(13)
+    A = rng.uniform(-1, 1, (3000, 5, 5)).astype(dtype)
+    A[0, :, 2] = 0  # exactly singular
+    A[1, 3] = 2 * A[1, 1]  # exactly singular
+    d = portable.det(A)
+    assert d.dtype == np.dtype(dtype)
+    assert d[0] == 0 and d[1] == 0
+    ref = np.linalg.det(A[2:].astype(np.float64))
+    # Normwise: |det error| ≲ k u ‖A‖^k; entries are at most 1 in size, k = 5.
+    u = float(np.finfo(dtype).eps)
+    assert (np.abs(d[2:].astype(np.float64) - ref) <= 64 * u * 5**2.5).all()
+    # Triangular matrices of powers of two: the exact product, up to the rounding of
+    # numpy's exp-of-log-sum assembly (a few ulps).
+    T = np.triu(np.ldexp(1.0, rng.integers(-4, 4, (50, 5, 5)))).astype(dtype)
+    exact = np.prod(np.diagonal(T, axis1=1, axis2=2).astype(np.float64), axis=1)
+    assert (np.abs(portable.det(T) - exact) <= 8 * u * exact).all()
+
+
+def test_numpy_det_baseline_runs_in_float32_and_differs_from_its_float64_twin():
+    import roundoff
+    from roundoff import cases
+
+    b = cases.load_families()["needle"].generate("float32", instances=20)
+    st = b.stations.astype(np.float32)
+    s32 = roundoff.trilaterate(st, b.ranges, method="numpy_det", dtype="float32")
+    s64 = roundoff.trilaterate(
+        st, b.ranges, method="numpy_det", dtype="float32", compute_dtype="float64"
+    )
+    assert s32.upper.dtype == np.float32
+    ok = (s32.status == 0) & (s64.status == 0)
+    assert ok.any() and (s32.upper[ok] != s64.upper[ok]).any()

@@ -77,8 +77,7 @@ def evaluate(stations: FloatArray, ranges: FloatArray) -> MethodOutput:
     -------
     MethodOutput
         upper, lower (N, 3) in the compute dtype (docs/math.md#formula-12-and-the-branch-order) and
-        the
-        (N,) flags the evaluation decides itself.
+        the (N,) flags the evaluation decides itself.
     """
     return assemble_formula12(*gram_quantities(stations, ranges))
 

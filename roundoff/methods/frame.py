@@ -36,8 +36,7 @@ def evaluate(stations: FloatArray, ranges: FloatArray) -> MethodOutput:
     -------
     MethodOutput
         upper, lower (N, 3) in the compute dtype (docs/math.md#formula-12-and-the-branch-order) and
-        the
-        (N,) flags the evaluation decides itself.
+        the (N,) flags the evaluation decides itself.
     """
     p1, p2, p3, r = split(stations, ranges)
     v1 = p2 - p1

@@ -112,8 +112,7 @@ def evaluate_with_apex(
     -------
     MethodOutput
         upper, lower (N, 3) in the compute dtype (docs/math.md#formula-12-and-the-branch-order) and
-        the
-        (N,) flags the evaluation decides itself.
+        the (N,) flags the evaluation decides itself.
     """
     q = kahan_quantities(stations, ranges, apex)
     D4 = q["D4"]
@@ -146,8 +145,7 @@ def evaluate(stations: FloatArray, ranges: FloatArray) -> MethodOutput:
     -------
     MethodOutput
         upper, lower (N, 3) in the compute dtype (docs/math.md#formula-12-and-the-branch-order) and
-        the
-        (N,) flags the evaluation decides itself.
+        the (N,) flags the evaluation decides itself.
     """
     return evaluate_with_apex(stations, ranges, "stable")
 

@@ -169,8 +169,7 @@ def evaluate(stations: FloatArray, ranges: FloatArray) -> MethodOutput:
     -------
     MethodOutput
         upper, lower (N, 3) in the compute dtype (docs/math.md#formula-12-and-the-branch-order) and
-        the
-        (N,) flags the evaluation decides itself.
+        the (N,) flags the evaluation decides itself.
     """
     k = constants(stations)
     status = station_status(k, new_status((stations.shape[0],)))

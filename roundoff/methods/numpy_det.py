@@ -1,7 +1,12 @@
-"""``numpy_det``: formula (12) with ``numpy.linalg.det`` (LU) on the bordered matrices.
+"""``numpy_det``: formula (12) with ``numpy.linalg.det``'s algorithm on the bordered matrices.
 
-What a user gets by typing the Cayley–Menger determinants into numpy
-(baseline). LAPACK's getrf runs in the array's dtype: float32 stays float32.
+What a user gets by typing the Cayley–Menger determinants into numpy (baseline):
+LU with partial pivoting, then numpy's assembly of the determinant (sign · exp of
+the sum of log |u_ii|), in the array's dtype (float32 stays float32). The LU is
+:func:`roundoff.core.portable.det`, LAPACK's unblocked order written out
+elementwise: ``numpy.linalg.det`` itself runs through the machine's BLAS kernels,
+which round differently from one processor to the next, and a measurement of it
+would not be the same on every machine (docs/reproducibility.md).
 """
 
 from __future__ import annotations
@@ -10,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from roundoff.core import portable
 from roundoff.core.contract import FloatArray, MethodOutput
 from roundoff.methods._common import assemble_formula12, cross, squared_distances
 from roundoff.methods.registry import register, register_tracer
@@ -28,10 +34,11 @@ def _bordered(blocks: list[list[FloatArray | int]], n: int, dt: np.dtype[Any]) -
 def _determinants(
     stations: FloatArray, ranges: FloatArray
 ) -> tuple[FloatArray, FloatArray, FloatArray, dict[str, FloatArray]]:
-    """p1, v1, v2 and D3, D4, B1, B2 by numpy.linalg.det of the bordered matrices."""
+    """p1, v1, v2 and D3, D4, B1, B2 by numpy.linalg.det's algorithm on the bordered
+    matrices."""
     p1, v1, v2, (s12, s13, s14, s23, s24, s34) = squared_distances(stations, ranges)
     n, dt = s12.shape[0], s12.dtype
-    det = np.linalg.det
+    det = portable.det  # looked up here: the operation counter replaces it
     D3 = det(_bordered([[0, s12, s13], [s12, 0, s23], [s13, s23, 0]], n, dt)) * -0.25
     B2 = det(_bordered([[0, s12, s14], [s12, 0, s24], [s13, s23, s34]], n, dt)) * -0.25
     B1 = det(_bordered([[0, s13, s14], [s12, s23, s24], [s13, 0, s34]], n, dt)) * -0.25
@@ -46,10 +53,13 @@ def _determinants(
 
 
 @register(
-    "numpy_det", "formula (12), numpy.linalg.det on bordered matrices — baseline", faithful=False
+    "numpy_det",
+    "formula (12), numpy.linalg.det's LU on bordered matrices — baseline",
+    faithful=False,
 )
 def evaluate(stations: FloatArray, ranges: FloatArray) -> MethodOutput:
-    """Both branches of formula (12) with the determinants by ``numpy.linalg.det``.
+    """Both branches of formula (12) with the determinants as ``numpy.linalg.det`` computes
+    them (see the module's docstring).
 
     Parameters
     ----------
@@ -62,8 +72,7 @@ def evaluate(stations: FloatArray, ranges: FloatArray) -> MethodOutput:
     -------
     MethodOutput
         upper, lower (N, 3) in the compute dtype (docs/math.md#formula-12-and-the-branch-order) and
-        the
-        (N,) flags the evaluation decides itself.
+        the (N,) flags the evaluation decides itself.
     """
     p1, v1, v2, q = _determinants(stations, ranges)
     return assemble_formula12(p1, v1, v2, cross(v1, v2), q["D3"], q["B1"], q["B2"], q["D4"])

@@ -6,8 +6,9 @@ the number of elementwise numpy operations an evaluation performs per case —
 every application of a ufunc to one element (+, -, ×, /, sqrt, comparisons,
 abs, frexp, ...), counted by running the method on an array type that tallies
 them, on a fixed seeded batch of well-shaped cases. Data movement (stack,
-where, take) is not counted; ``numpy.linalg.det`` of an n × n matrix counts
-the 2n³/3 operations of its LU factorization. An evaluation whose arrays leave
+where, take) is not counted; a determinant of an n × n matrix
+(:func:`roundoff.core.portable.det`, ``numpy_det``'s) counts the 2n³/3 operations of
+its LU factorization. An evaluation whose arrays leave
 the counting type (a compiled user solver, scipy) is "not counted" (NaN).
 
 Pure computation: no I/O.
@@ -108,21 +109,21 @@ def operation_count(method: str, dtype: Any = "float64") -> float:
     st, rg = counting_batch(dtype)
     tally = _Tally()
     _current.append(tally)
-    det = np.linalg.det
+    det = portable.det
 
     def counted_det(a: Any) -> Any:
-        # LU of each n × n matrix: 2n³/3 operations (numpy's det is one gufunc call).
+        # LU of each n × n matrix: 2n³/3 operations (as numpy's det, one call).
         arr = np.asarray(a)
         n = arr.shape[-1]
-        tally.ops += float(arr.size // (n * n)) * 2.0 * n**3 / 3.0
+        tally.ops += float(arr.size // (n * n)) * 2.0 * (n * n * n) / 3.0
         return _wrap(det(arr))
 
-    np.linalg.det = counted_det
+    portable.det = counted_det  # type: ignore[assignment]
     try:
         with np.errstate(all="ignore"):
             out = m.numpy_form(st.view(CountingArray), rg.view(CountingArray))
     finally:
-        np.linalg.det = det
+        portable.det = det
         _current.pop()
     upper = out[0]
     if not isinstance(upper, CountingArray) or tally.ops == 0:

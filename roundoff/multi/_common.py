@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
+from roundoff.core import portable
 from roundoff.core.contract import FloatArray
 from roundoff.core.status import Status
 
@@ -36,9 +37,10 @@ def shape_flags(a: FloatArray) -> tuple[npt.NDArray[np.bool_], npt.NDArray[np.bo
     """
     n = a.shape[1]
     a, bad = sanitized(a)
-    _, s, vt = np.linalg.svd(a, full_matrices=False)
+    # One-sided Jacobi in a's dtype (LAPACK's SVD would round by the machine's kernels).
+    s, v = portable.singular_values(a)
     tol = np.asarray(n * np.finfo(a.dtype).eps, dtype=a.dtype) * s[:, 0]
-    return (s[:, 2] <= tol) | bad, (s[:, 1] <= tol) | bad, vt[:, 2, :]
+    return (s[:, 2] <= tol) | bad, (s[:, 1] <= tol) | bad, v[:, :, 2]
 
 
 def orient(

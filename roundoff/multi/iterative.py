@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from roundoff.core.contract import FloatArray
-from roundoff.core.linalg import solve
+from roundoff.core.portable import solve
 from roundoff.core.status import Status
 from roundoff.multi._common import centred, orient, sanitized, shape_flags
 from roundoff.multi.eigen import solve_eigen

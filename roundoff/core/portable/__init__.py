@@ -23,14 +23,16 @@ from roundoff.core.portable.elementary import (
     TRIG_LIMIT,
     cos,
     exp2,
+    exp_in,
     log,
     log2,
+    log_in,
     log_spaced,
     power,
     sin,
     sin_cos,
 )
-from roundoff.core.portable.linear import dot, matvec, norm, singular_values, solve, total
+from roundoff.core.portable.linear import det, dot, matvec, norm, singular_values, solve, total
 from roundoff.core.portable.random import (
     QUATERNION_RANGE,
     normal,
@@ -43,10 +45,13 @@ __all__ = [
     "QUATERNION_RANGE",
     "TRIG_LIMIT",
     "cos",
+    "det",
     "dot",
     "exp2",
+    "exp_in",
     "log",
     "log2",
+    "log_in",
     "log_spaced",
     "matvec",
     "norm",

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 from fractions import Fraction
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -68,6 +69,72 @@ def log(x: npt.ArrayLike) -> FloatArray:
     with np.errstate(divide="ignore", invalid="ignore"):
         special = np.where(a == 0, -np.inf, np.where(a > 0, a, np.nan))
     return np.where(ok, out, special)
+
+
+# ln 2 split so that k · hi is exact for the exponents k that occur (fdlibm's split for
+# float64; 355/512 for float32).
+_LN2_SPLIT = {
+    np.dtype(np.float64): (6.93147180369123816490e-01, 1.90821492927058770002e-10),
+    np.dtype(np.float32): (0.693359375, -2.12194440e-4),
+}
+
+
+#: Just below ln(largest float): e^y is taken as inf from here on.
+_EXP_TOP = {np.dtype(np.float64): 709.78, np.dtype(np.float32): 88.72}
+
+
+def log_in(x: npt.NDArray[Any]) -> npt.NDArray[Any]:
+    """Natural logarithm in the array's own dtype (float32 stays float32), elementwise.
+
+    The float32 twin of :func:`log` (same reduction and series, every operation and
+    constant in the dtype), for evaluations that must run in their working precision.
+
+    Parameters
+    ----------
+    x : ndarray of float32 or float64
+
+    Returns
+    -------
+    ndarray of x's dtype
+    """
+    a = np.asarray(x)
+    f = a.dtype.type
+    ok = np.isfinite(a) & (a > 0)
+    m, e = np.frexp(np.where(ok, a, f(1)))
+    low = m < f(_SQRT_HALF)
+    m = np.where(low, m * f(2), m)
+    ex = (e - low).astype(a.dtype)
+    s = (m - f(1)) / (m + f(1))
+    ln_m = f(2) * s * _horner(s * s, tuple(f(c) for c in _ATANH))
+    out = ex * f(_LN2) + ln_m
+    with np.errstate(divide="ignore", invalid="ignore"):
+        special = np.where(a == 0, f(-np.inf), np.where(a > 0, a, f(np.nan)))
+    return np.where(ok, out, special).astype(a.dtype)
+
+
+def exp_in(y: npt.NDArray[Any]) -> npt.NDArray[Any]:
+    """e^y in the array's own dtype (float32 stays float32), elementwise.
+
+    Parameters
+    ----------
+    y : ndarray of float32 or float64
+
+    Returns
+    -------
+    ndarray of y's dtype
+        0 below the subnormal range, inf above the range, NaN for NaN.
+    """
+    b = np.asarray(y)
+    f = b.dtype.type
+    hi, lo = (f(c) for c in _LN2_SPLIT[b.dtype])
+    top = f(_EXP_TOP[b.dtype])
+    c = np.clip(np.where(np.isfinite(b), b, f(0)), -top * f(1.25), top)
+    k = np.rint(c * f(_LOG2E))
+    r = (c - k * hi) - k * lo
+    out = np.ldexp(_horner(r, tuple(f(v) for v in _EXP)), k.astype(np.int32))
+    with np.errstate(over="ignore"):
+        out = np.where(b >= top, f(np.inf), out)
+    return np.where(np.isfinite(b), out, np.where(b > 0, f(np.inf), np.where(b < 0, f(0), b)))
 
 
 def log2(x: npt.ArrayLike) -> FloatArray:

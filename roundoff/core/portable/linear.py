@@ -8,6 +8,8 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from roundoff.core.portable.elementary import exp_in, log_in
+
 FloatArray = npt.NDArray[np.float64]
 
 
@@ -82,8 +84,10 @@ def matvec(m: npt.ArrayLike, v: npt.ArrayLike) -> FloatArray:
     return total(mm * vv[..., None, :], axis=-1)
 
 
-#: Columns this close to orthogonal (relative to their lengths) are left as they are.
-_CONVERGED = 2.0**-53
+def _working(a: npt.ArrayLike) -> np.dtype[Any]:
+    """float32 stays float32; everything else is computed in float64."""
+    dt = np.asarray(a).dtype
+    return dt if dt in (np.dtype(np.float32), np.dtype(np.float64)) else np.dtype(np.float64)
 
 
 def singular_values(a: npt.ArrayLike, sweeps: int = 12) -> tuple[FloatArray, FloatArray]:
@@ -101,17 +105,19 @@ def singular_values(a: npt.ArrayLike, sweeps: int = 12) -> tuple[FloatArray, Flo
     sweeps : int
         At most this many rounds over the three column pairs (convergence is
         quadratic; the loop ends as soon as no pair needs a rotation, i.e. every
-        |a_p · a_q| ≤ 2⁻⁵³ ‖a_p‖ ‖a_q‖).
+        |a_p · a_q| ≤ (u of the dtype) ‖a_p‖ ‖a_q‖).
 
     Returns
     -------
     tuple of ndarray
         σ (..., 3) in decreasing order, and V (..., 3, 3) whose columns are the
-        matching right singular vectors.
+        matching right singular vectors; float32 input is computed in float32.
     """
-    u = np.array(a, dtype=np.float64, copy=True)
+    u = np.array(a, dtype=_working(a), copy=True)
+    f = u.dtype.type
+    converged = f(np.finfo(u.dtype).eps / 2)
     shape = u.shape[:-2]
-    v = np.broadcast_to(np.eye(3), (*shape, 3, 3)).copy()
+    v = np.broadcast_to(np.eye(3, dtype=u.dtype), (*shape, 3, 3)).copy()
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
         for _ in range(sweeps):
             rotated = False
@@ -120,16 +126,17 @@ def singular_values(a: npt.ArrayLike, sweeps: int = 12) -> tuple[FloatArray, Flo
                 alpha = total(up * up, axis=-1)
                 beta = total(uq * uq, axis=-1)
                 gamma = total(up * uq, axis=-1)
-                act = np.abs(gamma) > _CONVERGED * (np.sqrt(alpha) * np.sqrt(beta))
+                act = np.abs(gamma) > converged * (np.sqrt(alpha) * np.sqrt(beta))
                 if not act.any():
                     continue
                 rotated = True
-                g = np.where(act, gamma, 1.0)
-                zeta = (beta - alpha) / (2.0 * g)
-                t = np.where(zeta >= 0, 1.0, -1.0) / (np.abs(zeta) + np.sqrt(1.0 + zeta * zeta))
-                t = np.where(np.isfinite(zeta), t, 0.0)
-                cs = np.where(act, 1.0 / np.sqrt(1.0 + t * t), 1.0)
-                sn = np.where(act, cs * t, 0.0)
+                g = np.where(act, gamma, f(1))
+                zeta = (beta - alpha) / (f(2) * g)
+                sign = np.where(zeta >= 0, f(1), f(-1))
+                t = sign / (np.abs(zeta) + np.sqrt(f(1) + zeta * zeta))
+                t = np.where(np.isfinite(zeta), t, f(0))
+                cs = np.where(act, f(1) / np.sqrt(f(1) + t * t), f(1))
+                sn = np.where(act, cs * t, f(0))
                 for m in (u, v):
                     mp, mq = m[..., :, p].copy(), m[..., :, q]
                     m[..., :, p] = cs[..., None] * mp - sn[..., None] * mq
@@ -154,10 +161,12 @@ def solve(A: npt.ArrayLike, b: npt.ArrayLike) -> FloatArray:
     Returns
     -------
     ndarray, shape (N, k)
-        NaN rows where a pivot is exactly zero (a singular matrix).
+        NaN rows where a pivot is exactly zero (a singular matrix); float32 when both
+        inputs are float32.
     """
-    M = np.array(A, dtype=np.float64, copy=True)
-    x = np.array(b, dtype=np.float64, copy=True)
+    dt = np.result_type(_working(A), _working(b))
+    M = np.array(A, dtype=dt, copy=True)
+    x = np.array(b, dtype=dt, copy=True)
     N, k = x.shape
     rows = np.arange(N)
     bad = np.zeros(N, dtype=bool)
@@ -170,7 +179,7 @@ def solve(A: npt.ArrayLike, b: npt.ArrayLike) -> FloatArray:
             x[rows, j], x[rows, piv] = xp, xj
             d = M[:, j, j]
             bad |= ~(d != 0)
-            d = np.where(d != 0, d, 1.0)
+            d = np.where(d != 0, d, dt.type(1))
             for i in range(j + 1, k):
                 f = M[:, i, j] / d
                 M[:, i, j:] = M[:, i, j:] - f[:, None] * M[:, j, j:]
@@ -182,3 +191,55 @@ def solve(A: npt.ArrayLike, b: npt.ArrayLike) -> FloatArray:
             x[:, j] = s / M[:, j, j]
     x[bad] = np.nan
     return x
+
+
+def det(M: npt.NDArray[Any]) -> npt.NDArray[Any]:
+    """Determinants of (N, k, k) matrices the way ``numpy.linalg.det`` computes them, in
+    the matrices' dtype, from elementwise operations only.
+
+    LU with partial pivoting in the order of LAPACK's unblocked ``getf2`` (the first
+    largest pivot, the column below it scaled by the pivot's reciprocal, a rank-one
+    update), then numpy's own assembly: the permutation's sign times the signs of U's
+    diagonal, times exp of the sum of log |u_ii| (numpy computes det through slogdet).
+    BLAS kernels would order the update's sums differently per processor; here the
+    order is fixed, so the result is the same on every machine.
+
+    Parameters
+    ----------
+    M : ndarray, shape (N, k, k), float32 or float64
+
+    Returns
+    -------
+    ndarray, shape (N,)
+        In M's dtype; 0 where a pivot is exactly 0.
+    """
+    A = np.array(M, dtype=_working(M), copy=True)
+    f = A.dtype.type
+    N, k = A.shape[0], A.shape[1]
+    rows = np.arange(N)
+    sign = np.ones(N, dtype=A.dtype)
+    logdet = np.zeros(N, dtype=A.dtype)
+    zero = np.zeros(N, dtype=bool)
+    tiny = f(np.finfo(A.dtype).tiny)
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        for j in range(k):
+            piv = j + np.argmax(np.abs(A[:, j:, j]), axis=1)
+            swap = piv != j
+            top, other = A[rows, j].copy(), A[rows, piv].copy()
+            A[rows, j], A[rows, piv] = other, top
+            sign = np.where(swap, -sign, sign)
+            d = A[:, j, j]
+            nonzero = d != 0
+            big = np.abs(d) >= tiny
+            r = np.where(nonzero & big, f(1) / np.where(nonzero, d, f(1)), f(0))
+            for i in range(j + 1, k):
+                col = A[:, i, j]
+                lij = np.where(
+                    big, col * r, np.where(nonzero, col / np.where(nonzero, d, f(1)), col)
+                )
+                A[:, i, j] = lij
+                A[:, i, j + 1 :] = A[:, i, j + 1 :] - lij[:, None] * A[:, j, j + 1 :]
+            zero |= ~nonzero
+            sign = np.where(d < 0, -sign, sign)
+            logdet = logdet + log_in(np.abs(np.where(nonzero, d, f(1))))
+    return np.where(zero, f(0), sign * exp_in(logdet))
