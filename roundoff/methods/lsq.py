@@ -90,4 +90,5 @@ if least_squares is not None:
         faithful=False,
         degree=2,
         expensive=True,
+        lapack=True,
     )(evaluate)

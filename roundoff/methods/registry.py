@@ -31,6 +31,9 @@ class Method:
     #: (``evaluate``) agrees with bit for bit, and what operation counting and tracing
     #: run on. For an evaluation without a kernel, ``evaluate`` itself.
     reference: Evaluate | None = None
+    #: Calls LAPACK (through scipy): its last bits follow the machine's BLAS kernels, so
+    #: the report's rows for it may differ between machines (docs/reproducibility.md).
+    lapack: bool = False
 
     @property
     def numpy_form(self) -> Evaluate:
@@ -148,6 +151,7 @@ def register(
     degree: int = 6,
     expensive: bool = False,
     compiled: bool = False,
+    lapack: bool = False,
 ) -> Callable[[Evaluate], Evaluate]:
     """Decorator registering an evaluation under a name.
 
@@ -168,6 +172,8 @@ def register(
         ``roundoff.methods.compiled.<name>.evaluate`` its compiled kernel: the method
         evaluates with the kernel (compiled on first use) and keeps the numpy form as
         its :attr:`Method.reference`.
+    lapack : bool
+        It calls LAPACK (see :attr:`Method.lapack`).
 
     Returns
     -------
@@ -180,7 +186,9 @@ def register(
             raise ValueError(f"method {name!r} is already registered")
         evaluate = _compiled(name) if compiled else func
         reference = func if compiled else None
-        _REGISTRY[name] = Method(name, evaluate, summary, faithful, degree, expensive, reference)
+        _REGISTRY[name] = Method(
+            name, evaluate, summary, faithful, degree, expensive, reference, lapack
+        )
         return func
 
     return decorate

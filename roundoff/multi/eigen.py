@@ -186,5 +186,6 @@ register(
         solve_eigen,
         "SR-LS from the largest real eigenvalue of a 7×7 matrix, centred (Larsson et al.)",
         ("squared",),
+        lapack=True,
     )
 )

@@ -270,6 +270,7 @@ register(
         "Levenberg–Marquardt, analytic Jacobian, centred, from the SR-LS closed form",
         ("range", "squared"),
         iterative=True,
+        lapack=True,
     )
 )
 register(
@@ -279,6 +280,7 @@ register(
         "damped Newton, analytic Hessian, centred, from the SR-LS closed form",
         ("range", "squared"),
         iterative=True,
+        lapack=True,
     )
 )
 register(
@@ -290,5 +292,6 @@ register(
         compute_dtypes=("float64",),
         per_row=True,
         iterative=True,
+        lapack=True,
     )
 )

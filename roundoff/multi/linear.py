@@ -88,6 +88,7 @@ register(
         solve_linear,
         "linearized least squares, first sphere subtracted, as usually written",
         ("linear",),
+        lapack=True,
     )
 )
 register(
@@ -96,5 +97,6 @@ register(
         solve_linear_centred,
         "linearized least squares on centred coordinates, mean sphere subtracted",
         ("linear_centred",),
+        lapack=True,
     )
 )

@@ -48,6 +48,9 @@ class MultiMethod:
     per_row: bool = False
     #: Iterates to convergence (the recommendation's cost class 1; closed forms are 0).
     iterative: bool = False
+    #: Calls LAPACK (SVD, eigenvalues, scipy): its last bits follow the machine's BLAS
+    #: kernels, so the report's rows for it may differ between machines.
+    lapack: bool = False
 
     @property
     def cost_class(self) -> int:

@@ -92,5 +92,6 @@ register(
         solve_srls,
         "SR-LS by bisection on its secular equation, uncentred (Beck, Stoica & Li)",
         ("squared",),
+        lapack=True,
     )
 )

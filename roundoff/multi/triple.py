@@ -106,5 +106,6 @@ register(
         solve_triple,
         "the smallest-GDOP triple through compensated trilateration, branch by residual",
         ("triple",),
+        lapack=True,
     )
 )

@@ -2,9 +2,17 @@
 
 from __future__ import annotations
 
+from roundoff.methods import get_method, method_names
 from roundoff.metrics import BAND, BAND_HEIGHT2
+from roundoff.multi import get_multi_method, multi_method_names
 from roundoff.report.blocks import Section
 from roundoff.report.context import Context, total_cases
+
+
+def _lapack_methods() -> str:
+    names = [m for m in method_names() if get_method(m).lapack]
+    names += [m for m in multi_method_names() if get_multi_method(m).lapack]
+    return ", ".join(f"`{m}`" for m in names) or "none"
 
 
 def build(ctx: Context) -> list[Section]:
@@ -30,7 +38,10 @@ def build(ctx: Context) -> list[Section]:
                 f"{len(set(c['method'].tolist()))} evaluations, precisions "
                 f"{', '.join(dict.fromkeys(c['precision'].tolist()))}). Every number below is "
                 "measured, and every sentence is derived from the same table by a stated rule; "
-                "only the Cost section's timings depend on the machine "
+                "the cases, the exact truth and every metric are the same on every machine, so "
+                "only the Cost section's timings and the rows of the evaluations that call "
+                f"LAPACK themselves ({_lapack_methods()}: their last bits follow the "
+                "machine's BLAS kernels) depend on the machine "
                 "([why](docs:reproducibility.md)). What every term means is in the "
                 "project's documentation, [docs/](docs:README.md).",
                 "Metrics ([docs/metrics.md](docs:metrics.md)): e_u = max over both branches of "
