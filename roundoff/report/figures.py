@@ -109,6 +109,12 @@ def _x_positions(values: Sequence[float]) -> tuple[npt.NDArray[np.float64], floa
     return np.where(v == 0, edge if edge else 1.0, v), edge
 
 
+def _plain_power(value: float, _pos: int) -> str:
+    """A log axis' tick label as plain text: 1e-3, 1e0, 1e12."""
+    mantissa, exponent = f"{value:.0e}".split("e")
+    return f"{mantissa}e{int(exponent)}"
+
+
 def sweep_figure(cols: Cols, family: str, parameter: str) -> Figure | None:
     """e_u and ρ against the sweep parameter, one column per precision.
 
@@ -133,7 +139,7 @@ def sweep_figure(cols: Cols, family: str, parameter: str) -> Figure | None:
     if len(values) < 2 or not any(v > 0 for v in values):
         return None
     plt = plt_module()
-    from matplotlib.ticker import NullLocator
+    from matplotlib.ticker import FuncFormatter, NullLocator
 
     precisions = list(dict.fromkeys(cols["precision"].tolist()))
     methods = _method_order(list(dict.fromkeys(cols["method"].tolist())))
@@ -178,9 +184,11 @@ def sweep_figure(cols: Cols, family: str, parameter: str) -> Figure | None:
                 ax.plot(xs, np.fmax(qs[:, 2], floor), color=st["color"], ls=":", lw=0.8)
             ax.set_xscale("log")
             ax.set_yscale("log")
-            # Minor ticks over some twenty decades cost most of the drawing time.
-            ax.xaxis.set_minor_locator(NullLocator())
-            ax.yaxis.set_minor_locator(NullLocator())
+            # Minor ticks over some twenty decades, and mathtext tick labels, cost most
+            # of the drawing time: no minor ticks, plain "1e-3" labels.
+            for axis in (ax.xaxis, ax.yaxis):
+                axis.set_minor_locator(NullLocator())
+                axis.set_major_formatter(FuncFormatter(_plain_power))
             if metric == "e_u":
                 ax.axhspan(top * 1.2, top * 4, color="#cccccc", alpha=0.5, hatch="//", lw=0)
                 ax.text(
