@@ -128,25 +128,18 @@ def quick_reports(tmp_path_factory: pytest.TempPathFactory) -> QuickReports:
 # split the methods (about 80 s of compiling on an empty cache, ~40 s on 2 cores), and
 # every worker then loads the kernels from the on-disk cache instead of compiling them
 # again itself. With the cache warm this costs about 2 s.
-_WARM = """
-import sys
-import roundoff
-from roundoff.cases import load_families
-b = load_families()["generic"].generate("float64", instances=8)
-for m in sys.argv[1].split(","):
-    for dt, cdt in (("float32", None), ("float64", None), ("float32", "float64")):
-        st = b.stations.astype(dt)
-        roundoff.trilaterate(st, b.ranges.astype(dt), method=m, dtype=dt, compute_dtype=cdt)
-        roundoff.trilaterate(b.stations, b.ranges, method=m, dtype=dt, compute_dtype=cdt)
-"""
-_WARM_GROUPS = ("compensated,naive,formula12", "kahan,stable,frame,manolakis")
+_WARM = "import sys; from roundoff.harness.run import warm_kernels; warm_kernels(sys.argv[1:])"
 
 
 def pytest_configure(config: pytest.Config) -> None:
     if hasattr(config, "workerinput") or os.environ.get("ROUNDOFF_NO_WARMUP"):
         return  # an xdist worker (the controller warmed the cache), or asked not to
+    from roundoff import method_names
+    from roundoff.harness.run import kernel_shares
+
     procs = [
-        subprocess.Popen([sys.executable, "-c", _WARM, group], cwd=ROOT) for group in _WARM_GROUPS
+        subprocess.Popen([sys.executable, "-c", _WARM, *group], cwd=ROOT)
+        for group in kernel_shares(method_names(), 2)
     ]
     for p in procs:
         p.wait(timeout=600)

@@ -206,3 +206,19 @@ def test_one_column_list_gives_the_schema_and_every_row(monkeypatch):
     more = harness.measure_batch(batch, "float32", ["float32"], ["naive"])
     assert list(more)[-1] == "twice_e_u"
     np.testing.assert_array_equal(more["twice_e_u"], 2 * more["e_u"])
+
+
+def test_kernel_shares_split_every_compiled_method_once_and_evenly():
+    from roundoff.harness.run import _COMPILE_SECONDS, kernel_shares
+    from roundoff.methods import get_method
+
+    names = method_names()
+    compiled = {m for m in names if get_method(m).reference is not None}
+    for parts in (1, 2, 3, 8):
+        groups = kernel_shares([*names, "examples.my_solver:solve"], parts)
+        flat = [m for g in groups for m in g]
+        assert sorted(flat) == sorted(compiled)  # each once; no numpy_det, lsq, user solver
+        assert len(groups) == min(parts, len(compiled))
+        loads = [sum(_COMPILE_SECONDS.get(m, 5) for m in g) for g in groups]
+        # Greedy longest-first: no group exceeds the lightest by more than the heaviest job.
+        assert max(loads) - min(loads) <= max(_COMPILE_SECONDS.values())

@@ -21,6 +21,7 @@ from typing import Any
 import numpy.typing as npt
 import pyarrow as pa
 
+from roundoff.api import trilaterate
 from roundoff.cases import Family, load_families
 from roundoff.core.dtypes import PRECISIONS
 from roundoff.harness import store
@@ -180,6 +181,53 @@ def run(
     return table
 
 
+#: Rough first-compile seconds per compiled method (both dtypes and trilaterate's one
+#: pass), to share the compiling evenly between processes; unknown methods weigh 5.
+_COMPILE_SECONDS = {"compensated": 31, "kahan": 15, "stable": 12, "naive": 6}
+
+
+def kernel_shares(methods: Sequence[str], parts: int) -> list[list[str]]:
+    """The compiled methods among ``methods``, split into ``parts`` groups of about equal
+    compile time (heaviest first, each to the lightest group so far).
+
+    Parameters
+    ----------
+    methods : sequence of str
+    parts : int
+
+    Returns
+    -------
+    list of list of str
+        Non-empty groups only.
+    """
+    known = set(method_names())
+    compiled = [m for m in methods if m in known and get_method(m).reference is not None]
+    groups: list[list[str]] = [[] for _ in range(max(parts, 1))]
+    load = [0.0] * len(groups)
+    for m in sorted(compiled, key=lambda m: (-_COMPILE_SECONDS.get(m, 5), m)):
+        k = load.index(min(load))
+        groups[k].append(m)
+        load[k] += _COMPILE_SECONDS.get(m, 5)
+    return [g for g in groups if g]
+
+
+def warm_kernels(methods: Sequence[str]) -> None:
+    """Compile (or load from the cache) the kernels of ``methods``: float32, float64 and
+    mixed, the general path and trilaterate's one pass, on a few generic cases.
+
+    Parameters
+    ----------
+    methods : sequence of str
+        Registered method names.
+    """
+    batch = load_families()["generic"].generate("float64", instances=8)
+    for m in methods:
+        for dt, cdt in (("float32", None), ("float64", None), ("float32", "float64")):
+            st = batch.stations.astype(dt)
+            trilaterate(st, batch.ranges.astype(dt), method=m, dtype=dt, compute_dtype=cdt)
+            trilaterate(batch.stations, batch.ranges, method=m, dtype=dt, compute_dtype=cdt)
+
+
 def _measure_pending(
     pending: list[Task],
     record: Callable[[Task, dict[str, npt.NDArray[Any]]], None],
@@ -196,6 +244,13 @@ def _measure_pending(
     else:
         own = executor is None
         pool = executor or ProcessPoolExecutor(max_workers=n_workers)
+        if own:
+            # Each worker compiles a share of the kernels into the on-disk cache first;
+            # every worker then loads the others' from it instead of compiling them all.
+            names = sorted({m for t in pending for m in t.methods})
+            warming = [pool.submit(warm_kernels, g) for g in kernel_shares(names, n_workers)]
+            for job in warming:
+                job.result()
         try:
             futures: dict[Future[dict[str, npt.NDArray[Any]]], Task] = {
                 pool.submit(measure_block, t): t for t in pending
