@@ -56,19 +56,7 @@ def log(x: npt.ArrayLike) -> FloatArray:
     ndarray of float64
         Within a few ulps of ln x; the same bits on every machine.
     """
-    a = np.asarray(x, dtype=np.float64)
-    ok = np.isfinite(a) & (a > 0)
-    m, e = np.frexp(np.where(ok, a, 1.0))
-    low = m < _SQRT_HALF
-    m = np.where(low, m * 2.0, m)  # m in [1/√2, √2): exact
-    e = np.where(low, e - 1, e).astype(np.float64)
-    s = (m - 1.0) / (m + 1.0)  # m - 1 is exact (Sterbenz)
-    z = s * s
-    ln_m = 2.0 * s * _horner(z, _ATANH)
-    out = e * _LN2 + ln_m
-    with np.errstate(divide="ignore", invalid="ignore"):
-        special = np.where(a == 0, -np.inf, np.where(a > 0, a, np.nan))
-    return np.where(ok, out, special)
+    return log_in(np.asarray(x, dtype=np.float64))
 
 
 # ln 2 split so that k · hi is exact for the exponents k that occur (fdlibm's split for
