@@ -222,3 +222,24 @@ def test_kernel_shares_split_every_compiled_method_once_and_evenly():
         loads = [sum(_COMPILE_SECONDS.get(m, 5) for m in g) for g in groups]
         # Greedy longest-first: no group exceeds the lightest by more than the heaviest job.
         assert max(loads) - min(loads) <= max(_COMPILE_SECONDS.values())
+
+
+def test_a_report_cache_keeps_its_blocks_but_not_their_concatenation(tmp_path):
+    out = tmp_path / "cache"
+    first = harness.run(["generic"], ["stable"], ["float64"], instances=30, out=out, workers=1)
+    assert (out / "results.parquet").is_file()
+    # Without results.parquet (a report's cache), the blocks are reused and a stale
+    # concatenation is removed.
+    again = harness.run(
+        ["generic"],
+        ["stable"],
+        ["float64"],
+        instances=30,
+        out=out,
+        resume=True,
+        workers=1,
+        results=False,
+    )
+    assert not (out / "results.parquet").exists()
+    assert list((out / "chunks").glob("*.parquet"))
+    assert again.equals(first)

@@ -115,6 +115,7 @@ def _sweep(
     resume: bool,
     localize: bool,
     restart: bool = False,
+    results: bool = True,
 ) -> pa.Table:
     return harness.run(
         list(fams.values()),
@@ -128,6 +129,7 @@ def _sweep(
         localize_errors=localize,
         restart_if_changed=restart,
         notice=notice,
+        results=results,
     )
 
 
@@ -217,8 +219,16 @@ def cmd_report(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     # Every block already measured with this configuration is reused; the report's
     # "where the bits go" needs the localization.
+    # The report keeps its blocks (to reuse them), not their concatenation.
     table = _sweep(
-        args, fams, run_dir, instances=instances, resume=True, localize=True, restart=True
+        args,
+        fams,
+        run_dir,
+        instances=instances,
+        resume=True,
+        localize=True,
+        restart=True,
+        results=False,
     )
     slow = [
         m for m in method_names() if get_method(m).expensive and m not in methods_to_measure(args)
@@ -236,6 +246,7 @@ def cmd_report(args: argparse.Namespace) -> int:
             progress=ProgressBar("sweep (" + ", ".join(slow) + ")"),
             localize_errors=True,
             restart_if_changed=True,
+            results=False,
         )
         table = pa.concat_tables([table, sub])
     all_methods = methods_to_measure(args) + slow

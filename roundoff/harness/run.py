@@ -113,6 +113,7 @@ def run(
     localize_errors: bool = False,
     restart_if_changed: bool = False,
     notice: Callable[[str], None] | None = None,
+    results: bool = True,
 ) -> pa.Table:
     """Measure every method × precision on every case of the families.
 
@@ -142,6 +143,9 @@ def run(
         measured anew instead of raising ValueError (a cache's behaviour).
     notice : callable, optional
         ``notice(text)`` for blocks measured again.
+    results : bool
+        With ``out``, also write the concatenated ``results.parquet`` (a report's cache
+        keeps only the blocks: the concatenation would double its size on disk).
 
     Returns
     -------
@@ -174,7 +178,7 @@ def run(
         empty = (LOCALIZED_SCHEMA if localize_errors else SCHEMA).empty_table()
         table = pa.concat_tables([done[t.key] for t in tasks]) if tasks else empty
         if disk is not None:
-            disk.finish(table)
+            disk.finish(table, results)
     finally:
         if disk is not None:
             disk.close()

@@ -363,15 +363,21 @@ class SweepStore:
         self.sums[task.key] = checksum(path)
         self._write_manifest(complete=False)
 
-    def finish(self, table: pa.Table) -> None:
+    def finish(self, table: pa.Table, results: bool = True) -> None:
         """Write the final table, then mark the manifest complete.
 
         Parameters
         ----------
         table : pyarrow.Table
             The whole sweep's rows.
+        results : bool
+            Write ``results.parquet`` (the blocks concatenated). Without it (a report's
+            cache, which reads the blocks) an old one is removed: it would be stale.
         """
-        write_atomically(table, self.out / "results.parquet")
+        if results:
+            write_atomically(table, self.out / "results.parquet")
+        else:
+            (self.out / "results.parquet").unlink(missing_ok=True)
         self._write_manifest(complete=True)
 
     def close(self) -> None:
