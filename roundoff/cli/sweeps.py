@@ -234,21 +234,7 @@ def cmd_report(args: argparse.Namespace) -> int:
         m for m in method_names() if get_method(m).expensive and m not in methods_to_measure(args)
     ]
     if slow and args.slow_instances > 0:
-        # Iterative peers are slow: measured on a stated subsample, beside the others.
-        sub = harness.run(
-            list(fams.values()),
-            slow,
-            precisions,
-            instances=min(args.slow_instances, QUICK_SLOW) if args.quick else args.slow_instances,
-            out=run_dir / "slow",
-            resume=True,
-            workers=args.workers,
-            progress=ProgressBar("sweep (" + ", ".join(slow) + ")"),
-            localize_errors=True,
-            restart_if_changed=True,
-            results=False,
-        )
-        table = pa.concat_tables([table, sub])
+        table = pa.concat_tables([table, _slow_sweep(args, fams, run_dir, slow, precisions)])
     all_methods = methods_to_measure(args) + slow
     ops = cost.operation_counts(all_methods)
     n_timing = 1 << (12 if args.quick else 17)
@@ -280,6 +266,29 @@ def cmd_report(args: argparse.Namespace) -> int:
         f"in {time.perf_counter() - t0:.1f} s"
     )
     return 0
+
+
+def _slow_sweep(
+    args: argparse.Namespace,
+    fams: dict[str, cases.Family],
+    run_dir: Path,
+    slow: list[str],
+    precisions: list[str],
+) -> pa.Table:
+    """Iterative peers (lsq) are slow: measured on a stated subsample, beside the others."""
+    return harness.run(
+        list(fams.values()),
+        slow,
+        precisions,
+        instances=min(args.slow_instances, QUICK_SLOW) if args.quick else args.slow_instances,
+        out=run_dir / "slow",
+        resume=True,
+        workers=args.workers,
+        progress=ProgressBar("sweep (" + ", ".join(slow) + ")"),
+        localize_errors=True,
+        restart_if_changed=True,
+        results=False,
+    )
 
 
 def _multi_sweep(args: argparse.Namespace, run_dir: Path) -> pa.Table | None:
