@@ -91,37 +91,39 @@ def _working(a: npt.ArrayLike) -> np.dtype[Any]:
 
 
 def singular_values(a: npt.ArrayLike, sweeps: int = 12) -> tuple[FloatArray, FloatArray]:
-    """Singular values and right singular vectors of (…, m, 3) matrices by one-sided
-    Jacobi (Hestenes), with a fixed number of sweeps and a fixed rotation order.
+    """Singular values and right singular vectors of (…, m, k) matrices by one-sided
+    Jacobi (Hestenes), with a bounded number of sweeps and a fixed rotation order.
 
-    One-sided Jacobi orthogonalises the columns by plane rotations and so keeps the
-    small singular values to high relative accuracy (Demmel & Veselić, "Jacobi's method
-    is more accurate than QR", SIAM J. Matrix Anal. Appl. 13(4), 1992), as LAPACK's SVD
-    does, but from elementwise operations only.
+    One-sided Jacobi orthogonalises the columns by plane rotations; it is backward stable
+    like LAPACK's SVD, and more accurate on graded matrices (Demmel & Veselić, "Jacobi's
+    method is more accurate than QR", SIAM J. Matrix Anal. Appl. 13(4), 1992), but it is
+    made of elementwise operations only.
 
     Parameters
     ----------
-    a : array-like, shape (..., m, 3)
+    a : array-like, shape (..., m, k)
     sweeps : int
-        At most this many rounds over the three column pairs (convergence is
+        At most this many rounds over the column pairs (convergence is
         quadratic; the loop ends as soon as no pair needs a rotation, i.e. every
         |a_p · a_q| ≤ (u of the dtype) ‖a_p‖ ‖a_q‖).
 
     Returns
     -------
     tuple of ndarray
-        σ (..., 3) in decreasing order, and V (..., 3, 3) whose columns are the
+        σ (..., k) in decreasing order, and V (..., k, k) whose columns are the
         matching right singular vectors; float32 input is computed in float32.
     """
     u = np.array(a, dtype=_working(a), copy=True)
     f = u.dtype.type
     converged = f(np.finfo(u.dtype).eps / 2)
     shape = u.shape[:-2]
-    v = np.broadcast_to(np.eye(3, dtype=u.dtype), (*shape, 3, 3)).copy()
+    k = u.shape[-1]
+    v = np.broadcast_to(np.eye(k, dtype=u.dtype), (*shape, k, k)).copy()
+    pairs = [(p, q) for p in range(k) for q in range(p + 1, k)]
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
         for _ in range(sweeps):
             rotated = False
-            for p, q in ((0, 1), (0, 2), (1, 2)):
+            for p, q in pairs:
                 up, uq = u[..., :, p], u[..., :, q]
                 alpha = total(up * up, axis=-1)
                 beta = total(uq * uq, axis=-1)
