@@ -1,8 +1,8 @@
 """Elementwise math that gives the same bits on every machine.
 
 Case generation, the exact truth and the metrics must produce the same numbers on
-any x86-64 or ARM machine, with any BLAS and any SIMD level (docs/reproducibility.md: "every
-number outside timings is the same on every machine"). numpy does not promise that
+any x86-64 or ARM machine, with any BLAS and any SIMD level (docs/reproducibility.md).
+numpy does not promise that
 for its transcendental ufuncs (``sin``, ``log2``, ``power``, … dispatch to
 SIMD-specific implementations), for anything that goes through BLAS or LAPACK
 (``linalg``, ``dot``, ``matmul``, ``einsum``'s summation kernels), nor for
