@@ -1,12 +1,10 @@
 """The family model: a family (what its file says) and the batches of cases it makes.
 
 A family is a named, seeded generator of (stations, ranges) batches (docs/cases.md): name,
-description, generator, parameters, sweep, instances per sweep
-point, seed. Each case's true point is chosen first, as a double-double (not
-a float of any working dtype), its ranges are the exact distances correctly
-rounded to the working dtype (:mod:`roundoff.truth.ranges`), and the
-reference answer is the exact solution of the rounded inputs
-(:mod:`roundoff.truth`).
+description, generator, parameters, sweep, instances per sweep point, seed. Each case's true point
+is chosen first, as a double-double (not a float of any working dtype), its ranges are the exact
+distances correctly rounded to the working dtype (:mod:`roundoff.truth.ranges`), and the reference
+answer is the exact solution of the rounded inputs (:mod:`roundoff.truth`).
 """
 
 from __future__ import annotations

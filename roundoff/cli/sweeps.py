@@ -181,8 +181,8 @@ def _write_sections(
 
 
 def _docs_root(out: Path) -> str:
-    """The path from a report folder to the project's docs/ (its citations' target): relative
-    where the report is written inside the checkout, absolute otherwise."""
+    """The path from a report folder to the project's docs/ (its citations' target),
+    relative wherever the report is written; "docs" for an installed copy without docs/."""
     docs = Path(__file__).resolve().parents[2] / "docs"
     out = out.resolve()
     try:

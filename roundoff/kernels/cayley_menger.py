@@ -1,11 +1,10 @@
 """Cayley–Menger determinants by cofactor (Laplace) expansion, written out.
 
 The bordered matrices of squared distances (docs/math.md#notation-and-the-cayley-menger-quantities)
-have literal 0 and 1
-entries; the expansions below skip a term whose entry is the literal 0 and
-omit a multiplication by the literal 1, and otherwise expand along the first
-row exactly as a textbook would. Entries are arrays of one dtype (or those
-two Python literals), so the evaluation stays in that dtype.
+have literal 0 and 1 entries; the expansions below skip a term whose entry is the literal 0 and omit
+a multiplication by the literal 1, and otherwise expand along the first row exactly as a textbook
+would. Entries are arrays of one dtype (or those two Python literals), so the evaluation stays in
+that dtype.
 
 Normalisation (Thomas & Ros 2005, Section II):
 D(p1..pn; q1..qn) = 2 (-1/2)^n det(bordered matrix).

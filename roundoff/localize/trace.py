@@ -1,14 +1,11 @@
 """Named intermediates of an evaluation, their errors, and where the final error comes from.
 
-Every evaluation's answer is p± = foot ± height · normal, so every evaluation
-(a user's too) exposes ``foot`` (the mean of its two branches), ``height``
-(half their distance) and ``normal`` (the unit vector from p- to p+).
-Evaluations built on formula (12) also expose the Cayley–Menger quantities
-they computed, under the names of docs/math.md#notation-and-the-cayley-menger-quantities (``D3``,
-``D4``, ``B1``, ``B2``;
-``kahan`` also ``D124``, ``D134`` — the areas of identity (8) — and
-``sqrt_D4`` = 6V), the same name for the same quantity whichever way it was
-computed. Nothing is computed unless asked for. Pure computation.
+Every evaluation's answer is p± = foot ± height · normal, so every evaluation (a user's too) exposes
+``foot`` (the mean of its two branches), ``height`` (half their distance) and ``normal`` (the unit
+vector from p- to p+). Evaluations built on formula (12) also expose the Cayley–Menger quantities
+they computed, under the names of docs/math.md (``D3``, ``D4``, ``B1``, ``B2``; ``kahan`` also
+``D124``, ``D134`` — the areas of identity (8) — and ``sqrt_D4`` = 6V), the same name for the same
+quantity whichever way it was computed. Nothing is computed unless asked for. Pure computation.
 
 :func:`localize` attributes the final error by replacement: the answer is
 re-assembled with one intermediate replaced by its exact value (rounded to
@@ -177,11 +174,9 @@ class Localization:
     """Where an evaluation's error comes from, per case (arrays of the batch shape).
 
     ``e_u``: the final error as computed (docs/metrics.md#error-in-units-and-bits-lost);
-    ``bits[name]``: bits lost
-    by that intermediate itself (:func:`bits_lost`, in units of the compute
-    dtype); ``fixed[name]``: the final e_u with that one intermediate replaced
-    by its exact value rounded to the compute dtype (NaN where it cannot be
-    replaced or there is no answer).
+    ``bits[name]``: bits lost by that intermediate itself (:func:`bits_lost`, in units of the
+    compute dtype); ``fixed[name]``: the final e_u with that one intermediate replaced by its exact
+    value rounded to the compute dtype (NaN where it cannot be replaced or there is no answer).
     """
 
     e_u: FloatArray

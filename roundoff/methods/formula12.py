@@ -76,8 +76,9 @@ def evaluate(stations: FloatArray, ranges: FloatArray) -> MethodOutput:
     Returns
     -------
     MethodOutput
-        upper, lower (N, 3) in the compute dtype (docs/math.md#formula-12-and-the-branch-order) and
-        the (N,) flags the evaluation decides itself.
+        upper, lower (N, 3) in the compute dtype (branch order:
+        docs/math.md#formula-12-and-the-branch-order) and the (N,) flags the evaluation
+        decides itself.
     """
     return assemble_formula12(*gram_quantities(stations, ranges))
 

@@ -35,8 +35,9 @@ def evaluate(stations: FloatArray, ranges: FloatArray) -> MethodOutput:
     Returns
     -------
     MethodOutput
-        upper, lower (N, 3) in the compute dtype (docs/math.md#formula-12-and-the-branch-order) and
-        the (N,) flags the evaluation decides itself.
+        upper, lower (N, 3) in the compute dtype (branch order:
+        docs/math.md#formula-12-and-the-branch-order) and the (N,) flags the evaluation
+        decides itself.
     """
     p1, p2, p3, r = split(stations, ranges)
     v1 = p2 - p1

@@ -111,8 +111,9 @@ def evaluate_with_apex(
     Returns
     -------
     MethodOutput
-        upper, lower (N, 3) in the compute dtype (docs/math.md#formula-12-and-the-branch-order) and
-        the (N,) flags the evaluation decides itself.
+        upper, lower (N, 3) in the compute dtype (branch order:
+        docs/math.md#formula-12-and-the-branch-order) and the (N,) flags the evaluation
+        decides itself.
     """
     q = kahan_quantities(stations, ranges, apex)
     D4 = q["D4"]
@@ -144,8 +145,9 @@ def evaluate(stations: FloatArray, ranges: FloatArray) -> MethodOutput:
     Returns
     -------
     MethodOutput
-        upper, lower (N, 3) in the compute dtype (docs/math.md#formula-12-and-the-branch-order) and
-        the (N,) flags the evaluation decides itself.
+        upper, lower (N, 3) in the compute dtype (branch order:
+        docs/math.md#formula-12-and-the-branch-order) and the (N,) flags the evaluation
+        decides itself.
     """
     return evaluate_with_apex(stations, ranges, "stable")
 

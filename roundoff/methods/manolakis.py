@@ -168,8 +168,9 @@ def evaluate(stations: FloatArray, ranges: FloatArray) -> MethodOutput:
     Returns
     -------
     MethodOutput
-        upper, lower (N, 3) in the compute dtype (docs/math.md#formula-12-and-the-branch-order) and
-        the (N,) flags the evaluation decides itself.
+        upper, lower (N, 3) in the compute dtype (branch order:
+        docs/math.md#formula-12-and-the-branch-order) and the (N,) flags the evaluation
+        decides itself.
     """
     k = constants(stations)
     status = station_status(k, new_status((stations.shape[0],)))

@@ -71,8 +71,9 @@ def evaluate(stations: FloatArray, ranges: FloatArray) -> MethodOutput:
     Returns
     -------
     MethodOutput
-        upper, lower (N, 3) in the compute dtype (docs/math.md#formula-12-and-the-branch-order) and
-        the (N,) flags the evaluation decides itself.
+        upper, lower (N, 3) in the compute dtype (branch order:
+        docs/math.md#formula-12-and-the-branch-order) and the (N,) flags the evaluation
+        decides itself.
     """
     p1, v1, v2, q = _determinants(stations, ranges)
     return assemble_formula12(p1, v1, v2, cross(v1, v2), q["D3"], q["B1"], q["B2"], q["D4"])

@@ -182,9 +182,8 @@ def judge(
     """
     e_u = error_in_units(solution, truth, stations)
     real = truth.status == 0
-    # Within the band a NO_REAL_SOLUTION is allowed (docs/failure-rule.md#the-band): its foot point
-    # is an
-    # answer within rounding of the exact one, and is measured as such.
+    # Within the band a NO_REAL_SOLUTION is allowed (docs/failure-rule.md#the-band): its
+    # foot point is an answer within rounding of the exact one, and is measured as such.
     allowed = (solution.status == int(Status.NO_REAL_SOLUTION)) & np.asarray(in_band, dtype=bool)
     lost = real & (((solution.status != 0) & ~allowed) | ~np.isfinite(e_u))
     by_status = ~real
@@ -324,9 +323,8 @@ def stability_ratio(e_u: npt.NDArray[Any], kappa: npt.NDArray[Any]) -> FloatArra
         return np.asarray(e_u, dtype=np.float64) / np.where(k < 1, 1.0, k)
 
 
-#: The band of docs/failure-rule.md#the-band within which a status may disagree with the exact one.
-#: For a
-#: real solution: its height h ≤ BAND · κ · u · S — perturbing the inputs at their
+#: The band (docs/failure-rule.md#the-band) within which a status may disagree with the
+#: exact one. For a real solution: its height h ≤ BAND · κ · u · S — perturbing the inputs at their
 #: rounding level moves the point, and its height, by about κ u S, so such a height can
 #: round to zero or below (near-degenerate stations, with κ u ≳ 1/BAND, are inside too).
 BAND = 16.0

@@ -1,7 +1,6 @@
-"""Ground truth: exact integer arithmetic, dyadic conversion, the reference solver and
-ranges correctly rounded from exact points (docs/truth.md#ranges-of-a-true-point); least-squares
-minimizers for
-more than three stations (``multilaterate``)."""
+"""Ground truth: exact integer arithmetic, dyadic conversion, the reference solver and ranges
+correctly rounded from exact points (docs/truth.md#ranges-of-a-true-point); least-squares minimizers
+for more than three stations (``multilaterate``)."""
 
 from roundoff.truth.multistation import (
     OBJECTIVES,

@@ -71,11 +71,26 @@ _LN2_SPLIT = {
 _EXP_TOP = {np.dtype(np.float64): 709.78, np.dtype(np.float32): 88.72}
 
 
+def _log_parts(a: npt.NDArray[Any]) -> tuple[npt.NDArray[Any], npt.NDArray[Any], Any]:
+    """x = 2^e · m with m in [1/√2, √2) (exact), and ln m by the atanh series, in a's dtype.
+
+    Returns (finite and positive, e, ln m); the other entries are those of x = 1.
+    """
+    f = a.dtype.type
+    ok = np.isfinite(a) & (a > 0)
+    m, e = np.frexp(np.where(ok, a, f(1)))
+    low = m < f(_SQRT_HALF)
+    m = np.where(low, m * f(2), m)
+    s = (m - f(1)) / (m + f(1))  # m - 1 is exact (Sterbenz)
+    ln_m = f(2) * s * _horner(s * s, tuple(f(c) for c in _ATANH))
+    return ok, (e - low).astype(a.dtype), ln_m
+
+
 def log_in(x: npt.NDArray[Any]) -> npt.NDArray[Any]:
     """Natural logarithm in the array's own dtype (float32 stays float32), elementwise.
 
-    The float32 twin of :func:`log` (same reduction and series, every operation and
-    constant in the dtype), for evaluations that must run in their working precision.
+    Every operation and constant is in the dtype, for evaluations that must run in their
+    working precision; :func:`log` is its float64 case.
 
     Parameters
     ----------
@@ -87,14 +102,8 @@ def log_in(x: npt.NDArray[Any]) -> npt.NDArray[Any]:
     """
     a = np.asarray(x)
     f = a.dtype.type
-    ok = np.isfinite(a) & (a > 0)
-    m, e = np.frexp(np.where(ok, a, f(1)))
-    low = m < f(_SQRT_HALF)
-    m = np.where(low, m * f(2), m)
-    ex = (e - low).astype(a.dtype)
-    s = (m - f(1)) / (m + f(1))
-    ln_m = f(2) * s * _horner(s * s, tuple(f(c) for c in _ATANH))
-    out = ex * f(_LN2) + ln_m
+    ok, e, ln_m = _log_parts(a)
+    out = e * f(_LN2) + ln_m
     with np.errstate(divide="ignore", invalid="ignore"):
         special = np.where(a == 0, f(-np.inf), np.where(a > 0, a, f(np.nan)))
     return np.where(ok, out, special).astype(a.dtype)
@@ -137,14 +146,8 @@ def log2(x: npt.ArrayLike) -> FloatArray:
     ndarray of float64
     """
     a = np.asarray(x, dtype=np.float64)
-    ok = np.isfinite(a) & (a > 0)
-    m, e = np.frexp(np.where(ok, a, 1.0))
-    low = m < _SQRT_HALF
-    m = np.where(low, m * 2.0, m)
-    e = np.where(low, e - 1, e).astype(np.float64)
-    s = (m - 1.0) / (m + 1.0)
-    frac = (2.0 * s * _horner(s * s, _ATANH)) * _LOG2E
-    return np.where(ok, e + frac, log(a))
+    ok, e, ln_m = _log_parts(a)
+    return np.where(ok, e + ln_m * _LOG2E, log(a))
 
 
 def exp2(y: npt.ArrayLike) -> FloatArray:

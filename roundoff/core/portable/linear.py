@@ -84,6 +84,16 @@ def matvec(m: npt.ArrayLike, v: npt.ArrayLike) -> FloatArray:
     return total(mm * vv[..., None, :], axis=-1)
 
 
+def _pivot(M: npt.NDArray[Any], j: int, rows: npt.NDArray[Any], *others: npt.NDArray[Any]) -> Any:
+    """Partial pivoting at column j: the first largest |M[:, i, j]|, i ≥ j, swapped into
+    row j of M and of every array in ``others``. Returns whether rows moved."""
+    piv = j + np.argmax(np.abs(M[:, j:, j]), axis=1)
+    for a in (M, *others):
+        top, other = a[rows, j].copy(), a[rows, piv].copy()
+        a[rows, j], a[rows, piv] = other, top
+    return piv != j
+
+
 def _working(a: npt.ArrayLike) -> np.dtype[Any]:
     """float32 stays float32; everything else is computed in float64."""
     dt = np.asarray(a).dtype
@@ -174,11 +184,7 @@ def solve(A: npt.ArrayLike, b: npt.ArrayLike) -> FloatArray:
     bad = np.zeros(N, dtype=bool)
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
         for j in range(k):
-            piv = j + np.argmax(np.abs(M[:, j:, j]), axis=1)
-            Mj, Mp = M[rows, j].copy(), M[rows, piv].copy()
-            M[rows, j], M[rows, piv] = Mp, Mj
-            xj, xp = x[rows, j].copy(), x[rows, piv].copy()
-            x[rows, j], x[rows, piv] = xp, xj
+            _pivot(M, j, rows, x)
             d = M[:, j, j]
             bad |= ~(d != 0)
             d = np.where(d != 0, d, dt.type(1))
@@ -225,23 +231,19 @@ def det(M: npt.NDArray[Any]) -> npt.NDArray[Any]:
     tiny = f(np.finfo(A.dtype).tiny)
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
         for j in range(k):
-            piv = j + np.argmax(np.abs(A[:, j:, j]), axis=1)
-            swap = piv != j
-            top, other = A[rows, j].copy(), A[rows, piv].copy()
-            A[rows, j], A[rows, piv] = other, top
-            sign = np.where(swap, -sign, sign)
+            sign = np.where(_pivot(A, j, rows), -sign, sign)
             d = A[:, j, j]
             nonzero = d != 0
             big = np.abs(d) >= tiny
-            r = np.where(nonzero & big, f(1) / np.where(nonzero, d, f(1)), f(0))
+            d_safe = np.where(nonzero, d, f(1))
+            r = np.where(nonzero & big, f(1) / d_safe, f(0))
             for i in range(j + 1, k):
                 col = A[:, i, j]
-                lij = np.where(
-                    big, col * r, np.where(nonzero, col / np.where(nonzero, d, f(1)), col)
-                )
+                # getf2 scales by the reciprocal unless the pivot is below the normal range.
+                lij = np.where(big, col * r, np.where(nonzero, col / d_safe, col))
                 A[:, i, j] = lij
                 A[:, i, j + 1 :] = A[:, i, j + 1 :] - lij[:, None] * A[:, j, j + 1 :]
             zero |= ~nonzero
             sign = np.where(d < 0, -sign, sign)
-            logdet = logdet + log_in(np.abs(np.where(nonzero, d, f(1))))
+            logdet = logdet + log_in(np.abs(d_safe))
     return np.where(zero, f(0), sign * exp_in(logdet))
