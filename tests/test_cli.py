@@ -42,6 +42,19 @@ def test_report_quick_writes_measured_numbers(quick_reports):
     # The summary table: every method, lsq and the user's solver included, each measured.
     assert len(rows) == len(method_names()) + 1
     assert all(re.search(r"\| \d", r.split("|", 5)[5]) for r in rows)
+    # A second report reuses the measured blocks: same text, but for the timings.
+    from tests.conftest import quick_report_args
+
+    base = quick_reports.here.parent
+    args = quick_report_args(base)
+    args[args.index("--out") + 1] = str(base / "again")
+    assert main(args) == 0
+
+    def measured(t):
+        # Everything but the Cost section, whose timings vary by run.
+        return re.sub(r"\n## Cost.*?(?=\n## |\Z)", "\n", t, flags=re.S)
+
+    assert measured((base / "again" / "README.md").read_text()) == measured(text)
 
 
 _VERBS = ["cases", "methods", "sweep", "report", "recommend", "errors", "fuzz", "solve"]
