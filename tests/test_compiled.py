@@ -148,66 +148,78 @@ def test_degeneracy_filter_compiled_decides_as_in_numpy():
             )
 
 
-_IR_PROBE = """
-import json, re, sys
-import numpy as np
-from roundoff.methods.registry import load_fused, load_kernel
-from roundoff.methods import get_method
-from roundoff import cases
-batch = cases.load_families()["needle"].generate("float32", instances=8)
-st, rg = batch.stations.astype(np.float32), batch.ranges
-out = {}
-for method in sys.argv[1:]:
+def _recorded_float32_ir(method: str) -> str:
+    """The LLVM IR of a method's float32 batch loop and, for a block kernel, of
+    trilaterate's one pass (screening, finishing), as recorded in the verified cache when
+    they were compiled (numba cannot show the code of a kernel loaded from its cache)."""
+    from roundoff.harness.run import warm_kernels
+    from roundoff.kernels import cache, jit
+
+    warm_kernels([method])  # loaded from the session's cache, compiled only if missing
     kernel = load_kernel(method)
-    kernel(st, rg)
     module = sys.modules[kernel.__module__]
+    entries = cache.entries(jit.CACHE_DIR)
+    recorded = cache.recorded_ir(jit.CACHE_DIR)
     ir = ""
-    # The batch loop and, for a block kernel, trilaterate's one pass (screening, finishing).
     for name in ("loop", "fused"):
         if not hasattr(module, name):
             continue
         if name == "fused":
-            load_fused(get_method(method))(st, rg, 0.0)
-        fn = getattr(module, name)
-        sig = next(s for s in fn.signatures if str(s[0].dtype) == "float32")
-        ir += fn.inspect_llvm(sig)
-    out[method] = {
-        # Scalar or vector (<4 x double>: several cases at once) operations alike.
-        "float32_ops": len(re.findall(r"\\b(fadd|fsub|fmul|fdiv) (<\\d+ x )?float\\b", ir)),
-        "float64_ops": re.findall(
-            r"\\b(?:fadd|fsub|fmul|fdiv|frem) (?:<\\d+ x )?double\\b|sqrt\\.(?:v\\d+)?f64", ir
-        ),
-        "vector_divisions": len(re.findall(r"\\bfdiv <\\d+ x float>", ir)),
-    }
-print(json.dumps(out))
-"""
+            load_fused(get_method(method))
+        base = getattr(module, name)._cache._impl.filename_base
+        data = [d for b, sig, d in entries if b == base and sig.startswith("(Array(float32")]
+        assert len(data) == 1 and data[0] in recorded, (method, name, base)
+        ir += recorded[data[0]]
+    return ir
 
 
-def test_float32_kernels_compute_in_float32(tmp_path):
+#: Divisions each float32 loop must have in vector form, at least.
+VECTOR_DIVISIONS = {
+    "stable": 9,
+    "compensated": 9,
+    "kahan": 8,
+    "frame": 4,
+    "naive": 3,
+    "formula12": 3,
+}
+
+
+def test_float32_kernels_compute_in_float32():
     """The float32 kernels' LLVM code has float32 arithmetic and no float64 arithmetic at
-    all (a Python float literal would have widened it). Compiled afresh into an empty
-    cache: numba cannot show the code of a kernel loaded from its cache."""
-    import json
-    import os
+    all (a Python float literal would have widened it)."""
+    import re
 
-    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
-    out = subprocess.run(
-        [sys.executable, "-c", _IR_PROBE, *COMPILED],
-        capture_output=True,
-        text=True,
-        timeout=600,
-        env=env,
-    )
-    assert out.returncode == 0, out.stderr
-    found = json.loads(out.stdout)
     for method in COMPILED:
-        assert found[method]["float32_ops"] > 20, (method, found[method])
-        assert found[method]["float64_ops"] == [], (method, found[method])
-    # The block kernels' loop has no branch nor call left: the compiler runs it on several
-    # cases at once (their divisions in vector form: the frame's nine, kahan's eight, ...).
-    blocks = (("stable", 9), ("compensated", 9), ("kahan", 8), ("frame", 4), ("naive", 3))
-    for method, divisions in (*blocks, ("formula12", 3)):
-        assert found[method]["vector_divisions"] >= divisions, (method, found[method])
+        ir = _recorded_float32_ir(method)
+        # Scalar or vector (<4 x double>: several cases at once) operations alike.
+        float32_ops = len(re.findall(r"\b(fadd|fsub|fmul|fdiv) (<\d+ x )?float\b", ir))
+        float64_ops = re.findall(
+            r"\b(?:fadd|fsub|fmul|fdiv|frem) (?:<\d+ x )?double\b|sqrt\.(?:v\d+)?f64", ir
+        )
+        assert float32_ops > 20, (method, float32_ops)
+        assert float64_ops == [], (method, float64_ops)
+        # The block kernels' loop has no branch nor call left: the compiler runs it on
+        # several cases at once (their divisions in vector form: the frame's nine, ...).
+        divisions = VECTOR_DIVISIONS.get(method, 0)
+        found = len(re.findall(r"\bfdiv <\d+ x float>", ir))
+        assert found >= divisions, (method, found)
+
+
+def test_a_float64_literal_in_a_float32_kernel_would_be_seen():
+    """The IR check above can fail: a float64 constant shows up as double arithmetic."""
+    import re
+
+    import numba
+
+    from roundoff.kernels import jit
+
+    def widened(x):  # type: ignore[no-untyped-def]
+        return x * 0.1  # a float64 literal: the float32 product is widened
+
+    d = numba.njit(**jit.OPTIONS)(widened)
+    d(np.float32(1.0))
+    ir = d.inspect_llvm(d.signatures[0])
+    assert re.findall(r"\bfmul (?:<\d+ x )?double\b", ir)
 
 
 @pytest.mark.parametrize("method", COMPILED)
@@ -279,19 +291,15 @@ print(bad)
 """
 
 
-def test_the_two_frame_kernels_never_share_a_cache_entry(tmp_path):
+def test_the_two_frame_kernels_never_share_a_cache_entry():
     """stable and compensated are one loop compiled over two arithmetics: loaded from the
-    disk cache in either order, each is still its own numpy form."""
-    import os
-
-    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
+    disk cache (the session's, warm) in either order, each is still its own numpy form."""
     for order in (["stable", "compensated"], ["compensated", "stable"], ["stable"]):
         out = subprocess.run(
             [sys.executable, "-c", _CACHE_PROBE, *order],
             capture_output=True,
             text=True,
             timeout=600,
-            env=env,
         )
         assert out.returncode == 0, out.stderr
         assert out.stdout.strip() == "0", (order, out.stdout)

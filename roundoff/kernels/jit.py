@@ -2,7 +2,8 @@
 
 Imported only by the compiled evaluations (:mod:`roundoff.methods.compiled`) on
 their first use, so ``import roundoff`` does not import numba. Every kernel is
-compiled with ``cache=True`` (once per machine and dtype), ``error_model="numpy"``
+cached on disk once per machine and dtype, every file verified before it is loaded
+(:mod:`roundoff.kernels.cache`), and compiled with ``error_model="numpy"``
 (x / 0 is ±inf or NaN as in numpy, never an exception) and without ``fastmath``:
 no reassociation, no reciprocal division and no contraction of a·b + c into a
 fused multiply-add, so a kernel rounds exactly where its numpy form does.
@@ -16,6 +17,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import warnings
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -25,6 +27,8 @@ import numpy as np
 from llvmlite import ir
 from numba import types
 from numba.extending import intrinsic, overload
+
+from roundoff.kernels import cache as kernel_cache
 
 
 def _kernel_sources_digest(root: Path | None = None) -> str:
@@ -58,12 +62,31 @@ def _versioned_cache_dir() -> str:
     return os.path.join(base, f"kernels-{_kernel_sources_digest()}")
 
 
-# Read by numba when each kernel's cache is set up (at decoration, below and in the
-# kernel modules, all of which import this one first).
-numba.config.CACHE_DIR = _versioned_cache_dir()  # type: ignore[attr-defined]
+#: The cache folder of this version of the kernels.
+CACHE_DIR = _versioned_cache_dir()
+#: Why it cannot be written (None when it can): kernels then compile in each process.
+CACHE_UNWRITABLE = kernel_cache.configure(CACHE_DIR, os.path.basename(CACHE_DIR))
+_CACHE_READABLE = os.path.isdir(CACHE_DIR) and os.access(CACHE_DIR, os.R_OK | os.X_OK)
+if CACHE_UNWRITABLE is not None:
+    warnings.warn(
+        f"roundoff: the kernel cache {CACHE_DIR} cannot be written ({CACHE_UNWRITABLE}); "
+        + (
+            "cached kernels are read from it, new ones compiled in each process"
+            if _CACHE_READABLE
+            else "kernels are compiled in each process without a cache"
+        )
+        + " (set NUMBA_CACHE_DIR to a writable folder to keep them)",
+        kernel_cache.KernelCacheWarning,
+        stacklevel=2,
+    )
 
-#: The compiler options of every kernel.
-OPTIONS: dict[str, Any] = {"cache": True, "error_model": "numpy", "fastmath": False, "nogil": True}
+#: The compiler options of every kernel (cached through :mod:`roundoff.kernels.cache`,
+#: verified, not through numba's own cache).
+OPTIONS: dict[str, Any] = {"error_model": "numpy", "fastmath": False, "nogil": True}
+
+
+def _cached(dispatcher: Any) -> Any:
+    return kernel_cache.attach(dispatcher, CACHE_UNWRITABLE is None, _CACHE_READABLE)
 
 
 def kernel(fn: Callable[..., Any]) -> Any:
@@ -79,7 +102,7 @@ def kernel(fn: Callable[..., Any]) -> Any:
     numba dispatcher
         Callable from Python and from other kernels.
     """
-    return numba.njit(**OPTIONS)(fn)
+    return _cached(numba.njit(**OPTIONS)(fn))
 
 
 def inline_kernel(fn: Callable[..., Any]) -> Any:
@@ -98,7 +121,7 @@ def inline_kernel(fn: Callable[..., Any]) -> Any:
     -------
     numba dispatcher
     """
-    return numba.njit(inline="always", **OPTIONS)(fn)
+    return _cached(numba.njit(inline="always", **OPTIONS)(fn))
 
 
 def like(x: Any, value: float) -> Any:

@@ -76,12 +76,15 @@ def plt_module() -> Any:
     return plt
 
 
-def png(fig: Any) -> bytes:
+def png(fig: Any, tight: bool = True) -> bytes:
     """The figure as PNG bytes (and closed).
 
     Parameters
     ----------
     fig : matplotlib.figure.Figure
+    tight : bool
+        Crop to the drawn content (this draws the figure twice); False for a figure
+        whose margins are set (:func:`fixed_margins`).
 
     Returns
     -------
@@ -89,9 +92,26 @@ def png(fig: Any) -> bytes:
     """
     buf = io.BytesIO()
     # A fixed timestamp-free metadata set keeps the bytes identical across runs.
-    fig.savefig(buf, format="png", dpi=90, bbox_inches="tight", metadata={"Software": None})
+    crop = {"bbox_inches": "tight"} if tight else {}
+    fig.savefig(buf, format="png", dpi=90, metadata={"Software": None}, **crop)
     plt_module().close(fig)
     return buf.getvalue()
+
+
+def fixed_margins(fig: Any, left: float = 0.75, bottom: float = 0.5, top: float = 0.3) -> None:
+    """Margins in inches (room for the y label, the x label and the titles), so that the
+    figure needs no cropping pass.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+    left, bottom, top : float
+        Inches.
+    """
+    w, h = fig.get_size_inches()
+    fig.subplots_adjust(
+        left=left / w, right=1 - 0.1 / w, bottom=bottom / h, top=1 - top / h, wspace=0.22
+    )
 
 
 def _method_order(methods: Sequence[str]) -> list[str]:
@@ -154,6 +174,7 @@ def sweep_figure(cols: Cols, family: str, parameter: str) -> Figure | None:
         squeeze=False,
         sharex=True,
     )
+    fixed_margins(fig)
     xs, edge = _x_positions(values)
     for j, precision in enumerate(precisions):
         top = 2.0 ** PRECISION_BITS.get(precision, 53.0)
@@ -219,7 +240,7 @@ def sweep_figure(cols: Cols, family: str, parameter: str) -> Figure | None:
         "cases without an answer count as infinite and sit in the hatched top band"
         + ("; lsq has its own row" if extra else "")
         + ".",
-        png(fig),
+        png(fig, tight=False),
         command=f"roundoff sweep --family {family}",
     )
 

@@ -29,11 +29,25 @@ TRIG_LIMIT = 2.0**19
 
 
 def _horner(z: FloatArray, coefficients: tuple[float, ...]) -> FloatArray:
-    """c0 + z (c1 + z (c2 + …)), evaluated innermost first."""
-    acc = np.full_like(z, coefficients[-1])
-    for c in coefficients[-2::-1]:
-        acc = acc * z + c
+    """c0 + z (c1 + z (c2 + …)), evaluated innermost first, in z's dtype."""
+    typed = _typed(coefficients, z.dtype)
+    acc = z * typed[-1]
+    acc += typed[-2]
+    for c in typed[-3::-1]:
+        acc *= z
+        acc += c
     return acc
+
+
+_TYPED: dict[tuple[tuple[float, ...], np.dtype[Any]], tuple[Any, ...]] = {}
+
+
+def _typed(coefficients: tuple[float, ...], dtype: np.dtype[Any]) -> tuple[Any, ...]:
+    """The coefficients as scalars of ``dtype`` (each rounded once), cached."""
+    key = (coefficients, dtype)
+    if key not in _TYPED:
+        _TYPED[key] = tuple(dtype.type(c) for c in coefficients)
+    return _TYPED[key]
 
 
 # Taylor coefficients (exact rationals rounded once): truncation below 1e-19 on the
@@ -82,7 +96,7 @@ def _log_parts(a: npt.NDArray[Any]) -> tuple[npt.NDArray[Any], npt.NDArray[Any],
     low = m < f(_SQRT_HALF)
     m = np.where(low, m * f(2), m)
     s = (m - f(1)) / (m + f(1))  # m - 1 is exact (Sterbenz)
-    ln_m = f(2) * s * _horner(s * s, tuple(f(c) for c in _ATANH))
+    ln_m = f(2) * s * _horner(s * s, _ATANH)
     return ok, (e - low).astype(a.dtype), ln_m
 
 
@@ -128,7 +142,7 @@ def exp_in(y: npt.NDArray[Any]) -> npt.NDArray[Any]:
     c = np.clip(np.where(np.isfinite(b), b, f(0)), -top * f(1.25), top)
     k = np.rint(c * f(_LOG2E))
     r = (c - k * hi) - k * lo
-    out = np.ldexp(_horner(r, tuple(f(v) for v in _EXP)), k.astype(np.int32))
+    out = np.ldexp(_horner(r, _EXP), k.astype(np.int32))
     with np.errstate(over="ignore"):
         out = np.where(b >= top, f(np.inf), out)
     return np.where(np.isfinite(b), out, np.where(b > 0, f(np.inf), np.where(b < 0, f(0), b)))
