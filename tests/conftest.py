@@ -2,6 +2,14 @@
 
 from __future__ import annotations
 
+import os
+
+# The tests check the kernels themselves: each compiles (or loads) on its first call
+# instead of letting the numpy form answer meanwhile (tests/test_background.py checks that
+# behaviour in processes of its own). Set before roundoff is imported; inherited by the
+# subprocesses the tests start.
+os.environ["ROUNDOFF_COMPILE"] = "wait"
+
 from dataclasses import dataclass
 from typing import Any
 

@@ -12,7 +12,7 @@ from roundoff.core.solution import Solution, decisive_length, finish, underflow_
 from roundoff.core.status import Status
 from roundoff.kernels.signs import exactly_degenerate
 from roundoff.methods import Method, MethodOutput, get_method
-from roundoff.methods.registry import load_fused
+from roundoff.methods.registry import kernel_for, load_fused
 
 #: The evaluation used when none is named: the one the committed report recommends
 #: for general use (float64, overall); tests/test_report.py keeps the two consistent.
@@ -116,7 +116,15 @@ def trilaterate(
     dt = float_dtype(dtype, argument="dtype")
     cdt = dt if compute_dtype is None else float_dtype(compute_dtype, argument="compute_dtype")
     st, rg, shape = shaped(stations, ranges)
-    one_pass = load_fused(m) if st.dtype == rg.dtype == dt == cdt else None
+    # The one pass once its kernel is compiled; the general path (the numpy form while
+    # the kernels compile in the background) gives the same bits.
+    one_pass = (
+        load_fused(m)
+        if st.dtype == rg.dtype == dt == cdt
+        and m.reference is not None
+        and kernel_for(m.name, dt) is not None
+        else None
+    )
     if one_pass is None:
         return _general(m, st, rg, shape, dt, cdt)
     out, slow = one_pass(st, rg, decisive_length(m.degree, cdt))

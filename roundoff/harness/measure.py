@@ -19,6 +19,7 @@ from roundoff.core.dtypes import PRECISIONS, float_dtype
 from roundoff.harness.schema import Measured, row_values
 from roundoff.localize.trace import localize
 from roundoff.methods import get_method
+from roundoff.methods.registry import wait_for_kernels
 from roundoff.metrics import condition_number, coordinate_scale, judge, near_boundary
 from roundoff.truth import solve
 
@@ -158,6 +159,8 @@ def measure_costs(
     # The same well-shaped cases the operation counts are taken on, only more of them.
     st, rg = counting_batch("float64", n, seed)
     out: dict[str, dict[str, float]] = {}
+    # The kernels are timed, not the numpy forms that answer while they compile.
+    wait_for_kernels([m for m in methods if get_method(m).reference is not None])
     for m in methods:
         out[m] = {}
         k = slow_n if get_method(m).expensive else n

@@ -28,6 +28,7 @@ from roundoff.harness import store
 from roundoff.harness.measure import Progress, Task, measure_block
 from roundoff.harness.schema import LOCALIZED_SCHEMA, SCHEMA, to_table
 from roundoff.methods import get_method, method_names
+from roundoff.methods.registry import wait_for_kernels
 
 
 def plan(
@@ -224,6 +225,7 @@ def warm_kernels(methods: Sequence[str]) -> None:
     methods : sequence of str
         Registered method names.
     """
+    wait_for_kernels([m for m in methods if get_method(m).reference is not None])
     batch = load_families()["generic"].generate("float64", instances=8)
     for m in methods:
         for dt, cdt in (("float32", None), ("float64", None), ("float32", "float64")):

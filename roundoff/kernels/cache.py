@@ -221,6 +221,17 @@ class VerifiedCache(FunctionCache):
         self._can_write = can_write
 
     def load_overload(self, sig: Any, target_context: Any) -> Any:
+        """The cached compile result of ``sig``, or None (missing, damaged, unloadable).
+
+        Parameters
+        ----------
+        sig : numba signature
+        target_context : numba target context
+
+        Returns
+        -------
+        CompileResult or None
+        """
         try:
             return super().load_overload(sig, target_context)
         except Exception as e:  # damage, or numba failing to rebuild a cached result
@@ -233,6 +244,13 @@ class VerifiedCache(FunctionCache):
             return None
 
     def save_overload(self, sig: Any, data: Any) -> None:
+        """Store a compile result with its LLVM IR (skipped where the folder is read-only).
+
+        Parameters
+        ----------
+        sig : numba signature
+        data : CompileResult
+        """
         if not self._can_write or not self._enabled or not self._impl.check_cachable(data):
             return
         key = self._index_key(sig, data.codegen)

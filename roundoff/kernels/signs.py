@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from roundoff.core.background import COMPILES
 from roundoff.truth import exact
 from roundoff.truth.dyadic import scaled_integers
 
@@ -146,7 +147,16 @@ def _filter_decides(st: FloatArray) -> npt.NDArray[np.bool_]:
         from roundoff.kernels.signs_compiled import certainly_not_collinear
     except ImportError:  # no numba: the same filter in numpy
         return filter_decides_numpy(st)
+    dt = st.dtype.type
+    key = ("signs", st.dtype.name)
+    if not COMPILES.ready(key, lambda: certainly_not_collinear(_tiny_batch(dt))):
+        return filter_decides_numpy(st)  # the same decisions while the kernel compiles
     return certainly_not_collinear(st)
+
+
+def _tiny_batch(dt: type) -> FloatArray:
+    """One well-shaped case in dtype ``dt`` (what compiling the filter runs on)."""
+    return np.array([[[0, 0, 0], [1, 0, 0], [0, 1, 0]]], dtype=dt)
 
 
 def filter_decides_numpy(st: FloatArray) -> npt.NDArray[np.bool_]:

@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 
+from roundoff.core.background import COMPILES
 from roundoff.core.contract import Evaluate, FloatArray, MethodOutput
 from roundoff.core.status import Status
 
@@ -184,7 +185,7 @@ def register(
     def decorate(func: Evaluate) -> Evaluate:
         if name in _REGISTRY:
             raise ValueError(f"method {name!r} is already registered")
-        evaluate = _compiled(name) if compiled else func
+        evaluate = _compiled(name, func) if compiled else func
         reference = func if compiled else None
         _REGISTRY[name] = Method(
             name, evaluate, summary, faithful, degree, expensive, reference, lapack
@@ -194,17 +195,74 @@ def register(
     return decorate
 
 
-def _compiled(name: str) -> Evaluate:
-    """The compiled kernel of ``name``, imported (and numba with it) on first use."""
-    kernel: list[Evaluate] = []
+def _compiled(name: str, reference: Evaluate) -> Evaluate:
+    """The compiled kernel of ``name``, imported (and numba with it) on first use; until
+    the kernel of the batch's dtype is compiled (in the background), its numpy form
+    ``reference`` answers: bit for bit the same (tests/test_compiled.py)."""
 
     def evaluate(stations: FloatArray, ranges: FloatArray) -> MethodOutput:
-        if not kernel:
-            kernel.append(load_kernel(name))
-        return kernel[0](stations, ranges)
+        kernel = kernel_for(name, stations.dtype)
+        if kernel is None:
+            return reference(stations, ranges)
+        return kernel(stations, ranges)
 
     evaluate.__doc__ = f"The compiled kernel of {name!r} (roundoff.methods.compiled.{name})."
     return evaluate
+
+
+def _prepare(name: str, dtype: str) -> None:
+    """Compile (or load from the cache) ``name``'s kernels for ``dtype``: the batch loop
+    and, for a block kernel, trilaterate's one pass."""
+    kernel = load_kernel(name)
+    st = np.array([[[0.0, 0.0, 0.0], [4.0, 0.0, 0.0], [0.0, 4.0, 0.0]]], dtype=dtype)
+    rg = np.sqrt(np.array([[17.0, 17.0, 17.0]], dtype=dtype))
+    with np.errstate(all="ignore"):
+        kernel(st, rg)
+        fused = load_fused(_REGISTRY[name])
+        if fused is not None:
+            fused(st, rg, 1.0)
+
+
+def kernel_for(name: str, dtype: Any, wait: bool = False) -> Evaluate | None:
+    """The compiled kernel of ``name`` if its ``dtype`` form is ready, else None (and its
+    compilation started in the background).
+
+    Parameters
+    ----------
+    name : str
+        A registered compiled method.
+    dtype : dtype-like
+        The compute dtype of the batch.
+    wait : bool
+        Compile now (in this thread) if needed; never None then.
+
+    Returns
+    -------
+    callable or None
+        None while the kernel compiles: the caller evaluates the numpy form.
+    """
+    dt = np.dtype(dtype).name
+    # Imported here, in the caller's thread: without numba this raises at once.
+    kernel = load_kernel(name)
+    wait = wait or dt not in ("float32", "float64")
+    if not COMPILES.ready((name, dt), functools.partial(_prepare, name, dt), wait):
+        return None
+    return kernel
+
+
+def wait_for_kernels(names: Any = None, dtypes: Any = ("float32", "float64")) -> None:
+    """Compile (or load) every compiled method's kernels now, in this thread.
+
+    Parameters
+    ----------
+    names : sequence of str, optional
+        Default every registered compiled method.
+    dtypes : sequence of dtype-like
+    """
+    for name in names if names is not None else list(_REGISTRY):
+        if _REGISTRY[name].reference is not None:
+            for dt in dtypes:
+                kernel_for(name, dt, wait=True)
 
 
 def load_kernel(name: str) -> Evaluate:
@@ -223,6 +281,8 @@ def load_kernel(name: str) -> Evaluate:
     """
     import importlib
 
+    if name in _KERNELS:
+        return _KERNELS[name]
     try:
         module = importlib.import_module(f"roundoff.methods.compiled.{name}")
     except ImportError as exc:
@@ -233,7 +293,11 @@ def load_kernel(name: str) -> Evaluate:
             f"here ({exc}); install numba (pip install numba), or evaluate the numpy form "
             f"get_method({name!r}).reference directly"
         ) from exc
+    _KERNELS[name] = module.evaluate
     return module.evaluate
+
+
+_KERNELS: dict[str, Evaluate] = {}
 
 
 def load_fused(method: Method) -> Callable[..., Any] | None:
