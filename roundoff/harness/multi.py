@@ -11,23 +11,22 @@ block whose configuration and code are unchanged.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import as_completed
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pyarrow as pa
-import pyarrow.parquet as pq
 
 from roundoff import truth
 from roundoff.cases.multistation import MultiCaseBatch, MultiFamily
 from roundoff.core import portable
 from roundoff.core.dtypes import PRECISION_BITS, PRECISIONS
-from roundoff.harness.store import _NOT_MEASURING, code_fingerprint
+from roundoff.harness.pool import worker_pool
+from roundoff.harness.store import _NOT_MEASURING, BlockStore, code_fingerprint
 from roundoff.metrics.multistation import crb, error_to_true, judge_multi
 from roundoff.multi import get_multi_method, multi_method_names, multilaterate
 
@@ -207,11 +206,6 @@ def multi_fingerprint() -> str:
     return code_fingerprint(set(_NOT_MEASURING))
 
 
-def _block_key(fam: MultiFamily, n: int, index: int, dtype: str, config: dict[str, Any]) -> str:
-    text = json.dumps([fam.__dict__, n, index, dtype, config], sort_keys=True, default=str)
-    return hashlib.sha256(text.encode()).hexdigest()[:16]
-
-
 def run_multi(
     families: Sequence[MultiFamily],
     out: Path,
@@ -228,7 +222,7 @@ def run_multi(
     ----------
     families : sequence of MultiFamily
     out : Path
-        Folder of the block files (created).
+        The store's folder (created; a non-empty folder must be a roundoff store).
     methods : sequence of str, optional
         Default every registered solver.
     precisions : sequence of str
@@ -252,7 +246,6 @@ def run_multi(
         "instances": instances,
         "code": multi_fingerprint(),
     }
-    out.mkdir(parents=True, exist_ok=True)
     tasks = [
         (fam, n, i, dt)
         for fam in families
@@ -260,42 +253,45 @@ def run_multi(
         for i in range(len(fam.values))
         for dt in dict.fromkeys(PRECISIONS[p][0] for p in precisions)
     ]
-    paths = [
-        out / f"{fam.name}-n{n}-{i}-{dt}-{_block_key(fam, n, i, dt, config)}.parquet"
-        for fam, n, i, dt in tasks
-    ]
-    tables: dict[int, pa.Table] = {
-        k: pq.read_table(path) for k, path in enumerate(paths) if path.exists()
-    }
-    pending = [k for k in range(len(tasks)) if k not in tables]
-    done = len(tables)
-    if progress:
-        progress(done, len(tasks))
-
-    def keep(k: int, table: pa.Table) -> None:
-        nonlocal done
-        tmp = paths[k].with_suffix(f".{os.getpid()}.tmp")
-        pq.write_table(table, tmp)
-        tmp.replace(paths[k])  # a block is on disk whole or not at all
-        tables[k] = table
-        done += 1
+    keys = [f"{fam.name}-n{n}-{i}-{dt}" for fam, n, i, dt in tasks]
+    config["families"] = sorted(
+        {json.dumps(fam.__dict__, sort_keys=True, default=str) for fam in families}
+    )
+    config["kind"] = "multi-station"
+    disk = BlockStore(out, config)
+    try:
+        tables = disk.kept_blocks(dict.fromkeys(keys), True, True, None)
+        pending = [k for k in range(len(tasks)) if keys[k] not in tables]
+        done = len(tasks) - len(pending)
         if progress:
             progress(done, len(tasks))
 
-    jobs = [(*tasks[k], instances, names, tuple(precisions)) for k in pending]
-    n_workers = min(workers or os.cpu_count() or 1, max(len(jobs), 1))
-    if n_workers == 1:
-        for k, job in zip(pending, jobs, strict=True):
-            keep(k, _measure_task(job))
-    else:
-        with ProcessPoolExecutor(max_workers=n_workers) as pool:
-            futures = {
-                pool.submit(_measure_task, job): k for k, job in zip(pending, jobs, strict=True)
-            }
-            for fut in as_completed(futures):
-                keep(futures[fut], fut.result())
-    ordered = [tables[k] for k in range(len(tasks))]
-    return pa.concat_tables(ordered) if ordered else SCHEMA.empty_table()
+        def keep(k: int, table: pa.Table) -> None:
+            nonlocal done
+            disk.record_block(keys[k], table)  # on disk whole or not at all, checksummed
+            tables[keys[k]] = table
+            done += 1
+            if progress:
+                progress(done, len(tasks))
+
+        jobs = [(*tasks[k], instances, names, tuple(precisions)) for k in pending]
+        n_workers = min(workers or os.cpu_count() or 1, max(len(jobs), 1))
+        if n_workers == 1:
+            for k, job in zip(pending, jobs, strict=True):
+                keep(k, _measure_task(job))
+        else:
+            with worker_pool(n_workers) as pool:
+                futures = {
+                    pool.submit(_measure_task, job): k for k, job in zip(pending, jobs, strict=True)
+                }
+                for fut in as_completed(futures):
+                    keep(futures[fut], fut.result())
+        ordered = [tables[k] for k in keys]
+        table = pa.concat_tables(ordered) if ordered else SCHEMA.empty_table()
+        disk.finish(None, results=False)
+    finally:
+        disk.close()
+    return table
 
 
 def _measure_task(job: tuple[Any, ...]) -> pa.Table:

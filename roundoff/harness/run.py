@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable, Iterable, Sequence
-from concurrent.futures import Executor, Future, ProcessPoolExecutor, as_completed
+from concurrent.futures import Executor, Future, as_completed
 from pathlib import Path
 from typing import Any
 
@@ -26,6 +26,7 @@ from roundoff.cases import Family, load_families
 from roundoff.core.dtypes import PRECISIONS
 from roundoff.harness import store
 from roundoff.harness.measure import Progress, Task, measure_block
+from roundoff.harness.pool import worker_pool
 from roundoff.harness.schema import LOCALIZED_SCHEMA, SCHEMA, to_table
 from roundoff.methods import get_method, method_names
 from roundoff.methods.registry import wait_for_kernels
@@ -249,7 +250,7 @@ def _measure_pending(
             record(t, measure_block(t))
     else:
         own = executor is None
-        pool = executor or ProcessPoolExecutor(max_workers=n_workers)
+        pool = executor or worker_pool(n_workers)
         if own:
             # Each worker compiles a share of the kernels into the on-disk cache first;
             # every worker then loads the others' from it instead of compiling them all.

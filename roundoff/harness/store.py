@@ -73,89 +73,117 @@ def read_manifest(path: Path) -> dict[str, Any] | None:
     return data if isinstance(data, dict) else {"unreadable": True}
 
 
-def block_problem(path: Path, recorded: str | None, task: Task) -> str | None:
-    """Why a block on disk may not be used for a task.
-
-    Parameters
-    ----------
-    path : Path
-        The block's Parquet file.
-    recorded : str or None
-        Its checksum in the manifest.
-    task : Task
-
-    Returns
-    -------
-    str or None
-        The reason, or None where the block may be used.
-    """
-    if recorded is None:
-        return "no checksum in the manifest (written by another run)"
+def _pid_alive(pid: int) -> bool:
+    """Whether a process of this id exists (True when unsure: not provably dead)."""
+    if pid <= 0:
+        return True
+    if pid == os.getpid():
+        return True
     try:
-        if checksum(path) != recorded:
-            return "checksum differs from the manifest (corrupt or substituted)"
-        t = pq.read_table(path)
-    except (OSError, pa.ArrowException) as exc:
-        return f"unreadable ({type(exc).__name__})"
-    n = task.count * len(task.precisions) * len(task.methods)
-    if t.num_rows != n:
-        return f"holds {t.num_rows} rows, expected {n}"
-    return None
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:
+        return True
+    return True
 
 
-def remove_stale_tmp(folder: Path) -> None:
-    """Remove the temporary files of a killed write (the lock is held: no write of ours runs).
+def remove_stale_tmp(folder: Path, names: Sequence[str] = ()) -> None:
+    """Remove the temporary files a killed writer of this store left: ``.<name>.<pid>.tmp``
+    for a file the store writes (the manifest, the results, a listed block), of a process
+    that is provably gone. Anything else is not the store's and stays.
 
     Parameters
     ----------
     folder : Path
-        The sweep's folder.
+        The store's folder.
+    names : sequence of str
+        Block file names (under ``chunks/``) the manifest lists.
     """
-    for pattern in (".*.tmp", "chunks/.*.tmp"):
-        for p in folder.glob(pattern):
-            p.unlink(missing_ok=True)
+    own = {"manifest.json", "results.parquet"}
+    for sub, allowed in (("", own), ("chunks", set(names))):
+        where = folder / sub if sub else folder
+        if where.is_symlink() or not where.is_dir():
+            continue
+        for p in where.glob(".*.tmp"):
+            name, _, pid = p.name[1:-4].rpartition(".")
+            if name in allowed and pid.isdigit() and not _pid_alive(int(pid)):
+                p.unlink(missing_ok=True)
 
 
 class Lock:
-    """An exclusive lock file: a second sweep into the same folder is refused while the
-    first runs; a lock left by a killed process (its pid gone) is taken over."""
+    """An exclusive lock file holding its owner's PID from the moment it exists.
+
+    Taken by hard-linking a file that already holds the PID (atomic: exactly one of any
+    number of concurrent takers succeeds, and nobody ever sees an empty lock). A lock
+    left by a process that is provably gone is removed under a second, short-lived
+    ``flock`` guard (so two takers cannot both remove it and both take it); a lock whose
+    PID cannot be read, or whose process exists, is never taken over.
+    """
 
     def __init__(self, path: Path) -> None:
         self.path = path
-        for _ in range(2):
-            try:
-                fd = os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
-            except FileExistsError:
-                if self._holder_alive():
-                    raise ValueError(
-                        f"{path.parent}: another sweep is writing into this folder "
-                        f"(pid {path.read_text().strip() or '?'}); wait for it or use another --out"
-                    ) from None
-                path.unlink(missing_ok=True)
-                continue
-            with os.fdopen(fd, "w") as f:
-                f.write(str(os.getpid()))
-            return
-        raise ValueError(f"{path.parent}: cannot take the sweep lock")
+        self._mine = False
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.{id(self)}.tmp")
+        tmp.write_text(str(os.getpid()))
+        try:
+            for _ in range(3):
+                try:
+                    os.link(tmp, path)
+                except FileExistsError:
+                    if not self._remove_if_stale():
+                        raise ValueError(self._refusal()) from None
+                    continue
+                self._mine = True
+                return
+            raise ValueError(self._refusal())
+        finally:
+            tmp.unlink(missing_ok=True)
 
-    def _holder_alive(self) -> bool:
+    def _holder(self) -> int | None:
         try:
-            pid = int(self.path.read_text().strip())
-        except (OSError, ValueError):
-            return False
-        if pid == os.getpid():
-            return True
+            text = self.path.read_text().strip()
+        except FileNotFoundError:
+            return 0
+        except OSError:
+            return None
+        return int(text) if text.isdigit() else None
+
+    def _refusal(self) -> str:
+        pid = self._holder()
+        if pid is None:
+            return (
+                f"{self.path}: a lock file without a readable PID (not written by this "
+                "version, or damaged); remove it if no sweep writes into this folder"
+            )
+        return (
+            f"{self.path.parent}: another sweep is writing into this folder (pid {pid}, "
+            f"lock {self.path}); wait for it or use another --out"
+        )
+
+    def _remove_if_stale(self) -> bool:
+        """Remove the lock if its holder is provably gone; True if the path is free now."""
+        import fcntl
+
+        guard = self.path.with_name(self.path.name + ".guard")
+        fd = os.open(guard, os.O_CREAT | os.O_RDWR, 0o644)
         try:
-            os.kill(pid, 0)
-        except ProcessLookupError:
-            return False
-        except PermissionError:
+            fcntl.flock(fd, fcntl.LOCK_EX)
+            pid = self._holder()
+            if pid == 0:
+                return True  # released meanwhile
+            if pid is None or _pid_alive(pid):
+                return False
+            self.path.unlink(missing_ok=True)
             return True
-        return True
+        finally:
+            os.close(fd)  # releases the guard
 
     def release(self) -> None:
-        """Remove the lock file."""
-        self.path.unlink(missing_ok=True)
+        """Remove the lock file (if it is still this lock's)."""
+        if self._mine and self._holder() == os.getpid():
+            self.path.unlink(missing_ok=True)
+        self._mine = False
 
 
 def write_atomically(table: pa.Table, path: Path) -> None:
@@ -266,14 +294,204 @@ def manifest(
     }
 
 
-class SweepStore:
+#: What a store's folder may hold besides its blocks: nothing else is its own.
+_OWN = {"manifest.json", "results.parquet", "chunks", ".lock", ".lock.guard"}
+
+
+class BlockStore:
+    """A folder of Parquet blocks that owns only what it wrote: a manifest with the
+    configuration, each block's SHA-256 and row count, a lock against a second writer.
+
+    A folder that is not empty and holds no roundoff manifest is refused (it is not a
+    store: nothing in it is deleted); ``chunks`` must be a real folder inside it (a
+    symlink is refused, so no deletion ever reaches outside); on a change of
+    configuration only the files the old manifest lists are removed.
+
+    Parameters
+    ----------
+    out : Path
+        The folder (created; ValueError if it is a file or not a store).
+    config : dict
+        What the blocks belong to (JSON-serialisable); a different one makes them stale.
+    """
+
+    def __init__(self, out: Path, config: dict[str, Any]) -> None:
+        if out.is_symlink() or (out.exists() and not out.is_dir()):
+            raise ValueError(f"{out}: --out must be a folder, and this is a file")
+        self.out = out
+        self.chunks = out / "chunks"
+        self.manifest = config
+        self.sums: dict[str, str] = {}
+        self.rows: dict[str, int] = {}
+        mpath = out / "manifest.json"
+        if out.is_dir() and not mpath.exists():
+            foreign = sorted(p.name for p in out.iterdir() if p.name not in _OWN)
+            chunks = self.chunks
+            if foreign or (chunks.is_dir() and not chunks.is_symlink() and any(chunks.iterdir())):
+                shown = ", ".join(foreign[:3]) or "chunks/"
+                raise ValueError(
+                    f"{out}: not empty and not a roundoff store (no manifest.json; it holds "
+                    f"{shown}{', …' if len(foreign) > 3 else ''}); nothing was deleted: "
+                    "use an empty or new folder for --out"
+                )
+        if self.chunks.is_symlink() or (self.chunks.exists() and not self.chunks.is_dir()):
+            raise ValueError(
+                f"{self.chunks}: a store keeps its blocks in a folder of its own, and this "
+                "is a symlink or a file; nothing was deleted"
+            )
+        out.mkdir(parents=True, exist_ok=True)
+        self.lock = Lock(out / ".lock")
+        try:
+            self.chunks.mkdir(exist_ok=True)
+        except BaseException:
+            self.lock.release()
+            raise
+
+    def _listed(self, previous: dict[str, Any] | None) -> list[str]:
+        """The block file names a manifest lists (the only ones the store deletes)."""
+        names = (previous or {}).get("checksums", {})
+        return [f"{k}.parquet" for k in names if isinstance(k, str) and "/" not in k]
+
+    def kept_blocks(
+        self,
+        expected: dict[str, int | None],
+        resume: bool,
+        restart_if_changed: bool,
+        notice: Callable[[str], None] | None,
+    ) -> dict[str, pa.Table]:
+        """The blocks already on disk this run may use, by key.
+
+        Parameters
+        ----------
+        expected : dict of str to int or None
+            Every block's key and its row count (None: the count the manifest recorded).
+        resume : bool
+            Keep blocks of the same configuration.
+        restart_if_changed : bool
+            A store of another configuration is emptied (of its listed files) instead of
+            refused.
+        notice : callable, optional
+            Told of each block measured again, and why.
+
+        Returns
+        -------
+        dict of str to pyarrow.Table
+        """
+        try:
+            mpath = self.out / "manifest.json"
+            previous = read_manifest(mpath)
+            remove_stale_tmp(self.out, self._listed(previous))
+            recorded = dict((previous or {}).get("checksums", {}))
+            counts = dict((previous or {}).get("rows", {}))
+            config = {
+                k: v
+                for k, v in (previous or {}).items()
+                if k not in ("checksums", "rows", "results", "complete")
+            }
+            current = resume and previous is not None and config == self.manifest
+            if resume and previous is not None and not current and not restart_if_changed:
+                raise ValueError(f"{self.out}: --resume with a different sweep configuration")
+            done: dict[str, pa.Table] = {}
+            if not current:
+                # Nothing of another configuration may be taken for this one's data, and
+                # nothing the old manifest does not list is the store's to delete.
+                for name in self._listed(previous):
+                    (self.chunks / name).unlink(missing_ok=True)
+                if previous is not None and not previous.get("unreadable"):
+                    # results.parquet is the store's own name (never a listed block).
+                    if previous.get("results", True):
+                        (self.out / "results.parquet").unlink(missing_ok=True)
+            else:
+                for key, rows in expected.items():
+                    p = self.chunks / f"{key}.parquet"
+                    if not p.exists():
+                        continue
+                    want = rows if rows is not None else counts.get(key)
+                    why = _block_problem(p, recorded.get(key), want)
+                    if why is None:
+                        done[key] = pq.read_table(p)
+                        self.sums[key] = recorded[key]
+                        self.rows[key] = done[key].num_rows
+                    elif notice:
+                        notice(f"block {key}: {why}; measuring it again")
+            self._write_manifest(complete=False)
+            return done
+        except BaseException:
+            self.lock.release()
+            raise
+
+    def record_block(self, key: str, table: pa.Table) -> None:
+        """Write one finished block, then its checksum and row count.
+
+        Parameters
+        ----------
+        key : str
+        table : pyarrow.Table
+        """
+        path = self.chunks / f"{key}.parquet"
+        write_atomically(table, path)
+        self.sums[key] = checksum(path)
+        self.rows[key] = table.num_rows
+        self._write_manifest(complete=False)
+
+    def finish(self, table: pa.Table | None, results: bool = True) -> None:
+        """Write the final table, then mark the manifest complete.
+
+        Parameters
+        ----------
+        table : pyarrow.Table or None
+            The whole run's rows.
+        results : bool
+            Write ``results.parquet`` (the blocks concatenated). Without it (a report's
+            cache, which reads the blocks) an old one is removed: it would be stale.
+        """
+        self._results = results and table is not None
+        if self._results:
+            write_atomically(table, self.out / "results.parquet")
+        else:
+            (self.out / "results.parquet").unlink(missing_ok=True)
+        self._write_manifest(complete=True)
+
+    def close(self) -> None:
+        """Release the lock."""
+        self.lock.release()
+
+    def _write_manifest(self, complete: bool) -> None:
+        data = {
+            **self.manifest,
+            "checksums": self.sums,
+            "rows": self.rows,
+            "results": getattr(self, "_results", True),
+            "complete": complete,
+        }
+        write_json(self.out / "manifest.json", data)
+
+
+def _block_problem(path: Path, recorded: str | None, rows: int | None) -> str | None:
+    """Why a block on disk may not be used (None where it may)."""
+    if recorded is None:
+        return "no checksum in the manifest (written by another run)"
+    try:
+        if checksum(path) != recorded:
+            return "checksum differs from the manifest (corrupt or substituted)"
+        t = pq.read_table(path)
+    except (OSError, pa.ArrowException) as exc:
+        return f"unreadable ({type(exc).__name__})"
+    if rows is None:
+        return "no row count in the manifest"
+    if t.num_rows != rows:
+        return f"holds {t.num_rows} rows, expected {rows}"
+    return None
+
+
+class SweepStore(BlockStore):
     """A sweep's folder: the blocks kept from before, each new block written as it
     finishes, the final table, all under the lock.
 
     Parameters
     ----------
     out : Path
-        The folder (created; ValueError if it is a file).
+        The folder (created; ValueError if it is a file, or not empty and not a store).
     tasks : list of Task
         The sweep's tasks (:func:`roundoff.harness.run.plan`).
     methods, precisions : sequence of str
@@ -283,14 +501,7 @@ class SweepStore:
     def __init__(
         self, out: Path, tasks: list[Task], methods: Sequence[str], precisions: Sequence[str]
     ) -> None:
-        if out.exists() and not out.is_dir():
-            raise ValueError(f"{out}: --out must be a folder, and this is a file")
-        self.out = out
-        self.chunks = out / "chunks"
-        self.chunks.mkdir(parents=True, exist_ok=True)
-        self.manifest = manifest(tasks, methods, precisions)
-        self.sums: dict[str, str] = {}
-        self.lock = Lock(out / ".lock")
+        super().__init__(out, manifest(tasks, methods, precisions))
 
     def kept(
         self,
@@ -317,37 +528,10 @@ class SweepStore:
             Anything of another configuration is removed first (ValueError on
             ``resume`` without ``restart_if_changed``).
         """
-        try:
-            remove_stale_tmp(self.out)
-            mpath = self.out / "manifest.json"
-            previous = read_manifest(mpath) if resume else None
-            recorded = (previous or {}).pop("checksums", {})
-            (previous or {}).pop("complete", None)
-            current = previous == self.manifest
-            if previous is not None and not current and not restart_if_changed:
-                raise ValueError(f"{self.out}: --resume with a different sweep configuration")
-            done: dict[str, pa.Table] = {}
-            if not current:
-                # Nothing of another configuration may be taken for this one's data.
-                for old in self.chunks.glob("*.parquet"):
-                    old.unlink()
-                (self.out / "results.parquet").unlink(missing_ok=True)
-            else:
-                for t in tasks:
-                    p = self.chunks / f"{t.key}.parquet"
-                    if not p.exists():
-                        continue
-                    why = block_problem(p, recorded.get(t.key), t)
-                    if why is None:
-                        done[t.key] = pq.read_table(p)
-                        self.sums[t.key] = recorded[t.key]
-                    elif notice:
-                        notice(f"block {t.key}: {why}; measuring it again")
-            self._write_manifest(complete=False)
-            return done
-        except BaseException:
-            self.lock.release()
-            raise
+        expected: dict[str, int | None] = {
+            t.key: t.count * len(t.precisions) * len(t.methods) for t in tasks
+        }
+        return self.kept_blocks(expected, resume, restart_if_changed, notice)
 
     def record(self, task: Task, table: pa.Table) -> None:
         """Write one finished block and its checksum.
@@ -358,32 +542,4 @@ class SweepStore:
         table : pyarrow.Table
             Its rows.
         """
-        path = self.chunks / f"{task.key}.parquet"
-        write_atomically(table, path)
-        self.sums[task.key] = checksum(path)
-        self._write_manifest(complete=False)
-
-    def finish(self, table: pa.Table, results: bool = True) -> None:
-        """Write the final table, then mark the manifest complete.
-
-        Parameters
-        ----------
-        table : pyarrow.Table
-            The whole sweep's rows.
-        results : bool
-            Write ``results.parquet`` (the blocks concatenated). Without it (a report's
-            cache, which reads the blocks) an old one is removed: it would be stale.
-        """
-        if results:
-            write_atomically(table, self.out / "results.parquet")
-        else:
-            (self.out / "results.parquet").unlink(missing_ok=True)
-        self._write_manifest(complete=True)
-
-    def close(self) -> None:
-        """Release the lock."""
-        self.lock.release()
-
-    def _write_manifest(self, complete: bool) -> None:
-        data = {**self.manifest, "checksums": self.sums, "complete": complete}
-        write_json(self.out / "manifest.json", data)
+        self.record_block(task.key, table)

@@ -1,0 +1,202 @@
+"""Stores own only what they wrote; the lock is taken once; workers die with the sweep."""
+
+from __future__ import annotations
+
+import json
+import multiprocessing
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from roundoff import harness
+from roundoff.cases import load_families
+from roundoff.cases.multistation import load_multi_families
+from roundoff.harness.multi import run_multi
+from roundoff.harness.store import Lock, checksum, remove_stale_tmp
+
+
+def _dead_pid() -> int:
+    p = subprocess.Popen([sys.executable, "-c", "pass"])
+    p.wait()
+    return p.pid
+
+
+def _sweep(out: Path, **kw: object) -> object:
+    fam = load_families()["generic"]
+    return harness.run([fam], ["formula12"], ["float64"], instances=4, out=out, workers=1, **kw)
+
+
+def test_a_sweep_refuses_a_non_empty_folder_that_is_not_a_store(tmp_path: Path) -> None:
+    out = tmp_path / "mine"
+    (out / "chunks").mkdir(parents=True)
+    (out / "chunks" / "precious.parquet").write_bytes(b"x")
+    (out / "results.parquet").write_bytes(b"y")
+    with pytest.raises(ValueError, match=r"not a roundoff store.*nothing was deleted"):
+        _sweep(out)
+    assert (out / "chunks" / "precious.parquet").read_bytes() == b"x"
+    assert (out / "results.parquet").read_bytes() == b"y"
+    # An empty folder is fine, and becomes a store.
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    _sweep(empty)
+    assert (empty / "manifest.json").exists()
+
+
+def test_a_symlinked_chunks_folder_is_refused_and_its_target_untouched(tmp_path: Path) -> None:
+    out = tmp_path / "store"
+    _sweep(out)
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    (elsewhere / "a.parquet").write_bytes(b"keep")
+    for p in (out / "chunks").iterdir():
+        p.unlink()
+    (out / "chunks").rmdir()
+    (out / "chunks").symlink_to(elsewhere)
+    with pytest.raises(ValueError, match="symlink"):
+        _sweep(out)
+    assert (elsewhere / "a.parquet").read_bytes() == b"keep"
+
+
+def test_a_new_configuration_deletes_only_the_listed_blocks(tmp_path: Path) -> None:
+    out = tmp_path / "store"
+    _sweep(out)
+    listed = sorted((out / "chunks").glob("*.parquet"))
+    assert listed
+    (out / "chunks" / "not-ours.parquet").write_bytes(b"z")
+    (out / "notes.txt").write_text("a researcher's notes")
+    fam = load_families()["generic"]
+    harness.run([fam], ["formula12"], ["float32"], instances=4, out=out, workers=1)
+    assert (out / "chunks" / "not-ours.parquet").read_bytes() == b"z"
+    assert (out / "notes.txt").read_text() == "a researcher's notes"
+    now = json.loads((out / "manifest.json").read_text())["checksums"]
+    on_disk = {p.name for p in (out / "chunks").glob("*.parquet")}
+    assert on_disk == {f"{k}.parquet" for k in now} | {"not-ours.parquet"}
+
+
+def test_stale_temporary_files_are_removed_only_when_ours_and_their_writer_gone(
+    tmp_path: Path,
+) -> None:
+    dead, alive = _dead_pid(), os.getpid()
+    (tmp_path / "chunks").mkdir()
+    ours_dead = tmp_path / f".manifest.json.{dead}.tmp"
+    ours_alive = tmp_path / f".manifest.json.{alive}.tmp"
+    foreign = tmp_path / f".something.{dead}.tmp"
+    block = tmp_path / "chunks" / f".k1.parquet.{dead}.tmp"
+    unlisted = tmp_path / "chunks" / f".k2.parquet.{dead}.tmp"
+    for p in (ours_dead, ours_alive, foreign, block, unlisted):
+        p.write_text("")
+    remove_stale_tmp(tmp_path, ["k1.parquet"])
+    assert not ours_dead.exists() and not block.exists()
+    assert ours_alive.exists() and foreign.exists() and unlisted.exists()
+
+
+def test_the_multi_station_store_checks_every_block(tmp_path: Path) -> None:
+    """Truncated and swapped blocks are measured again, not used; the rerun gives the
+    same table; the store is a roundoff store like the sweep's."""
+    fams = [load_multi_families()["m_noise"]]
+    out = tmp_path / "multi"
+    first = run_multi(fams, out, instances=3, precisions=["float64"], workers=1)
+    blocks = sorted((out / "chunks").glob("*.parquet"))
+    assert len(blocks) >= 3 and (out / "manifest.json").exists()
+    blocks[0].write_bytes(blocks[0].read_bytes()[:100])  # truncated
+    a, b = blocks[1].read_bytes(), blocks[2].read_bytes()
+    blocks[1].write_bytes(b)  # swapped
+    blocks[2].write_bytes(a)
+    again = run_multi(fams, out, instances=3, precisions=["float64"], workers=1)
+    assert repr(again.to_pylist()) == repr(first.to_pylist())  # NaN as NaN
+    sums = json.loads((out / "manifest.json").read_text())["checksums"]
+    assert all(checksum(out / "chunks" / f"{k}.parquet") == v for k, v in sums.items())
+    foreign = tmp_path / "foreign"
+    foreign.mkdir()
+    (foreign / "x.parquet").write_bytes(b"x")
+    with pytest.raises(ValueError, match="not a roundoff store"):
+        run_multi(fams, foreign, instances=3, precisions=["float64"], workers=1)
+
+
+def _take(path: str, start, tried, won) -> None:  # type: ignore[no-untyped-def]
+    start.wait()
+    try:
+        Lock(Path(path))
+        won.value += 1  # under the Value's own lock
+    except ValueError:
+        pass
+    tried.wait()  # hold (or not) until both have tried: no release in between
+
+
+def test_a_stale_lock_is_taken_by_exactly_one_of_two_starts_in_200_trials(
+    tmp_path: Path,
+) -> None:
+    ctx = multiprocessing.get_context("fork")
+    dead = _dead_pid()
+    path = tmp_path / ".lock"
+    both = 0
+    for _ in range(200):
+        path.write_text(str(dead))
+        start, tried = ctx.Barrier(2), ctx.Barrier(2)
+        won = ctx.Value("i", 0)
+        procs = [ctx.Process(target=_take, args=(str(path), start, tried, won)) for _ in range(2)]
+        for p in procs:
+            p.start()
+        for p in procs:
+            p.join(30)
+        assert won.value >= 1
+        both += won.value > 1
+        path.unlink(missing_ok=True)
+    assert both == 0
+
+
+def test_an_empty_or_live_lock_is_never_taken_over(tmp_path: Path) -> None:
+    path = tmp_path / ".lock"
+    path.write_text("")  # a holder between creating the file and writing its PID
+    with pytest.raises(ValueError, match="without a readable PID"):
+        Lock(path)
+    holder = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    try:
+        path.write_text(str(holder.pid))
+        with pytest.raises(ValueError, match=f"pid {holder.pid}"):
+            Lock(path)
+    finally:
+        holder.kill()
+        holder.wait()
+    lock = Lock(path)  # its holder is gone now: taken over
+    assert path.read_text() == str(os.getpid())
+    lock.release()
+    assert not path.exists()
+
+
+_ORPHANS = """
+import time
+from roundoff.harness.pool import worker_pool
+pool = worker_pool(2)
+futures = [pool.submit(time.sleep, 120) for _ in range(2)]
+time.sleep(1.5)
+print(*[p.pid for p in pool._processes.values()], flush=True)
+time.sleep(120)
+"""
+
+
+def test_pool_workers_exit_when_the_sweep_is_killed() -> None:
+    parent = subprocess.Popen([sys.executable, "-c", _ORPHANS], stdout=subprocess.PIPE, text=True)
+    assert parent.stdout is not None
+    workers = [int(p) for p in parent.stdout.readline().split()]
+    assert len(workers) == 2
+    os.kill(parent.pid, signal.SIGKILL)
+    parent.wait()
+    deadline = time.monotonic() + 10
+    alive = workers
+    while alive and time.monotonic() < deadline:
+        time.sleep(0.2)
+        alive = [w for w in workers if Path(f"/proc/{w}").exists() and _not_zombie(w)]
+    assert alive == [], alive
+
+
+def _not_zombie(pid: int) -> bool:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().split()[2] != "Z"
+    except OSError:
+        return False
