@@ -237,12 +237,15 @@ def _parse_replay(data: dict[str, Any], source: str) -> Family:
     parsed = []
     for i, row in enumerate(rows):
         where = f"{source}: cases[{i}]"
+        if not isinstance(row, dict):
+            raise FamilyError(f"{where} must be a table with 'stations' and 'ranges', got {row!r}")
         st, rg = row.get("stations"), row.get("ranges")
         if not isinstance(st, list) or len(st) != 9 or not isinstance(rg, list) or len(rg) != 3:
             raise FamilyError(f"{where} needs 9 station coordinates and 3 ranges")
         parsed.append((tuple(_number(v, where) for v in st), tuple(_number(v, where) for v in rg)))
     if data["instances"] != len(parsed):
         raise FamilyError(f"{source}: 'instances' must equal the number of cases ({len(parsed)})")
+    _counts(data, source)  # instances and seed: integers in range, said with the file
     return Family(
         str(data["name"]),
         str(data["description"]),

@@ -29,6 +29,10 @@ from roundoff.core.dtypes import float_dtype
 
 #: Most cases one family may ask for per (n, sweep value).
 MAX_INSTANCES = 100_000
+#: Sweep values a family may have at most (each is a block per n and dtype).
+MAX_SWEEP_VALUES = 64
+#: The largest relative range noise σ_r / size a family may ask for.
+MAX_NOISE = 1.0
 
 
 @dataclass(frozen=True)
@@ -165,10 +169,24 @@ def parse_multi_family(data: dict[str, Any], source: str = "<dict>") -> MultiFam
     values = sweep.get("values")
     if not isinstance(values, list) or not values:
         raise FamilyError(f"{source}: sweep.values must be a non-empty list")
+    if len(values) > MAX_SWEEP_VALUES:
+        raise FamilyError(
+            f"{source}: sweep.values has {len(values)} values; at most {MAX_SWEEP_VALUES}"
+        )
     params = data.get("parameters", {})
     if not isinstance(params, dict):
         raise FamilyError(f"{source}: [parameters] must be a table")
-    return MultiFamily(
+    takes = _geometry_parameters(gen)
+    for key in params:
+        if key not in takes:
+            raise FamilyError(
+                f"{source}: parameters.{key}: generator {gen!r} has no such parameter; "
+                f"it takes: {', '.join(takes) or 'none'}"
+            )
+    noise = _number(data.get("noise", 0.0), f"{source}: noise")
+    if not 0.0 <= noise <= MAX_NOISE:
+        raise FamilyError(f"{source}: noise must be in [0, {MAX_NOISE}], got {noise!r}")
+    fam = MultiFamily(
         name,
         str(data.get("description", "")),
         gen,
@@ -176,11 +194,31 @@ def parse_multi_family(data: dict[str, Any], source: str = "<dict>") -> MultiFam
         tuple(ns),
         sweep["parameter"],
         tuple(_number(v, f"{source}: sweep.values") for v in values),
-        _number(data.get("noise", 0.0), f"{source}: noise"),
+        noise,
         inst,
         seed,
         str(data.get("regime", name)),
     )
+    # Every sweep value drawn once, now: a value the generator cannot take is said here,
+    # with the file and the key, not as a raw error in the middle of a sweep.
+    for i, v in enumerate(fam.values):
+        try:
+            with np.errstate(all="ignore"):
+                batch = fam.generate("float64", min(fam.stations), i, 1)
+            bad = not (np.isfinite(batch.stations).all() and np.isfinite(batch.ranges).all())
+        except Exception as exc:
+            raise FamilyError(f"{source}: sweep.values[{i}] = {v!r}: {exc}") from exc
+        if bad:
+            raise FamilyError(f"{source}: sweep.values[{i}] = {v!r} gives non-finite cases")
+    return fam
+
+
+def _geometry_parameters(gen: str) -> list[str]:
+    """The keyword parameters a geometry takes (what [parameters] may set)."""
+    import inspect
+
+    sig = inspect.signature(GEOMETRIES[gen])
+    return [p.name for p in sig.parameters.values() if p.kind is p.KEYWORD_ONLY]
 
 
 def multi_families_dir() -> Traversable:
@@ -208,8 +246,19 @@ def load_multi_families(directory: Traversable | None = None) -> dict[str, Multi
     """
     folder = multi_families_dir() if directory is None else directory
     out: dict[str, MultiFamily] = {}
+    sources: dict[str, str] = {}
     for entry in sorted(folder.iterdir(), key=lambda e: e.name):
         if entry.name.endswith(".toml"):
-            fam = parse_multi_family(tomllib.loads(entry.read_text()), entry.name)
+            try:
+                data = tomllib.loads(entry.read_text())
+            except tomllib.TOMLDecodeError as exc:
+                raise FamilyError(f"{entry.name}: not valid TOML ({exc})") from exc
+            fam = parse_multi_family(data, entry.name)
+            if fam.name in out:
+                raise FamilyError(
+                    f"{entry.name}: name {fam.name!r} is already the name of "
+                    f"{sources[fam.name]}; family names must be unique"
+                )
             out[fam.name] = fam
+            sources[fam.name] = entry.name
     return out

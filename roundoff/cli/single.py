@@ -13,6 +13,7 @@ from roundoff.analysis import recommend
 from roundoff.api import trilaterate
 from roundoff.cli.sweeps import methods_to_measure
 from roundoff.cli.values import UsageError, floats, read_points
+from roundoff.core.inputs import prepare
 from roundoff.core.status import describe
 from roundoff.localize import trace as tr
 from roundoff.methods import method_names
@@ -140,6 +141,11 @@ def _print_trace(
     compute: str,
     ref: truth.ExactSolution,
 ) -> None:
+    flags = int(prepare(st, rg, dtype).status.reshape(-1)[0])
+    if flags:
+        # Such a row holds a placeholder case: its intermediates are not this input's.
+        print(f"  trace: none — the input is flagged {describe(flags)}; no method ran on it")
+        return
     traced = tr.trace(st, rg, method=name, dtype=dtype, compute_dtype=compute)
     exact = tr.exact_intermediates(ref)
     loc = tr.localize(st, rg, method=name, dtype=dtype, compute_dtype=compute, truth=ref)

@@ -379,6 +379,16 @@ def cmd_fuzz(args: argparse.Namespace) -> int:
         get_method(args.method)
     except (ValueError, TypeError) as exc:
         raise UsageError(f"--method: {exc}") from exc
+    # Everything a bad option would break is checked before the search spends its time.
+    if args.seed < 0:
+        raise UsageError(f"--seed: must be a non-negative integer, got {args.seed}")
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"--out: {out} is a file; give a folder (the family file goes in it)")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UsageError(f"--out: cannot create {out} ({exc.strerror or exc})") from exc
     fams = _families(args) if args.family else cases.load_families(args.cases)
     from tqdm import tqdm
 
@@ -405,8 +415,6 @@ def cmd_fuzz(args: argparse.Namespace) -> int:
         progress=show,
     )
     bar.close()
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     name, file_name = fuzz.found_names(args.method, args.precision)
     where = f"from {', '.join(fams)}" if args.family else "from every family"
     text = fuzz.to_toml(
