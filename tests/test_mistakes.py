@@ -211,14 +211,23 @@ def test_corrupt_truncated_and_substituted_blocks_are_measured_again(tmp_path):
     blocks[1].write_bytes(bytes(data))
     blocks[2].write_bytes(blocks[3].read_bytes())  # replaced by its neighbour
     blocks[4 if len(blocks) > 4 else 3].write_bytes(b"")  # zero length
-    (out / "chunks" / ".stale.parquet.123.tmp").write_bytes(b"junk")
+    # A killed writer's temporary copy of a listed block: the store's own, removed. One of
+    # a name the store does not list, or of a writer still running, is not the store's.
+    gone = subprocess.Popen([sys.executable, "-c", "pass"])
+    gone.wait()
+    (out / "chunks" / f".{blocks[0].name}.{gone.pid}.tmp").write_bytes(b"junk")
+    (out / "chunks" / f".notes.parquet.{gone.pid}.tmp").write_bytes(b"theirs")
+    (out / "chunks" / f".{blocks[0].name}.{os.getppid()}.tmp").write_bytes(b"alive")
     said: list[str] = []
     table = harness.run(
         [fam], ["stable"], ["float64"], out=out, resume=True, notice=said.append, **kw
     )
     assert len(said) == 4, said
     assert table.equals(ref)
-    assert not list((out / "chunks").glob(".*.tmp"))
+    left = sorted(p.name for p in (out / "chunks").glob(".*.tmp"))
+    assert left == sorted(
+        [f".notes.parquet.{gone.pid}.tmp", f".{blocks[0].name}.{os.getppid()}.tmp"]
+    )
 
 
 def test_a_second_concurrent_sweep_into_one_folder_is_refused(tmp_path):

@@ -16,8 +16,9 @@ import pytest
 from roundoff import harness
 from roundoff.cases import load_families
 from roundoff.cases.multistation import load_multi_families
+from roundoff.harness.lock import Lock
 from roundoff.harness.multi import run_multi
-from roundoff.harness.store import Lock, checksum, remove_stale_tmp
+from roundoff.harness.store import checksum, remove_stale_tmp
 
 
 def _dead_pid() -> int:

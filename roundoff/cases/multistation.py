@@ -163,26 +163,11 @@ def parse_multi_family(data: dict[str, Any], source: str = "<dict>") -> MultiFam
     seed = data.get("seed")
     if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
         raise FamilyError(f"{source}: seed must be a non-negative int, got {seed!r}")
-    sweep = data.get("sweep", {"parameter": "none", "values": [0.0]})
-    if not isinstance(sweep, dict) or not isinstance(sweep.get("parameter"), str):
-        raise FamilyError(f"{source}: [sweep] needs a parameter name")
-    values = sweep.get("values")
-    if not isinstance(values, list) or not values:
-        raise FamilyError(f"{source}: sweep.values must be a non-empty list")
-    if len(values) > MAX_SWEEP_VALUES:
-        raise FamilyError(
-            f"{source}: sweep.values has {len(values)} values; at most {MAX_SWEEP_VALUES}"
-        )
+    sweep, values = _sweep_of(data, source)
     params = data.get("parameters", {})
     if not isinstance(params, dict):
         raise FamilyError(f"{source}: [parameters] must be a table")
-    takes = _geometry_parameters(gen)
-    for key in params:
-        if key not in takes:
-            raise FamilyError(
-                f"{source}: parameters.{key}: generator {gen!r} has no such parameter; "
-                f"it takes: {', '.join(takes) or 'none'}"
-            )
+    _check_parameters(gen, params, source)
     noise = _number(data.get("noise", 0.0), f"{source}: noise")
     if not 0.0 <= noise <= MAX_NOISE:
         raise FamilyError(f"{source}: noise must be in [0, {MAX_NOISE}], got {noise!r}")
@@ -199,8 +184,39 @@ def parse_multi_family(data: dict[str, Any], source: str = "<dict>") -> MultiFam
         seed,
         str(data.get("regime", name)),
     )
-    # Every sweep value drawn once, now: a value the generator cannot take is said here,
-    # with the file and the key, not as a raw error in the middle of a sweep.
+    _draw_every_value(fam, source)
+    return fam
+
+
+def _sweep_of(data: dict[str, Any], source: str) -> tuple[dict[str, Any], list[Any]]:
+    """The [sweep] table and its values (1..MAX_SWEEP_VALUES of them)."""
+    sweep = data.get("sweep", {"parameter": "none", "values": [0.0]})
+    if not isinstance(sweep, dict) or not isinstance(sweep.get("parameter"), str):
+        raise FamilyError(f"{source}: [sweep] needs a parameter name")
+    values = sweep.get("values")
+    if not isinstance(values, list) or not values:
+        raise FamilyError(f"{source}: sweep.values must be a non-empty list")
+    if len(values) > MAX_SWEEP_VALUES:
+        raise FamilyError(
+            f"{source}: sweep.values has {len(values)} values; at most {MAX_SWEEP_VALUES}"
+        )
+    return sweep, values
+
+
+def _check_parameters(gen: str, params: dict[str, Any], source: str) -> None:
+    """Every [parameters] key is one the geometry takes."""
+    takes = _geometry_parameters(gen)
+    for key in params:
+        if key not in takes:
+            raise FamilyError(
+                f"{source}: parameters.{key}: generator {gen!r} has no such parameter; "
+                f"it takes: {', '.join(takes) or 'none'}"
+            )
+
+
+def _draw_every_value(fam: MultiFamily, source: str) -> None:
+    """Every sweep value drawn once, now: a value the generator cannot take is said here,
+    with the file and the key, not as a raw error in the middle of a sweep."""
     for i, v in enumerate(fam.values):
         try:
             with np.errstate(all="ignore"):
@@ -210,7 +226,6 @@ def parse_multi_family(data: dict[str, Any], source: str = "<dict>") -> MultiFam
             raise FamilyError(f"{source}: sweep.values[{i}] = {v!r}: {exc}") from exc
         if bad:
             raise FamilyError(f"{source}: sweep.values[{i}] = {v!r} gives non-finite cases")
-    return fam
 
 
 def _geometry_parameters(gen: str) -> list[str]:

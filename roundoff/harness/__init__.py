@@ -4,6 +4,7 @@ worst cases. ``schema`` (the results table), ``measure`` (a batch against the tr
 search and its file format)."""
 
 from roundoff.core.dtypes import PRECISIONS
+from roundoff.harness.fingerprint import code_fingerprint
 from roundoff.harness.measure import Task, measure_batch, measure_block, measure_costs
 from roundoff.harness.run import plan, run
 from roundoff.harness.schema import (
@@ -17,7 +18,6 @@ from roundoff.harness.schema import (
     row_values,
     to_table,
 )
-from roundoff.harness.store import code_fingerprint
 
 __all__ = [
     "COLUMNS",

@@ -25,8 +25,9 @@ from roundoff import truth
 from roundoff.cases.multistation import MultiCaseBatch, MultiFamily
 from roundoff.core import portable
 from roundoff.core.dtypes import PRECISION_BITS, PRECISIONS
+from roundoff.harness.fingerprint import NOT_MEASURING, code_fingerprint
 from roundoff.harness.pool import worker_pool
-from roundoff.harness.store import _NOT_MEASURING, BlockStore, code_fingerprint
+from roundoff.harness.store import BlockStore
 from roundoff.metrics.multistation import crb, error_to_true, judge_multi
 from roundoff.multi import get_multi_method, multi_method_names, multilaterate
 
@@ -203,7 +204,7 @@ def multi_fingerprint() -> str:
         16 hex digits over every measuring module (trilateration ones included: the
         ``best_triple`` solver runs through them).
     """
-    return code_fingerprint(set(_NOT_MEASURING))
+    return code_fingerprint(set(NOT_MEASURING))
 
 
 def run_multi(

@@ -1,5 +1,6 @@
-"""The sweep's store on disk: Parquet blocks written atomically, a manifest with each
-block's SHA-256 and the code's fingerprint, and a lock against a second writer.
+"""The sweeps' store on disk: Parquet blocks written atomically, a manifest with each
+block's SHA-256, row count and the code's fingerprint, and a lock against a second
+writer (:mod:`roundoff.harness.lock`).
 
 Nothing here measures; :mod:`roundoff.harness.run` decides what to keep.
 """
@@ -17,6 +18,8 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from roundoff.cases import Family
+from roundoff.harness.fingerprint import code_fingerprint
+from roundoff.harness.lock import Lock, pid_alive
 from roundoff.harness.measure import Task
 from roundoff.harness.schema import LOCALIZED_SCHEMA, SCHEMA
 
@@ -73,21 +76,6 @@ def read_manifest(path: Path) -> dict[str, Any] | None:
     return data if isinstance(data, dict) else {"unreadable": True}
 
 
-def _pid_alive(pid: int) -> bool:
-    """Whether a process of this id exists (True when unsure: not provably dead)."""
-    if pid <= 0:
-        return True
-    if pid == os.getpid():
-        return True
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except OSError:
-        return True
-    return True
-
-
 def remove_stale_tmp(folder: Path, names: Sequence[str] = ()) -> None:
     """Remove the temporary files a killed writer of this store left: ``.<name>.<pid>.tmp``
     for a file the store writes (the manifest, the results, a listed block), of a process
@@ -107,83 +95,8 @@ def remove_stale_tmp(folder: Path, names: Sequence[str] = ()) -> None:
             continue
         for p in where.glob(".*.tmp"):
             name, _, pid = p.name[1:-4].rpartition(".")
-            if name in allowed and pid.isdigit() and not _pid_alive(int(pid)):
+            if name in allowed and pid.isdigit() and not pid_alive(int(pid)):
                 p.unlink(missing_ok=True)
-
-
-class Lock:
-    """An exclusive lock file holding its owner's PID from the moment it exists.
-
-    Taken by hard-linking a file that already holds the PID (atomic: exactly one of any
-    number of concurrent takers succeeds, and nobody ever sees an empty lock). A lock
-    left by a process that is provably gone is removed under a second, short-lived
-    ``flock`` guard (so two takers cannot both remove it and both take it); a lock whose
-    PID cannot be read, or whose process exists, is never taken over.
-    """
-
-    def __init__(self, path: Path) -> None:
-        self.path = path
-        self._mine = False
-        tmp = path.with_name(f".{path.name}.{os.getpid()}.{id(self)}.tmp")
-        tmp.write_text(str(os.getpid()))
-        try:
-            for _ in range(3):
-                try:
-                    os.link(tmp, path)
-                except FileExistsError:
-                    if not self._remove_if_stale():
-                        raise ValueError(self._refusal()) from None
-                    continue
-                self._mine = True
-                return
-            raise ValueError(self._refusal())
-        finally:
-            tmp.unlink(missing_ok=True)
-
-    def _holder(self) -> int | None:
-        try:
-            text = self.path.read_text().strip()
-        except FileNotFoundError:
-            return 0
-        except OSError:
-            return None
-        return int(text) if text.isdigit() else None
-
-    def _refusal(self) -> str:
-        pid = self._holder()
-        if pid is None:
-            return (
-                f"{self.path}: a lock file without a readable PID (not written by this "
-                "version, or damaged); remove it if no sweep writes into this folder"
-            )
-        return (
-            f"{self.path.parent}: another sweep is writing into this folder (pid {pid}, "
-            f"lock {self.path}); wait for it or use another --out"
-        )
-
-    def _remove_if_stale(self) -> bool:
-        """Remove the lock if its holder is provably gone; True if the path is free now."""
-        import fcntl
-
-        guard = self.path.with_name(self.path.name + ".guard")
-        fd = os.open(guard, os.O_CREAT | os.O_RDWR, 0o644)
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX)
-            pid = self._holder()
-            if pid == 0:
-                return True  # released meanwhile
-            if pid is None or _pid_alive(pid):
-                return False
-            self.path.unlink(missing_ok=True)
-            return True
-        finally:
-            os.close(fd)  # releases the guard
-
-    def release(self) -> None:
-        """Remove the lock file (if it is still this lock's)."""
-        if self._mine and self._holder() == os.getpid():
-            self.path.unlink(missing_ok=True)
-        self._mine = False
 
 
 def write_atomically(table: pa.Table, path: Path) -> None:
@@ -197,65 +110,6 @@ def write_atomically(table: pa.Table, path: Path) -> None:
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     pq.write_table(table, tmp)
     os.replace(tmp, path)  # atomic on POSIX: a reader sees the old file or the new one
-
-
-#: Modules whose code does not change a measurement (reading and rendering results).
-_NOT_MEASURING = {
-    "analysis",
-    "cli",
-    "report",
-    "cases/strategies",
-    "harness/fuzz.py",
-    "harness/run.py",
-    "harness/store.py",
-    "localize/culprits.py",
-    "metrics/cost.py",
-    "metrics/propagation.py",
-}
-#: Modules only the multi-station measurement uses (roundoff.harness.multi has its own
-#: fingerprint over them): a change there leaves the trilateration sweep current.
-MULTI_ONLY = {
-    "multi",
-    "truth/squared.py",
-    "truth/range_ls.py",
-    "truth/multistation.py",
-    "cases/multistation.py",
-    "cases/generators/multi.py",
-    "metrics/multistation.py",
-    "harness/multi.py",
-}
-
-
-def code_fingerprint(skip: frozenset[str] | set[str] | None = None) -> str:
-    """A hash of the source of every module a measurement depends on.
-
-    Blocks written by other code are not current, whatever their configuration
-    (no stale numbers); modules that only read or render results are left out.
-
-    Parameters
-    ----------
-    skip : set of str, optional
-        Module paths (or folders) relative to the package left out; default the
-        non-measuring ones and :data:`MULTI_ONLY` (the trilateration sweep's hash).
-
-    Returns
-    -------
-    str
-        16 hex digits.
-    """
-    skip = _NOT_MEASURING | MULTI_ONLY if skip is None else skip
-    import hashlib
-
-    root = Path(__file__).resolve().parent.parent
-    h = hashlib.sha256()
-    for p in sorted(root.rglob("*.py")):
-        rel = p.relative_to(root)
-        prefixes = {"/".join(rel.parts[: i + 1]) for i in range(len(rel.parts))}
-        if prefixes & skip:
-            continue
-        h.update(str(rel).encode())
-        h.update(p.read_bytes())
-    return h.hexdigest()[:16]
 
 
 def manifest(
