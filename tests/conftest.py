@@ -145,9 +145,13 @@ def pytest_configure(config: pytest.Config) -> None:
     from roundoff import method_names
     from roundoff.harness.run import kernel_shares
 
+    # formula12 first, alone: its block helpers (to_block, from_block) are every block
+    # kernel's, and two processes starting together would both compile them.
+    subprocess.run([sys.executable, "-c", _WARM, "formula12"], cwd=ROOT, timeout=600)
+    rest = [m for m in method_names() if m != "formula12"]
     procs = [
         subprocess.Popen([sys.executable, "-c", _WARM, *group], cwd=ROOT)
-        for group in kernel_shares(method_names(), 2)
+        for group in kernel_shares(rest, 2)
     ]
     for p in procs:
         p.wait(timeout=600)

@@ -249,3 +249,32 @@ def test_sealed_files_are_bound_to_their_name_and_folder() -> None:
         kernel_cache._unseal("/x/kernels-a", "k.1.nbc", sealed[:-1])
     # The stored digest covers the name and folder, not the payload alone.
     assert hashlib.sha256(payload).digest() not in sealed
+
+
+_COUNT_COMPILES = """
+import json, sys
+import numba.core.dispatcher as D
+compiled = []
+plain = D.Dispatcher.compile
+def compile(self, sig):
+    before = sum(self._cache_misses.values())
+    out = plain(self, sig)
+    if sum(self._cache_misses.values()) > before and self._cache.cache_path:
+        compiled.append(self.py_func.__qualname__)
+    return out
+D.Dispatcher.compile = compile
+from roundoff import method_names
+from roundoff.harness.run import warm_kernels
+warm_kernels(method_names())
+print(json.dumps(compiled))
+"""
+
+
+def test_after_the_sessions_warm_up_a_process_compiles_no_kernel() -> None:
+    """make test compiles each kernel once (conftest's warm-up): a fresh process running
+    every method in every dtype and path loads all of them from the cache."""
+    out = subprocess.run(
+        [sys.executable, "-c", _COUNT_COMPILES], capture_output=True, text=True, timeout=600
+    )
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert json.loads(out.stdout.strip().splitlines()[-1]) == []
