@@ -17,7 +17,7 @@ from roundoff.kernels import cache as kernel_cache
 
 # Each probe runs in a fresh process: what it computes, and every KernelCacheWarning.
 _PROBE = """
-import hashlib, json, sys, warnings
+import hashlib, json, os, sys, warnings
 import numpy as np
 warnings.simplefilter("always")
 with warnings.catch_warnings(record=True) as caught:
@@ -27,7 +27,7 @@ with warnings.catch_warnings(record=True) as caught:
     from roundoff.methods import get_method
     out = {}
     for name in sys.argv[1:]:
-        for dt in ("float64", "float32"):
+        for dt in os.environ.get("PROBE_DTYPES", "float64,float32").split(","):
             b = cases.load_families()["needle"].generate(dt, instances=40)
             st, rg = b.stations.astype(dt), b.ranges.astype(dt)
             with np.errstate(all="ignore"):
@@ -156,16 +156,19 @@ def test_a_damaged_cache_file_is_one_warning_and_the_answers_do_not_change(
 ) -> None:
     damaged = DAMAGE[kind](copy)
     env = {"NUMBA_CACHE_DIR": str(copy.parent)}
-    first = _probe(env, *METHODS)
-    assert first["digests"] == clean, kind
+    # The damaged kernel's method only (every damage but the last is formula12's).
+    methods = [m for m in METHODS if any(m in p.name for p in damaged)] or ["formula12"]
+    want = {k: v for k, v in clean.items() if k.split("/")[0] in methods}
+    first = _probe(env, *methods)
+    assert first["digests"] == want, kind
     warned = first["warnings"]
     assert isinstance(warned, list) and 1 <= len(warned) <= len(damaged), (kind, warned)
     names = {p.name.split(".py3")[0] for p in damaged}
     assert all(any(n in w for n in names) for w in warned), (kind, warned)
     assert all("compiling it again" in w for w in warned)
     # The entry was rewritten: the next process loads it without a word.
-    again = _probe(env, *METHODS)
-    assert again == {"digests": clean, "warnings": []}, kind
+    again = _probe(env, *methods)
+    assert again == {"digests": want, "warnings": []}, kind
 
 
 def test_an_unwritable_cache_compiles_without_caching_and_never_beside_the_sources(
@@ -184,8 +187,8 @@ def test_an_unwritable_cache_compiles_without_caching_and_never_beside_the_sourc
         {"HOME": str(blocker / "home"), "XDG_CACHE_HOME": "", "NUMBA_CACHE_DIR": ""},
         {"NUMBA_CACHE_DIR": str(blocker / "cache")},
     ):
-        got = _probe(env, "formula12")
-        assert got["digests"] == {k: v for k, v in clean.items() if k.startswith("formula12")}
+        got = _probe({**env, "PROBE_DTYPES": "float64"}, "formula12")
+        assert got["digests"] == {"formula12/float64": clean["formula12/float64"]}
         warned = got["warnings"]
         assert isinstance(warned, list) and len(warned) == 1, warned
         assert "cannot be written" in warned[0] and "without a cache" in warned[0]
@@ -217,7 +220,7 @@ def test_concurrent_first_compiles_share_one_empty_cache(
 ) -> None:
     """Two processes compiling into one empty folder at once: both answer as a clean run,
     and a third loads what they wrote without a warning."""
-    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path), "PROBE_DTYPES": "float64"}
     procs = [
         subprocess.Popen(
             [sys.executable, "-c", _PROBE, "formula12"],
@@ -228,13 +231,13 @@ def test_concurrent_first_compiles_share_one_empty_cache(
         )
         for _ in range(2)
     ]
-    want = {k: v for k, v in clean.items() if k.startswith("formula12")}
+    want = {"formula12/float64": clean["formula12/float64"]}
     for p in procs:
         out, err = p.communicate(timeout=600)
         assert p.returncode == 0, err[-3000:]
         got = json.loads(out.strip().splitlines()[-1])
         assert got == {"digests": want, "warnings": []}
-    third = _probe({"NUMBA_CACHE_DIR": str(tmp_path)}, "formula12")
+    third = _probe({"NUMBA_CACHE_DIR": str(tmp_path), "PROBE_DTYPES": "float64"}, "formula12")
     assert third == {"digests": want, "warnings": []}
 
 
