@@ -7,6 +7,7 @@ import os
 import subprocess
 import sys
 import threading
+import time
 
 import numpy as np
 import pytest
@@ -118,3 +119,25 @@ def test_without_background_compiles_in_the_callers_thread(monkeypatch):
     seen = []
     assert record.ready("k", lambda: seen.append(threading.current_thread().name)) is True
     assert seen == [threading.current_thread().name]
+
+
+def test_a_fork_waits_for_the_compilations_in_progress(monkeypatch):
+    """A sweep's pool forks: the child must not start with a compile half done (numba's
+    lock held by a thread it does not have). The fork waits; the child sees it finished."""
+    import multiprocessing
+
+    monkeypatch.setattr(background, "BACKGROUND", True)
+    record = background.COMPILES
+    key = ("test-fork-wait", "float64")
+
+    def slow() -> None:
+        time.sleep(0.5)
+
+    assert record.ready(key, slow) is False
+    ctx = multiprocessing.get_context("fork")
+    queue = ctx.Queue()
+    child = ctx.Process(target=lambda: queue.put(key in record._ready))
+    child.start()
+    seen = queue.get(timeout=30)
+    child.join(30)
+    assert seen is True

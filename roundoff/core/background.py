@@ -4,7 +4,8 @@ A compiled kernel takes seconds to compile in a fresh process with an empty cach
 kernel has a numpy form that gives the same bits (tests/test_compiled.py), so until a
 kernel is ready its caller evaluates the numpy form, while one daemon thread per kernel
 and dtype compiles it (numba compiles under its own lock; LLVM runs without the GIL).
-ROUNDOFF_COMPILE=wait compiles on the first call instead, in the caller's thread.
+ROUNDOFF_COMPILE=wait compiles on the first call instead, in the caller's thread. A fork
+waits for the compilations in progress (a child must not inherit a held compiler lock).
 """
 
 from __future__ import annotations
@@ -82,3 +83,8 @@ class Compiles:
 
 #: The one record of the process.
 COMPILES = Compiles()
+
+# A process forked while a thread compiles would inherit numba's compiler lock held by a
+# thread that does not exist in the child, and hang at its first compile: a fork (a sweep's
+# process pool) first waits for the compilations in progress.
+os.register_at_fork(before=COMPILES.join)
