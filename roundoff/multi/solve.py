@@ -12,7 +12,7 @@ from roundoff.core.contract import MethodOutput
 from roundoff.core.dtypes import float_dtype
 from roundoff.core.inputs import prepare_multi
 from roundoff.core.solution import Solution, finish
-from roundoff.multi.registry import MultiMethod, get_multi_method
+from roundoff.multi.registry import MultiMethod, MultiOutput, get_multi_method
 
 #: The solver used when none is named: the one the committed report names for n ≥ 4
 #: stations in float64 (recommended, or closest to the rule when none meets it);
@@ -86,8 +86,14 @@ def multilaterate(
     batch = prepare_multi(stations, ranges, dt)
     st = batch.stations.astype(cdt, copy=False)
     rg = batch.ranges.astype(cdt, copy=False)
-    with np.errstate(all="ignore"):
-        out = m.solve(st, rg, obj)
+    if st.shape[0] == 0:
+        # An empty batch: nothing to solve (the solvers' batched algebra needs a case).
+        empty = np.empty((0, 3), dtype=cdt)
+        triple = np.empty((0, 3), dtype=np.int64) if obj == "triple" else None
+        out = MultiOutput(empty, empty.copy(), np.zeros(0, dtype=np.uint8), triple)
+    else:
+        with np.errstate(all="ignore"):
+            out = m.solve(st, rg, obj)
     base = finish(
         MethodOutput(out.upper, out.lower, out.status),
         batch.status,

@@ -170,13 +170,24 @@ def multilaterate(
     exp = np.zeros(N, dtype=object)
     todo = np.flatnonzero(status == 0)
     cases = [_integer_case(batch.stations[i], batch.ranges[i]) for i in todo]
-    if objective == "range":
-        answers = _range_answers(batch.stations[todo], batch.ranges[todo], cases, prec)
-    elif objective == "squared":
-        answers = [(squared.squared_case(A, R, prec), k) for A, R, k in cases]
-    else:
+
+    def solve(st: npt.NDArray[Any], rg: npt.NDArray[Any], cs: list[Any]) -> list[Any]:
+        if objective == "range":
+            return _range_answers(st, rg, cs, prec)
+        if objective == "squared":
+            return [(squared.squared_case(A, R, prec), k) for A, R, k in cs]
         centred = objective == "linear_centred"
-        answers = [(squared.linear_case(A, R, centred), k) for A, R, k in cases]
+        return [(squared.linear_case(A, R, centred), k) for A, R, k in cs]
+
+    try:
+        answers = solve(batch.stations[todo], batch.ranges[todo], cases)
+    except ARITHMETIC:
+        # One case's float starting guess out of range must not fail the batch: case by
+        # case, and a case that still fails has no certified answer.
+        answers = [
+            _guarded(solve, batch.stations[[i]], batch.ranges[[i]], c)
+            for i, c in zip(todo, cases, strict=True)
+        ]
     for i, ((flag, up, lo, d), k) in zip(todo, answers, strict=True):
         status[i] = flag
         if flag & int(NO_ANSWER) or d == 0:
@@ -193,6 +204,18 @@ def multilaterate(
         dt,
         prec,
     )
+
+
+#: The errors of the floating-point parts of the truth (its starting guesses).
+ARITHMETIC = (OverflowError, ZeroDivisionError, FloatingPointError)
+
+
+def _guarded(solve: Any, st: npt.NDArray[Any], rg: npt.NDArray[Any], case: Any) -> Any:
+    """One case's answer, or NOT_CONVERGED where its floating-point part overflows."""
+    try:
+        return solve(st, rg, [case])[0]
+    except ARITHMETIC:
+        return (int(Status.NOT_CONVERGED), [0, 0, 0], [0, 0, 0], 0), case[2]
 
 
 def _range_answers(

@@ -162,6 +162,15 @@ def _float_guess(p: Poly, lo: int, hi: int, e: int) -> int:
     Only a starting point for the exact iteration: in t = μ / 2^s, s the bracket's
     size, the coefficients are floats of moderate range.
     """
+    try:
+        m = _float_newton(p, lo, hi, e)
+    except (OverflowError, ZeroDivisionError):  # a guess only: bisect from the middle
+        return (lo + hi) // 2
+    return m if lo < m < hi else (lo + hi) // 2
+
+
+def _float_newton(p: Poly, lo: int, hi: int, e: int) -> int:
+    """Newton–bisection on p in floats (see :func:`_float_guess`); may overflow."""
     s = max(abs(lo), abs(hi)).bit_length() - e
     top = max(abs(c).bit_length() + s * j for j, c in enumerate(p))
     q = [_as_float(c, s * j - top) for j, c in enumerate(p)]
@@ -183,8 +192,7 @@ def _float_guess(p: Poly, lo: int, hi: int, e: int) -> int:
         if abs(step - t) <= 1e-16 * abs(t):
             break
         t = step
-    m = int(math.ldexp(t, e + s))
-    return m if lo < m < hi else (lo + hi) // 2
+    return int(math.ldexp(t, e + s))
 
 
 def _lagrange_poly(S: Mat, v: Vec, B: int, n: int) -> tuple[list[Poly], Poly, Poly]:
