@@ -55,3 +55,80 @@ def test_a_case_whose_float_guess_overflows_does_not_fail_the_batch(monkeypatch)
     assert got.status.tolist() == [0, int(Status.NOT_CONVERGED), 0]
     a, b = clean.to_float64_pair()[0][0], got.to_float64_pair()[0][0]
     assert np.array_equal(a[[0, 2]], b[[0, 2]])
+
+
+def test_best_triple_in_chunks_chooses_exactly_as_all_at_once(monkeypatch) -> None:
+    """The triples are chosen a bounded chunk of cases at a time: the same choice, bit for
+    bit, as every case at once (each case's choice is its own)."""
+    from roundoff.multi import triple
+
+    rng = np.random.default_rng(5)
+    st = rng.normal(size=(300, 9, 3))
+    est = rng.normal(size=(300, 3))
+    whole = triple.choose_triples(st, est)  # 300 × 84 triples: under one chunk
+    monkeypatch.setattr(triple, "TRIPLES_PER_CHUNK", 84 * 7)  # 7 cases a chunk
+    assert np.array_equal(triple.choose_triples(st, est), whole)
+    monkeypatch.setattr(triple, "TRIPLES_PER_CHUNK", 1)  # one case a chunk
+    assert np.array_equal(triple.choose_triples(st, est), whole)
+    assert triple.choose_triples(st[:0], est[:0]).shape == (0, 3)
+
+
+def test_best_triple_memory_is_bounded_at_25_stations() -> None:
+    """3 000 cases at n = 25 (2 300 triples each, 27 chunks): peak allocation below 200 MB
+    whatever the number of cases (every triple at once: 5.4 GB for 10⁴ cases)."""
+    import tracemalloc
+
+    from roundoff.multi import triple
+
+    rng = np.random.default_rng(6)
+    st = rng.normal(size=(3_000, 25, 3))
+    est = rng.normal(size=(3_000, 3))
+    tracemalloc.start()
+    triple.choose_triples(st, est)
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    assert peak < 200e6, peak
+
+
+def _stations(n: int) -> str:
+    rng = np.random.default_rng(n)
+    return ",".join(f"{v:.3f}" for v in rng.uniform(0, 10, size=3 * n))
+
+
+S4 = "0,0,0,10,0,0,0,10,0,10,10,0.5"
+
+
+@pytest.mark.parametrize(
+    ("args", "says"),
+    [
+        (["--stations", "0,0,0,10,0,0,0,10,0,10,nan,0.5"], "--stations: station 4's y is nan"),
+        (["--stations", S4, "--region=-1e308,1e308,-1,1,-1,1"], "--region: the box's sides"),
+        (["--stations", S4, "--samples", "1000001"], "--samples: at most 1000000"),
+        (["--stations", "0,0,0,4,0,0,0,4,0", "--samples", "999999999999"], "--samples: at most"),
+        (["--stations", S4, "--sigma", "-1"], "--sigma: must be a finite number ≥ 0"),
+        (["--stations", S4, "--sigma", "nan"], "--sigma: must be a finite number ≥ 0"),
+        (["--stations", _stations(65)], "--stations: at most 64 stations, got 65"),
+        (["--stations", "0,0,0,1e308,0,0,0,1e308,0"], "(the default region): the box's sides"),
+    ],
+)
+def test_recommend_refuses_each_bad_argument_in_one_line(
+    args: list[str], says: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from roundoff.cli import main
+
+    assert main(["recommend", *args]) == 2
+    err = capsys.readouterr().err
+    assert says in err and err.count("\n") == 1, err
+
+
+def test_recommend_takes_64_stations_and_a_million_samples_is_the_limit(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    from roundoff.cli import main
+    from roundoff.cli.single import MAX_SAMPLES
+
+    assert MAX_SAMPLES == 1_000_000
+    assert (
+        main(["recommend", "--stations", _stations(64), "--samples", "2", "--sigma", "0.01"]) == 0
+    )
+    assert "advice: float64" in capsys.readouterr().out

@@ -33,10 +33,39 @@ def _points(args: argparse.Namespace, stations: np.ndarray[Any, Any]) -> np.ndar
     else:
         # Default: the stations' bounding box grown by its size on every side.
         lo, hi = stations.min(axis=0), stations.max(axis=0)
-        size = float((hi - lo).max())
-        lo_hi = np.stack([lo - size, hi + size], axis=1)
+        with np.errstate(over="ignore", invalid="ignore"):  # refused just below
+            size = float((hi - lo).max())
+            lo_hi = np.stack([lo - size, hi + size], axis=1)
+    with np.errstate(over="ignore", invalid="ignore"):
+        finite = np.isfinite(lo_hi[:, 1] - lo_hi[:, 0]).all()
+    if not finite:
+        raise UsageError(
+            ("--region" if args.region else "--stations (the default region)")
+            + ": the box's sides overflow (max − min is not a finite number)"
+        )
     rng = np.random.default_rng(args.seed)
     return rng.uniform(lo_hi[:, 0], lo_hi[:, 1], size=(args.samples, 3))
+
+
+#: ``recommend``'s bounds: stations (the multi-station families' own), and drawn points
+#: (a few hundred MB at most, whatever the other options).
+MAX_STATIONS = 64
+MAX_SAMPLES = 1_000_000
+
+
+def _check_recommend(args: argparse.Namespace, flat: np.ndarray[Any, Any]) -> None:
+    """Every argument of ``recommend`` checked before any work, each in one line."""
+    bad = np.flatnonzero(~np.isfinite(flat))
+    if bad.size:
+        k = int(bad[0])
+        raise UsageError(
+            f"--stations: station {k // 3 + 1}'s {'xyz'[k % 3]} is {flat[k]}; "
+            "every coordinate must be a finite number"
+        )
+    if not (np.isfinite(args.sigma) and args.sigma >= 0):
+        raise UsageError(f"--sigma: must be a finite number ≥ 0, got {args.sigma}")
+    if args.samples > MAX_SAMPLES:
+        raise UsageError(f"--samples: at most {MAX_SAMPLES}, got {args.samples}")
 
 
 def cmd_recommend(args: argparse.Namespace) -> int:
@@ -57,9 +86,13 @@ def cmd_recommend(args: argparse.Namespace) -> int:
         raise UsageError(
             f"--stations needs 3 numbers per station and at least 3 stations, got {count}"
         )
+    if count > 3 * MAX_STATIONS:
+        raise UsageError(f"--stations: at most {MAX_STATIONS} stations, got {count // 3}")
+    flat = np.array(floats(args.stations, count, "--stations"))
+    _check_recommend(args, flat)
     if count > 9:
-        return _recommend_multi(args, np.array(floats(args.stations, count, "--stations")))
-    st = np.array(floats(args.stations, 9, "--stations")).reshape(3, 3)
+        return _recommend_multi(args, flat)
+    st = flat.reshape(3, 3)
     pts = _points(args, st)
     batch = cases.user_batch(st, pts, args.dtype, args.seed)
     n = pts.shape[0]

@@ -23,6 +23,8 @@ from roundoff.multi.registry import MultiMethod, MultiOutput, register
 
 #: The trilateration evaluation the triple goes through.
 EVALUATION = "compensated"
+#: Case × triple pairs whose GDOP is computed at once (about 40 MB of 3×3 matrices).
+TRIPLES_PER_CHUNK = 1 << 18
 
 
 def choose_triples(stations: FloatArray, estimate: FloatArray) -> np.ndarray:
@@ -39,6 +41,14 @@ def choose_triples(stations: FloatArray, estimate: FloatArray) -> np.ndarray:
     """
     n = stations.shape[1]
     triples = np.array(list(combinations(range(n), 3)))
+    # Cases a chunk at a time: every triple of every case at once is (N, C(n, 3), 3, 3)
+    # twice over (5.4 GB for 10⁴ cases at n = 25); each case's choice is its own.
+    rows = max(1, TRIPLES_PER_CHUNK // len(triples))
+    if stations.shape[0] > rows:
+        parts = range(0, stations.shape[0], rows)
+        return np.concatenate(
+            [choose_triples(stations[i : i + rows], estimate[i : i + rows]) for i in parts]
+        )
     d = estimate[:, None, :] - stations
     u = d / np.linalg.norm(d, axis=2, keepdims=True)
     U = u[:, triples, :]  # (N, T, 3, 3)
