@@ -132,3 +132,59 @@ def test_recommend_takes_64_stations_and_a_million_samples_is_the_limit(
         main(["recommend", "--stations", _stations(64), "--samples", "2", "--sigma", "0.01"]) == 0
     )
     assert "advice: float64" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("method", multi_method_names())
+def test_every_scale_the_dtype_represents_gives_the_same_answer_scaled(method: str) -> None:
+    """A 5-station case scaled by 2^k far outside the solvers' safe range (linear gave OK
+    with (0, 0, 0) at 2^-600 in float64 and 2^-100 in float32): the answers are the same
+    numbers times 2^k, bit for bit, with the same status, and as accurate as at scale 1."""
+    from roundoff.multi.solve import SCALE_BAND
+
+    rng = np.random.default_rng(3)
+    st = rng.uniform(-1, 1, size=(1, 5, 3))
+    p = rng.uniform(-0.5, 0.5, size=3)
+    rg = np.sqrt(((st[0] - p) ** 2).sum(axis=1))[None]
+    for dt in get_multi_method(method).compute_dtypes:
+        band = SCALE_BAND[dt]
+        top = 1000 if dt == "float64" else 120
+        ks = [k for k in (-top, -top // 2, -band - 5, band + 5, top // 2, top)]
+        base = multilaterate(st.astype(dt), rg.astype(dt), method=method, dtype=dt)
+        got = [
+            multilaterate(
+                np.ldexp(st, k).astype(dt), np.ldexp(rg, k).astype(dt), method=method, dtype=dt
+            )
+            for k in ks
+        ]
+        back = [np.ldexp(g.upper.astype(np.float64), -k) for g, k in zip(got, ks, strict=True)]
+        assert all(np.array_equal(b, back[0]) for b in back), (method, dt)
+        assert all(g.status.tolist() == base.status.tolist() for g in got), (method, dt)
+        tol = 1e-9 if dt == "float64" else 1e-3
+        assert np.allclose(back[0], base.upper, rtol=0, atol=tol), (method, dt)
+
+
+@pytest.mark.parametrize("dt", ["float32", "float64"])
+def test_the_scale_band_is_pinned_just_inside_and_at_twice(dt: str, monkeypatch) -> None:
+    """At 2^band (not rescaled) eigen is still right; with the band doubled, a case at
+    2^(2·band − 1) is left unscaled and eigen's fourth powers overflow."""
+    from roundoff.multi import solve as multi_solve
+
+    rng = np.random.default_rng(3)
+    st = rng.uniform(-1, 1, size=(1, 5, 3))
+    p = rng.uniform(-0.5, 0.5, size=3)
+    rg = np.sqrt(((st[0] - p) ** 2).sum(axis=1))[None]
+    band = multi_solve.SCALE_BAND[dt]
+    tol = 1e-9 if dt == "float64" else 1e-3
+    base = multilaterate(st.astype(dt), rg.astype(dt), method="eigen", dtype=dt)
+
+    def at(k: int) -> bool:
+        s = multilaterate(
+            np.ldexp(st, k).astype(dt), np.ldexp(rg, k).astype(dt), method="eigen", dtype=dt
+        )
+        back = np.ldexp(s.upper.astype(np.float64), -k)
+        return s.status.tolist() == base.status.tolist() and np.allclose(back, base.upper, atol=tol)
+
+    assert at(band - 1) and at(1 - band)  # max magnitude 2^(band-1)·[0.5, 1): inside
+    assert at(2 * band - 1)  # outside: rescaled
+    monkeypatch.setitem(multi_solve.SCALE_BAND, dt, 2 * band)
+    assert not at(2 * band - 1)

@@ -32,6 +32,34 @@ class MultiSolution(Solution):
     triple: npt.NDArray[np.int64] | None = None
 
 
+#: Cases whose largest coordinate or range is beyond 2^±band are solved scaled by an exact
+#: power of two to magnitude 1 (and their answers scaled back): the solvers' squares and
+#: fourth powers overflow or underflow further out (linear answered OK with (0, 0, 0) at
+#: 2^-600 in float64 and 2^-100 in float32). Measured on a 5-station case, eigen,
+#: gauss_newton and newton stay right unscaled up to 2^±42 (float32) and 2^±342 (float64),
+#: linear to 2^±62 and 2^±510; the bands are inside those (srls is scale-dependent by
+#: construction, its A = [-2a, 1] mixing lengths and 1). Inside them nothing is scaled:
+#: every answer is as before, bit for bit.
+SCALE_BAND = {"float32": 32, "float64": 256}
+
+
+def _normalized(
+    st: npt.NDArray[Any], rg: npt.NDArray[Any]
+) -> tuple[npt.NDArray[Any], npt.NDArray[Any], npt.NDArray[np.int64] | None]:
+    """Cases outside :data:`SCALE_BAND` scaled by 2^-e (e the exponent of their largest
+    magnitude), exactly; the others as they are. Returns the shifts e (None: none)."""
+    with np.errstate(invalid="ignore"):
+        big = np.fmax(np.abs(st).max(axis=(1, 2)), np.abs(rg).max(axis=1))
+    _, e = np.frexp(np.where(np.isfinite(big) & (big > 0), big, 1))
+    band = SCALE_BAND[st.dtype.name]
+    outside = (e > band) | (e < -band)
+    if not outside.any():
+        return st, rg, None
+    shift = np.where(outside, e, 0).astype(np.int64)
+    neg = -shift.astype(np.int32)
+    return np.ldexp(st, neg[:, None, None]), np.ldexp(rg, neg[:, None]), shift
+
+
 def multilaterate(
     stations: Any,
     ranges: Any,
@@ -92,8 +120,13 @@ def multilaterate(
         triple = np.empty((0, 3), dtype=np.int64) if obj == "triple" else None
         out = MultiOutput(empty, empty.copy(), np.zeros(0, dtype=np.uint8), triple)
     else:
+        st, rg, shift = _normalized(st, rg)
         with np.errstate(all="ignore"):
             out = m.solve(st, rg, obj)
+        if shift is not None:
+            up = np.ldexp(out.upper, shift[:, None]).astype(cdt, copy=False)
+            lo = np.ldexp(out.lower, shift[:, None]).astype(cdt, copy=False)
+            out = MultiOutput(up, lo, out.status, out.triple)
     base = finish(
         MethodOutput(out.upper, out.lower, out.status),
         batch.status,
