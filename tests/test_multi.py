@@ -196,9 +196,10 @@ def test_solver_statuses_on_coplanar_stations():
     for m in ("linear", "linear_centred", "srls"):
         sol = roundoff.multilaterate(st, rg, method=m)
         assert (sol.status & DEGENERATE).all() and np.isnan(sol.upper).all(), m
-    # The peer baseline answers one point, unflagged: the mirror ambiguity is hidden.
+    # The peer baseline finds one point; the flag and its mirror are added, as the others'.
     sc = roundoff.multilaterate(st[:3], rg[:3], method="scipy")
-    assert not (sc.status & COPLANAR).any() and np.array_equal(sc.upper, sc.lower)
+    assert (sc.status & COPLANAR).all()
+    assert np.allclose(sc.upper[:, 2] - 2.5, 2.5 - sc.lower[:, 2], rtol=0, atol=1e-9)
 
 
 def test_inconsistent_ranges_never_fail_the_batch():

@@ -188,3 +188,22 @@ def test_the_scale_band_is_pinned_just_inside_and_at_twice(dt: str, monkeypatch)
     assert at(2 * band - 1)  # outside: rescaled
     monkeypatch.setitem(multi_solve.SCALE_BAND, dt, 2 * band)
     assert not at(2 * band - 1)
+
+
+def test_scipy_flags_what_the_other_solvers_flag() -> None:
+    p = np.array([1.0, 2.0, 3.0])
+    shapes = {
+        "coplanar": np.array([[0, 0, 0], [4, 0, 0], [0, 4, 0], [4, 4, 0.0]]),
+        "collinear": np.array([[0, 0, 0], [1, 0, 0], [2, 0, 0], [3, 0, 0.0]]),
+        "coincident": np.array([[1, 1, 1]] * 4, dtype=float),
+    }
+    for name, st in shapes.items():
+        rg = np.sqrt(((st - p) ** 2).sum(axis=1))
+        ours = multilaterate(st, rg, method="scipy")
+        peer = multilaterate(st, rg, method="eigen")
+        flags = int(Status.COPLANAR_STATIONS) | int(Status.DEGENERATE_STATIONS)
+        assert int(ours.status) & flags == int(peer.status) & flags != 0, name
+        if name == "coplanar":  # the mirror of its point in the stations' plane z = 0
+            assert np.allclose(ours.lower, ours.upper * [1, 1, -1], atol=1e-12)
+        else:
+            assert np.isnan(ours.upper).all(), name

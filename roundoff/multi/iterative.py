@@ -18,7 +18,7 @@ import numpy as np
 from roundoff.core.contract import FloatArray
 from roundoff.core.portable import solve
 from roundoff.core.status import Status
-from roundoff.multi._common import centred, orient, sanitized, shape_flags
+from roundoff.multi._common import COPLANAR, DEGENERATE, centred, orient, sanitized, shape_flags
 from roundoff.multi.eigen import solve_eigen
 from roundoff.multi.registry import MultiMethod, MultiOutput, register
 
@@ -231,7 +231,9 @@ def solve_scipy(stations: FloatArray, ranges: FloatArray, objective: str) -> Mul
     -------
     MultiOutput
         NOT_CONVERGED where scipy reports no success, INVALID_INPUT (NaN) where it
-        raised: one case's failure never fails the batch.
+        raised: one case's failure never fails the batch. As the other solvers:
+        DEGENERATE_STATIONS (no answer) for collinear stations, COPLANAR_STATIONS with
+        its point and that point's mirror in their plane for coplanar ones.
     """
     try:
         from scipy.optimize import least_squares
@@ -260,7 +262,19 @@ def solve_scipy(stations: FloatArray, ranges: FloatArray, objective: str) -> Mul
         out[i] = res.x
         if not res.success:
             status[i] = _NOT_CONVERGED
-    return MultiOutput(out, out.copy(), status)
+    # The shapes every other solver flags: collinear stations leave a circle of minima (no
+    # answer), coplanar ones a mirror pair (its point and its reflection in their plane).
+    c, a = centred(stations)
+    coplanar, collinear, normal = shape_flags(a)
+    with np.errstate(invalid="ignore"):
+        mirror = out - 2 * ((out - c) * normal).sum(axis=1)[:, None] * normal
+    up, lo = orient(out, mirror, stations, normal)
+    upper = np.where(coplanar[:, None], up, out)
+    lower = np.where(coplanar[:, None], lo, out)
+    upper[collinear], lower[collinear] = np.nan, np.nan
+    status |= np.where(coplanar, COPLANAR, 0).astype(np.uint8)
+    status |= np.where(collinear, DEGENERATE, 0).astype(np.uint8)
+    return MultiOutput(upper, lower, status)
 
 
 register(
