@@ -207,3 +207,36 @@ def test_scipy_flags_what_the_other_solvers_flag() -> None:
             assert np.allclose(ours.lower, ours.upper * [1, 1, -1], atol=1e-12)
         else:
             assert np.isnan(ours.upper).all(), name
+
+
+def _symmetric_sets() -> list[tuple[np.ndarray, np.ndarray]]:
+    """Mirror pairs about z = 0 off the plane (Beck's hard case), the symmetry of the
+    ranges broken by ε: the minimizer's z is far from 0, and the pole formula's noise."""
+    base = np.array([[0, 0, 1], [4, 0, 1], [0, 4, 1], [4, 4, 1.0]])
+    out = []
+    for h in (0.05, 0.3, 1.0, 3.0):
+        st = np.concatenate([base * [1, 1, h], base * [1, 1, -h]]) - [2, 2, 0]
+        for p in ([0.3, -0.2, 0.0], [1.5, 0.7, 0.0], [-1.0, 0.2, 0.0]):
+            for off in (0.5, 2.0):
+                rg = np.sqrt(((st - p) ** 2).sum(axis=1)) + off
+                for eps in (1e-12, 1e-10, 1e-8, -1e-10):
+                    r = rg.copy()
+                    r[:4] += eps
+                    out.append((st, r))
+    return out
+
+
+def test_eigen_near_the_hard_case_is_the_minimizer_not_noise() -> None:
+    """eigen answered status OK with z = −0.05 (minimizer −1.04) or 2e7 off on these
+    sets; now within 1e-8 of the exact minimizer, relative, wherever the truth answers."""
+    sets = _symmetric_sets()
+    st = np.array([s for s, _ in sets])
+    rg = np.array([r for _, r in sets])
+    sol = multilaterate(st, rg, method="eigen")
+    exact_ = truth.multilaterate(st, rg, objective="squared")
+    ok = exact_.status == 0
+    assert ok.sum() >= 0.9 * len(sets)
+    tu = exact_.to_float64()[0][ok]
+    err = np.abs(sol.upper[ok] - tu).max(axis=1) / (1 + np.abs(tu).max(axis=1))
+    assert (sol.status[ok] == 0).all()
+    assert err.max() < 1e-8, err.max()

@@ -157,7 +157,25 @@ def solve_eigen(stations: FloatArray, ranges: FloatArray, objective: str) -> Mul
         w = np.einsum("nji,nj->ni", vec, v)
         mu = polish(mu, sig, w, B, n, ~coplanar)
         # x̃ = −(S + μI)⁻¹ v / 2 in S's eigenbasis (where μ was refined).
-        x = -np.einsum("nij,nj->ni", vec, w / (2 * (sig + mu[:, None])))
+        comp = w / (2 * (sig + mu[:, None]))
+        # Near Beck's hard case (w₀ ≈ 0, μ ≈ −σ₀: symmetric station sets) σ₀ + μ is near
+        # its own rounding, and w₀ / (σ₀ + μ) is noise (z = −0.05, or −2e7, for
+        # minimizers at z = −1.04, 1.5). The secular equation itself, ‖x̃‖² = (B + 2μ)/n,
+        # gives that component's size from the other two, with w₀'s sign. Of the two, the
+        # one with the smaller first-order rounding error is taken: u·scale/|σ₀ + μ| for
+        # the quotient, u·(|B| + 2|μ|)/(n t²) for the constraint (t² what it leaves for
+        # the component) — only where σ₀ + μ is within √u of the eigenvalues' scale
+        # (the quotient then has at most half the digits); elsewhere nothing changes.
+        rest = (comp[:, 1:] ** 2).sum(axis=1)
+        t2 = (B + 2 * mu) / n - rest
+        gap = np.abs(sig[:, 0] + mu)
+        scale = np.abs(mu) + np.abs(sig).max(axis=1)
+        near = ~coplanar & np.isfinite(mu) & (gap <= np.sqrt(np.finfo(sig.dtype).eps) * scale)
+        # (the two error estimates, cross-multiplied)
+        better = (np.abs(B) + 2 * np.abs(mu)) / n * gap < scale * np.where(t2 > 0, t2, 0)
+        c0 = np.where(w[:, 0] < 0, -1, 1) * np.sqrt(np.where(t2 > 0, t2, 0))
+        comp[:, 0] = np.where(near & better, c0, comp[:, 0])
+        x = -np.einsum("nij,nj->ni", vec, comp)
         upper, lower = x.copy(), x.copy()
         # The hard case: μ* = 0 when the stations are coplanar and the plane's own
         # minimizer is not enough; the out-of-plane offset t solves ‖x‖² = B/n.
