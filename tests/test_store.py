@@ -201,3 +201,22 @@ def _not_zombie(pid: int) -> bool:
         return Path(f"/proc/{pid}/stat").read_text().split()[2] != "Z"
     except OSError:
         return False
+
+
+def test_an_out_folder_reached_through_a_symlink_is_a_store_like_any_other(tmp_path: Path) -> None:
+    """--out may be a link to a folder (runs -> /scratch/runs): its own blocks are kept and
+    deleted as in a plain folder; only a symlinked chunks/ inside is refused."""
+    target = tmp_path / "scratch"
+    target.mkdir()
+    link = tmp_path / "runs"
+    link.symlink_to(target)
+    _sweep(link)
+    assert (target / "manifest.json").exists() and list((target / "chunks").glob("*.parquet"))
+    _sweep(link, resume=True)
+
+
+def test_a_dangling_out_symlink_is_said_in_one_line(tmp_path: Path) -> None:
+    link = tmp_path / "runs"
+    link.symlink_to(tmp_path / "gone")
+    with pytest.raises(ValueError, match="symlink to nothing"):
+        _sweep(link)

@@ -170,7 +170,9 @@ class BlockStore:
     """
 
     def __init__(self, out: Path, config: dict[str, Any]) -> None:
-        if out.is_symlink() or (out.exists() and not out.is_dir()):
+        if out.is_symlink() and not out.exists():
+            raise ValueError(f"{out}: --out is a symlink to nothing ({os.readlink(out)})")
+        if out.exists() and not out.is_dir():
             raise ValueError(f"{out}: --out must be a folder, and this is a file")
         self.out = out
         self.chunks = out / "chunks"
