@@ -201,7 +201,7 @@ def _compiled(name: str, reference: Evaluate) -> Evaluate:
     ``reference`` answers: bit for bit the same (tests/test_compiled.py)."""
 
     def evaluate(stations: FloatArray, ranges: FloatArray) -> MethodOutput:
-        kernel = kernel_for(name, stations.dtype)
+        kernel = kernel_for(name, np.asarray(stations).dtype)
         if kernel is None:
             return reference(stations, ranges)
         return kernel(stations, ranges)
