@@ -240,3 +240,26 @@ def test_eigen_near_the_hard_case_is_the_minimizer_not_noise() -> None:
     err = np.abs(sol.upper[ok] - tu).max(axis=1) / (1 + np.abs(tu).max(axis=1))
     assert (sol.status[ok] == 0).all()
     assert err.max() < 1e-8, err.max()
+
+
+def test_exactly_symmetric_sets_are_answered_not_flagged_overflow() -> None:
+    """Beck's hard case exactly (mirror pairs off a plane, ranges symmetric): eigen,
+    gauss_newton and newton said OVERFLOW, a false flag; now a finite answer, one of the
+    two mirror minimizers (as good for the squared objective as its mirror)."""
+    base = np.array([[0, 0, 1], [4, 0, 1], [0, 4, 1], [4, 4, 1.0]])
+    for h in (0.05, 1.0):
+        st = np.concatenate([base * [1, 1, h], base * [1, 1, -h]]) - [2, 2, 0]
+        rg = np.sqrt(((st - [0.3, -0.2, 0.0]) ** 2).sum(axis=1)) + 0.5
+        for m in ("eigen", "gauss_newton", "newton"):
+            sol = multilaterate(st[None], rg[None], method=m, objective="squared")
+            assert not int(sol.status[0]) & int(Status.OVERFLOW), (h, m)
+            x = sol.upper[0]
+            assert np.isfinite(x).all() and abs(x[2]) > 0.5, (h, m, x)
+
+            assert _squared_cost(x, st, rg) <= _squared_cost(x * [1, 1, -1], st, rg) * (
+                1 + 1e-12
+            ), (h, m)
+
+
+def _squared_cost(x: np.ndarray, st: np.ndarray, rg: np.ndarray) -> float:
+    return float(((((x - st) ** 2).sum(axis=1) - rg**2) ** 2).sum())
