@@ -220,3 +220,17 @@ def test_a_dangling_out_symlink_is_said_in_one_line(tmp_path: Path) -> None:
     link.symlink_to(tmp_path / "gone")
     with pytest.raises(ValueError, match="symlink to nothing"):
         _sweep(link)
+
+
+def test_the_lock_works_where_the_filesystem_has_no_hard_links(tmp_path: Path, monkeypatch) -> None:
+    def no_links(src: object, dst: object) -> None:
+        raise PermissionError("hard links not supported")
+
+    monkeypatch.setattr(os, "link", no_links)
+    path = tmp_path / ".lock"
+    lock = Lock(path)
+    assert path.read_text() == str(os.getpid())
+    with pytest.raises(ValueError, match="another sweep"):
+        Lock(path)
+    lock.release()
+    assert not path.exists()

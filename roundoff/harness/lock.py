@@ -30,6 +30,20 @@ def pid_alive(pid: int) -> bool:
     return True
 
 
+def _link_or_create(tmp: Path, path: Path) -> None:
+    """``path`` made to hold this process's PID, atomically: a hard link of ``tmp`` (which
+    holds it already); where the filesystem has no hard links, an exclusive create with
+    the PID written at once. FileExistsError when ``path`` exists."""
+    try:
+        os.link(tmp, path)
+    except FileExistsError:
+        raise
+    except OSError:  # no hard links here (some network or FUSE filesystems)
+        fd = os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+        with os.fdopen(fd, "w") as f:
+            f.write(str(os.getpid()))
+
+
 class Lock:
     """An exclusive lock file holding its owner's PID from the moment it exists.
 
@@ -48,7 +62,7 @@ class Lock:
         try:
             for _ in range(3):
                 try:
-                    os.link(tmp, path)
+                    _link_or_create(tmp, path)
                 except FileExistsError:
                     if not self._remove_if_stale():
                         raise ValueError(self._refusal()) from None
