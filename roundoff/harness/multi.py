@@ -242,10 +242,14 @@ def run_multi(
     """
     names = list(methods or multi_method_names())
     config = {
+        "kind": "multi-station",
         "methods": names,
         "precisions": list(precisions),
         "instances": instances,
         "code": multi_fingerprint(),
+        "families": sorted(
+            {json.dumps(fam.__dict__, sort_keys=True, default=str) for fam in families}
+        ),
     }
     tasks = [
         (fam, n, i, dt)
@@ -255,10 +259,6 @@ def run_multi(
         for dt in dict.fromkeys(PRECISIONS[p][0] for p in precisions)
     ]
     keys = [f"{fam.name}-n{n}-{i}-{dt}" for fam, n, i, dt in tasks]
-    config["families"] = sorted(
-        {json.dumps(fam.__dict__, sort_keys=True, default=str) for fam in families}
-    )
-    config["kind"] = "multi-station"
     disk = BlockStore(out, config)
     try:
         tables = disk.kept_blocks(dict.fromkeys(keys), True, True, None)

@@ -148,6 +148,8 @@ def manifest(
     }
 
 
+#: The manifest's own entries beside the configuration (what a rerun compares is the rest).
+_BOOKKEEPING = ("checksums", "rows", "results", "complete")
 #: What a store's folder may hold besides its blocks: nothing else is its own.
 _OWN = {"manifest.json", "results.parquet", "chunks", ".lock", ".lock.guard"}
 
@@ -239,11 +241,7 @@ class BlockStore:
             remove_stale_tmp(self.out, self._listed(previous))
             recorded = dict((previous or {}).get("checksums", {}))
             counts = dict((previous or {}).get("rows", {}))
-            config = {
-                k: v
-                for k, v in (previous or {}).items()
-                if k not in ("checksums", "rows", "results", "complete")
-            }
+            config = {k: v for k, v in (previous or {}).items() if k not in _BOOKKEEPING}
             current = resume and previous is not None and config == self.manifest
             if resume and previous is not None and not current and not restart_if_changed:
                 raise ValueError(f"{self.out}: --resume with a different sweep configuration")
@@ -313,13 +311,8 @@ class BlockStore:
         self.lock.release()
 
     def _write_manifest(self, complete: bool) -> None:
-        data = {
-            **self.manifest,
-            "checksums": self.sums,
-            "rows": self.rows,
-            "results": getattr(self, "_results", True),
-            "complete": complete,
-        }
+        kept = (self.sums, self.rows, getattr(self, "_results", True), complete)
+        data = {**self.manifest, **dict(zip(_BOOKKEEPING, kept, strict=True))}
         write_json(self.out / "manifest.json", data)
 
 
