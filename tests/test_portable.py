@@ -156,9 +156,15 @@ def test_solve_matches_lapack_and_flags_singular_rows() -> None:
 # --- the contract: no BLAS, LAPACK or dispatched transcendental in these modules ---
 
 #: What makes the report's numbers: case generation, the exact truth, the metrics, the
-#: localisation of lost bits, and the machine-independent arithmetic itself.
+#: localisation of lost bits, the solvers (three-station and multi-station), and the
+#: machine-independent arithmetic itself.
 CONTRACT = [
     *sorted((ROOT / "cases").rglob("*.py")),
+    *sorted((ROOT / "methods").rglob("*.py")),
+    *sorted((ROOT / "multi").rglob("*.py")),
+    *sorted((ROOT / "kernels").rglob("*.py")),
+    *sorted((ROOT / "api").rglob("*.py")),
+    ROOT / "core" / "solution.py",
     *sorted((ROOT / "truth").rglob("*.py")),
     *sorted((ROOT / "metrics").rglob("*.py")),
     *sorted((ROOT / "localize").rglob("*.py")),
@@ -227,7 +233,7 @@ def _violations(path: Path) -> list[str]:
 
 def test_report_modules_call_no_blas_lapack_or_dispatched_transcendental() -> None:
     files = [p for p in CONTRACT if not _exempt(p)]
-    assert len(files) >= 25
+    assert len(files) >= 60
     bad = [v for p in files for v in _violations(p)]
     assert not bad, "machine-dependent calls:\n" + "\n".join(bad)
 
@@ -252,6 +258,9 @@ def test_the_lint_catches_each_kind_of_machine_dependent_call(tmp_path: Path) ->
         assert not _violations(bad), text
 
 
+_REAL_DOT = np.dot
+
+
 class _Refusing:
     """A Generator whose float draws that depend on the C library refuse."""
 
@@ -274,6 +283,10 @@ def _raiser(name: str) -> Any:
 @pytest.fixture
 def no_machine_dependent_numpy(monkeypatch: pytest.MonkeyPatch) -> None:
     """numpy's BLAS/LAPACK entry points and dispatched transcendentals raise."""
+    _refuse_machine_dependent(monkeypatch)
+
+
+def _refuse_machine_dependent(monkeypatch: pytest.MonkeyPatch) -> None:
     for name in dir(np.linalg):
         if (
             not name.startswith("_")
@@ -366,3 +379,52 @@ def test_numpy_det_baseline_runs_in_float32_and_differs_from_its_float64_twin():
     assert s32.upper.dtype == np.float32
     ok = (s32.status == 0) & (s64.status == 0)
     assert ok.any() and (s32.upper[ok] != s64.upper[ok]).any()
+
+
+def test_every_solver_runs_with_blas_and_transcendentals_refused(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The multi-station solvers and the Python three-station baselines answer with
+    numpy.linalg, einsum, dot and the dispatched transcendentals all refusing: their rows
+    cannot follow the BLAS kernel. The scipy peers are held to it too, except for the
+    one ``np.dot`` least_squares spends on the cost it reports (x comes from MINPACK,
+    which links no BLAS): that call alone is let through, inside scipy only. The
+    compiled kernel best_triple goes through is loaded first (numba's loader itself
+    looks numpy's ufuncs up)."""
+    import importlib
+
+    import roundoff
+    from roundoff.methods.registry import wait_for_kernels
+
+    st = np.array([[[0.0, 0, 0], [4, 0, 0], [0, 3, 0]]] * 2)
+    rg = np.sqrt(((st - np.array([1.0, 1.0, 2.0])) ** 2).sum(axis=2))
+    for dt in ("float32", "float64"):
+        roundoff.trilaterate(st.astype(dt), rg.astype(dt), method="compensated", dtype=dt)
+    wait_for_kernels()
+    _refuse_machine_dependent(monkeypatch)
+
+    scipy_lsq = importlib.import_module("scipy.optimize._lsq.least_squares")
+
+    class _NumpyWithDot:
+        def __getattr__(self, name: str) -> Any:
+            return _REAL_DOT if name == "dot" else getattr(np, name)
+
+    monkeypatch.setattr(scipy_lsq, "np", _NumpyWithDot())
+    from roundoff.cases.multistation import load_multi_families
+    from roundoff.multi import get_multi_method, multi_method_names
+
+    fams = load_multi_families()
+    answered = 0
+    for fam in ("m_uwb_room", "m_near_coplanar", "m_gnss"):
+        mf = fams[fam]
+        mb = mf.generate("float64", mf.stations[0], 0, 4)
+        for name in multi_method_names():
+            for objective in get_multi_method(name).objectives:
+                sol = roundoff.multilaterate(
+                    mb.stations, mb.ranges, method=name, objective=objective, dtype="float64"
+                )
+                answered += int(np.isfinite(sol.upper).all(axis=1).sum())
+    assert answered > 100
+    for method in ("lsq", "numpy_det"):
+        sol = roundoff.trilaterate(st, rg, method=method, dtype="float64")
+        assert np.allclose(sol.upper, [1.0, 1.0, 2.0], atol=1e-6), method

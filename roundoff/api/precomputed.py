@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from roundoff.core import portable
 from roundoff.core.contract import FloatArray, MethodOutput
 from roundoff.core.dtypes import float_dtype
 from roundoff.core.inputs import prepare, prepare_ranges
@@ -170,8 +171,9 @@ def _solve_flat(
     s = ranges * ranges
     with np.errstate(all="ignore"):
         A, Q = k.A[idx], k.Q[idx]
-        ps = np.einsum("nij,nj->ni", A, s) + k.b[idx]
-        h2 = np.einsum("ni,nij,nj->n", s, Q, s) + np.einsum("ni,ni->n", k.g[idx], s)
+        # Fixed-order sums (einsum's kernels are SIMD-specific): the same bits anywhere.
+        ps = portable.matvec(A, s) + k.b[idx]
+        h2 = portable.dot(s, portable.matvec(Q, s)) + portable.dot(k.g[idx], s)
         h2 = h2 + k.c[idx]
         lift = np.sqrt(np.maximum(h2, 0))[:, None] * k.n_hat[idx]
     return manolakis.finish_solve(ps, lift, h2, k.status[idx])

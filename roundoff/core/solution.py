@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from roundoff.core import portable
 from roundoff.core.contract import FloatArray, MethodOutput
 from roundoff.core.dtypes import precision_label
 from roundoff.core.status import NO_ANSWER, Status
@@ -63,7 +64,7 @@ def decisive_length(degree: int, compute_dtype: np.dtype[Any]) -> float:
     if degree <= 0:
         return 0.0
     info = np.finfo(compute_dtype)
-    limit = np.log2(float(info.tiny)) - np.log2(float(info.eps) / 2)
+    limit = float(portable.log2(float(info.tiny)) - portable.log2(float(info.eps) / 2))
     return float(2.0 ** math.ceil(limit / degree))
 
 
@@ -89,7 +90,8 @@ def underflow_risk(
         range: there the answer would be lost to underflow without any NaN or inf.
     """
     info = np.finfo(compute_dtype)
-    limit = np.log2(float(info.tiny)) - np.log2(float(info.eps) / 2)  # an integer
+    # An integer (log2 is exact on powers of two).
+    limit = float(portable.log2(float(info.tiny)) - portable.log2(float(info.eps) / 2))
     # L ≥ the largest range: a range of at least 2^ceil(limit / degree) decides the case
     # at once (its log2 is exact), and only the others need the stations' spread.
     risk = np.zeros(ranges.shape[0], dtype=bool)
@@ -111,7 +113,7 @@ def underflow_risk(
     L = np.maximum(np.maximum(spread[:, 0], spread[:, 1]), spread[:, 2])
     L = np.maximum(L, rmax[rest]).astype(np.float64)
     with np.errstate(divide="ignore"):
-        risk[rest] = degree * np.log2(L) < limit
+        risk[rest] = degree * portable.log2(L) < limit
     return risk
 
 

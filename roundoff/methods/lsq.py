@@ -1,12 +1,17 @@
 """``lsq``: ``scipy.optimize.least_squares`` on the sphere residuals (baseline).
 
-What many Python users write: minimise Σ (|p - p_i| - r_i)² from the
-stations' centroid, with scipy's default method and tolerances. Registered
-only when scipy is installed (the ``report`` extra). It computes in float64
-whatever the data dtype, one case at a time, so the harness runs it on a
-subsample. Starting from the centroid — which lies in the base plane, where
-the gradient has no normal component — it tends to stay in the plane: a
-least-squares point that is no intersection is flagged NOT_CONVERGED.
+What a Python user writes: minimise Σ (|p - p_i| - r_i)² with scipy's default
+tolerances, the analytic Jacobian, and a start off the stations' plane (the
+centroid lifted along the plane's normal by the mean range, on the upper side);
+the other branch is the answer's mirror image in that plane. From the centroid
+itself (in the plane, where the gradient has no normal component) the iteration
+cannot leave the plane. ``method="lm"`` (MINPACK) rather than the default ``"trf"``:
+trf solves its subproblems by LAPACK's SVD, whose last bits follow the machine's BLAS
+kernel, and MINPACK calls no BLAS, so the baseline's rows are the same on every
+machine of one scipy build. Registered only when scipy is installed (the ``report``
+extra). It computes in float64 whatever the data dtype, one case at a time, so the
+harness runs it on a subsample. A least-squares point that is no intersection is
+flagged NOT_CONVERGED.
 """
 
 from __future__ import annotations
@@ -23,12 +28,26 @@ except ImportError:  # pragma: no cover - exercised where scipy is absent
     least_squares = None
 
 
-def _solve_one(st: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, bool]:
-    def residual(p: np.ndarray) -> np.ndarray:
-        return np.linalg.norm(st - p, axis=1) - r
+def _distances(st: np.ndarray, p: np.ndarray) -> np.ndarray:
+    d = p - st
+    return np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1] + d[:, 2] * d[:, 2])
 
-    res = least_squares(residual, st.mean(axis=0))
+
+def _solve_one(st: np.ndarray, r: np.ndarray, start: np.ndarray) -> tuple[np.ndarray, bool]:
+    def residual(p: np.ndarray) -> np.ndarray:
+        return _distances(st, p) - r
+
+    def jacobian(p: np.ndarray) -> np.ndarray:
+        return (p - st) / _distances(st, p)[:, None]
+
+    with np.errstate(all="ignore"):
+        res = least_squares(residual, start, jac=jacobian, method="lm")
     return res.x, bool(res.success)
+
+
+def _dot(a: np.ndarray, b: np.ndarray) -> float:
+    """a·b of 3-vectors, left to right (numpy's 1-D ``@`` goes through BLAS's ddot)."""
+    return float(a[0] * b[0] + a[1] * b[1] + a[2] * b[2])
 
 
 def evaluate(stations: FloatArray, ranges: FloatArray) -> MethodOutput:
@@ -58,13 +77,19 @@ def evaluate(stations: FloatArray, ranges: FloatArray) -> MethodOutput:
         st, r = st64[k], rg64[k]
         v1, v2 = st[1] - st[0], st[2] - st[0]
         nrm = np.cross(v1, v2)
-        nn = float(nrm @ nrm)
+        nn = _dot(nrm, nrm)
         if not nn > 0:
             status[k] = int(Status.DEGENERATE_STATIONS)
             upper[k] = lower[k] = np.nan
             continue
+        lift = float(np.abs(r).sum()) / 3 / np.sqrt(nn)
+        start = (st[0] + st[1] + st[2]) / 3 + lift * nrm
+        if not np.isfinite(start).all():
+            status[k] = int(Status.OVERFLOW)
+            upper[k] = lower[k] = np.nan
+            continue
         try:
-            p, ok = _solve_one(st, r)
+            p, ok = _solve_one(st, r, start)
         except ValueError:
             # scipy refuses a start where the residuals are not finite (lengths whose
             # squares overflow): that row's status, not the batch's failure.
@@ -72,11 +97,11 @@ def evaluate(stations: FloatArray, ranges: FloatArray) -> MethodOutput:
             upper[k] = lower[k] = np.nan
             continue
         # The mirror image across the base plane is the other branch.
-        h = float((p - st[0]) @ nrm) / nn
+        h = _dot(p - st[0], nrm) / nn
         mirror = p - 2 * h * nrm
         upper[k], lower[k] = (p, mirror) if h >= 0 else (mirror, p)
         scale = max(float(np.abs(r).max()), float(np.abs(v1).max()), float(np.abs(v2).max()))
-        residual = float(np.abs(np.linalg.norm(st - p, axis=1) - r).max())
+        residual = float(np.abs(_distances(st, p) - r).max())
         if not ok or residual > 1e-6 * scale:
             status[k] = int(Status.NOT_CONVERGED)
     dt = stations.dtype
@@ -86,9 +111,8 @@ def evaluate(stations: FloatArray, ranges: FloatArray) -> MethodOutput:
 if least_squares is not None:
     register(
         "lsq",
-        "scipy.optimize.least_squares from the centroid (float64 inside) — baseline",
+        "scipy.optimize.least_squares (MINPACK LM) from off the plane, float64 — baseline",
         faithful=False,
         degree=2,
         expensive=True,
-        lapack=True,
     )(evaluate)

@@ -1,22 +1,21 @@
-"""Squared-range least squares as an eigenvalue problem (after Larsson et al. 2025).
+"""Squared-range least squares through the eigenbasis of S and its secular equation.
 
 In coordinates centred on the stations' centroid (ãᵢ), with S = Σ ãᵢãᵢᵀ,
 bᵢ = rᵢ² − ‖ãᵢ‖², v = Σ bᵢãᵢ and B = Σ bᵢ, the SR-LS minimizer is
 x̃ = −(S + μI)⁻¹ v / 2 with ‖x̃‖² = (B + 2μ)/n, μ > −σ_min(S) (Beck, Stoica & Li,
-IEEE TSP 56(5), 2008). Writing α = (S + μI)⁻¹ v/2·s, β = (S + μI)⁻¹ α and keeping
-the constraint's linear form, (α, β, s) is an eigenvector of the 7×7 matrix
-
-    [ −S   0      v/2 ]
-    [  I  −S      0   ]
-    [  0  n vᵀ/4  −B/2 ]
-
-for the eigenvalue μ; the minimizer's μ is its largest real eigenvalue (Larsson,
-Larsson, Åström & Oskarsson, "Single-Source Localization as an Eigenvalue
-Problem", arXiv 2502.18135, prove the analogous statement for their matrix; the
-matrix above is our own derivation of one with that property). μ is then polished
-by two Newton steps on the secular equation and x̃ = −(S + μI)⁻¹v/2 evaluated in S's
-eigenbasis. Coplanar stations are the hard case: where μ = 0 the two
-mirror minimizers x_p ± t·ν̂ are returned, as the exact truth does.
+IEEE TSP 56(5), 2008). In S's eigenbasis (S = QΣQᵀ, w = Qᵀv) that constraint is the
+secular equation φ(μ) = Σ wⱼ²/(4(σⱼ + μ)²) − (B + 2μ)/n = 0, whose left side is
+convex and strictly decreasing on (−σ_min, ∞): its one root there is found by Newton's
+method from the left (which cannot overshoot a convex decreasing function), with
+bisection where the left end sits on the pole. Larsson, Larsson, Åström & Oskarsson
+("Single-Source Localization as an Eigenvalue Problem", arXiv 2502.18135) obtain μ as
+the largest real eigenvalue of a 7×7 matrix instead; this module did so until LAPACK's
+non-symmetric eigensolver was found to round by the machine's BLAS kernel (the report
+must not depend on the machine), and the Newton polish it needed already made μ a
+function of the secular equation alone. S's eigenbasis comes from cyclic Jacobi
+(:func:`roundoff.core.portable.symmetric_eigen`). Coplanar stations are the hard
+case: where μ = 0 the two mirror minimizers x_p ± t·ν̂ are returned, as the exact
+truth does.
 """
 
 from __future__ import annotations
@@ -25,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from roundoff.core import portable
 from roundoff.core.contract import FloatArray
 from roundoff.core.status import Status
 from roundoff.multi._common import (
@@ -52,18 +52,25 @@ def secular_terms(a: FloatArray, ranges: FloatArray) -> tuple[FloatArray, FloatA
     S, v, B : ndarray, shapes (N, 3, 3), (N, 3), (N,)
     """
     b = ranges * ranges - (a * a).sum(axis=2)
-    S = np.einsum("nki,nkj->nij", a, a)
-    v = np.einsum("nk,nki->ni", b, a)
+    S = portable.total(a[:, :, :, None] * a[:, :, None, :], axis=1)
+    v = portable.total(b[:, :, None] * a, axis=1)
     return S, v, b.sum(axis=1)
 
 
-def largest_real_eigenvalue(S: FloatArray, v: FloatArray, B: FloatArray, n: int) -> FloatArray:
-    """μ of the SR-LS minimizer: the largest real eigenvalue of the 7×7 matrix (module doc).
+#: Newton (or bisection) steps on the secular equation at most; each from the left end of
+#: the bracket, so the iterate only moves right and converges quadratically.
+ROOT_STEPS = 100
+
+
+def secular_root(sig: FloatArray, w: FloatArray, B: FloatArray, n: int) -> FloatArray:
+    """μ of the SR-LS minimizer: the root of φ on (−σ_min, ∞) (module doc).
 
     Parameters
     ----------
-    S : ndarray, shape (N, 3, 3)
-    v : ndarray, shape (N, 3)
+    sig : ndarray, shape (N, 3)
+        Eigenvalues of S, ascending.
+    w : ndarray, shape (N, 3)
+        v in S's eigenbasis.
     B : ndarray, shape (N,)
     n : int
         Number of stations.
@@ -71,38 +78,66 @@ def largest_real_eigenvalue(S: FloatArray, v: FloatArray, B: FloatArray, n: int)
     Returns
     -------
     ndarray, shape (N,)
-        In the dtype of S (NaN where no eigenvalue is real).
+        In the dtype of sig; −σ_min where φ has no root right of the pole (w₀ = 0 and
+        φ(−σ_min) ≤ 0: Beck's hard case), NaN where the data are not finite.
     """
-    N = S.shape[0]
-    M = np.zeros((N, 7, 7), dtype=S.dtype)
-    M[:, :3, :3] = -S
-    M[:, 3:6, 3:6] = -S
-    M[:, 3:6, :3] = np.eye(3, dtype=S.dtype)
-    M[:, :3, 6] = v / 2
-    M[:, 6, 3:6] = v * (n / 4)
-    M[:, 6, 6] = -B / 2
-    M, bad = sanitized(M)
+    f = sig.dtype.type
+    nn = f(n)
+
+    def phi(mu: FloatArray) -> tuple[FloatArray, FloatArray]:
+        den = sig + mu[:, None]
+        # (w/(2·den))², not w²/(4·den²): w is of the stations' size cubed, its square
+        # would overflow where the point's coordinates do not.
+        h = w / (f(2) * den)
+        q = h * h
+        return q.sum(axis=1) - (B + f(2) * mu) / nn, -(f(2) * q / den).sum(axis=1) - f(2) / nn
+
     with np.errstate(all="ignore"):
-        w = np.linalg.eigvals(M)
-        w[bad] = np.nan
-        scale = np.abs(w).max(axis=1, keepdims=True)
-        real = np.abs(w.imag) <= np.sqrt(np.finfo(S.dtype).eps) * scale
-    return np.where(real, w.real, -np.inf).max(axis=1).astype(S.dtype)
+        lo = -sig[:, 0]
+        # An upper end with φ < 0: the step, of μ's size (the stations' size squared),
+        # grows fourfold until φ changes sign.
+        step = np.abs(sig).max(axis=1) + np.abs(B) / nn
+        step = np.where(step > 0, step, f(1))
+        hi = lo + step
+        for _ in range(64):
+            grow = ~(phi(hi)[0] < 0) & np.isfinite(hi)
+            if not grow.any():
+                break
+            step = np.where(grow, step * f(4), step)
+            hi = np.where(grow, lo + step, hi)
+        val, slope = phi(lo)
+        active = np.isfinite(lo) & np.isfinite(hi)
+        for _ in range(ROOT_STEPS):
+            if not active.any():
+                break
+            newton = lo - val / slope
+            usable = np.isfinite(val) & (val > 0) & (newton > lo) & (newton < hi)
+            t = np.where(usable, newton, lo + (hi - lo) / f(2))
+            moved = (t > lo) & (t < hi)
+            tv, ts = phi(t)
+            right = tv > 0
+            take = active & moved & right
+            lo, val = np.where(take, t, lo), np.where(take, tv, val)
+            slope = np.where(take, ts, slope)
+            hi = np.where(active & moved & ~right, t, hi)
+            active &= moved & ~(right & (tv == 0))
+    bad = ~np.isfinite(sig).all(axis=1) | ~np.isfinite(w).all(axis=1) | ~np.isfinite(B)
+    return np.where(bad, f(np.nan), lo)
 
 
-#: Newton steps on the secular equation after the eigenvalue.
+#: Newton steps on the secular equation after the root-finder (from either side).
 POLISH_STEPS = 2
 
 
 def polish(
     mu: FloatArray, sig: FloatArray, w: FloatArray, B: FloatArray, n: int, where: Any
 ) -> FloatArray:
-    """Newton steps on φ(μ) = Σ wⱼ² / (4(σⱼ + μ)²) − (B + 2μ)/n from the eigenvalue.
+    """Newton steps on φ(μ) = Σ wⱼ² / (4(σⱼ + μ)²) − (B + 2μ)/n from a root estimate.
 
-    The eigenvalue of the non-symmetric 7×7 matrix comes with an error of about
-    u·‖M‖; two Newton steps on the secular equation in S's eigenbasis (σ, w = Qᵀv)
-    bring μ to the rounding of its inputs (measured: p99 e_u on m_uwb_room, n = 6,
-    float64, 9.6e3 without, 57 with). A step that would leave (−σ_min, ∞) is not taken.
+    (They brought the 7×7 eigenvalue this module once used, whose error is about
+    u·‖M‖, to the rounding of its inputs: p99 e_u on m_uwb_room, n = 6, float64, 9.6e3
+    without, 57 with.) After :func:`secular_root` they change μ by a few ulps at most.
+    A step that would leave (−σ_min, ∞) is not taken.
 
     Parameters
     ----------
@@ -123,8 +158,9 @@ def polish(
     """
     for _ in range(POLISH_STEPS):
         den = sig + mu[:, None]
-        phi = (w * w / (4 * den * den)).sum(axis=1) - (B + 2 * mu) / n
-        dphi = -(w * w / (2 * den * den * den)).sum(axis=1) - mu.dtype.type(2 / n)
+        h = w / (2 * den)  # squared after the division, as in secular_root
+        phi = (h * h).sum(axis=1) - (B + 2 * mu) / n
+        dphi = -(2 * h * h / den).sum(axis=1) - mu.dtype.type(2 / n)
         new = mu - phi / dphi
         ok = where & np.isfinite(new) & (new > -sig[:, 0])
         mu = np.where(ok, new, mu)
@@ -132,7 +168,7 @@ def polish(
 
 
 def solve_eigen(stations: FloatArray, ranges: FloatArray, objective: str) -> MultiOutput:
-    """The SR-LS global minimizer from the largest real eigenvalue.
+    """The SR-LS global minimizer from the root of its secular equation.
 
     Parameters
     ----------
@@ -150,11 +186,13 @@ def solve_eigen(stations: FloatArray, ranges: FloatArray, objective: str) -> Mul
     n = stations.shape[1]
     c, a = centred(stations)
     S, v, B = secular_terms(a, ranges)
-    mu = largest_real_eigenvalue(S, v, B, n)
     coplanar, collinear, normal = shape_flags(a)
     with np.errstate(all="ignore"):
-        sig, vec = np.linalg.eigh(sanitized(S)[0])
-        w = np.einsum("nji,nj->ni", vec, v)
+        S_ok, bad = sanitized(S)
+        sig, vec = portable.symmetric_eigen(S_ok)
+        sig[bad] = np.nan
+        w = portable.total(vec * v[:, :, None], axis=1)
+        mu = secular_root(sig, w, B, n)
         mu = polish(mu, sig, w, B, n, ~coplanar)
         # x̃ = −(S + μI)⁻¹ v / 2 in S's eigenbasis (where μ was refined).
         comp = w / (2 * (sig + mu[:, None]))
@@ -175,12 +213,12 @@ def solve_eigen(stations: FloatArray, ranges: FloatArray, objective: str) -> Mul
         better = (np.abs(B) + 2 * np.abs(mu)) / n * gap < scale * np.where(t2 > 0, t2, 0)
         c0 = np.where(w[:, 0] < 0, -1, 1) * np.sqrt(np.where(t2 > 0, t2, 0))
         comp[:, 0] = np.where(near & better, c0, comp[:, 0])
-        x = -np.einsum("nij,nj->ni", vec, comp)
+        x = -portable.matvec(vec, comp)
         upper, lower = x.copy(), x.copy()
         # The hard case: μ* = 0 when the stations are coplanar and the plane's own
         # minimizer is not enough; the out-of-plane offset t solves ‖x‖² = B/n.
         coef = np.where(np.arange(3) == 0, 0, -w / (2 * sig))
-        xp = np.einsum("nij,nj->ni", vec, coef)
+        xp = portable.matvec(vec, coef)
         t2 = B / n - (xp * xp).sum(axis=1)
         hard = coplanar & (t2 >= 0)
         t = np.sqrt(np.where(hard, t2, 0))[:, None]
@@ -188,8 +226,8 @@ def solve_eigen(stations: FloatArray, ranges: FloatArray, objective: str) -> Mul
     upper = np.where(hard[:, None], up_h, upper) + c
     lower = np.where(hard[:, None], lo_h, lower) + c
     status = np.where(coplanar, COPLANAR, 0) | np.where(collinear, DEGENERATE, 0)
-    # P has odd degree, so a real eigenvalue always exists; one the imaginary-part test
-    # rejected (or a non-finite μ) must not pass as the centroid: no answer, said so.
+    # A non-finite μ (non-finite data, or a bracket that overflowed) must not pass as
+    # the centroid: no answer, said so.
     lost = ~np.isfinite(mu) & ~hard & ~collinear
     status |= np.where(lost, int(Status.NOT_CONVERGED), 0)
     none = collinear | lost
@@ -202,8 +240,7 @@ register(
     MultiMethod(
         "eigen",
         solve_eigen,
-        "SR-LS from the largest real eigenvalue of a 7×7 matrix, centred (Larsson et al.)",
+        "SR-LS in S's eigenbasis, its secular equation by Newton from the left, centred",
         ("squared",),
-        lapack=True,
     )
 )

@@ -5,8 +5,8 @@ one) by Levenberg–Marquardt steps (JᵀJ + λ·diag JᵀJ) δ = −Jᵀρ with
 Jacobian (rows (x − aᵢ)ᵀ/‖x − aᵢ‖, or 2(x − aᵢ)ᵀ), vectorised over the batch, in
 coordinates centred on the stations, from the closed-form SR-LS minimizer(s) of
 ``eigen``; for coplanar stations both mirror starts are refined. ``scipy`` is the
-peer baseline: ``scipy.optimize.least_squares`` with its default finite-difference
-Jacobian from the centroid, in the user's coordinates, one case at a time.
+peer baseline: ``scipy.optimize.least_squares`` (MINPACK's LM, analytic Jacobian) from
+the linearized least-squares point, in the user's coordinates, one case at a time.
 """
 
 from __future__ import annotations
@@ -15,10 +15,11 @@ from typing import Any
 
 import numpy as np
 
+from roundoff.core import portable
 from roundoff.core.contract import FloatArray
 from roundoff.core.portable import solve
 from roundoff.core.status import Status
-from roundoff.multi._common import COPLANAR, DEGENERATE, centred, orient, sanitized, shape_flags
+from roundoff.multi._common import COPLANAR, DEGENERATE, centred, orient, shape_flags
 from roundoff.multi.eigen import solve_eigen
 from roundoff.multi.registry import MultiMethod, MultiOutput, register
 
@@ -33,9 +34,9 @@ NOISE_STEPS = 4.0
 #: Levenberg–Marquardt iterations at most.
 MAX_ITER = 500
 _NOT_CONVERGED = int(Status.NOT_CONVERGED)
-#: scipy's tolerances: the smallest it accepts, so that what is measured is the
-#: finite-difference Jacobian's round-off, not a stopping rule (its default 1e-8 would
-#: stop about 1e-8 relative short of the minimum on every case).
+#: scipy's tolerances: the smallest it accepts, so that what is measured is MINPACK's
+#: round-off, not a stopping rule (its default 1e-8 would stop about 1e-8 relative
+#: short of the minimum on every case).
 TOL = float(np.finfo(np.float64).eps)
 
 
@@ -59,8 +60,67 @@ def _curvature(
     if objective == "range":
         dist = np.sqrt(((x[:, None, :] - a) ** 2).sum(axis=2))
         w = res / dist
-        return w.sum(axis=1)[:, None, None] * eye - np.einsum("nk,nki,nkj->nij", w, J, J)
+        return w.sum(axis=1)[:, None, None] * eye - _gram(J, w)
     return 2 * res.sum(axis=1)[:, None, None] * eye
+
+
+def _gram(J: FloatArray, w: FloatArray | None = None) -> FloatArray:
+    """Σₖ wₖ JₖJₖᵀ (N, 3, 3) over the rows k of J (N, n, 3), each entry a left-to-right
+    sum (no BLAS, so it rounds alike on every machine)."""
+    outer = J[:, :, :, None] * J[:, :, None, :]
+    return portable.total(outer if w is None else w[:, :, None, None] * outer, axis=1)
+
+
+#: Jacobi sweeps at most for the 3×3 eigenvalues (quadratic convergence: 3×3 needs 4–6).
+EIGEN_SWEEPS = 12
+
+
+def lowest_eigenvalue(H: FloatArray) -> FloatArray:
+    """λ_min of symmetric 3×3 matrices (N, 3, 3) by cyclic Jacobi on their six entries.
+
+    The eigenvalues-only form of :func:`roundoff.core.portable.symmetric_eigen`, for the
+    iteration's hot loop (a rotation is a dozen operations on (N,) arrays): elementwise,
+    so it rounds alike on every machine, where LAPACK's ``syevd`` follows the BLAS
+    kernel. Non-finite matrices give NaN.
+    """
+    f = H.dtype.type
+    u = f(np.finfo(H.dtype).eps / 2)
+    limit = f(1) / np.sqrt(u)
+    m = {(i, j): H[:, i, j] * f(0.5) + H[:, j, i] * f(0.5) for i in range(3) for j in range(i, 3)}
+    with np.errstate(all="ignore"):
+        for _ in range(EIGEN_SWEEPS):
+            rotated = False
+            for p, q, r in ((0, 1, 2), (0, 2, 1), (1, 2, 0)):
+                apq, app, aqq = m[p, q], m[p, p], m[q, q]
+                act = (apq != 0) & ~(np.abs(apq) <= u * np.sqrt(np.abs(app * aqq)))
+                act &= np.isfinite(apq)
+                if not act.any():
+                    continue
+                rotated = True
+                theta = (aqq - app) / (f(2) * np.where(act, apq, f(1)))
+                sign = np.where(theta >= 0, f(1), f(-1))
+                t = np.where(
+                    np.abs(theta) <= limit,
+                    sign / (np.abs(theta) + np.sqrt(f(1) + theta * theta)),
+                    f(0.5) / np.where(theta != 0, theta, f(1)),
+                )
+                t = np.where(act & np.isfinite(t), t, f(0))
+                c = f(1) / np.sqrt(f(1) + t * t)
+                s = t * c
+                # The rotation in the (p, q) plane: a_pq → 0, the diagonal moves by t·a_pq,
+                # and the two entries coupling p and q to the third index r rotate.
+                pr, qr = (min(p, r), max(p, r)), (min(q, r), max(q, r))
+                apr, aqr = m[pr], m[qr]
+                m[p, p] = app - t * apq
+                m[q, q] = aqq + t * apq
+                m[p, q] = np.where(act, f(0), apq)
+                m[pr] = c * apr - s * aqr
+                m[qr] = s * apr + c * aqr
+            if not rotated:
+                break
+        low = np.minimum(np.minimum(m[0, 0], m[1, 1]), m[2, 2])
+    finite = np.isfinite(H.reshape(H.shape[0], 9)).all(axis=1)
+    return np.where(finite, low, f(np.nan))
 
 
 def levenberg_marquardt(
@@ -106,8 +166,8 @@ def levenberg_marquardt(
                 break
             # Only the cases still iterating are computed (slow ones need hundreds).
             i = active
-            JtJ = np.einsum("nki,nkj->nij", J[i], J[i])
-            g = np.einsum("nki,nk->ni", J[i], res[i])
+            JtJ = _gram(J[i])
+            g = portable.total(J[i] * res[i][:, :, None], axis=1)
             H = JtJ + _curvature(x[i], a[i], r[i], res[i], J[i], objective) if newton else JtJ
             damp = H + lam[i, None, None] * (JtJ * np.eye(3, dtype=dt))
             step = -solve(damp, g)
@@ -122,7 +182,7 @@ def levenberg_marquardt(
             norm = np.sqrt((step * step).sum(axis=1))
             scale = np.sqrt((x[i] * x[i]).sum(axis=1)) + size[i]
             g_noise = eps * np.sqrt(((mag[i] * np.sqrt((J[i] * J[i]).sum(axis=2))) ** 2).sum(1))
-            low = np.linalg.eigvalsh(sanitized(H)[0])[:, 0]
+            low = lowest_eigenvalue(H)
             step_noise = np.where(low > 0, g_noise / low, 0)
             small = (norm <= 8 * eps * scale) | (norm <= NOISE_STEPS * step_noise)
             undamped = lam[i] <= 1  # damping λ·diag(JᵀJ) at most halves the step
@@ -217,7 +277,14 @@ def _refine(stations: FloatArray, ranges: FloatArray, objective: str, newton: bo
 
 
 def solve_scipy(stations: FloatArray, ranges: FloatArray, objective: str) -> MultiOutput:
-    """``scipy.optimize.least_squares`` per case, default Jacobian, from the centroid.
+    """``scipy.optimize.least_squares`` per case, as a user would set it up.
+
+    MINPACK's Levenberg–Marquardt (``method="lm"``) with the analytic Jacobian, from
+    the linearized least-squares point (``linear_centred``), or, where that has no
+    answer (coplanar stations), from the centroid lifted off the stations' plane by
+    their RMS range. ``method="lm"`` rather than the default ``"trf"``: trf solves its
+    subproblems by LAPACK's SVD, whose last bits follow the BLAS kernel, and MINPACK
+    calls no BLAS, so the peer's rows are the same on every machine of one scipy build.
 
     Parameters
     ----------
@@ -239,33 +306,53 @@ def solve_scipy(stations: FloatArray, ranges: FloatArray, objective: str) -> Mul
         from scipy.optimize import least_squares
     except ImportError as exc:  # scipy is the `report` extra, not a core dependency
         raise RuntimeError("method 'scipy' needs scipy: pip install 'roundoff[report]'") from exc
+    from roundoff.multi.linear import solve_linear_centred
 
     N = stations.shape[0]
     out = np.full((N, 3), np.nan)
     status = np.zeros(N, dtype=np.uint8)
+    c, a_c = centred(stations)
+    coplanar, collinear, normal = shape_flags(a_c)
+    with np.errstate(all="ignore"):
+        rms = np.sqrt((ranges * ranges).mean(axis=1))
+        start = solve_linear_centred(stations, ranges, "linear_centred").upper
+        lifted = c + rms[:, None] * normal
+        linearized = np.asarray(np.isfinite(start).all(axis=1))
+        start = np.where(linearized[:, None], start, lifted)
     for i in range(N):
         a, r = stations[i], ranges[i]
         if objective == "range":
 
             def fun(x: Any, a: Any = a, r: Any = r) -> Any:
                 return np.sqrt(((x - a) ** 2).sum(axis=1)) - r
+
+            def jac(x: Any, a: Any = a) -> Any:
+                d = x - a
+                return d / np.sqrt((d * d).sum(axis=1))[:, None]
         else:
 
             def fun(x: Any, a: Any = a, r: Any = r) -> Any:
                 return ((x - a) ** 2).sum(axis=1) - r * r
 
+            def jac(x: Any, a: Any = a) -> Any:
+                return 2 * (x - a)
+
+        if not np.isfinite(start[i]).all():
+            status[i] = int(Status.INVALID_INPUT)
+            continue
         try:
-            res = least_squares(fun, a.mean(axis=0), ftol=TOL, xtol=TOL, gtol=TOL)
-        except (ValueError, np.linalg.LinAlgError, FloatingPointError):
+            with np.errstate(all="ignore"):
+                res = least_squares(
+                    fun, start[i], jac=jac, method="lm", ftol=TOL, xtol=TOL, gtol=TOL
+                )
+        except (ValueError, FloatingPointError):
             status[i] = int(Status.INVALID_INPUT)
             continue
         out[i] = res.x
-        if not res.success:
+        if not res.success or not np.isfinite(res.x).all():
             status[i] = _NOT_CONVERGED
     # The shapes every other solver flags: collinear stations leave a circle of minima (no
     # answer), coplanar ones a mirror pair (its point and its reflection in their plane).
-    c, a = centred(stations)
-    coplanar, collinear, normal = shape_flags(a)
     with np.errstate(invalid="ignore"):
         mirror = out - 2 * ((out - c) * normal).sum(axis=1)[:, None] * normal
     up, lo = orient(out, mirror, stations, normal)
@@ -284,7 +371,6 @@ register(
         "Levenberg–Marquardt, analytic Jacobian, centred, from the SR-LS closed form",
         ("range", "squared"),
         iterative=True,
-        lapack=True,
     )
 )
 register(
@@ -294,18 +380,16 @@ register(
         "damped Newton, analytic Hessian, centred, from the SR-LS closed form",
         ("range", "squared"),
         iterative=True,
-        lapack=True,
     )
 )
 register(
     MultiMethod(
         "scipy",
         solve_scipy,
-        "scipy.optimize.least_squares, default finite-difference Jacobian, from the centroid",
+        "scipy.optimize.least_squares (MINPACK LM, analytic Jacobian) from the linearized point",
         ("range", "squared"),
         compute_dtypes=("float64",),
         per_row=True,
         iterative=True,
-        lapack=True,
     )
 )

@@ -6,15 +6,17 @@ station as reference and writes the system in the user's coordinates, as it is
 usually written; ``linear_centred`` subtracts the mean equation in coordinates
 centred on the stations' centroid (the same solution as SR-LS with ‖x‖² left
 free). Both are solved in least squares by the SVD (what ``numpy.linalg.lstsq``
-does), with the rank decided at n·u.
+does; here one-sided Jacobi, which rounds alike on every machine), with the rank
+decided at n·u.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from roundoff.core import portable
 from roundoff.core.contract import FloatArray
-from roundoff.multi._common import COPLANAR, DEGENERATE, centred, sanitized
+from roundoff.multi._common import COPLANAR, DEGENERATE, centred
 from roundoff.multi.registry import MultiMethod, MultiOutput, register
 
 
@@ -23,13 +25,8 @@ def _lstsq(A: FloatArray, b: FloatArray) -> tuple[FloatArray, np.ndarray]:
     if A.shape[1] < 3:
         # Fewer equations than unknowns (three stations, one sphere subtracted).
         return np.full((A.shape[0], 3), np.nan, dtype=A.dtype), np.ones(A.shape[0], bool)
-    A, bad = sanitized(A)
-    u, s, vt = np.linalg.svd(A, full_matrices=False)
-    tol = np.asarray(max(A.shape[1], 3) * np.finfo(A.dtype).eps, dtype=A.dtype) * s[:, :1]
-    deficient = (s[:, 2] <= tol[:, 0]) | bad
-    with np.errstate(divide="ignore", invalid="ignore"):
-        coef = np.einsum("nmk,nm->nk", u, b) / s
-    x = np.einsum("nkj,nk->nj", vt, coef)
+    tol = max(A.shape[1], 3) * float(np.finfo(A.dtype).eps)
+    x, deficient = portable.lstsq(A, b, tol)
     return x, deficient
 
 
@@ -88,7 +85,6 @@ register(
         solve_linear,
         "linearized least squares, first sphere subtracted, as usually written",
         ("linear",),
-        lapack=True,
     )
 )
 register(
@@ -97,6 +93,5 @@ register(
         solve_linear_centred,
         "linearized least squares on centred coordinates, mean sphere subtracted",
         ("linear_centred",),
-        lapack=True,
     )
 )

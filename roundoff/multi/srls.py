@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from roundoff.core import portable
 from roundoff.core.contract import FloatArray
 from roundoff.core.status import Status
 from roundoff.multi._common import COPLANAR, DEGENERATE, centred, sanitized, shape_flags
@@ -22,6 +23,11 @@ from roundoff.multi.registry import MultiMethod, MultiOutput, register
 
 #: Bisection steps: enough to close any float64 bracket.
 STEPS = 200
+
+
+def _product(P: FloatArray, Q: FloatArray) -> FloatArray:
+    """Batched matrix products (N, i, k)(N or 1, k, j), each entry a left-to-right sum."""
+    return portable.total(P[:, :, :, None] * Q[..., None, :, :], axis=2)
 
 
 def solve_srls(stations: FloatArray, ranges: FloatArray, objective: str) -> MultiOutput:
@@ -46,18 +52,19 @@ def solve_srls(stations: FloatArray, ranges: FloatArray, objective: str) -> Mult
     dt = stations.dtype
     A = np.concatenate([-2 * stations, np.ones((N, n, 1), dtype=dt)], axis=2)
     b = ranges * ranges - (stations * stations).sum(axis=2)
-    AtA = np.einsum("nki,nkj->nij", A, A)
-    Atb = np.einsum("nki,nk->ni", A, b)
+    # Gram matrices entry by entry, each a left-to-right sum (no BLAS: machine-independent).
+    AtA: FloatArray = portable.total(A[:, :, :, None] * A[:, :, None, :], axis=1)
+    Atb = portable.total(A * b[:, :, None], axis=1)
     with np.errstate(all="ignore"):
         AtA, bad = sanitized(AtA)
-        ev, V = np.linalg.eigh(AtA)
+        ev, V = portable.symmetric_eigen(AtA)
         singular = (ev[:, 0] <= n * np.finfo(dt).eps * ev[:, 3]) | bad
         ev = np.where(singular[:, None], 1, ev)
-        inv_sqrt = np.einsum("nij,nj,nkj->nik", V, 1 / np.sqrt(ev), V)
+        inv_sqrt = _product(V * (1 / np.sqrt(ev))[:, None, :], np.swapaxes(V, 1, 2))
         D = np.diag(np.array([1, 1, 1, 0], dtype=dt))
-        lam_k, U = np.linalg.eigh(sanitized(inv_sqrt @ D @ inv_sqrt)[0])
-        W = inv_sqrt @ U
-        g = np.einsum("nji,nj->ni", W, Atb)
+        lam_k, U = portable.symmetric_eigen(sanitized(_product(_product(inv_sqrt, D), inv_sqrt))[0])
+        W = _product(inv_sqrt, U)
+        g = portable.total(W * Atb[:, :, None], axis=1)
         h = W[:, 3, :] * dt.type(-0.5)
         lo = -1 / lam_k[:, 3]
         hi = np.abs(lo) + 1
@@ -77,7 +84,7 @@ def solve_srls(stations: FloatArray, ranges: FloatArray, objective: str) -> Mult
             lo, hi = np.where(pos, mid, lo), np.where(pos, hi, mid)
         lam = hi
         z = (g - lam[:, None] * h) / (1 + lam[:, None] * lam_k)
-        x = np.einsum("nij,nj->ni", W, z)[:, :3]
+        x = portable.matvec(W, z)[:, :3]
     unsolved = ~(phi(lo) >= 0) & ~singular  # no sign change inside I: the hard case
     coplanar = shape_flags(centred(stations)[1])[0]
     status = np.where(singular, DEGENERATE, 0) | np.where(coplanar, COPLANAR, 0)
@@ -92,6 +99,5 @@ register(
         solve_srls,
         "SR-LS by bisection on its secular equation, uncentred (Beck, Stoica & Li)",
         ("squared",),
-        lapack=True,
     )
 )

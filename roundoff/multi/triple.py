@@ -15,6 +15,7 @@ from itertools import combinations
 import numpy as np
 
 from roundoff.api import trilaterate
+from roundoff.core import portable
 from roundoff.core.contract import FloatArray
 from roundoff.multi._common import COPLANAR, centred, orient, shape_flags
 from roundoff.multi.eigen import solve_eigen
@@ -50,10 +51,11 @@ def choose_triples(stations: FloatArray, estimate: FloatArray) -> np.ndarray:
             [choose_triples(stations[i : i + rows], estimate[i : i + rows]) for i in parts]
         )
     d = estimate[:, None, :] - stations
-    u = d / np.linalg.norm(d, axis=2, keepdims=True)
+    u = d / portable.norm(d, axis=2)[:, :, None]
     U = u[:, triples, :]  # (N, T, 3, 3)
     with np.errstate(all="ignore"):
-        G = np.einsum("ntki,ntkj->ntij", U, U)
+        # Each Gram entry a left-to-right sum of three products (no BLAS).
+        G = portable.total(U[..., :, :, None] * U[..., :, None, :], axis=-3)
         # tr(G⁻¹) = (sum of the principal 2×2 minors) / det G for a 3×3 G: closed form,
         # so one singular or NaN triple cannot fail the batch.
         m2 = (
@@ -64,7 +66,13 @@ def choose_triples(stations: FloatArray, estimate: FloatArray) -> np.ndarray:
             + G[..., 1, 1] * G[..., 2, 2]
             - G[..., 1, 2] ** 2
         )
-        gdop = m2 / np.linalg.det(np.where(np.isfinite(G), G, 0))
+        G = np.where(np.isfinite(G), G, 0)
+        det = (
+            G[..., 0, 0] * (G[..., 1, 1] * G[..., 2, 2] - G[..., 1, 2] * G[..., 2, 1])
+            - G[..., 0, 1] * (G[..., 1, 0] * G[..., 2, 2] - G[..., 1, 2] * G[..., 2, 0])
+            + G[..., 0, 2] * (G[..., 1, 0] * G[..., 2, 1] - G[..., 1, 1] * G[..., 2, 0])
+        )
+        gdop = m2 / det
     gdop = np.where(np.isfinite(gdop) & (gdop > 0), gdop, np.inf)
     return triples[np.argmin(gdop, axis=1)]
 
@@ -96,7 +104,7 @@ def solve_triple(stations: FloatArray, ranges: FloatArray, objective: str) -> Mu
     up, lo = sol.upper, sol.lower
 
     def misfit(x: FloatArray) -> FloatArray:
-        return ((np.linalg.norm(x[:, None, :] - stations, axis=2) - ranges) ** 2).sum(axis=1)
+        return ((portable.norm(x[:, None, :] - stations, axis=2) - ranges) ** 2).sum(axis=1)
 
     _, a = centred(stations)
     coplanar, _, normal = shape_flags(a)
@@ -116,6 +124,5 @@ register(
         solve_triple,
         "the smallest-GDOP triple through compensated trilateration, branch by residual",
         ("triple",),
-        lapack=True,
     )
 )

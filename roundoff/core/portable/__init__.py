@@ -32,7 +32,17 @@ from roundoff.core.portable.elementary import (
     sin,
     sin_cos,
 )
-from roundoff.core.portable.linear import det, dot, matvec, norm, singular_values, solve, total
+from roundoff.core.portable.linear import (
+    det,
+    dot,
+    lstsq,
+    matvec,
+    norm,
+    singular_values,
+    solve,
+    symmetric_eigen,
+    total,
+)
 from roundoff.core.portable.random import (
     QUATERNION_RANGE,
     normal,
@@ -53,6 +63,7 @@ __all__ = [
     "log2",
     "log_in",
     "log_spaced",
+    "lstsq",
     "matvec",
     "norm",
     "normal",
@@ -62,6 +73,7 @@ __all__ = [
     "sin_cos",
     "singular_values",
     "solve",
+    "symmetric_eigen",
     "total",
     "uniform",
     "unit_vectors",

@@ -100,29 +100,8 @@ def _working(a: npt.ArrayLike) -> np.dtype[Any]:
     return dt if dt in (np.dtype(np.float32), np.dtype(np.float64)) else np.dtype(np.float64)
 
 
-def singular_values(a: npt.ArrayLike, sweeps: int = 12) -> tuple[FloatArray, FloatArray]:
-    """Singular values and right singular vectors of (…, m, k) matrices by one-sided
-    Jacobi (Hestenes), with a bounded number of sweeps and a fixed rotation order.
-
-    One-sided Jacobi orthogonalises the columns by plane rotations; it is backward stable
-    like LAPACK's SVD, and more accurate on graded matrices (Demmel & Veselić, "Jacobi's
-    method is more accurate than QR", SIAM J. Matrix Anal. Appl. 13(4), 1992), but it is
-    made of elementwise operations only.
-
-    Parameters
-    ----------
-    a : array-like, shape (..., m, k)
-    sweeps : int
-        At most this many rounds over the column pairs (convergence is
-        quadratic; the loop ends as soon as no pair needs a rotation, i.e. every
-        |a_p · a_q| ≤ (u of the dtype) ‖a_p‖ ‖a_q‖).
-
-    Returns
-    -------
-    tuple of ndarray
-        σ (..., k) in decreasing order, and V (..., k, k) whose columns are the
-        matching right singular vectors; float32 input is computed in float32.
-    """
+def _one_sided(a: npt.ArrayLike, sweeps: int) -> tuple[npt.NDArray[Any], npt.NDArray[Any]]:
+    """One-sided Jacobi's rotated columns A·V and the rotations V (unsorted)."""
     u = np.array(a, dtype=_working(a), copy=True)
     f = u.dtype.type
     converged = f(np.finfo(u.dtype).eps / 2)
@@ -155,6 +134,33 @@ def singular_values(a: npt.ArrayLike, sweeps: int = 12) -> tuple[FloatArray, Flo
                     m[..., :, q] = sn[..., None] * mp + cs[..., None] * mq
             if not rotated:
                 break
+    return u, v
+
+
+def singular_values(a: npt.ArrayLike, sweeps: int = 12) -> tuple[FloatArray, FloatArray]:
+    """Singular values and right singular vectors of (…, m, k) matrices by one-sided
+    Jacobi (Hestenes), with a bounded number of sweeps and a fixed rotation order.
+
+    One-sided Jacobi orthogonalises the columns by plane rotations; it is backward stable
+    like LAPACK's SVD, and more accurate on graded matrices (Demmel & Veselić, "Jacobi's
+    method is more accurate than QR", SIAM J. Matrix Anal. Appl. 13(4), 1992), but it is
+    made of elementwise operations only.
+
+    Parameters
+    ----------
+    a : array-like, shape (..., m, k)
+    sweeps : int
+        At most this many rounds over the column pairs (convergence is
+        quadratic; the loop ends as soon as no pair needs a rotation, i.e. every
+        |a_p · a_q| ≤ (u of the dtype) ‖a_p‖ ‖a_q‖).
+
+    Returns
+    -------
+    tuple of ndarray
+        σ (..., k) in decreasing order, and V (..., k, k) whose columns are the
+        matching right singular vectors; float32 input is computed in float32.
+    """
+    u, v = _one_sided(a, sweeps)
     sigma = norm(u, axis=-2)
     order = np.argsort(-sigma, axis=-1, kind="stable")
     sigma = np.take_along_axis(sigma, order, axis=-1)
@@ -247,3 +253,122 @@ def det(M: npt.NDArray[Any]) -> npt.NDArray[Any]:
             sign = np.where(d < 0, -sign, sign)
             logdet = logdet + log_in(np.abs(d_safe))
     return np.where(zero, f(0), sign * exp_in(logdet))
+
+
+def symmetric_eigen(a: npt.ArrayLike, sweeps: int = 16) -> tuple[FloatArray, FloatArray]:
+    """Eigenvalues and eigenvectors of (…, k, k) symmetric matrices by cyclic Jacobi.
+
+    Each rotation zeroes one off-diagonal pair (p, q), in the fixed order (0, 1), (0, 2),
+    …, (k−2, k−1); a sweep leaves a pair alone once |a_pq| ≤ u·√|a_pp·a_qq| (or a_pq is
+    0), the relative criterion under which Jacobi is accurate for positive definite
+    matrices (Demmel & Veselić 1992). Like :func:`singular_values` it is made of
+    elementwise operations only, so it rounds alike on every machine, where LAPACK's
+    ``syevd`` follows the BLAS kernel. Only the upper triangle's mirror is used: the
+    input is symmetrised as (A + Aᵀ)/2 first.
+
+    Parameters
+    ----------
+    a : array-like, shape (..., k, k)
+    sweeps : int
+        At most this many rounds over the pairs (convergence is quadratic: 3×3 and 4×4
+        matrices need four to six).
+
+    Returns
+    -------
+    tuple of ndarray
+        λ (..., k) ascending, and V (..., k, k) whose columns are the matching unit
+        eigenvectors; float32 input is computed in float32. Non-finite matrices give
+        non-finite eigenvalues.
+    """
+    m = np.array(a, dtype=_working(a), copy=True)
+    f = m.dtype.type
+    m = (m + np.swapaxes(m, -1, -2)) * f(0.5)
+    u = f(np.finfo(m.dtype).eps / 2)
+    shape = m.shape[:-2]
+    k = m.shape[-1]
+    v = np.broadcast_to(np.eye(k, dtype=m.dtype), (*shape, k, k)).copy()
+    pairs = [(p, q) for p in range(k) for q in range(p + 1, k)]
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        for _ in range(sweeps):
+            rotated = False
+            for p, q in pairs:
+                apq = m[..., p, q]
+                app, aqq = m[..., p, p], m[..., q, q]
+                act = (apq != 0) & ~(np.abs(apq) <= u * np.sqrt(np.abs(app * aqq)))
+                act &= np.isfinite(apq)
+                if not act.any():
+                    continue
+                rotated = True
+                g = np.where(act, apq, f(1))
+                theta = (aqq - app) / (f(2) * g)
+                sign = np.where(theta >= 0, f(1), f(-1))
+                # Past 1/√u, t = 1/(2θ) to working accuracy, and θ² could overflow.
+                big = ~(np.abs(theta) <= f(1) / np.sqrt(u))
+                t = np.where(
+                    big,
+                    f(0.5) / np.where(theta != 0, theta, f(1)),
+                    sign / (np.abs(theta) + np.sqrt(f(1) + theta * theta)),
+                )
+                t = np.where(act & np.isfinite(t), t, f(0))
+                c = f(1) / np.sqrt(f(1) + t * t)
+                s = t * c
+                # A ← JᵀAJ: columns p, q, then rows p, q; then the exact zero and the
+                # diagonal as the rotation defines them (app − t·apq, aqq + t·apq).
+                mp, mq = m[..., :, p].copy(), m[..., :, q].copy()
+                m[..., :, p] = c[..., None] * mp - s[..., None] * mq
+                m[..., :, q] = s[..., None] * mp + c[..., None] * mq
+                rp, rq = m[..., p, :].copy(), m[..., q, :].copy()
+                m[..., p, :] = c[..., None] * rp - s[..., None] * rq
+                m[..., q, :] = s[..., None] * rp + c[..., None] * rq
+                new_p, new_q = app - t * apq, aqq + t * apq
+                m[..., p, p] = np.where(act, new_p, m[..., p, p])
+                m[..., q, q] = np.where(act, new_q, m[..., q, q])
+                m[..., p, q] = np.where(act, f(0), m[..., p, q])
+                m[..., q, p] = np.where(act, f(0), m[..., q, p])
+                vp, vq = v[..., :, p].copy(), v[..., :, q].copy()
+                v[..., :, p] = c[..., None] * vp - s[..., None] * vq
+                v[..., :, q] = s[..., None] * vp + c[..., None] * vq
+            if not rotated:
+                break
+    lam = np.diagonal(m, axis1=-2, axis2=-1).copy()
+    bad = ~np.isfinite(m.reshape(*shape, k * k)).all(axis=-1)
+    lam[bad] = np.nan
+    order = np.argsort(lam, axis=-1, kind="stable")
+    lam = np.take_along_axis(lam, order, axis=-1)
+    v = np.take_along_axis(v, order[..., None, :], axis=-1)
+    return lam, v
+
+
+def lstsq(A: npt.ArrayLike, b: npt.ArrayLike, rank_tol: float) -> tuple[FloatArray, Any]:
+    """Least-squares solutions of a batch A x ≈ b by one-sided Jacobi's SVD.
+
+    With A·V = [σ₁u₁ … σ_k u_k] from the rotations, x = Σⱼ vⱼ ((A vⱼ)·b)/σⱼ²: what
+    ``numpy.linalg.lstsq`` computes, in elementwise operations only.
+
+    Parameters
+    ----------
+    A : array-like, shape (N, m, k)
+    b : array-like, shape (N, m)
+    rank_tol : float
+        A row is rank-deficient where its smallest σ ≤ rank_tol · its largest.
+
+    Returns
+    -------
+    x : ndarray, shape (N, k)
+        float32 when both inputs are float32 (NaN rows where A or b is not finite).
+    deficient : ndarray of bool, shape (N,)
+    """
+    dt = np.result_type(_working(A), _working(b))
+    M = np.asarray(A, dtype=dt)
+    rhs = np.asarray(b, dtype=dt)
+    bad = ~np.isfinite(M).all(axis=(1, 2)) | ~np.isfinite(rhs).all(axis=1)
+    M = np.where(bad[:, None, None], dt.type(0), M)
+    av, v = _one_sided(M, 16)
+    sigma = norm(av, axis=-2)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        coef = total(av * rhs[:, :, None], axis=1) / (sigma * sigma)
+        x = matvec(v, coef)
+    top = sigma.max(axis=1)
+    deficient = (sigma.min(axis=1) <= dt.type(rank_tol) * top) | bad
+    x[bad] = np.nan
+    return x, deficient
