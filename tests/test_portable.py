@@ -153,6 +153,106 @@ def test_solve_matches_lapack_and_flags_singular_rows() -> None:
     assert np.allclose(x[1:], ref, rtol=1e-8, atol=1e-8)
 
 
+def _symmetric_batch(k: int, count: int, seed: int) -> np.ndarray[Any, Any]:
+    """Random symmetric k×k matrices with eigenvalues spread over e^±12, some graded,
+    some with a double eigenvalue, some indefinite, one zero."""
+    rng = np.random.default_rng(seed)
+    q, _ = np.linalg.qr(rng.standard_normal((count, k, k)))
+    lam = np.exp(rng.uniform(-12, 12, (count, k)))
+    lam[: count // 10, 1] = lam[: count // 10, 0]
+    lam[count // 10 : count // 5] *= np.where(np.arange(k) % 2, -1, 1)
+    out = (q * lam[:, None, :]) @ np.swapaxes(q, 1, 2)
+    out[-1] = 0
+    return (out + np.swapaxes(out, 1, 2)) / 2
+
+
+def _mp_eigenvalues(m: np.ndarray[Any, Any]) -> np.ndarray[Any, Any]:
+    with mpmath.workdps(60):
+        ev = mpmath.eigsy(mpmath.matrix(m.tolist()))[0]
+        return np.array(sorted(float(x) for x in ev))
+
+
+@pytest.mark.parametrize("k", [3, 4])
+def test_symmetric_eigen_is_backward_accurate_against_mpmath(k: int) -> None:
+    """Every eigenvalue within 16 u·‖A‖₂ of the exact one (LAPACK's syevd measured 7.4 u
+    on the same matrices, Jacobi 12 u), the eigenvectors orthonormal and A·V = V·Λ to
+    the same accuracy."""
+    A = _symmetric_batch(k, 120, 5 + k)
+    lam, V = portable.symmetric_eigen(A)
+    ref = np.array([_mp_eigenvalues(m) for m in A])
+    top = np.abs(ref).max(axis=1)[:, None]
+    u = 2.0**-53
+    assert (np.abs(lam - ref) <= 16 * u * top).all()
+    assert np.allclose(np.swapaxes(V, 1, 2) @ V, np.eye(k), atol=32 * u)
+    resid = np.abs(A @ V - V * lam[:, None, :]).max(axis=(1, 2))
+    assert (resid <= 32 * u * top[:, 0]).all()
+    lam32, V32 = portable.symmetric_eigen(A.astype(np.float32))
+    assert lam32.dtype == np.float32 and V32.dtype == np.float32
+    assert (np.abs(lam32 - ref) <= 16 * 2.0**-24 * top).all()
+    nan = portable.symmetric_eigen(np.full((1, k, k), np.nan))[0]
+    assert np.isnan(nan).all()
+
+
+def test_lowest_eigenvalue_of_the_iteration_is_backward_accurate() -> None:
+    from roundoff.multi.iterative import lowest_eigenvalue
+
+    A = _symmetric_batch(3, 150, 21)
+    every = np.array([_mp_eigenvalues(m) for m in A])
+    ref, top = every[:, 0], np.abs(every).max(axis=1)
+    assert (np.abs(lowest_eigenvalue(A) - ref) <= 16 * 2.0**-53 * top).all()
+    assert lowest_eigenvalue(A.astype(np.float32)).dtype == np.float32
+    assert np.isnan(lowest_eigenvalue(np.full((2, 3, 3), np.inf))).all()
+
+
+def test_lstsq_matches_the_exact_least_squares_solution_and_flags_rank() -> None:
+    rng = np.random.default_rng(13)
+    A = rng.uniform(-1, 1, (60, 6, 3))
+    b = rng.uniform(-1, 1, (60, 6))
+    A[0, :, 2] = A[0, :, 1]  # rank 2
+    A[1, :, 2] = A[1, :, 1] + 1e-9 * rng.uniform(-1, 1, 6)  # nearly rank 2, resolved at 6u
+    x, deficient = portable.lstsq(A, b, 6 * 2.0**-52)
+    assert deficient.tolist() == [True] + [False] * 59
+    for i in range(2, 60):
+        with mpmath.workdps(50):
+            M = mpmath.matrix(A[i].tolist())
+            exact = mpmath.lu_solve(M.T * M, M.T * mpmath.matrix(b[i].tolist()))
+        assert np.allclose(x[i], [float(e) for e in exact], rtol=0, atol=1e-13)
+    x32, _ = portable.lstsq(A.astype(np.float32), b.astype(np.float32), 6 * 2.0**-23)
+    assert x32.dtype == np.float32
+    A[2, 0, 0] = np.nan
+    x, deficient = portable.lstsq(A, b, 6 * 2.0**-52)
+    assert deficient[2] and np.isnan(x[2]).all() and np.isfinite(x[3]).all()
+
+
+def test_secular_root_is_the_root_of_the_secular_equation() -> None:
+    """μ from Newton-from-the-left is the exact root of φ on (−σ_min, ∞) to a few ulps,
+    at ordinary scales and at 2^±200 (where w² alone would overflow in float64 at
+    2^±400); Beck's hard case (w₀ = 0, φ(−σ₀) ≤ 0) gives −σ₀."""
+    from roundoff.multi.eigen import secular_root
+
+    rng = np.random.default_rng(14)
+    sig = np.sort(rng.uniform(0.1, 5, (40, 3)), axis=1)
+    w = rng.uniform(-3, 3, (40, 3))
+    B = rng.uniform(1, 4, 40)
+    n = 6
+    for k in (0, 200, -200):
+        mu = secular_root(np.ldexp(sig, 2 * k), np.ldexp(w, 3 * k), np.ldexp(B, 2 * k), n)
+        for i in range(40):
+            with mpmath.workdps(50):
+                s_, w_, b_ = (list(map(mpmath.mpf, v)) for v in (sig[i], w[i], [B[i]]))
+
+                def phi(m: Any, s_: Any = s_, w_: Any = w_, b_: Any = b_) -> Any:
+                    return sum(wj**2 / (4 * (sj + m) ** 2) for sj, wj in zip(s_, w_)) - (
+                        b_[0] + 2 * m
+                    ) / n
+
+                root = mpmath.findroot(phi, (-s_[0] + mpmath.mpf(10) ** -30, 100), solver="anderson")
+            got = math.ldexp(float(mu[i]), -2 * k)
+            assert abs(got - float(root)) <= 8 * 2.0**-52 * (abs(float(root)) + sig[i, 2])
+    hard = secular_root(np.array([[1.0, 2, 3]]), np.array([[0.0, 0.1, 0.1]]), np.array([5.0]), 6)
+    assert hard[0] == -1.0
+
+
 # --- the contract: no BLAS, LAPACK or dispatched transcendental in these modules ---
 
 #: What makes the report's numbers: case generation, the exact truth, the metrics, the

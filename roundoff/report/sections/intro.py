@@ -9,10 +9,17 @@ from roundoff.report.blocks import Section
 from roundoff.report.context import Context, total_cases
 
 
-def _lapack_methods() -> str:
+def _lapack_clause() -> str:
+    """The evaluations (a user's, say) that declare they call LAPACK, if any."""
     names = [m for m in method_names() if get_method(m).lapack]
     names += [m for m in multi_method_names() if get_multi_method(m).lapack]
-    return ", ".join(f"`{m}`" for m in names) or "none"
+    if not names:
+        return ""
+    listed = ", ".join(f"`{m}`" for m in names)
+    return (
+        f" and the rows of the evaluations that call LAPACK ({listed}: their last bits "
+        "follow the machine's BLAS kernels)"
+    )
 
 
 def build(ctx: Context) -> list[Section]:
@@ -38,10 +45,9 @@ def build(ctx: Context) -> list[Section]:
                 f"{len(set(c['method'].tolist()))} evaluations, precisions "
                 f"{', '.join(dict.fromkeys(c['precision'].tolist()))}). Every number below is "
                 "measured, and every sentence is derived from the same table by a stated rule; "
-                "the cases, the exact truth and every metric are the same on every machine, so "
-                "only the Cost section's timings and the rows of the evaluations that call "
-                f"LAPACK themselves ({_lapack_methods()}: their last bits follow the "
-                "machine's BLAS kernels) depend on the machine "
+                "the cases, the exact truth, every metric and every evaluation's arithmetic are "
+                "the same on every machine, so only the Cost section's timings"
+                f"{_lapack_clause()} depend on the machine "
                 "([why](docs:reproducibility.md)). What every term means is in the "
                 "project's documentation, [docs/](docs:README.md).",
                 "Metrics ([docs/metrics.md](docs:metrics.md)): e_u = max over both branches of "
