@@ -2,6 +2,11 @@
 
 from __future__ import annotations
 
+import hashlib
+import threading
+from collections import OrderedDict
+from typing import Any
+
 import numpy as np
 import numpy.typing as npt
 
@@ -35,6 +40,27 @@ def shape_flags(a: FloatArray) -> tuple[npt.NDArray[np.bool_], npt.NDArray[np.bo
     normal : ndarray, shape (N, 3)
         The unit normal of the best-fit plane.
     """
+    key = (a.dtype.str, a.shape, hashlib.blake2b(np.ascontiguousarray(a).tobytes()).digest())
+    with _SHAPES_LOCK:
+        known = _SHAPES.get(key)
+        if known is not None:
+            _SHAPES.move_to_end(key)
+    if known is None:
+        known = _shape_flags(a)
+        with _SHAPES_LOCK:
+            _SHAPES[key] = known
+            while len(_SHAPES) > _SHAPES_KEPT:
+                _SHAPES.popitem(last=False)
+    return known[0].copy(), known[1].copy(), known[2].copy()
+
+
+#: The last few batches' shapes: every solver of a block asks for the same stations'.
+_SHAPES: OrderedDict[Any, tuple[Any, Any, Any]] = OrderedDict()
+_SHAPES_KEPT = 8
+_SHAPES_LOCK = threading.Lock()
+
+
+def _shape_flags(a: FloatArray) -> tuple[Any, Any, Any]:
     n = a.shape[1]
     a, bad = sanitized(a)
     # One-sided Jacobi in a's dtype (LAPACK's SVD would round by the machine's kernels).
@@ -62,16 +88,17 @@ def orient(
     # The first i with aᵢ ≠ a₁, then the first j > i with a non-zero cross product: the
     # exact truth's rule (roundoff.truth.squared.plane_normal).
     rel = stations - stations[:, :1, :]
-    n = stations.shape[1]
-    nu = np.zeros_like(normal)
-    first = np.zeros(stations.shape[0], dtype=bool)
-    for i in range(1, n):
-        take_i = ~first & (rel[:, i] != 0).any(axis=1)
-        for j in range(i + 1, n):
-            cand = np.cross(rel[:, i], rel[:, j])
-            unset = take_i & ~((nu != 0).any(axis=1))
-            nu[unset] = cand[unset]
-        first |= take_i
+    N, n = stations.shape[0], stations.shape[1]
+    rows = np.arange(N)
+    moved = (rel != 0).any(axis=2)
+    moved[:, 0] = False
+    i = np.argmax(moved, axis=1)  # 0 where no station differs from the first
+    ri = rel[rows, i]
+    cand = np.cross(ri[:, None, :], rel)  # (N, n, 3); row j is rel_i × rel_j
+    later = np.arange(n)[None, :] > i[:, None]
+    usable = later & (cand != 0).any(axis=2) & (i > 0)[:, None]
+    j = np.argmax(usable, axis=1)
+    nu = np.where(usable[rows, j][:, None], cand[rows, j], 0).astype(normal.dtype)
     sign = np.sign((normal * nu).sum(axis=1))
     side = ((upper - lower) * normal).sum(axis=1) * sign
     swap = (side < 0)[:, None]

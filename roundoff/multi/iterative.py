@@ -182,10 +182,16 @@ def levenberg_marquardt(
             norm = np.sqrt((step * step).sum(axis=1))
             scale = np.sqrt((x[i] * x[i]).sum(axis=1)) + size[i]
             g_noise = eps * np.sqrt(((mag[i] * np.sqrt((J[i] * J[i]).sum(axis=2))) ** 2).sum(1))
-            low = lowest_eigenvalue(H)
-            step_noise = np.where(low > 0, g_noise / low, 0)
-            small = (norm <= 8 * eps * scale) | (norm <= NOISE_STEPS * step_noise)
+            resolved = norm <= 8 * eps * scale
             undamped = lam[i] <= 1  # damping λ·diag(JᵀJ) at most halves the step
+            # λ_min only where it can decide: an accepted, undamped step not yet at x's
+            # resolution (elsewhere `done` below is decided without it).
+            need = better & undamped & ~resolved & np.isfinite(xn).all(axis=1)
+            low = np.zeros(i.size, dtype=dt)
+            if need.any():
+                low[need] = lowest_eigenvalue(H[need])
+            step_noise = np.where(low > 0, g_noise / low, 0)
+            small = resolved | (norm <= NOISE_STEPS * step_noise)
             b = i[better]
             x[b], res[b], J[b] = xn[better], res_n[better], J_n[better]
             cost[b], mag[b] = cost_n[better], mag_n[better]
