@@ -243,3 +243,34 @@ def test_a_report_cache_keeps_its_blocks_but_not_their_concatenation(tmp_path):
     assert not (out / "results.parquet").exists()
     assert list((out / "chunks").glob("*.parquet"))
     assert again.equals(first)
+
+
+def test_a_sweep_localizes_the_losing_cases_and_every_case_of_the_figure_families():
+    """LOSS_BITS decides which rows carry the localization (the culprit verdicts read
+    only those); the families drawn in the where-the-bits-go figure keep every row; and
+    a row's values do not depend on which other rows were localized with it."""
+    from roundoff.harness.measure import Task, measure_block
+    from roundoff.localize.culprits import LOSS_BITS
+
+    fams = cases.load_families()
+    names = ["naive", "formula12"]
+    both = 0
+    for fam_name, everything in (("generic", False), ("collinear", False), ("needle", True)):
+        fam = fams[fam_name]
+        assert ("where_figure" in fam.roles) is everything
+        index, block, count = next(iter(fam.blocks(8)))
+        task = Task(fam, index, block, count, "float64", ("float64",), tuple(names), 8, True)
+        part = measure_block(task)
+        batch = fam.generate_block("float64", index, block, count)
+        full = harness.measure_batch(batch, "float64", ["float64"], names, True)
+        has = np.isfinite(part["fixed_foot"])
+        loses = ~(full["bits_lost"] < LOSS_BITS)
+        if everything:
+            np.testing.assert_array_equal(has, np.isfinite(full["fixed_foot"]))
+        else:
+            assert not (has & ~loses).any()
+            both += int(loses.any() and (~loses).any())
+        for k in part:
+            if k.startswith(("bits_", "fixed_")) and k != "bits_lost":
+                np.testing.assert_array_equal(part[k][loses], full[k][loses])
+    assert both >= 1  # a block with losing and non-losing rows was seen

@@ -16,12 +16,15 @@ import numpy.typing as npt
 from roundoff.api import trilaterate
 from roundoff.cases import CaseBatch, Family
 from roundoff.core.dtypes import PRECISIONS, float_dtype
+from roundoff.core.solution import Solution
 from roundoff.harness.schema import Measured, row_values
-from roundoff.localize.trace import localize
+from roundoff.localize.culprits import LOSS_BITS
+from roundoff.localize.trace import Localization, localize
 from roundoff.methods import get_method
 from roundoff.methods.registry import wait_for_kernels
 from roundoff.metrics import condition_number, coordinate_scale, judge, near_boundary
 from roundoff.truth import solve
+from roundoff.truth.solver import ExactSolution
 
 #: ``progress(done, total)``: a callback the CLI supplies (this module never prints).
 Progress = Callable[[int, int], None]
@@ -63,7 +66,12 @@ def measure_block(task: Task) -> dict[str, npt.NDArray[Any]]:
     batch = task.family.generate_block(
         task.dtype, task.index, task.block, task.count, task.instances
     )
-    return measure_batch(batch, task.dtype, task.precisions, task.methods, task.localize)
+    # A sweep localizes the cases the report reads: those losing ≥ LOSS_BITS, and every
+    # case of the families drawn in the where-the-bits-go figure (it plots medians).
+    every = "where_figure" in task.family.roles
+    return measure_batch(
+        batch, task.dtype, task.precisions, task.methods, task.localize, localize_all=every
+    )
 
 
 def measure_batch(
@@ -72,6 +80,7 @@ def measure_batch(
     precisions: Sequence[str],
     methods: Sequence[str],
     localize_errors: bool = False,
+    localize_all: bool = True,
 ) -> dict[str, npt.NDArray[Any]]:
     """Measure every method × precision (all with data ``dtype``) on a batch of cases.
 
@@ -87,6 +96,10 @@ def measure_batch(
         Method names (user specs ``package.module:function`` included).
     localize_errors : bool
         Also the columns of :data:`roundoff.harness.schema.WHERE_COLUMNS`.
+    localize_all : bool
+        For every case; otherwise only for those losing at least
+        :data:`roundoff.localize.culprits.LOSS_BITS` (NaN for the others: the only
+        cases the localization's verdicts read, about a third of a sweep's rows).
 
     Returns
     -------
@@ -105,23 +118,59 @@ def measure_batch(
             sol = trilaterate(
                 stations, batch.ranges, method=method, dtype=dt, compute_dtype=compute
             )
+            j = judge(sol, truth, stations, kappa, band)
             loc = None
             if localize_errors:
-                # Replacements at the ends of the range overflow by design: flagged, not warned.
-                with np.errstate(all="ignore"):
-                    loc = localize(
-                        stations,
-                        batch.ranges,
-                        method=method,
-                        dtype=dt,
-                        compute_dtype=compute,
-                        truth=truth,
-                        solution=sol,
-                    )
-            j = judge(sol, truth, stations, kappa, band)
+                bits = np.full_like(j.bits_lost, np.inf) if localize_all else j.bits_lost
+                loc = _localized(stations, batch.ranges, sol, truth, bits, method, dt, compute)
             m = Measured(batch, method, precision, compute, sol, truth, kappa, band, j, loc)
             parts.append(row_values(m))
     return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]} if parts else {}
+
+
+def _localized(
+    stations: npt.NDArray[Any],
+    ranges: npt.NDArray[Any],
+    sol: Solution,
+    truth: ExactSolution,
+    bits: npt.NDArray[Any],
+    method: str,
+    dt: np.dtype[Any],
+    compute: Any,
+) -> Localization:
+    """The localization of the cases whose ``bits`` are at least LOSS_BITS (or NaN),
+    NaN for the others (each case's values are the same as in a whole-batch call)."""
+    n = ranges.shape[0]
+    rows = np.flatnonzero(~(bits < LOSS_BITS))  # NaN bits (judged by status) included
+    nan = np.full(n, np.nan)
+    if not rows.size:
+        return Localization(nan, {}, {})
+    part = Solution(
+        sol.upper[rows], sol.lower[rows], sol.status[rows], sol.method, sol.dtype,
+        sol.compute_dtype,
+    )  # fmt: skip
+    # Replacements at the ends of the range overflow by design: flagged, not warned.
+    with np.errstate(all="ignore"):
+        found = localize(
+            stations[rows],
+            ranges[rows],
+            method=method,
+            dtype=dt,
+            compute_dtype=compute,
+            truth=truth.take(rows),
+            solution=part,
+        )
+
+    def spread(values: npt.NDArray[Any]) -> npt.NDArray[Any]:
+        out = np.full(n, np.nan)
+        out[rows] = values
+        return out
+
+    return Localization(
+        spread(found.e_u),
+        {k: spread(v) for k, v in found.bits.items()},
+        {k: spread(v) for k, v in found.fixed.items()},
+    )
 
 
 def measure_costs(

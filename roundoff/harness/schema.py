@@ -116,7 +116,9 @@ def _localized(kind: str, name: str) -> Callable[[Measured], Any]:
 
 #: Columns a localized sweep adds (:func:`roundoff.localize.trace.localize`): bits lost by
 #: each named intermediate, and the final e_u with that intermediate exact; NaN where the
-#: evaluation does not have it.
+#: evaluation does not have it, and, in a sweep, for the cases losing fewer than
+#: :data:`roundoff.localize.culprits.LOSS_BITS` bits outside the families drawn in the
+#: where-the-bits-go figure (:func:`roundoff.harness.measure.measure_block`).
 WHERE_COLUMNS: tuple[Column, ...] = tuple(
     Column(f"bits_{k}", pa.float32(), f"bits lost by {k} itself", _localized("bits", k))
     for k in MEASURED

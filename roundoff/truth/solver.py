@@ -9,6 +9,7 @@ float64's resolution. Exact signs of D3 and D4 give the exact status.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Any
@@ -73,6 +74,33 @@ class ExactSolution:
     #: within an ulp or two.
     #: NaN where there is no answer.
     intermediates: dict[str, npt.NDArray[np.float64]] = field(default_factory=dict)
+
+    def take(self, rows: npt.NDArray[np.intp]) -> ExactSolution:
+        """The same truth for the cases ``rows`` of a one-dimensional batch.
+
+        Parameters
+        ----------
+        rows : ndarray of int, shape (K,)
+
+        Returns
+        -------
+        ExactSolution
+            Batch shape (K,).
+        """
+        if len(self.batch_shape) != 1:
+            raise ValueError(f"take needs a one-dimensional batch, not {self.batch_shape}")
+        pick = {
+            name: getattr(self, name)[rows]
+            for name in (
+                "num_upper", "num_lower", "den", "exp", "status", "sign_D3", "sign_D4", "D3", "D4"
+            )
+        }  # fmt: skip
+        return dataclasses.replace(
+            self,
+            **pick,
+            batch_shape=(int(rows.size),),
+            intermediates={k: v[rows] for k, v in self.intermediates.items()},
+        )
 
     def _shape(self, a: npt.NDArray[Any]) -> npt.NDArray[Any]:
         return a.reshape(*self.batch_shape, 3)
