@@ -528,3 +528,23 @@ def test_every_solver_runs_with_blas_and_transcendentals_refused(
     for method in ("lsq", "numpy_det"):
         sol = roundoff.trilaterate(st, rg, method=method, dtype="float64")
         assert np.allclose(sol.upper, [1.0, 1.0, 2.0], atol=1e-6), method
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_compiled_lowest_eigenvalue_gives_the_numpy_forms_bits(dtype: Any) -> None:
+    """The iteration's answers must not depend on whether its kernel had compiled yet:
+    the compiled Jacobi and the numpy one agree bit for bit (graded, indefinite, double
+    eigenvalues, zero, huge and non-finite matrices), in the data's dtype."""
+    from roundoff.kernels import eigen3
+    from roundoff.multi.iterative import EIGEN_SWEEPS, lowest_eigenvalue_numpy
+
+    A = _symmetric_batch(3, 2000, 31).astype(dtype)
+    A[3, 0, 1] = A[3, 1, 0] = np.inf
+    A[4, 2, 2] = np.nan
+    A[5] = np.finfo(dtype).max / 4
+    A[6] = np.finfo(dtype).tiny
+    compiled = eigen3.lowest_eigenvalue(A, EIGEN_SWEEPS)
+    numpy_form = lowest_eigenvalue_numpy(A)
+    assert compiled.dtype == numpy_form.dtype == dtype
+    np.testing.assert_array_equal(compiled, numpy_form)
+    assert np.isnan(compiled[3:5]).all() and np.isfinite(compiled[5:]).all()

@@ -30,6 +30,7 @@ from roundoff.harness.pool import worker_pool
 from roundoff.harness.schema import LOCALIZED_SCHEMA, SCHEMA, to_table
 from roundoff.methods import get_method, method_names
 from roundoff.methods.registry import wait_for_kernels
+from roundoff.multi.iterative import compile_kernels as compile_multi_kernels
 
 
 def plan(
@@ -227,6 +228,7 @@ def warm_kernels(methods: Sequence[str]) -> None:
         Registered method names.
     """
     wait_for_kernels([m for m in methods if get_method(m).reference is not None])
+    compile_multi_kernels()
     batch = load_families()["generic"].generate("float64", instances=8)
     for m in methods:
         for dt, cdt in (("float32", None), ("float64", None), ("float32", "float64")):

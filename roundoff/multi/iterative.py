@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from roundoff.core import portable
+from roundoff.core.background import COMPILES
 from roundoff.core.contract import FloatArray
 from roundoff.core.portable import solve
 from roundoff.core.status import Status
@@ -79,10 +80,40 @@ def lowest_eigenvalue(H: FloatArray) -> FloatArray:
     """λ_min of symmetric 3×3 matrices (N, 3, 3) by cyclic Jacobi on their six entries.
 
     The eigenvalues-only form of :func:`roundoff.core.portable.symmetric_eigen`, for the
-    iteration's hot loop (a rotation is a dozen operations on (N,) arrays): elementwise,
-    so it rounds alike on every machine, where LAPACK's ``syevd`` follows the BLAS
-    kernel. Non-finite matrices give NaN.
+    iteration's hot loop: IEEE operations in a fixed order, so it rounds alike on every
+    machine, where LAPACK's ``syevd`` follows the BLAS kernel. Compiled
+    (:mod:`roundoff.kernels.eigen3`, the same operations: the same bits) once that kernel
+    is ready; until then, and without numba, in numpy. Non-finite matrices give NaN.
     """
+    try:
+        from roundoff.kernels import eigen3
+    except ImportError:  # no numba
+        return lowest_eigenvalue_numpy(H)
+    if _eigen_kernel_ready(H.dtype):
+        return eigen3.lowest_eigenvalue(H, EIGEN_SWEEPS)
+    return lowest_eigenvalue_numpy(H)
+
+
+def _eigen_kernel_ready(dtype: np.dtype[Any], wait: bool = False) -> bool:
+    from roundoff.kernels import eigen3
+
+    tiny = np.eye(3, dtype=dtype)[None]
+    prepare = lambda: eigen3.lowest_eigenvalue(tiny, EIGEN_SWEEPS)  # noqa: E731
+    return COMPILES.ready(("eigen3", dtype.name), prepare, wait)
+
+
+def compile_kernels() -> None:
+    """Compile (or load from the cache) the iteration's kernel, float32 and float64, now."""
+    try:
+        import roundoff.kernels.eigen3  # noqa: F401
+    except ImportError:  # no numba: the numpy form is used
+        return
+    for dt in (np.float32, np.float64):
+        _eigen_kernel_ready(np.dtype(dt), wait=True)
+
+
+def lowest_eigenvalue_numpy(H: FloatArray) -> FloatArray:
+    """:func:`lowest_eigenvalue` in numpy, a rotation at a time over the whole batch."""
     f = H.dtype.type
     u = f(np.finfo(H.dtype).eps / 2)
     limit = f(1) / np.sqrt(u)
