@@ -548,3 +548,36 @@ def test_compiled_lowest_eigenvalue_gives_the_numpy_forms_bits(dtype: Any) -> No
     assert compiled.dtype == numpy_form.dtype == dtype
     np.testing.assert_array_equal(compiled, numpy_form)
     assert np.isnan(compiled[3:5]).all() and np.isfinite(compiled[5:]).all()
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_compiled_solve_and_jacobi_give_the_numpy_forms_bits(
+    dtype: Any, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """portable.solve and one-sided Jacobi run compiled once their twins are ready; the
+    twins must reproduce the numpy forms bit for bit (singular, NaN, inf, zero and
+    rank-deficient rows included) so that no answer depends on compile timing."""
+    import roundoff.kernels.small_linear  # noqa: F401  (registers the twins)
+    from roundoff.core.background import COMPILES
+    from roundoff.core.portable import linear
+
+    rng = np.random.default_rng(41)
+    A = rng.standard_normal((3000, 3, 3)).astype(dtype)
+    b = rng.standard_normal((3000, 3)).astype(dtype)
+    A[0], A[1, :, 0], A[3, 0, 0] = 0, np.nan, np.inf
+    A[2] = [[1, 2, 3], [2, 4, 6], [0, 0, 1]]
+    B = rng.standard_normal((2000, 7, 3)).astype(dtype)
+    B[:10, :, 2], B[10] = B[:10, :, 1], 0
+    rhs = rng.standard_normal((2000, 7)).astype(dtype)
+    dt = np.dtype(dtype)
+    for name in ("solve", "one_sided"):
+        fn, prepare = linear._COMPILED[name]
+        assert COMPILES.ready((name, dt.name), lambda p=prepare: p(dt), wait=True)
+    fast = (linear.solve(A, b), *linear.singular_values(B), *linear.lstsq(B, rhs, 1e-6))
+    assert linear._compiled("solve", dt) is not None
+    monkeypatch.setattr(linear, "_COMPILED", {})
+    slow = (linear.solve(A, b), *linear.singular_values(B), *linear.lstsq(B, rhs, 1e-6))
+    for got, ref in zip(fast, slow, strict=True):
+        assert got.dtype == ref.dtype
+        np.testing.assert_array_equal(got, ref)
+    assert fast[0].dtype == dtype and np.isnan(fast[0][:3]).all()

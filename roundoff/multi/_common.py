@@ -14,6 +14,11 @@ from roundoff.core import portable
 from roundoff.core.contract import FloatArray
 from roundoff.core.status import Status
 
+try:  # the compiled twins of portable.solve and one-sided Jacobi (same bits)
+    import roundoff.kernels.small_linear  # noqa: F401
+except ImportError:  # no numba: the numpy forms
+    pass
+
 COPLANAR = int(Status.COPLANAR_STATIONS)
 DEGENERATE = int(Status.DEGENERATE_STATIONS)
 

@@ -3,14 +3,45 @@ values in a fixed order of elementwise operations (no BLAS, no LAPACK)."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
+from roundoff.core.background import COMPILES
 from roundoff.core.portable.elementary import exp_in, log_in
 
 FloatArray = npt.NDArray[np.float64]
+
+#: Compiled twins (same operations, same order, same bits) registered by a higher layer
+#: (:mod:`roundoff.kernels.small_linear`): name → (function, prepare(dtype)).
+_COMPILED: dict[str, tuple[Callable[..., Any], Callable[[np.dtype[Any]], None]]] = {}
+
+
+def register_compiled(
+    name: str, fn: Callable[..., Any], prepare: Callable[[np.dtype[Any]], None]
+) -> None:
+    """Use ``fn`` for ``name`` ("solve" or "one_sided") once it has compiled for a dtype.
+
+    Parameters
+    ----------
+    name : str
+    fn : callable
+        The compiled twin; it must give the numpy form's bits.
+    prepare : callable
+        Compiles it (or loads it from the cache) for one dtype.
+    """
+    _COMPILED[name] = (fn, prepare)
+
+
+def _compiled(name: str, dt: np.dtype[Any]) -> Callable[..., Any] | None:
+    """The compiled twin of ``name`` if it is ready for ``dt`` (else its compiling starts)."""
+    entry = _COMPILED.get(name)
+    if entry is None or dt not in (np.dtype(np.float32), np.dtype(np.float64)):
+        return None
+    fn, prepare = entry
+    return fn if COMPILES.ready((name, dt.name), lambda: prepare(dt)) else None
 
 
 def total(x: npt.ArrayLike, axis: int = -1) -> FloatArray:
@@ -102,6 +133,14 @@ def _working(a: npt.ArrayLike) -> np.dtype[Any]:
 
 def _one_sided(a: npt.ArrayLike, sweeps: int) -> tuple[npt.NDArray[Any], npt.NDArray[Any]]:
     """One-sided Jacobi's rotated columns A·V and the rotations V (unsorted)."""
+    fast = _compiled("one_sided", _working(a))
+    if fast is not None:
+        u = np.array(a, dtype=_working(a), copy=True, order="C")
+        k = u.shape[-1]
+        v = np.broadcast_to(np.eye(k, dtype=u.dtype), u.shape[:-2] + (k, k)).copy()
+        flat_u, flat_v = u.reshape(-1, *u.shape[-2:]), v.reshape(-1, k, k)
+        fast(flat_u, flat_v, sweeps)
+        return flat_u.reshape(u.shape), flat_v.reshape(v.shape)
     u = np.array(a, dtype=_working(a), copy=True)
     f = u.dtype.type
     converged = f(np.finfo(u.dtype).eps / 2)
@@ -185,6 +224,9 @@ def solve(A: npt.ArrayLike, b: npt.ArrayLike) -> FloatArray:
     dt = np.result_type(_working(A), _working(b))
     M = np.array(A, dtype=dt, copy=True)
     x = np.array(b, dtype=dt, copy=True)
+    fast = _compiled("solve", dt)
+    if fast is not None:
+        return fast(np.ascontiguousarray(M), np.ascontiguousarray(x))
     N, k = x.shape
     rows = np.arange(N)
     bad = np.zeros(N, dtype=bool)
