@@ -103,13 +103,15 @@ def _eigen_kernel_ready(dtype: np.dtype[Any], wait: bool = False) -> bool:
 
 
 def compile_kernels() -> None:
-    """Compile (or load from the cache) the iteration's kernel, float32 and float64, now."""
+    """Compile (or load from the cache) the multi-station solvers' kernels (the stop rule's
+    λ_min, and the twins of portable.solve and one-sided Jacobi), float32 and float64, now."""
     try:
         import roundoff.kernels.eigen3  # noqa: F401
-    except ImportError:  # no numba: the numpy form is used
+    except ImportError:  # no numba: the numpy forms are used
         return
     for dt in (np.float32, np.float64):
         _eigen_kernel_ready(np.dtype(dt), wait=True)
+    portable.linear.prepare_compiled()
 
 
 def lowest_eigenvalue_numpy(H: FloatArray) -> FloatArray:

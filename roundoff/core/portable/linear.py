@@ -3,6 +3,7 @@ values in a fixed order of elementwise operations (no BLAS, no LAPACK)."""
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from typing import Any
 
@@ -33,6 +34,13 @@ def register_compiled(
         Compiles it (or loads it from the cache) for one dtype.
     """
     _COMPILED[name] = (fn, prepare)
+
+
+def prepare_compiled() -> None:
+    """Compile (or load from the cache) every registered twin, float32 and float64, now."""
+    for name, (_, prepare) in list(_COMPILED.items()):
+        for dt in (np.dtype(np.float32), np.dtype(np.float64)):
+            COMPILES.ready((name, dt.name), functools.partial(prepare, dt), wait=True)
 
 
 def _compiled(name: str, dt: np.dtype[Any]) -> Callable[..., Any] | None:
