@@ -110,7 +110,8 @@ def measure_batch(
     stations = batch.stations.astype(dt)
     truth = solve(stations, batch.ranges, dtype=dt)
     kappa = condition_number(stations, batch.ranges, truth)
-    band = near_boundary(truth, kappa, batch.ranges, coordinate_scale(stations, truth))
+    scale = coordinate_scale(stations, truth)
+    band = near_boundary(truth, kappa, batch.ranges, scale)
     parts: list[dict[str, npt.NDArray[Any]]] = []
     for precision in precisions:
         compute = PRECISIONS[precision][1]
@@ -122,7 +123,9 @@ def measure_batch(
             loc = None
             if localize_errors:
                 bits = np.full_like(j.bits_lost, np.inf) if localize_all else j.bits_lost
-                loc = _localized(stations, batch.ranges, sol, truth, bits, method, dt, compute)
+                loc = _localized(
+                    stations, batch.ranges, sol, truth, scale, bits, method, dt, compute
+                )
             m = Measured(batch, method, precision, compute, sol, truth, kappa, band, j, loc)
             parts.append(row_values(m))
     return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]} if parts else {}
@@ -133,6 +136,7 @@ def _localized(
     ranges: npt.NDArray[Any],
     sol: Solution,
     truth: ExactSolution,
+    scale: npt.NDArray[Any],
     bits: npt.NDArray[Any],
     method: str,
     dt: np.dtype[Any],
@@ -159,6 +163,7 @@ def _localized(
             compute_dtype=compute,
             truth=truth.take(rows),
             solution=part,
+            scale=scale[rows],
         )
 
     def spread(values: npt.NDArray[Any]) -> npt.NDArray[Any]:

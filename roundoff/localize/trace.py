@@ -289,6 +289,7 @@ def localize(
     compute_dtype: Any = None,
     truth: ExactSolution | None = None,
     solution: Solution | None = None,
+    scale: npt.NDArray[Any] | None = None,
 ) -> Localization:
     """Bits lost by each named intermediate and the final error with each one fixed.
 
@@ -306,6 +307,9 @@ def localize(
     truth : ExactSolution, optional
     solution : Solution, optional
         Of these inputs, method and dtypes, to avoid computing them again.
+    scale : ndarray, optional
+        :func:`roundoff.metrics.coordinate_scale` of these stations and truth (batch
+        shape), likewise.
 
     Returns
     -------
@@ -332,7 +336,7 @@ def localize(
     status = sol_c.status.reshape(n).astype(np.uint8)
     tb = len(truth.batch_shape)
     exact = {k: v.reshape((n, *v.shape[tb:])) for k, v in truth.intermediates.items()}
-    S = coordinate_scale(st_dt, truth).reshape(n)
+    S = (coordinate_scale(st_dt, truth) if scale is None else np.asarray(scale)).reshape(n)
     prior = input_status(batch)
     u = unit_roundoff(dt)
     S_ = S.reshape(shape)
