@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from concurrent.futures import ThreadPoolExecutor
 
+import importlib
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
@@ -90,7 +91,10 @@ def test_same_seeds_same_numbers_whatever_the_executor(tmp_path):
     assert same_table(a, b)  # bit for bit, in the same row order
 
 
-def test_interrupted_sweep_resumes_to_the_same_table(tmp_path):
+def test_interrupted_sweep_resumes_to_the_same_table(tmp_path, monkeypatch):
+    run_module = importlib.import_module("roundoff.harness.run")
+
+    monkeypatch.setattr(run_module, "GROUP_CASES", 8)  # one sweep value per task
     full = _run(workers=1)
     out = tmp_path / "run"
     calls = {"n": 0}
@@ -274,3 +278,24 @@ def test_a_sweep_localizes_the_losing_cases_and_every_case_of_the_figure_familie
             if k.startswith(("bits_", "fixed_")) and k != "bits_lost":
                 np.testing.assert_array_equal(part[k][loses], full[k][loses])
     assert both >= 1  # a block with losing and non-losing rows was seen
+
+
+def test_small_blocks_measured_together_give_the_same_table(monkeypatch):
+    """Grouping a quick sweep's small blocks into one batch (GROUP_CASES) changes nothing
+    in the table: same rows, same order, same bits, as every block measured alone."""
+    run_module = importlib.import_module("roundoff.harness.run")
+
+    fams = ["generic", "needle", "far"]
+    tasks = harness.plan(fams, ["formula12", "stable"], ["float32", "mixed", "float64"], 6)
+    assert all(t.cases <= run_module.GROUP_CASES for t in tasks)
+    assert any(len(t.parts) > 1 for t in tasks)
+    grouped = harness.run(
+        fams, ["formula12", "stable"], instances=6, workers=1, localize_errors=True
+    )
+    monkeypatch.setattr(run_module, "GROUP_CASES", 1)
+    alone = harness.plan(fams, ["formula12", "stable"], ["float32", "mixed", "float64"], 6)
+    assert all(len(t.parts) == 1 for t in alone) and len(alone) > len(tasks)
+    single = harness.run(
+        fams, ["formula12", "stable"], instances=6, workers=1, localize_errors=True
+    )
+    assert same_table(grouped, single)

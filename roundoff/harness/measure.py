@@ -6,6 +6,8 @@ schema (:mod:`roundoff.harness.schema`); and the timing of each method.
 
 from __future__ import annotations
 
+import dataclasses
+import itertools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -32,8 +34,8 @@ Progress = Callable[[int, int], None]
 
 @dataclass(frozen=True)
 class Task:
-    """One unit of work: a block of one family, in one data dtype, for the precisions
-    that share it, for every method."""
+    """One unit of work: one or more blocks of one family, in one data dtype, for the
+    precisions that share it, for every method."""
 
     family: Family
     index: int
@@ -44,11 +46,24 @@ class Task:
     methods: tuple[str, ...]
     instances: int | None
     localize: bool = False
+    #: Further (sweep index, block, count) measured with the first in one batch.
+    more: tuple[tuple[int, int, int], ...] = ()
 
     @property
     def key(self) -> str:
         """A file-name-safe identifier, unique within a sweep."""
-        return f"{self.family.name}__{self.dtype}__{self.index:04d}__{self.block:05d}"
+        tail = f"__{len(self.more) + 1}" if self.more else ""
+        return f"{self.family.name}__{self.dtype}__{self.index:04d}__{self.block:05d}{tail}"
+
+    @property
+    def parts(self) -> tuple[tuple[int, int, int], ...]:
+        """Every (sweep index, block, count) of the task, in table order."""
+        return ((self.index, self.block, self.count), *self.more)
+
+    @property
+    def cases(self) -> int:
+        """Cases in the task."""
+        return sum(c for _, _, c in self.parts)
 
 
 def measure_block(task: Task) -> dict[str, npt.NDArray[Any]]:
@@ -63,14 +78,40 @@ def measure_block(task: Task) -> dict[str, npt.NDArray[Any]]:
     dict of str to ndarray
         The results table's columns.
     """
-    batch = task.family.generate_block(
-        task.dtype, task.index, task.block, task.count, task.instances
-    )
+    batches = [
+        task.family.generate_block(task.dtype, i, b, c, task.instances) for i, b, c in task.parts
+    ]
+    batch = batches[0] if len(batches) == 1 else _joined(batches)
     # A sweep localizes the cases the report reads: those losing ≥ LOSS_BITS, and every
     # case of the families drawn in the where-the-bits-go figure (it plots medians).
     every = "where_figure" in task.family.roles
-    return measure_batch(
+    cols = measure_batch(
         batch, task.dtype, task.precisions, task.methods, task.localize, localize_all=every
+    )
+    if len(batches) == 1:
+        return cols
+    # Back to the rows' order had each block been measured alone: block by block, and
+    # within a block precision × method × case. (Every value is a function of its case
+    # alone, so only the order changes.)
+    n = batch.ranges.shape[0]
+    starts = np.cumsum([0] + [b.ranges.shape[0] for b in batches])
+    chunks = len(task.precisions) * len(task.methods)
+    order = np.concatenate(
+        [np.arange(lo, hi) + k * n for lo, hi in itertools.pairwise(starts) for k in range(chunks)]
+    )
+    return {k: v[order] for k, v in cols.items()}
+
+
+def _joined(batches: Sequence[CaseBatch]) -> CaseBatch:
+    """Blocks of one family and dtype as one batch (cases in block order)."""
+    first = batches[0]
+    return dataclasses.replace(
+        first,
+        values=np.concatenate([b.values for b in batches]),
+        stations=np.concatenate([b.stations for b in batches]),
+        ranges=np.concatenate([b.ranges for b in batches]),
+        points=np.concatenate([b.points for b in batches]),
+        case_ids=np.concatenate([b.case_ids for b in batches]),
     )
 
 

@@ -85,21 +85,37 @@ def plan(
         for dtype, precs in by_dtype.items():
             if dtype not in fam.dtypes:
                 continue
-            for index, block, count in fam.blocks(instances):
-                tasks.append(
-                    Task(
-                        fam,
-                        index,
-                        block,
-                        count,
-                        dtype,
-                        tuple(precs),
-                        names,
-                        instances,
-                        localize_errors,
-                    )
-                )
+            # Small blocks (a quick sweep's few cases per value) are measured together,
+            # up to GROUP_CASES at a time: a batch's fixed costs dominate below that.
+            group: list[tuple[int, int, int]] = []
+            for part in fam.blocks(instances):
+                if group and sum(c for _, _, c in group) + part[2] > GROUP_CASES:
+                    tasks.append(_task(fam, group, dtype, precs, names, instances, localize_errors))
+                    group = []
+                group.append(part)
+            if group:
+                tasks.append(_task(fam, group, dtype, precs, names, instances, localize_errors))
     return tasks
+
+
+#: Cases at most in one task made of several blocks (one block of BLOCK cases is alone).
+GROUP_CASES = 500
+
+
+def _task(
+    fam: Family,
+    group: list[tuple[int, int, int]],
+    dtype: str,
+    precs: list[str],
+    names: tuple[str, ...],
+    instances: int | None,
+    localize_errors: bool,
+) -> Task:
+    (index, block, count), *more = group
+    return Task(
+        fam, index, block, count, dtype, tuple(precs), names, instances, localize_errors,
+        tuple(more),
+    )  # fmt: skip
 
 
 def run(
@@ -158,11 +174,11 @@ def run(
     """
     names = list(method_names(expensive=False) if methods is None else methods)
     tasks = plan(families, names, precisions, instances, localize_errors)
-    total = sum(t.count for t in tasks)
+    total = sum(t.cases for t in tasks)
     disk = store.SweepStore(Path(out), tasks, names, precisions) if out is not None else None
     done = disk.kept(tasks, resume, restart_if_changed, notice) if disk is not None else {}
     pending = [t for t in tasks if t.key not in done]
-    finished = sum(t.count for t in tasks if t.key in done)
+    finished = sum(t.cases for t in tasks if t.key in done)
     if progress:
         progress(finished, total)
 
@@ -172,7 +188,7 @@ def run(
         if disk is not None:
             disk.record(task, table)
         done[task.key] = table
-        finished += task.count
+        finished += task.cases
         if progress:
             progress(finished, total)
 

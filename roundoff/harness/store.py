@@ -378,7 +378,7 @@ class SweepStore(BlockStore):
             ``resume`` without ``restart_if_changed``).
         """
         expected: dict[str, int | None] = {
-            t.key: t.count * len(t.precisions) * len(t.methods) for t in tasks
+            t.key: t.cases * len(t.precisions) * len(t.methods) for t in tasks
         }
         return self.kept_blocks(expected, resume, restart_if_changed, notice)
 
