@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
+import importlib
 from concurrent.futures import ThreadPoolExecutor
 
-import importlib
 import numpy as np
 import pyarrow.parquet as pq
 import pytest

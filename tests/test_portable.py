@@ -242,11 +242,13 @@ def test_secular_root_is_the_root_of_the_secular_equation() -> None:
                 s_, w_, b_ = (list(map(mpmath.mpf, v)) for v in (sig[i], w[i], [B[i]]))
 
                 def phi(m: Any, s_: Any = s_, w_: Any = w_, b_: Any = b_) -> Any:
-                    return sum(wj**2 / (4 * (sj + m) ** 2) for sj, wj in zip(s_, w_)) - (
-                        b_[0] + 2 * m
-                    ) / n
+                    return (
+                        sum(wj**2 / (4 * (sj + m) ** 2) for sj, wj in zip(s_, w_, strict=True))
+                        - (b_[0] + 2 * m) / n
+                    )
 
-                root = mpmath.findroot(phi, (-s_[0] + mpmath.mpf(10) ** -30, 100), solver="anderson")
+                bracket = (-s_[0] + mpmath.mpf(10) ** -30, 100)
+                root = mpmath.findroot(phi, bracket, solver="anderson")
             got = math.ldexp(float(mu[i]), -2 * k)
             assert abs(got - float(root)) <= 8 * 2.0**-52 * (abs(float(root)) + sig[i, 2])
     hard = secular_root(np.array([[1.0, 2, 3]]), np.array([[0.0, 0.1, 0.1]]), np.array([5.0]), 6)
@@ -571,7 +573,7 @@ def test_compiled_solve_and_jacobi_give_the_numpy_forms_bits(
     rhs = rng.standard_normal((2000, 7)).astype(dtype)
     dt = np.dtype(dtype)
     for name in ("solve", "one_sided"):
-        fn, prepare = linear._COMPILED[name]
+        _, prepare = linear._COMPILED[name]
         assert COMPILES.ready((name, dt.name), lambda p=prepare: p(dt), wait=True)
     fast = (linear.solve(A, b), *linear.singular_values(B), *linear.lstsq(B, rhs, 1e-6))
     assert linear._compiled("solve", dt) is not None
