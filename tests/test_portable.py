@@ -242,10 +242,8 @@ def test_secular_root_is_the_root_of_the_secular_equation() -> None:
                 s_, w_, b_ = (list(map(mpmath.mpf, v)) for v in (sig[i], w[i], [B[i]]))
 
                 def phi(m: Any, s_: Any = s_, w_: Any = w_, b_: Any = b_) -> Any:
-                    return (
-                        sum(wj**2 / (4 * (sj + m) ** 2) for sj, wj in zip(s_, w_, strict=True))
-                        - (b_[0] + 2 * m) / n
-                    )
+                    terms = [wj**2 / (4 * (sj + m) ** 2) for sj, wj in zip(s_, w_, strict=True)]
+                    return sum(terms) - (b_[0] + 2 * m) / n
 
                 bracket = (-s_[0] + mpmath.mpf(10) ** -30, 100)
                 root = mpmath.findroot(phi, bracket, solver="anderson")
