@@ -263,3 +263,29 @@ def test_exactly_symmetric_sets_are_answered_not_flagged_overflow() -> None:
 
 def _squared_cost(x: np.ndarray, st: np.ndarray, rg: np.ndarray) -> float:
     return float(((((x - st) ** 2).sum(axis=1) - rg**2) ** 2).sum())
+
+
+def test_blocks_measured_together_give_each_blocks_own_table(monkeypatch):
+    """run_multi measures consecutive blocks of one (family, n, dtype) in one solver call
+    (GROUP_CASES); each block's table must be the one it gets measured alone."""
+    import numpy as np
+
+    import roundoff.harness.multi as hm
+    from roundoff.cases.multistation import load_multi_families
+
+    fam = load_multi_families()["m_uwb_room"]
+    n = fam.stations[0]
+    batches = [fam.generate("float64", n, i, 3) for i in range(len(fam.values))]
+    names = ["linear_centred", "eigen", "gauss_newton", "newton", "best_triple", "srls"]
+    together = hm.measure_blocks(batches, fam.regime, names, ["float64"])
+    assert len(together) == len(batches) > 1
+    for batch, table in zip(batches, together, strict=True):
+        alone = hm.measure_block(batch, fam.regime, names, ["float64"])
+        assert alone.num_rows == table.num_rows > 0
+        for col in alone.column_names:
+            a = alone.column(col).to_numpy(zero_copy_only=False)
+            b = table.column(col).to_numpy(zero_copy_only=False)
+            if a.dtype.kind == "f":
+                np.testing.assert_array_equal(a, b)
+            else:
+                assert (a == b).all(), col

@@ -11,6 +11,7 @@ block whose configuration and code are unchanged.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 from collections.abc import Callable, Sequence
@@ -158,10 +159,36 @@ def measure_block(
     pyarrow.Table
         One row per case × solver × precision (:data:`SCHEMA`).
     """
-    data = str(batch.ranges.dtype)
-    cache: dict[str, Any] = {}
-    bound = crb(batch.stations, batch.point, batch.sigma)
-    parts = []
+    return measure_blocks([batch], regime, methods, precisions)[0]
+
+
+def measure_blocks(
+    batches: Sequence[MultiCaseBatch],
+    regime: str,
+    methods: Sequence[str],
+    precisions: Sequence[str],
+) -> list[pa.Table]:
+    """:func:`measure_block` for several blocks of one family, n and data dtype, each
+    solver called once on all their cases (a call's fixed costs dominate a small block;
+    every answer is a function of its own case, so each block's table is the same).
+
+    Parameters
+    ----------
+    batches : sequence of MultiCaseBatch
+        Same family, number of stations and data dtype.
+    regime, methods, precisions
+        As for :func:`measure_block`.
+
+    Returns
+    -------
+    list of pyarrow.Table
+        One per batch, as :func:`measure_block` gives it.
+    """
+    data = str(batches[0].ranges.dtype)
+    caches: list[dict[str, Any]] = [{} for _ in batches]
+    bounds = [crb(b.stations, b.point, b.sigma) for b in batches]
+    parts: list[list[pa.Table]] = [[] for _ in batches]
+    sizes = [b.stations.shape[0] for b in batches]
     for prec in precisions:
         dt, cdt = PRECISIONS[prec]
         if dt != data:
@@ -170,29 +197,46 @@ def measure_block(
             m = get_multi_method(name)
             if cdt not in m.compute_dtypes:
                 continue
-            k = min(PER_ROW_CASES, batch.stations.shape[0]) if m.per_row else None
-            st, rg = batch.stations[:k], batch.ranges[:k]
-            sol = multilaterate(st, rg, method=m, dtype=dt, compute_dtype=cdt)
-            ref = _truth_for(batch, dt, sol.objective, cache, sol.triple)
-            pairs = ref.to_float64_pair()
-            if k is not None:
-                pairs = tuple((h[:k], lo[:k]) for h, lo in pairs)
-            ts = np.asarray(ref.status).reshape(-1)[: st.shape[0]]
-            other = np.zeros(st.shape[0], dtype=bool)
-            if sol.objective == "range":
-                pairs, other = _local_reference(st, rg, sol, pairs, ts, dt, prec)
-            judged = judge_multi(
-                sol.upper,
-                sol.lower,
-                sol.status,
-                pairs,
-                ts,
-                st,
-                int(PRECISION_BITS[prec]),
-                nearest=sol.objective == "triple",
-            )
-            parts.append(_rows(batch, regime, prec, name, sol, ts, judged, other, bound))
-    return pa.concat_tables(parts) if parts else SCHEMA.empty_table()
+            counts = [min(PER_ROW_CASES, c) if m.per_row else c for c in sizes]
+            st_all = np.concatenate([b.stations[:k] for b, k in zip(batches, counts, strict=True)])
+            rg_all = np.concatenate([b.ranges[:k] for b, k in zip(batches, counts, strict=True)])
+            sol_all = multilaterate(st_all, rg_all, method=m, dtype=dt, compute_dtype=cdt)
+            start = 0
+            for j, (batch, k) in enumerate(zip(batches, counts, strict=True)):
+                sol = _slice_solution(sol_all, start, start + k)
+                start += k
+                st, rg = batch.stations[:k], batch.ranges[:k]
+                ref = _truth_for(batch, dt, sol.objective, caches[j], sol.triple)
+                pairs = ref.to_float64_pair()
+                if m.per_row:
+                    pairs = tuple((h[:k], lo[:k]) for h, lo in pairs)
+                ts = np.asarray(ref.status).reshape(-1)[:k]
+                other = np.zeros(k, dtype=bool)
+                if sol.objective == "range":
+                    pairs, other = _local_reference(st, rg, sol, pairs, ts, dt, prec)
+                judged = judge_multi(
+                    sol.upper,
+                    sol.lower,
+                    sol.status,
+                    pairs,
+                    ts,
+                    st,
+                    int(PRECISION_BITS[prec]),
+                    nearest=sol.objective == "triple",
+                )
+                parts[j].append(_rows(batch, regime, prec, name, sol, ts, judged, other, bounds[j]))
+    return [pa.concat_tables(p) if p else SCHEMA.empty_table() for p in parts]
+
+
+def _slice_solution(sol: Any, lo: int, hi: int) -> Any:
+    """Cases lo..hi of a multi-station solution."""
+    return dataclasses.replace(
+        sol,
+        upper=sol.upper[lo:hi],
+        lower=sol.lower[lo:hi],
+        status=sol.status[lo:hi],
+        triple=None if sol.triple is None else sol.triple[lo:hi],
+    )
 
 
 def multi_fingerprint() -> str:
@@ -275,18 +319,18 @@ def run_multi(
             if progress:
                 progress(done, len(tasks))
 
-        jobs = [(*tasks[k], instances, names, tuple(precisions)) for k in pending]
+        jobs = _grouped(tasks, pending, instances, names, tuple(precisions))
         n_workers = min(workers or os.cpu_count() or 1, max(len(jobs), 1))
         if n_workers == 1:
-            for k, job in zip(pending, jobs, strict=True):
-                keep(k, _measure_task(job))
+            for ks, job in jobs:
+                for k, table in zip(ks, _measure_task(job), strict=True):
+                    keep(k, table)
         else:
             with worker_pool(n_workers) as pool:
-                futures = {
-                    pool.submit(_measure_task, job): k for k, job in zip(pending, jobs, strict=True)
-                }
+                futures = {pool.submit(_measure_task, job): ks for ks, job in jobs}
                 for fut in as_completed(futures):
-                    keep(futures[fut], fut.result())
+                    for k, table in zip(futures[fut], fut.result(), strict=True):
+                        keep(k, table)
         ordered = [tables[k] for k in keys]
         table = pa.concat_tables(ordered) if ordered else SCHEMA.empty_table()
         disk.finish(None, results=False)
@@ -295,8 +339,38 @@ def run_multi(
     return table
 
 
-def _measure_task(job: tuple[Any, ...]) -> pa.Table:
-    """One block of :func:`run_multi` (a top-level function: it runs in a worker)."""
-    fam, n, i, dt, instances, names, precisions = job
-    batch = fam.generate(dt, n, i, instances)
-    return measure_block(batch, fam.regime, names, precisions)
+#: Cases at most measured in one call of each solver (several blocks of one family, n and
+#: data dtype; a block is stored on its own all the same).
+GROUP_CASES = 500
+
+
+def _grouped(
+    tasks: Sequence[tuple[Any, ...]],
+    pending: Sequence[int],
+    instances: int | None,
+    names: Sequence[str],
+    precisions: tuple[str, ...],
+) -> list[tuple[list[int], tuple[Any, ...]]]:
+    """The pending blocks as jobs: consecutive blocks of one (family, n, dtype) together,
+    up to GROUP_CASES cases (each job: its block numbers and what the worker needs)."""
+    jobs: list[tuple[list[int], tuple[Any, ...]]] = []
+    by: dict[tuple[str, int, str], list[int]] = {}
+    for k in pending:
+        fam, n, _, dt = tasks[k]
+        by.setdefault((fam.name, n, dt), []).append(k)
+    for ks in by.values():
+        fam, n, _, dt = tasks[ks[0]]
+        size = fam.instances if instances is None else instances
+        step = max(1, GROUP_CASES // max(size, 1))
+        for g in range(0, len(ks), step):
+            group = ks[g : g + step]
+            values = tuple(tasks[k][2] for k in group)
+            jobs.append((group, (fam, n, values, dt, instances, tuple(names), precisions)))
+    return jobs
+
+
+def _measure_task(job: tuple[Any, ...]) -> list[pa.Table]:
+    """Blocks of :func:`run_multi` (a top-level function: it runs in a worker)."""
+    fam, n, values, dt, instances, names, precisions = job
+    batches = [fam.generate(dt, n, i, instances) for i in values]
+    return measure_blocks(batches, fam.regime, names, precisions)
