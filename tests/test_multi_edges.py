@@ -273,7 +273,7 @@ def test_blocks_measured_together_give_each_blocks_own_table(monkeypatch):
     import roundoff.harness.multi as hm
     from roundoff.cases.multistation import load_multi_families
 
-    fam = load_multi_families()["m_uwb_room"]
+    fam = load_multi_families()["m_noise"]
     n = fam.stations[0]
     batches = [fam.generate("float64", n, i, 3) for i in range(len(fam.values))]
     names = ["linear_centred", "eigen", "gauss_newton", "newton", "best_triple", "srls"]
