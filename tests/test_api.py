@@ -229,15 +229,22 @@ def test_lengths_too_small_for_an_evaluation_are_flagged_underflow():
     assert int(roundoff.trilaterate(st, rg, method="kahan", dtype="float64").status) == Status.OK
 
 
-def test_lsq_baseline_gets_stuck_in_the_base_plane_and_says_so():
+def test_lsq_baseline_starts_off_the_plane_and_finds_both_branches():
+    """lsq starts from the centroid lifted along the plane's normal (from the centroid
+    itself, in the base plane, the gradient has no normal component and MINPACK would
+    stay there): it finds the intersection, and its mirror is the other branch."""
     pytest.importorskip("scipy")
     assert "lsq" in roundoff.method_names() and "lsq" not in METHODS
     assert roundoff.get_method("lsq").expensive
     st = np.array([[0.0, 0, 0], [4, 0, 0], [0, 4, 0]])
     sol = roundoff.trilaterate(st, [3.0, 3.0, 3.0], method="lsq")  # exact answer (2, 2, ±1)
-    # From the centroid, in the base plane, the gradient has no normal component.
-    assert int(sol.status) == Status.NOT_CONVERGED
-    assert abs(float(sol.upper[2])) < 1e-9
+    assert int(sol.status) == Status.OK
+    assert np.allclose(sol.upper, [2, 2, 1], atol=1e-9)
+    assert np.allclose(sol.lower, [2, 2, -1], atol=1e-9)
+    # Inconsistent ranges (spheres that do not meet): the least-squares point is no
+    # intersection, and lsq says so.
+    far = roundoff.trilaterate(st, [1.0, 1.0, 1.0], method="lsq")
+    assert int(far.status) == Status.NOT_CONVERGED
     # Started off the plane by the problem itself (a tangent case), it solves it.
     ok = roundoff.trilaterate(STATIONS, [4.0, 5.0, 7.0], method="lsq")
     assert int(ok.status) == Status.OK
