@@ -194,7 +194,7 @@ def test_symmetric_eigen_is_backward_accurate_against_mpmath(k: int) -> None:
 
 
 def test_lowest_eigenvalue_of_the_iteration_is_backward_accurate() -> None:
-    from roundoff.multi.iterative import lowest_eigenvalue
+    from roundoff.multi.lowest import lowest_eigenvalue
 
     A = _symmetric_batch(3, 150, 21)
     every = np.array([_mp_eigenvalues(m) for m in A])
@@ -536,7 +536,7 @@ def test_compiled_lowest_eigenvalue_gives_the_numpy_forms_bits(dtype: Any) -> No
     the compiled Jacobi and the numpy one agree bit for bit (graded, indefinite, double
     eigenvalues, zero, huge and non-finite matrices), in the data's dtype."""
     from roundoff.kernels import eigen3
-    from roundoff.multi.iterative import EIGEN_SWEEPS, lowest_eigenvalue_numpy
+    from roundoff.multi.lowest import EIGEN_SWEEPS, lowest_eigenvalue_numpy
 
     A = _symmetric_batch(3, 2000, 31).astype(dtype)
     A[3, 0, 1] = A[3, 1, 0] = np.inf

@@ -30,7 +30,7 @@ from roundoff.harness.pool import worker_pool
 from roundoff.harness.schema import LOCALIZED_SCHEMA, SCHEMA, to_table
 from roundoff.methods import get_method, method_names
 from roundoff.methods.registry import wait_for_kernels
-from roundoff.multi.iterative import compile_kernels as compile_multi_kernels
+from roundoff.multi.lowest import compile_kernels as compile_multi_kernels
 
 
 def plan(

@@ -1,7 +1,7 @@
 """The smallest eigenvalue of symmetric 3×3 matrices by cyclic Jacobi, compiled.
 
 The same operations, in the same order, as the numpy form
-(:func:`roundoff.multi.iterative.lowest_eigenvalue`), one matrix at a time: every
+(:func:`roundoff.multi.lowest.lowest_eigenvalue`), one matrix at a time: every
 operation is an IEEE one (no fused multiply-add: ``fastmath`` is off), so the two give
 the same bits and the iteration's answers do not depend on which one ran.
 """

@@ -58,7 +58,20 @@ def _solve(M: Any, x: Any, bad: Any) -> None:
 
 
 def solve(M: Any, x: Any) -> Any:
-    """A x = b in place of copies M (N, k, k) and x = b (N, k) (see ``linear.solve``)."""
+    """A x = b, elimination in place (see ``roundoff.core.portable.linear.solve``).
+
+    Parameters
+    ----------
+    M : ndarray, shape (N, k, k)
+        A copy of A (overwritten), float32 or float64, C-contiguous.
+    x : ndarray, shape (N, k)
+        A copy of b in M's dtype (overwritten by the solution).
+
+    Returns
+    -------
+    ndarray, shape (N, k)
+        ``x``: NaN rows where a pivot is exactly zero.
+    """
     bad = np.zeros(x.shape[0], dtype=np.bool_)
     if x.shape[0]:
         _solve(M, x, bad)
@@ -107,7 +120,17 @@ def _rotate(u: Any, v: Any, sweeps: int) -> None:
 
 
 def one_sided(u: Any, v: Any, sweeps: int) -> None:
-    """One-sided Jacobi on u (N, m, k) with rotations accumulated in v, in place."""
+    """One-sided Jacobi on u with the rotations accumulated in v, in place.
+
+    Parameters
+    ----------
+    u : ndarray, shape (N, m, k)
+        The matrices (overwritten by A·V), float32 or float64, C-contiguous.
+    v : ndarray, shape (N, k, k)
+        Identity matrices in u's dtype (overwritten by V).
+    sweeps : int
+        Rounds over the column pairs at most.
+    """
     if u.shape[0]:
         _rotate(u, v, sweeps)
 

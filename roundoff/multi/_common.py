@@ -14,10 +14,20 @@ from roundoff.core import portable
 from roundoff.core.contract import FloatArray
 from roundoff.core.status import Status
 
-try:  # the compiled twins of portable.solve and one-sided Jacobi (same bits)
-    import roundoff.kernels.small_linear  # noqa: F401
-except ImportError:  # no numba: the numpy forms
-    pass
+_TWINS: list[bool] = []
+
+
+def register_twins() -> None:
+    """Let portable.solve and one-sided Jacobi use their compiled twins (the same bits),
+    at the first multi-station solve: importing roundoff must not import numba."""
+    if _TWINS:
+        return
+    _TWINS.append(True)
+    try:
+        import roundoff.kernels.small_linear  # noqa: F401
+    except ImportError:  # no numba: the numpy forms
+        pass
+
 
 COPLANAR = int(Status.COPLANAR_STATIONS)
 DEGENERATE = int(Status.DEGENERATE_STATIONS)

@@ -12,6 +12,7 @@ from roundoff.core.contract import MethodOutput
 from roundoff.core.dtypes import float_dtype
 from roundoff.core.inputs import prepare_multi
 from roundoff.core.solution import Solution, finish
+from roundoff.multi._common import register_twins
 from roundoff.multi.registry import MultiMethod, MultiOutput, get_multi_method
 
 #: The solver used when none is named: the one the committed report names for n ≥ 4
@@ -111,6 +112,7 @@ def multilaterate(
     cdt = dt if compute_dtype is None else float_dtype(compute_dtype, argument="compute_dtype")
     if cdt.name not in m.compute_dtypes:
         raise ValueError(f"method {m.name!r} computes in {m.compute_dtypes} only, not {cdt.name}")
+    register_twins()
     batch = prepare_multi(stations, ranges, dt)
     st = batch.stations.astype(cdt, copy=False)
     rg = batch.ranges.astype(cdt, copy=False)
