@@ -139,23 +139,27 @@ def _working(a: npt.ArrayLike) -> np.dtype[Any]:
     return dt if dt in (np.dtype(np.float32), np.dtype(np.float64)) else np.dtype(np.float64)
 
 
+def _rotations(m: npt.NDArray[Any]) -> tuple[npt.NDArray[Any], list[tuple[int, int]]]:
+    """Jacobi's starting rotations (identities, one per matrix of m) and its pair order."""
+    k = m.shape[-1]
+    v = np.broadcast_to(np.eye(k, dtype=m.dtype), (*m.shape[:-2], k, k)).copy()
+    return v, [(p, q) for p in range(k) for q in range(p + 1, k)]
+
+
 def _one_sided(a: npt.ArrayLike, sweeps: int) -> tuple[npt.NDArray[Any], npt.NDArray[Any]]:
     """One-sided Jacobi's rotated columns A·V and the rotations V (unsorted)."""
     fast = _compiled("one_sided", _working(a))
     if fast is not None:
         u = np.array(a, dtype=_working(a), copy=True, order="C")
         k = u.shape[-1]
-        v = np.broadcast_to(np.eye(k, dtype=u.dtype), u.shape[:-2] + (k, k)).copy()
+        v, _ = _rotations(u)
         flat_u, flat_v = u.reshape(-1, *u.shape[-2:]), v.reshape(-1, k, k)
         fast(flat_u, flat_v, sweeps)
         return flat_u.reshape(u.shape), flat_v.reshape(v.shape)
     u = np.array(a, dtype=_working(a), copy=True)
     f = u.dtype.type
     converged = f(np.finfo(u.dtype).eps / 2)
-    shape = u.shape[:-2]
-    k = u.shape[-1]
-    v = np.broadcast_to(np.eye(k, dtype=u.dtype), (*shape, k, k)).copy()
-    pairs = [(p, q) for p in range(k) for q in range(p + 1, k)]
+    v, pairs = _rotations(u)
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
         for _ in range(sweeps):
             rotated = False
@@ -336,8 +340,7 @@ def symmetric_eigen(a: npt.ArrayLike, sweeps: int = 16) -> tuple[FloatArray, Flo
     u = f(np.finfo(m.dtype).eps / 2)
     shape = m.shape[:-2]
     k = m.shape[-1]
-    v = np.broadcast_to(np.eye(k, dtype=m.dtype), (*shape, k, k)).copy()
-    pairs = [(p, q) for p in range(k) for q in range(p + 1, k)]
+    v, pairs = _rotations(m)
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
         for _ in range(sweeps):
             rotated = False
