@@ -169,3 +169,43 @@ def test_every_readme_shell_command_is_valid(line):
         if ":" in w and "." in w.split(":")[0]:
             module = w.split(":")[0]
             assert (ROOT / (module.replace(".", "/") + ".py")).is_file(), w
+
+
+def _github_anchors(text: str) -> set[str]:
+    """Every heading's anchor as GitHub makes it, repeats numbered -1, -2, …"""
+    seen: dict[str, int] = {}
+    out: set[str] = set()
+    fenced = False
+    for line in text.splitlines():
+        if line.startswith("```"):
+            fenced = not fenced
+        if not fenced and re.match(r"#{1,6} ", line):
+            a = github_slug(line.lstrip("#"))
+            out.add(a if a not in seen else f"{a}-{seen[a]}")
+            seen[a] = seen.get(a, 0) + 1
+    return out
+
+
+def test_the_markdown_reports_contents_links_follow_githubs_heading_rule():
+    """reports/README.md read on a forge: every in-page link lands on a heading (GitHub
+    drops apostrophes and symbols, keeps underscores and letters such as κ)."""
+    for page in (ROOT / "reports" / "README.md", ROOT / "reports" / "errors" / "README.md"):
+        if not page.is_file():
+            continue
+        text = page.read_text(encoding="utf-8")
+        links = re.findall(r"\]\(#([^)\s]+)\)", text)
+        assert links, page
+        known = _github_anchors(text)
+        assert [a for a in links if a not in known] == [], page
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    report = (ROOT / "reports" / "README.md").read_text(encoding="utf-8")
+    for anchor in re.findall(r"\(reports/README\.md#([^)\s]+)\)", readme):
+        assert anchor in _github_anchors(report), anchor
+
+
+def test_the_report_slug_is_githubs():
+    from roundoff.report.blocks import github_slug as report_slug
+
+    for title in ("The paper's claims, measured", "n ≥ 4: κ, ρ", "`lsq` on m_uwb_room", "a  b"):
+        assert report_slug(title) == github_slug(title)
+    assert report_slug("The paper's claims, measured") == "the-papers-claims-measured"

@@ -38,6 +38,24 @@ class Section:
 
     @property
     def anchor(self) -> str:
-        """A stable identifier for links (lower case, words joined by dashes)."""
-        words = re.sub(r"[^0-9a-z]+", "-", self.title.lower().replace("`", ""))
-        return words.strip("-") or "section"
+        """The identifier GitHub gives the heading (:func:`github_slug`), so that the
+        Markdown report's contents links work where a forge renders it."""
+        return github_slug(self.title) or "section"
+
+
+def github_slug(title: str) -> str:
+    """GitHub's anchor for a Markdown heading: lower case; every character that is not a
+    letter, digit, underscore, hyphen or space dropped (apostrophes, parentheses,
+    symbols such as ≥ or ×, and the backticks of code spans); each space a hyphen.
+
+    Parameters
+    ----------
+    title : str
+        The heading's text as written.
+
+    Returns
+    -------
+    str
+        Empty for a heading of symbols only.
+    """
+    return re.sub(r"[^\w\- ]", "", title.strip().lower()).replace(" ", "-")

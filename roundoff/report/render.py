@@ -11,12 +11,13 @@ from roundoff.report.blocks import Figure, Section, Table
 
 
 def _unique_anchors(sections: Sequence[Section]) -> list[str]:
+    """Each heading's anchor; a repeated one numbered as GitHub does (-1, -2, …)."""
     seen: dict[str, int] = {}
     out = []
     for s in sections:
         a = s.anchor
+        out.append(a if a not in seen else f"{a}-{seen[a]}")
         seen[a] = seen.get(a, 0) + 1
-        out.append(a if seen[a] == 1 else f"{a}-{seen[a]}")
     return out
 
 
