@@ -175,7 +175,7 @@ def crb(stations: FloatArray, point: FloatArray, sigma: FloatArray) -> FloatArra
         stations, or coplanar stations with the point on their plane).
     """
     d = np.asarray(point, dtype=np.float64)[:, None, :] - np.asarray(stations, dtype=np.float64)
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         u = d / portable.norm(d, axis=2)[..., None]
         # The eigenvalues of Σ uᵢuᵢᵀ are the squared singular values of the rows uᵢ.
         sv, _ = portable.singular_values(u)

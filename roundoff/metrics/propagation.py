@@ -127,7 +127,8 @@ def propagate(stations: Any, points: Any) -> Propagation:
     cov[bad] = np.inf
     T = np.where(bad, np.inf, T)
     bias[bad] = np.inf
-    normal = portable.dot(bias, np.where(bad[:, None], 0, n_hat))
+    with np.errstate(invalid="ignore"):  # inf · 0 on the flagged rows, overwritten next
+        normal = portable.dot(bias, np.where(bad[:, None], 0, n_hat))
     normal = np.where(bad, np.inf, normal)
     # inf · 0 on the flagged rows is NaN by design: they are overwritten just below.
     with np.errstate(invalid="ignore"):
