@@ -302,3 +302,35 @@ def test_page_in_a_real_browser_fits_1400px_and_its_contents_links_resolve(small
     assert found["links"] >= 5 and found["paragraph_align"] in ("left", "start")
     assert found["figures"] >= 3 and found["images_loaded"]
     assert shot.exists() and shot.read_bytes().startswith(PNG) and shot.stat().st_size > 20000
+
+
+def test_a_value_listed_as_exceeding_a_limit_reads_above_it():
+    from roundoff.analysis.table import fmt_beyond
+
+    assert fmt_beyond(1.047, 1.0, 1) == "1.05"  # not "1.0"
+    assert fmt_beyond(10.04, 10.0) == "10.04"  # not "10"
+    assert fmt_beyond(12.3, 10.0) == "12.3"
+    assert fmt_beyond(24.0, 1.0, 1) == "24.0"
+    assert fmt_beyond(0.31, 1.0, 1) == "0.3"  # not above: printed as usual
+    assert fmt_beyond(float("inf"), 10.0) == "inf"
+
+
+def test_a_tie_for_the_worst_family_names_the_family_that_loses_more(monkeypatch):
+    """Two families at the same p99 bits lost: the one where the solver loses its cases is
+    named, whatever the alphabetical order (it was the alphabetically last)."""
+    import roundoff.analysis.multi as am
+
+    acc = [
+        {"precision": "float64", "method": "srls", "objective": "squared", "family": f,
+         "p99_bits": 53.0, "lost": lost}
+        for f, lost in (("m_far_offset", 1.0), ("m_gnss", 1.0), ("m_uwb_room", 0.02))
+    ]  # fmt: skip
+    monkeypatch.setattr(am, "accuracy", lambda cols: acc)
+    monkeypatch.setattr(am, "efficiency", lambda cols, family=None: [])
+    (advice,) = am.advise({}, ["float64"])
+    (score,) = advice.scores
+    assert score.worst_family == "m_far_offset"
+    assert score.lost_family == "m_far_offset"
+    acc[0]["lost"] = 0.5
+    (advice,) = am.advise({}, ["float64"])
+    assert advice.scores[0].worst_family == "m_gnss"

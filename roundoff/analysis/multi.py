@@ -258,8 +258,10 @@ def advise(
         scores = []
         for meth in dict.fromkeys(a["method"] for a in rows):
             mine = [a for a in rows if a["method"] == meth]
-            worst = max(mine, key=lambda a: (a["p99_bits"], a["family"]))
-            most_lost = max(mine, key=lambda a: (a["lost"], a["family"]))
+            # Ties go to the family that loses more (then the other measure, then the
+            # first name): a tie must not name a family where the solver does well.
+            worst = min(mine, key=lambda a: (-a["p99_bits"], -a["lost"], a["family"]))
+            most_lost = min(mine, key=lambda a: (-a["lost"], -a["p99_bits"], a["family"]))
             sound = all(_sound(a, best) for a in mine)
             mine_eff = [e for e in eff if e["precision"] == prec and e["method"] == meth]
             worst_ratio = max((e["ratio"] for e in mine_eff), default=float("inf"))

@@ -151,3 +151,32 @@ def fmt(x: float) -> str:
     if x == 0 or 1e-2 <= abs(x) < 1e5:
         return f"{x:.3g}"
     return f"{x:.2e}"
+
+
+def fmt_beyond(x: float, limit: float, decimals: int | None = None) -> str:
+    """A value reported as exceeding ``limit``, printed so that it visibly does.
+
+    First as usual (:func:`fmt`, or with ``decimals`` decimals when given); where that
+    does not read above the limit, with more decimals (up to 9), so that 1.047 against a
+    limit of 1 reads "1.05", not "1.0", and 10.04 against 10 reads "10.04", not "10". A
+    value not above the limit, or not finite, is printed the usual way.
+
+    Parameters
+    ----------
+    x : float
+    limit : float
+    decimals : int, optional
+        Fixed decimals for the usual form (default :func:`fmt`'s three significant digits).
+
+    Returns
+    -------
+    str
+    """
+    usual = fmt(x) if decimals is None or not np.isfinite(x) else f"{x:.{decimals}f}"
+    if not (np.isfinite(x) and x > limit) or float(usual) > limit:
+        return usual
+    for d in range(decimals or 1, 10):
+        text = f"{x:.{d}f}"
+        if float(text) > limit:
+            return text
+    return repr(float(x))

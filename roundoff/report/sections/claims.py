@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from roundoff.analysis.table import fmt, quantile
+from roundoff.analysis.table import fmt, fmt_beyond, quantile
 from roundoff.core.dtypes import PRECISION_BITS
 from roundoff.localize import culprits as where
 from roundoff.report.blocks import Block, Section, Table
@@ -157,7 +157,7 @@ def mixed_claim(ctx: Context) -> tuple[str, Table]:
         rows.append(
             [
                 str(method),
-                f"{worst:.1f}",
+                fmt_beyond(worst, 1.0, 1),
                 worst_family,
                 pct(float(lost.mean()) if lost.size else float("nan")),
                 cite(ctx, worst_family, "mixed", str(method)) if worst > 1 else "—",
@@ -166,7 +166,7 @@ def mixed_claim(ctx: Context) -> tuple[str, Table]:
     if not bad:
         summary = "Measured verdict: holds — every method's p99 bits lost is ≤ 1 on every family."
     else:
-        fams = sorted({f"{m} on {f} ({p:.1f} bits)" for m, f, p in bad})
+        fams = sorted({f"{m} on {f} ({fmt_beyond(p, 1.0, 1)} bits)" for m, f, p in bad})
         summary = "Measured verdict: holds only in part — p99 bits lost exceeds 1 for " + (
             "; ".join(fams) + "."
         )
@@ -206,7 +206,7 @@ def at_fault(ctx: Context) -> tuple[str, Table]:
                 family,
                 precision,
                 method,
-                fmt(r),
+                fmt_beyond(r, RHO_AT_FAULT),
                 pct(ctx.lost_share(family, precision, method)),
                 cite(ctx, family, precision, method),
             ]
