@@ -3,6 +3,7 @@ numbers, a reproducible cost-aware recommendation, a real web page."""
 
 from __future__ import annotations
 
+import itertools
 import re
 from html.parser import HTMLParser
 from pathlib import Path
@@ -334,3 +335,32 @@ def test_a_tie_for_the_worst_family_names_the_family_that_loses_more(monkeypatch
     acc[0]["lost"] = 0.5
     (advice,) = am.advise({}, ["float64"])
     assert advice.scores[0].worst_family == "m_gnss"
+
+
+@pytest.mark.xdist_group("quick_report")
+def test_the_recommendation_prints_the_numbers_that_decide_it(quick_reports):
+    """Each Pareto front is printed with its members' p99 bits and operations: cheaper
+    members lose more bits (strictly, before rounding to the printed digits), and the
+    recommended method is the cheapest listed within 1 bit of the best p99."""
+    text = (quick_reports.here / "README.md").read_text(encoding="utf-8")
+    section = text.split("## Recommendation", 1)[1].split("\n## ", 1)[0]
+    rows = [r for r in section.splitlines() if r.startswith("| float") or r.startswith("| mixed")]
+    checked = 0
+    for row in rows:
+        cells = [c.strip() for c in row.strip("|").split("|")]
+        if cells[2].startswith("no method answers"):
+            continue
+        front = [
+            re.fullmatch(r"(\S+) ([0-9.]+|inf) · ([0-9]+)", part.strip())
+            for part in cells[7].split(";")
+        ]
+        assert all(front), cells[7]
+        bits = [float(m.group(2)) for m in front]
+        ops = [int(m.group(3)) for m in front]
+        assert ops == sorted(ops) and all(b0 >= b1 for b0, b1 in itertools.pairwise(bits)), row
+        best = float(cells[3])
+        within = [m.group(1) for m in front if float(m.group(2)) - best <= 1.0 + 0.05]
+        use = cells[4].strip("*").split(" or ")
+        assert within and within[0] in use, row
+        checked += 1
+    assert checked >= 10

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from roundoff.analysis import recommend
@@ -24,6 +26,16 @@ RULE = (
 
 def _names(names: list[str]) -> str:
     return "any of " + ", ".join(names) if len(names) > 1 else (names[0] if names else "—")
+
+
+def _front(a: Any) -> str:
+    """The Pareto front with the numbers that decide it: each method's p99 bits lost (two
+    decimals, so that the 0.5- and 1-bit rules can be checked) and its operations."""
+    parts = []
+    for name in a.pareto:
+        sc = a.score(name)
+        parts.append(f"{name} {sc.p99_bits:.2f} · {sc.ops:.0f}")
+    return "; ".join(parts) or "—"
 
 
 def build(ctx: Context) -> list[Section]:
@@ -59,7 +71,7 @@ def build(ctx: Context) -> list[Section]:
                 f"**{' or '.join(a.use)}**",
                 f"{use.p99_bits:.1f}",
                 f"{use.ops:.0f}" if np.isfinite(use.ops) else "not counted",
-                ", ".join(a.pareto) or "—",
+                _front(a),
                 pct(use.no_answer),
                 str(use.cases),
             ]
@@ -73,7 +85,7 @@ def build(ctx: Context) -> list[Section]:
             "use (cost-aware)",
             "its p99 bits lost",
             "its operations / solve",
-            "Pareto front (cheapest first)",
+            "Pareto front, cheapest first (p99 bits lost · operations)",
             "its no-answer share",
             "cases",
         ],
