@@ -120,7 +120,8 @@ def secular_root(sig: FloatArray, w: FloatArray, B: FloatArray, n: int) -> Float
             lo, val = np.where(take, t, lo), np.where(take, tv, val)
             slope = np.where(take, ts, slope)
             hi = np.where(active & moved & ~right, t, hi)
-            active &= moved & ~(right & (tv == 0))
+            # Done once the bracket admits no point strictly inside it.
+            active &= moved
     bad = ~np.isfinite(sig).all(axis=1) | ~np.isfinite(w).all(axis=1) | ~np.isfinite(B)
     return np.where(bad, f(np.nan), lo)
 
