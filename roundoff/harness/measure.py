@@ -163,9 +163,10 @@ def measure_batch(
             j = judge(sol, truth, stations, kappa, band)
             loc = None
             if localize_errors:
-                bits = np.full_like(j.bits_lost, np.inf) if localize_all else j.bits_lost
+                # NaN bits (judged by status) included.
+                rows = None if localize_all else np.flatnonzero(~(j.bits_lost < LOSS_BITS))
                 loc = _localized(
-                    stations, batch.ranges, sol, truth, scale, bits, method, dt, compute
+                    stations, batch.ranges, sol, truth, scale, rows, method, dt, compute
                 )
             m = Measured(batch, method, precision, compute, sol, truth, kappa, band, j, loc)
             parts.append(row_values(m))
@@ -178,23 +179,27 @@ def _localized(
     sol: Solution,
     truth: ExactSolution,
     scale: npt.NDArray[Any],
-    bits: npt.NDArray[Any],
+    rows: npt.NDArray[np.intp] | None,
     method: str,
     dt: np.dtype[Any],
     compute: Any,
 ) -> Localization:
-    """The localization of the cases whose ``bits`` are at least LOSS_BITS (or NaN),
-    NaN for the others (each case's values are the same as in a whole-batch call)."""
+    """The localization of the cases ``rows`` (every case: None), NaN for the others
+    (each case's values are the same as in a whole-batch call)."""
+    # Replacements at the ends of the range overflow by design: flagged, not warned.
+    if rows is None:
+        with np.errstate(all="ignore"):
+            return localize(
+                stations, ranges, method=method, dtype=dt, compute_dtype=compute,
+                truth=truth, solution=sol, scale=scale,
+            )  # fmt: skip
     n = ranges.shape[0]
-    rows = np.flatnonzero(~(bits < LOSS_BITS))  # NaN bits (judged by status) included
-    nan = np.full(n, np.nan)
     if not rows.size:
-        return Localization(nan, {}, {})
+        return Localization(np.full(n, np.nan), {}, {})
     part = Solution(
         sol.upper[rows], sol.lower[rows], sol.status[rows], sol.method, sol.dtype,
         sol.compute_dtype,
     )  # fmt: skip
-    # Replacements at the ends of the range overflow by design: flagged, not warned.
     with np.errstate(all="ignore"):
         found = localize(
             stations[rows],

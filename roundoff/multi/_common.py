@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import threading
 from collections import OrderedDict
@@ -14,15 +15,11 @@ from roundoff.core import portable
 from roundoff.core.contract import FloatArray
 from roundoff.core.status import Status
 
-_TWINS: list[bool] = []
 
-
+@functools.cache
 def register_twins() -> None:
     """Let portable.solve and one-sided Jacobi use their compiled twins (the same bits),
     at the first multi-station solve: importing roundoff must not import numba."""
-    if _TWINS:
-        return
-    _TWINS.append(True)
     try:
         import roundoff.kernels.small_linear  # noqa: F401
     except ImportError:  # no numba: the numpy forms

@@ -148,18 +148,15 @@ def _rotations(m: npt.NDArray[Any]) -> tuple[npt.NDArray[Any], list[tuple[int, i
 
 def _one_sided(a: npt.ArrayLike, sweeps: int) -> tuple[npt.NDArray[Any], npt.NDArray[Any]]:
     """One-sided Jacobi's rotated columns A·V and the rotations V (unsorted)."""
-    fast = _compiled("one_sided", _working(a))
+    u = np.array(a, dtype=_working(a), copy=True, order="C")
+    v, pairs = _rotations(u)
+    fast = _compiled("one_sided", u.dtype)
     if fast is not None:
-        u = np.array(a, dtype=_working(a), copy=True, order="C")
         k = u.shape[-1]
-        v, _ = _rotations(u)
-        flat_u, flat_v = u.reshape(-1, *u.shape[-2:]), v.reshape(-1, k, k)
-        fast(flat_u, flat_v, sweeps)
-        return flat_u.reshape(u.shape), flat_v.reshape(v.shape)
-    u = np.array(a, dtype=_working(a), copy=True)
+        fast(u.reshape(-1, *u.shape[-2:]), v.reshape(-1, k, k), sweeps)  # views: in place
+        return u, v
     f = u.dtype.type
     converged = f(np.finfo(u.dtype).eps / 2)
-    v, pairs = _rotations(u)
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
         for _ in range(sweeps):
             rotated = False
