@@ -133,9 +133,11 @@ def quick_reports(tmp_path_factory: pytest.TempPathFactory) -> QuickReports:
 
 
 # Compile every kernel once, before pytest-xdist starts its workers: two processes
-# split the methods (about 80 s of compiling on an empty cache, ~40 s on 2 cores), and
-# every worker then loads the kernels from the on-disk cache instead of compiling them
-# again itself. With the cache warm this costs about 2 s.
+# split the methods and the multi-station kernels by their measured compile times
+# (about 110 s of compiling on an empty cache, ~60 s on 2 cores), and every worker then
+# loads the kernels from the on-disk cache instead of compiling them again itself. The
+# small block helpers every block kernel calls may be compiled by both processes at once
+# (a second or so; the cache keeps one). With the cache warm this costs about 2 s.
 _WARM = "import sys; from roundoff.harness.run import warm_kernels; warm_kernels(sys.argv[1:])"
 
 
@@ -143,15 +145,11 @@ def pytest_configure(config: pytest.Config) -> None:
     if hasattr(config, "workerinput") or os.environ.get("ROUNDOFF_NO_WARMUP"):
         return  # an xdist worker (the controller warmed the cache), or asked not to
     from roundoff import method_names
-    from roundoff.harness.run import kernel_shares
+    from roundoff.harness.run import MULTI_KERNELS, kernel_shares
 
-    # formula12 first, alone: its block helpers (to_block, from_block) are every block
-    # kernel's, and two processes starting together would both compile them.
-    subprocess.run([sys.executable, "-c", _WARM, "formula12"], cwd=ROOT, timeout=600)
-    rest = [m for m in method_names() if m != "formula12"]
     procs = [
         subprocess.Popen([sys.executable, "-c", _WARM, *group], cwd=ROOT)
-        for group in kernel_shares(rest, 2)
+        for group in kernel_shares([*method_names(), MULTI_KERNELS], 2)
     ]
     for p in procs:
         p.wait(timeout=600)

@@ -213,7 +213,7 @@ def test_one_column_list_gives_the_schema_and_every_row(monkeypatch):
 
 
 def test_kernel_shares_split_every_compiled_method_once_and_evenly():
-    from roundoff.harness.run import _COMPILE_SECONDS, kernel_shares
+    from roundoff.harness.run import _COMPILE_SECONDS, MULTI_KERNELS, kernel_shares
     from roundoff.methods import get_method
 
     names = method_names()
@@ -226,6 +226,10 @@ def test_kernel_shares_split_every_compiled_method_once_and_evenly():
         loads = [sum(_COMPILE_SECONDS.get(m, 5) for m in g) for g in groups]
         # Greedy longest-first: no group exceeds the lightest by more than the heaviest job.
         assert max(loads) - min(loads) <= max(_COMPILE_SECONDS.values())
+        # The multi-station kernels go to exactly one group, and only when named.
+        with_multi = kernel_shares([*names, MULTI_KERNELS], parts)
+        assert sum(g.count(MULTI_KERNELS) for g in with_multi) == 1
+        assert sorted(m for g in with_multi for m in g) == sorted([*compiled, MULTI_KERNELS])
 
 
 def test_a_report_cache_keeps_its_blocks_but_not_their_concatenation(tmp_path):

@@ -207,20 +207,29 @@ def run(
 #: First-compile seconds per compiled method (both dtypes and trilaterate's one pass;
 #: measured one process each on an empty cache, this machine), to share the compiling
 #: evenly between processes; unknown methods weigh 5.
+#: The multi-station solvers' kernels, as a name :func:`kernel_shares` and
+#: :func:`warm_kernels` take beside the methods'.
+MULTI_KERNELS = "multi-station kernels"
+
+# Seconds of compiling (one core, empty cache, numba 0.68, LLVM inlining the arithmetic):
+# weights for splitting the warm-up between processes, measured per name.
 _COMPILE_SECONDS = {
-    "certified": 58,
-    "compensated": 34,
-    "kahan": 28,
-    "stable": 18,
-    "naive": 17,
-    "frame": 9,
-    "manolakis": 7,
+    "certified": 30,
+    "compensated": 21,
+    "kahan": 13,
+    "stable": 13,
+    "formula12": 10,
+    "naive": 7,
+    MULTI_KERNELS: 6,
+    "manolakis": 5,
+    "frame": 4,
 }
 
 
 def kernel_shares(methods: Sequence[str], parts: int) -> list[list[str]]:
-    """The compiled methods among ``methods``, split into ``parts`` groups of about equal
-    compile time (heaviest first, each to the lightest group so far).
+    """The compiled methods among ``methods`` (and :data:`MULTI_KERNELS` if named), split
+    into ``parts`` groups of about equal compile time (heaviest first, each to the
+    lightest group so far).
 
     Parameters
     ----------
@@ -234,6 +243,7 @@ def kernel_shares(methods: Sequence[str], parts: int) -> list[list[str]]:
     """
     known = set(method_names())
     compiled = [m for m in methods if m in known and get_method(m).reference is not None]
+    compiled += [MULTI_KERNELS] if MULTI_KERNELS in methods else []
     groups: list[list[str]] = [[] for _ in range(max(parts, 1))]
     load = [0.0] * len(groups)
     for m in sorted(compiled, key=lambda m: (-_COMPILE_SECONDS.get(m, 5), m)):
@@ -250,10 +260,12 @@ def warm_kernels(methods: Sequence[str]) -> None:
     Parameters
     ----------
     methods : sequence of str
-        Registered method names.
+        Registered method names, and :data:`MULTI_KERNELS` for the multi-station ones.
     """
+    if MULTI_KERNELS in methods:
+        compile_multi_kernels()
+    methods = [m for m in methods if m != MULTI_KERNELS]
     wait_for_kernels([m for m in methods if get_method(m).reference is not None])
-    compile_multi_kernels()
     batch = load_families()["generic"].generate("float64", instances=8)
     for m in methods:
         for dt, cdt in (("float32", None), ("float64", None), ("float32", "float64")):
@@ -281,7 +293,7 @@ def _measure_pending(
         if own:
             # Each worker compiles a share of the kernels into the on-disk cache first;
             # every worker then loads the others' from it instead of compiling them all.
-            names = sorted({m for t in pending for m in t.methods})
+            names = sorted({m for t in pending for m in t.methods}) + [MULTI_KERNELS]
             warming = [pool.submit(warm_kernels, g) for g in kernel_shares(names, n_workers)]
             for job in warming:
                 job.result()
