@@ -6,6 +6,7 @@ Pure functions of arrays: no I/O.
 
 from __future__ import annotations
 
+import weakref
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -73,14 +74,54 @@ def quantile(x: npt.NDArray[Any], q: float) -> float:
     float
         NaN where no value is left.
     """
+    return float(quantiles(x, (q,))[0])
+
+
+def quantiles(x: npt.NDArray[Any], qs: Sequence[float]) -> npt.NDArray[np.float64]:
+    """:func:`quantile` at several q at once (one pass; the same values as one call per q).
+
+    Parameters
+    ----------
+    x : ndarray
+    qs : sequence of float
+        Each in [0, 1].
+
+    Returns
+    -------
+    ndarray of float64, shape (len(qs),)
+    """
     x = np.asarray(x, dtype=np.float64)
     x = x[~np.isnan(x)]
     if not x.size:
-        return float("nan")
+        return np.full(len(qs), np.nan)
     # Interpolating between infinities gives NaN: rank them as the largest values instead.
     big = np.finfo(np.float64).max
-    v = float(np.quantile(np.where(np.isinf(x), np.sign(x) * big, x), q))
-    return float(np.sign(v) * np.inf) if abs(v) >= big / 2 else v
+    v = np.quantile(np.where(np.isinf(x), np.sign(x) * big, x), np.asarray(qs, dtype=np.float64))
+    return np.where(np.abs(v) >= big / 2, np.sign(v) * np.inf, v)
+
+
+#: Each column's distinct-value codes, by the array's id (checked through a weak reference,
+#: so a new array at a recycled address is factorized afresh). A report groups the same
+#: few columns of millions of rows dozens of times; sorting strings dominates otherwise.
+_CODES: dict[int, tuple[weakref.ref[Any], int, npt.NDArray[np.int64]]] = {}
+
+
+def _factorized(a: npt.NDArray[Any]) -> tuple[int, npt.NDArray[np.int64]]:
+    """(number of distinct values, each element's code in 0..n−1) of a column."""
+    hit = _CODES.get(id(a))
+    if hit is not None and hit[0]() is a:
+        return hit[1], hit[2]
+    u, inv = np.unique(a, return_inverse=True)
+    codes = inv.ravel().astype(np.int64)
+    for key in [k for k, v in _CODES.items() if v[0]() is None]:
+        del _CODES[key]
+    try:
+        _CODES[id(a)] = (weakref.ref(a), len(u), codes)
+    except TypeError:  # not weakly referenceable: not kept
+        return len(u), codes
+    # The codes stay true only while the column does: an edit in place would now raise.
+    a.flags.writeable = False
+    return len(u), codes
 
 
 def groups(
@@ -107,12 +148,16 @@ def groups(
         return []
     combined = np.zeros(idx_all.size, dtype=np.int64)
     for k in keys:
-        u, inv = np.unique(cols[k][idx_all], return_inverse=True)
-        combined = combined * len(u) + inv.ravel()
+        n_values, codes = _factorized(cols[k])
+        combined = combined * n_values + codes[idx_all]
     _, first, inv = np.unique(combined, return_index=True, return_inverse=True)
+    inv = inv.ravel()
+    # One stable sort splits every group at once, each group's rows in ascending order
+    # (one comparison pass per group would cost rows × groups).
+    members_of = np.split(idx_all[np.argsort(inv, kind="stable")], np.cumsum(np.bincount(inv))[:-1])
     out = []
     for g in np.argsort(first, kind="stable"):
-        members = idx_all[inv.ravel() == g]
+        members = members_of[g]
         out.append((tuple(cols[k][members[0]] for k in keys), members))
     return out
 

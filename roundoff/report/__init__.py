@@ -35,6 +35,7 @@ from roundoff.report.sections import (
     summary,
     where_bits,
 )
+from roundoff.report.sections.families import figures_in_background
 from roundoff.report.sections.summary import summary_table
 
 SectionBuilder = Callable[[Context], list[Section]]
@@ -107,7 +108,7 @@ def build(
     out: list[Section] = []
     # Log axes over values up to 2^53 and inf (no answer) overflow inside matplotlib's
     # transforms by design; the figures draw them in the top band.
-    with np.errstate(all="ignore"):
+    with np.errstate(all="ignore"), figures_in_background(ctx):
         for i, builder in enumerate(SECTIONS, 1):
             out += builder(ctx)
             if progress:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from concurrent.futures import Future
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Any
@@ -41,6 +42,9 @@ class Context:
     figures: bool = True
     #: The multi-station table's columns (roundoff.analysis.multi.as_columns), if run.
     multi: Cols | None = None
+    #: The family figures being drawn on other processes meanwhile, by (family, kind)
+    #: (:func:`roundoff.report.sections.families.figures_in_background`), or None.
+    drawing: dict[tuple[str, str], Future[Any]] | None = field(default=None, repr=False)
 
     @cached_property
     def family_names(self) -> list[str]:

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from roundoff.analysis.table import Cols, quantile
+from roundoff.analysis.table import Cols, quantile, quantiles
 from roundoff.core.dtypes import PRECISION_BITS
 from roundoff.report.blocks import Figure
 
@@ -97,6 +97,31 @@ def png(fig: Any, tight: bool = True) -> bytes:
     fig.savefig(buf, format="png", dpi=90, metadata={"Software": None}, **crop)
     plt_module().close(fig)
     return buf.getvalue()
+
+
+def band(ax: Any, x: Any, lo: Any, hi: Any, color: str, alpha: float = 0.12) -> None:
+    """Shade between ``lo`` and ``hi`` over increasing ``x``, a gap where either is NaN
+    (what ``fill_between`` draws, as plain polygons: a fraction of its cost).
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+    x, lo, hi : ndarray, shape (K,)
+    color : str
+    alpha : float
+    """
+    ok = np.isfinite(lo) & np.isfinite(hi)
+    # Runs of consecutive finite points, each one polygon (a lone point draws nothing).
+    edges = np.flatnonzero(np.diff(np.concatenate(([0], ok.astype(np.int8), [0]))))
+    for a, b in zip(edges[::2], edges[1::2], strict=True):
+        if b - a > 1:
+            ax.fill(
+                np.concatenate((x[a:b], x[a:b][::-1])),
+                np.concatenate((lo[a:b], hi[a:b][::-1])),
+                color=color,
+                alpha=alpha,
+                lw=0,
+            )
 
 
 def fixed_margins(fig: Any, left: float = 0.75, bottom: float = 0.5, top: float = 0.3) -> None:
@@ -187,22 +212,14 @@ def sweep_figure(cols: Cols, family: str, parameter: str) -> Figure | None:
                 if not sel.any():
                     continue
                 vals, x_all = cols["value"][sel], cols[metric][sel].astype(np.float64)
-                qs = np.array(
-                    [[quantile(x_all[vals == v], q) for q in (0.5, 0.9, 1.0)] for v in values]
-                )
+                qs = np.array([quantiles(x_all[vals == v], (0.5, 0.9, 1.0)) for v in values])
                 floor = 1e-3
                 # inf (no answer) is drawn at the top band; NaN (judged by status) is a gap.
                 qs = np.where(np.isinf(qs), top * 2, qs)
                 lost_any |= bool((qs >= top * 2).any())
                 st = style(m)
                 ax.plot(xs, np.fmax(qs[:, 0], floor), label=m, **st)
-                ax.fill_between(
-                    xs,
-                    np.fmax(qs[:, 0], floor),
-                    np.fmax(qs[:, 1], floor),
-                    color=st["color"],
-                    alpha=0.12,
-                )
+                band(ax, xs, np.fmax(qs[:, 0], floor), np.fmax(qs[:, 1], floor), st["color"])
                 ax.plot(xs, np.fmax(qs[:, 2], floor), color=st["color"], ls=":", lw=0.8)
             ax.set_xscale("log")
             ax.set_yscale("log")

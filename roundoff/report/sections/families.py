@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import os
+from collections.abc import Iterator
 from concurrent.futures import ProcessPoolExecutor
+from contextlib import contextmanager
 from typing import Any
 
 import numpy as np
@@ -130,7 +132,8 @@ def sweep_table(cols: Cols, family: str, precision: str) -> Table | None:
     )
 
 
-def _heatmap(ctx: Context, fcols: Cols, family: str) -> Any:
+def _heatmap_job(ctx: Context, family: str) -> tuple[Any, ...] | None:
+    """The arguments of a family's heatmap (None for a family without a grid)."""
     fam = ctx.families.get(family)
     if fam is None:
         return None
@@ -138,32 +141,70 @@ def _heatmap(ctx: Context, fcols: Cols, family: str) -> Any:
     if not w:
         return None
     b = fam.generate_block("float64", 0, 0, 1)
-    return figures.heatmap_figure(fcols, family, b.stations[0], (-w, w, -w, w))
+    sel = ctx.cols["family"] == family
+    fcols = {k: ctx.cols[k][sel] for k in _HEATMAP_COLUMNS}
+    return (fcols, family, b.stations[0], (-w, w, -w, w))
 
 
-#: The columns a sweep figure reads (all a worker process is sent).
+#: The columns each figure reads (all a worker process is sent).
 _FIGURE_COLUMNS = ("value", "precision", "method", "e_u", "rho")
+_HEATMAP_COLUMNS = ("method", "precision", "case_id", "bits_lost", "lost")
 
 
-def _sweep_figure_job(job: tuple[Cols, str, str]) -> Any:
-    return figures.sweep_figure(*job)
+def _figure_job(job: tuple[str, tuple[Any, ...]]) -> Any:
+    kind, args = job
+    return (figures.heatmap_figure if kind == "heatmap" else figures.sweep_figure)(*args)
 
 
-def _sweep_figures(ctx: Context) -> dict[str, Any]:
-    """Every family's sweep figure, drawn on all cores (drawing is most of a report's
-    building time; the figures do not depend on one another)."""
+def _figure_jobs(ctx: Context) -> dict[tuple[str, str], tuple[str, tuple[Any, ...]]]:
+    """Every family's sweep figure and heatmap to draw, by (family, kind), the heatmaps
+    (the slowest) first so that no worker is left with one at the end."""
     cols = ctx.cols
-    jobs = {}
+    jobs: dict[tuple[str, str], tuple[str, tuple[Any, ...]]] = {}
+    heatmaps = ctx.with_role("heatmap")
     for family in ctx.family_names:
+        if family in heatmaps:
+            args = _heatmap_job(ctx, family)
+            if args is not None:
+                jobs[family, "heatmap"] = ("heatmap", args)
         sel = cols["family"] == family
         fcols = {k: cols[k][sel] for k in _FIGURE_COLUMNS}
         if len(set(fcols["value"].tolist())) > 1:
-            jobs[family] = (fcols, family, str(cols["parameter"][sel][0]))
+            jobs[family, "sweep"] = ("sweep", (fcols, family, str(cols["parameter"][sel][0])))
+    return {k: jobs[k] for k in sorted(jobs, key=lambda key: key[1] != "heatmap")}
+
+
+@contextmanager
+def figures_in_background(ctx: Context) -> Iterator[None]:
+    """Draw the family figures on all cores while the report's other sections build
+    (drawing is most of a report's building time, and the figures depend on nothing but
+    the table). :func:`build` collects them; without this they are drawn there.
+
+    Parameters
+    ----------
+    ctx : Context
+    """
+    jobs = _figure_jobs(ctx) if ctx.figures else {}
     workers = min(os.cpu_count() or 1, len(jobs))
     if workers <= 1:
-        return {f: _sweep_figure_job(j) for f, j in jobs.items()}
+        yield
+        return
     with ProcessPoolExecutor(max_workers=workers) as pool:
-        return dict(zip(jobs, pool.map(_sweep_figure_job, jobs.values()), strict=True))
+        ctx.drawing = {key: pool.submit(_figure_job, job) for key, job in jobs.items()}
+        try:
+            yield
+        finally:
+            for fut in ctx.drawing.values():
+                fut.cancel()
+            ctx.drawing = None
+
+
+def _drawn(ctx: Context) -> dict[tuple[str, str], Any]:
+    if not ctx.figures:
+        return {}
+    if ctx.drawing is not None:
+        return {key: fut.result() for key, fut in ctx.drawing.items()}
+    return {key: _figure_job(job) for key, job in _figure_jobs(ctx).items()}
 
 
 def build(ctx: Context) -> list[Section]:
@@ -180,7 +221,7 @@ def build(ctx: Context) -> list[Section]:
     """
     out = []
     cols = ctx.cols
-    drawn = _sweep_figures(ctx) if ctx.figures else {}
+    drawn = _drawn(ctx)
     for family in ctx.family_names:
         fcols = select(cols, cols["family"] == family)
         fam = ctx.families.get(family)
@@ -188,13 +229,10 @@ def build(ctx: Context) -> list[Section]:
         if fam is not None:
             blocks += [fam.description, f"Regime: {ctx.regime(family)}.", input_ranges(fam)]
         blocks.append(family_table(fcols, family))
-        if ctx.figures and family in ctx.with_role("heatmap"):
-            f = _heatmap(ctx, fcols, family)
+        for kind in ("heatmap", "sweep"):
+            f = drawn.get((family, kind))
             if f:
                 blocks.append(f)
-        f = drawn.get(family)
-        if f:
-            blocks.append(f)
         if len(set(fcols["value"].tolist())) > 1:
             for precision in dict.fromkeys(fcols["precision"].tolist()):
                 t = sweep_table(fcols, family, precision)
