@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import sys
 import time
@@ -192,7 +193,8 @@ def _docs_root(out: Path) -> str:
 
 
 #: ``report --quick``: cases per sweep point, per sweep point of the slow methods (lsq),
-#: and per multi-station block. A smoke test of every section, not a measurement to quote.
+#: and per multi-station block (each family at its fewest and most stations only). A smoke
+#: test of every section, not a measurement to quote.
 QUICK_INSTANCES = 20
 QUICK_SLOW = 1
 QUICK_MULTI = 2
@@ -295,8 +297,16 @@ def _multi_sweep(args: argparse.Namespace, run_dir: Path) -> pa.Table | None:
     """The multi-station sweep of the report (None with ``--multi-instances 0``)."""
     if args.multi_instances == 0:
         return None
+    fams = list(load_multi_families().values())
+    if args.quick:
+        # Each family's fewest and most stations only (the same cases as in a full run:
+        # a case's seed names its station count).
+        fams = [
+            dataclasses.replace(f, stations=tuple(sorted({min(f.stations), max(f.stations)})))
+            for f in fams
+        ]
     return run_multi(
-        list(load_multi_families().values()),
+        fams,
         run_dir / "multi",
         instances=args.multi_instances or (QUICK_MULTI if args.quick else None),
         progress=ProgressBar("multi-station sweep", "blocks"),

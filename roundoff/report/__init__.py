@@ -19,7 +19,7 @@ import pyarrow as pa
 from roundoff.analysis.multi import as_columns as multi_columns
 from roundoff.analysis.table import columns, fmt
 from roundoff.report.blocks import Figure, Section, Table
-from roundoff.report.context import Context
+from roundoff.report.context import Context, drawing, resolve
 from roundoff.report.figures import plt_module as _plt
 from roundoff.report.figures import png as _png
 from roundoff.report.render import to_html, to_markdown
@@ -35,7 +35,7 @@ from roundoff.report.sections import (
     summary,
     where_bits,
 )
-from roundoff.report.sections.families import figures_in_background
+from roundoff.report.sections.families import draw_figures
 from roundoff.report.sections.summary import summary_table
 
 SectionBuilder = Callable[[Context], list[Section]]
@@ -108,12 +108,13 @@ def build(
     out: list[Section] = []
     # Log axes over values up to 2^53 and inf (no answer) overflow inside matplotlib's
     # transforms by design; the figures draw them in the top band.
-    with np.errstate(all="ignore"), figures_in_background(ctx):
+    with np.errstate(all="ignore"), drawing(ctx):
+        draw_figures(ctx)  # the most drawing: started before any section builds
         for i, builder in enumerate(SECTIONS, 1):
             out += builder(ctx)
             if progress:
                 progress(i, len(SECTIONS))
-    return out
+        return resolve(ctx, out)
 
 
 __all__ = [

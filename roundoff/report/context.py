@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
-from concurrent.futures import Future
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from concurrent.futures import Executor, Future
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Any
@@ -13,6 +14,7 @@ import numpy as np
 from roundoff.analysis import recommend
 from roundoff.analysis.table import Cols, groups, quantile
 from roundoff.localize import culprits as where
+from roundoff.report.blocks import Figure, Section
 
 #: The report's commands, for the "Reproduce" lines.
 REPORT_COMMAND = "roundoff report"
@@ -42,9 +44,36 @@ class Context:
     figures: bool = True
     #: The multi-station table's columns (roundoff.analysis.multi.as_columns), if run.
     multi: Cols | None = None
-    #: The family figures being drawn on other processes meanwhile, by (family, kind)
-    #: (:func:`roundoff.report.sections.families.figures_in_background`), or None.
-    drawing: dict[tuple[str, str], Future[Any]] | None = field(default=None, repr=False)
+    #: The processes that draw figures while the sections build (:func:`drawing`), or None.
+    pool: Executor | None = field(default=None, repr=False)
+    #: The family figures by (family, kind), asked for before the sections build
+    #: (:func:`roundoff.report.sections.families.draw_figures`), or None.
+    family_figures: dict[tuple[str, str], Figure | None] | None = field(default=None, repr=False)
+    #: Each placeholder :meth:`draw` returned (by id), the figure being drawn for it.
+    pending: dict[int, tuple[Figure, Future[Figure | None]]] = field(
+        default_factory=dict, repr=False
+    )
+
+    def draw(self, fn: Callable[..., Figure | None], *args: Any) -> Figure | None:
+        """``fn(*args)``, a figure: on :attr:`pool` if there is one (a placeholder now,
+        replaced by the drawn figure when the report is built, :func:`resolve`), else here.
+
+        Parameters
+        ----------
+        fn : callable
+            A module-level function (sent to another process with its arguments).
+        *args
+            Its arguments: only the columns and rows it reads (they are copied over).
+
+        Returns
+        -------
+        Figure or None
+        """
+        if self.pool is None:
+            return fn(*args)
+        placeholder = Figure("", "", b"")
+        self.pending[id(placeholder)] = (placeholder, self.pool.submit(fn, *args))
+        return placeholder
 
     @cached_property
     def family_names(self) -> list[str]:
@@ -208,3 +237,58 @@ def pct(x: float) -> str:
         "—" for NaN.
     """
     return "—" if not np.isfinite(x) else f"{100 * x:.1f}%"
+
+
+@contextmanager
+def drawing(ctx: Context) -> Iterator[None]:
+    """Draw the figures :meth:`Context.draw` is given on all cores while the sections
+    build (drawing is most of a report's building time, and a figure depends on nothing
+    but its arguments); none when figures are off or there is one core.
+
+    Parameters
+    ----------
+    ctx : Context
+    """
+    import os
+    from concurrent.futures import ProcessPoolExecutor
+
+    workers = os.cpu_count() or 1
+    if not ctx.figures or workers <= 1:
+        yield
+        return
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        ctx.pool = pool
+        try:
+            yield
+        finally:
+            ctx.pool = None
+            for _, fut in ctx.pending.values():
+                fut.cancel()
+
+
+def resolve(ctx: Context, sections: list[Section]) -> list[Section]:
+    """The sections with each placeholder figure replaced by the figure drawn for it
+    (dropped where there was nothing to draw).
+
+    Parameters
+    ----------
+    ctx : Context
+    sections : list of Section
+
+    Returns
+    -------
+    list of Section
+    """
+    for sec in sections:
+        blocks = []
+        for b in sec.blocks:
+            hit = ctx.pending.get(id(b)) if isinstance(b, Figure) else None
+            if hit is None or hit[0] is not b:
+                blocks.append(b)
+            else:
+                drawn = hit[1].result()
+                if drawn is not None:
+                    blocks.append(drawn)
+        sec.blocks = blocks
+    ctx.pending.clear()
+    return sections

@@ -387,7 +387,8 @@ def cost_accuracy_figure(points: Sequence[tuple[str, str, float, float, bool]]) 
     )
 
 
-_DRAWN = ("D3", "D4", "B1", "B2", "foot", "height", "normal")
+#: The intermediates the where figure draws (its ``bits_<name>`` columns).
+WHERE_DRAWN = ("D3", "D4", "B1", "B2", "foot", "height", "normal")
 _DRAWN_COLOURS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2")
 WHERE_METHODS = ("naive", "formula12", "kahan", "stable")
 
@@ -435,7 +436,7 @@ def where_figure(cols: Cols, families: Sequence[str], precision: str = "float64"
             vals = cols["value"][sel]
             values = sorted(set(vals.tolist()))
             xs, edge = _x_positions(values)
-            for k, name in enumerate(_DRAWN):
+            for k, name in enumerate(WHERE_DRAWN):
                 y = cols[f"bits_{name}"][sel]
                 if not np.isfinite(y).any():
                     continue

@@ -2,10 +2,6 @@
 
 from __future__ import annotations
 
-import os
-from collections.abc import Iterator
-from concurrent.futures import ProcessPoolExecutor
-from contextlib import contextmanager
 from typing import Any
 
 import numpy as np
@@ -151,60 +147,36 @@ _FIGURE_COLUMNS = ("value", "precision", "method", "e_u", "rho")
 _HEATMAP_COLUMNS = ("method", "precision", "case_id", "bits_lost", "lost")
 
 
-def _figure_job(job: tuple[str, tuple[Any, ...]]) -> Any:
-    kind, args = job
-    return (figures.heatmap_figure if kind == "heatmap" else figures.sweep_figure)(*args)
-
-
-def _figure_jobs(ctx: Context) -> dict[tuple[str, str], tuple[str, tuple[Any, ...]]]:
-    """Every family's sweep figure and heatmap to draw, by (family, kind), the heatmaps
-    (the slowest) first so that no worker is left with one at the end."""
+def _figure_jobs(ctx: Context) -> dict[tuple[str, str], tuple[Any, tuple[Any, ...]]]:
+    """Every family's sweep figure and heatmap to draw, by (family, kind): the function
+    and its arguments, the heatmaps (the slowest) first so that no process is left with
+    one at the end."""
     cols = ctx.cols
-    jobs: dict[tuple[str, str], tuple[str, tuple[Any, ...]]] = {}
+    jobs: dict[tuple[str, str], tuple[Any, tuple[Any, ...]]] = {}
     heatmaps = ctx.with_role("heatmap")
     for family in ctx.family_names:
         if family in heatmaps:
             args = _heatmap_job(ctx, family)
             if args is not None:
-                jobs[family, "heatmap"] = ("heatmap", args)
+                jobs[family, "heatmap"] = (figures.heatmap_figure, args)
         sel = cols["family"] == family
         fcols = {k: cols[k][sel] for k in _FIGURE_COLUMNS}
         if len(set(fcols["value"].tolist())) > 1:
-            jobs[family, "sweep"] = ("sweep", (fcols, family, str(cols["parameter"][sel][0])))
+            args = (fcols, family, str(cols["parameter"][sel][0]))
+            jobs[family, "sweep"] = (figures.sweep_figure, args)
     return {k: jobs[k] for k in sorted(jobs, key=lambda key: key[1] != "heatmap")}
 
 
-@contextmanager
-def figures_in_background(ctx: Context) -> Iterator[None]:
-    """Draw the family figures on all cores while the report's other sections build
-    (drawing is most of a report's building time, and the figures depend on nothing but
-    the table). :func:`build` collects them; without this they are drawn there.
+def draw_figures(ctx: Context) -> None:
+    """Ask for every family figure now (:meth:`Context.draw`: on other processes while
+    the sections before this one build, when the report has a pool).
 
     Parameters
     ----------
     ctx : Context
     """
-    jobs = _figure_jobs(ctx) if ctx.figures else {}
-    workers = min(os.cpu_count() or 1, len(jobs))
-    if workers <= 1:
-        yield
-        return
-    with ProcessPoolExecutor(max_workers=workers) as pool:
-        ctx.drawing = {key: pool.submit(_figure_job, job) for key, job in jobs.items()}
-        try:
-            yield
-        finally:
-            for fut in ctx.drawing.values():
-                fut.cancel()
-            ctx.drawing = None
-
-
-def _drawn(ctx: Context) -> dict[tuple[str, str], Any]:
-    if not ctx.figures:
-        return {}
-    if ctx.drawing is not None:
-        return {key: fut.result() for key, fut in ctx.drawing.items()}
-    return {key: _figure_job(job) for key, job in _figure_jobs(ctx).items()}
+    if ctx.figures and ctx.family_figures is None:
+        ctx.family_figures = {k: ctx.draw(fn, *a) for k, (fn, a) in _figure_jobs(ctx).items()}
 
 
 def build(ctx: Context) -> list[Section]:
@@ -221,7 +193,8 @@ def build(ctx: Context) -> list[Section]:
     """
     out = []
     cols = ctx.cols
-    drawn = _drawn(ctx)
+    draw_figures(ctx)
+    drawn = ctx.family_figures or {}
     for family in ctx.family_names:
         fcols = select(cols, cols["family"] == family)
         fam = ctx.families.get(family)

@@ -213,7 +213,9 @@ def build(ctx: Context) -> list[Section]:
         _efficiency_table(eff, "float64", methods),
     ]
     if ctx.figures:
-        eff_blocks.append(_efficiency_figure(eff, methods))
+        fig = ctx.draw(_efficiency_figure, eff, methods)
+        if fig:
+            eff_blocks.append(fig)
     out.append(
         Section("Statistical efficiency (RMSE / Cramér–Rao bound), float64", eff_blocks, level=3)
     )

@@ -105,7 +105,7 @@ def build(ctx: Context) -> list[Section]:
                 continue
             front = set(a.pareto)
             pts += [(a.precision, s.method, s.ops, s.p99_bits, s.method in front) for s in a.scores]
-        fig = figures.cost_accuracy_figure(pts)
+        fig = ctx.draw(figures.cost_accuracy_figure, pts)
         if fig:
             blocks.append(fig)
     return [Section("Recommendation", blocks)]

@@ -95,7 +95,14 @@ def build(ctx: Context) -> list[Section]:
         "20 losing cases (or 1%) are left out.",
     ]
     if ctx.figures:
-        f = figures.where_figure(ctx.cols, ctx.with_role("where_figure"), "float64")
+        fams = ctx.with_role("where_figure")
+        # Only the rows and columns it draws go to the drawing process.
+        c = ctx.cols
+        rows = np.isin(c["family"], fams) & np.isin(c["method"], figures.WHERE_METHODS)
+        rows &= c["precision"] == "float64"
+        keys = ["family", "method", "precision", "value", "parameter", "bits_lost"]
+        keys += [f"bits_{name}" for name in figures.WHERE_DRAWN]
+        f = ctx.draw(figures.where_figure, {k: c[k][rows] for k in keys}, fams, "float64")
         if f:
             blocks.append(f)
     for precision in ("float64", "float32", "mixed"):
