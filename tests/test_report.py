@@ -72,7 +72,11 @@ def test_report_has_every_section_and_valid_images(small_table, ops):
     md = report.to_markdown(sections)
     page = report.to_html(sections)
     assert "](figures/near_plane.png)" in md
-    assert page.count("data:image/png;base64,") == len(figs)
+    # The page links the figure files the Markdown links (a light page) ...
+    assert "data:image" not in page
+    assert all(f"src='figures/{f.name}'" in page for f in figs)
+    # ... or embeds every one (one self-contained file).
+    assert report.to_html(sections, figure_dir=None).count("data:image/png;base64,") == len(figs)
     assert "Measured verdict" in md and "Measured verdict" in page
     # Every family section says what its inputs span, single-point families included.
     generic = next(s for s in sections if s.title == "Family `generic`")
@@ -244,6 +248,13 @@ def test_quick_report_page_is_well_formed(quick_reports):
     html = (quick_reports.here / "index.html").read_text()
     _check_page(html)
     assert "## Cost" in (quick_reports.here / "README.md").read_text()
+    # A light page: each figure a file beside it (every one it names exists, is a PNG and
+    # is named once), the page itself well under 1.5 MB.
+    sources = re.findall(r"<img [^>]*src='([^']+)'", html)
+    assert len(sources) >= 10 and len(set(sources)) == len(sources)
+    for src in sources:
+        assert (quick_reports.here / src).read_bytes().startswith(PNG), src
+    assert (quick_reports.here / "index.html").stat().st_size < 1_500_000
 
 
 @pytest.mark.xdist_group("quick_report")
@@ -297,6 +308,9 @@ def test_page_in_a_real_browser_fits_1400px_and_its_contents_links_resolve(small
 
     sections = report.build(small_table, FAMILIES, "test")
     html = report.to_html(sections, {"commit": "abc123"})
+    (tmp_path / "figures").mkdir()
+    for f in (b for s in sections for b in s.blocks if isinstance(b, report.Figure)):
+        (tmp_path / "figures" / f.name).write_bytes(f.png)
     found, shot = probe_page(html, tmp_path)
     assert found["viewport"] == 1400
     assert found["page_width"] <= 1400, found

@@ -20,8 +20,8 @@ from roundoff.analysis.multi import as_columns as multi_columns
 from roundoff.analysis.table import columns, fmt
 from roundoff.report.blocks import Figure, Section, Table
 from roundoff.report.context import Context, drawing, resolve
-from roundoff.report.figures import plt_module as _plt
-from roundoff.report.figures import png as _png
+from roundoff.report.plotting import plt_module as _plt
+from roundoff.report.plotting import png as _png
 from roundoff.report.render import to_html, to_markdown
 from roundoff.report.sections import (
     claims,

@@ -248,6 +248,11 @@ def drawing(ctx: Context) -> Iterator[None]:
     Parameters
     ----------
     ctx : Context
+
+    Returns
+    -------
+    context manager
+        :attr:`Context.pool` is set inside it.
     """
     import os
     from concurrent.futures import ProcessPoolExecutor

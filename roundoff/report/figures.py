@@ -11,7 +11,6 @@ values of 0 sit at a marked left edge of a log axis.
 
 from __future__ import annotations
 
-import io
 from collections.abc import Sequence
 from typing import Any
 
@@ -21,6 +20,7 @@ import numpy.typing as npt
 from roundoff.analysis.table import Cols, quantile, quantiles
 from roundoff.core.dtypes import PRECISION_BITS
 from roundoff.report.blocks import Figure
+from roundoff.report.plotting import band, fixed_margins, plt_module, png
 
 FAITHFUL = ("naive", "formula12", "manolakis", "kahan")
 BASELINES = ("frame", "numpy_det", "lsq")
@@ -60,84 +60,6 @@ def style(method: str) -> dict[str, Any]:
     if method in OURS:
         return {"color": _COLOURS[method], "ls": "-", "lw": 2.4}
     return {"color": "#7b3fa0", "ls": ":", "lw": 1.8}
-
-
-def plt_module() -> Any:
-    """matplotlib.pyplot with the file-only backend.
-
-    Returns
-    -------
-    module
-    """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def png(fig: Any, tight: bool = True) -> bytes:
-    """The figure as PNG bytes (and closed).
-
-    Parameters
-    ----------
-    fig : matplotlib.figure.Figure
-    tight : bool
-        Crop to the drawn content (this draws the figure twice); False for a figure
-        whose margins are set (:func:`fixed_margins`).
-
-    Returns
-    -------
-    bytes
-    """
-    buf = io.BytesIO()
-    # A fixed timestamp-free metadata set keeps the bytes identical across runs.
-    crop = {"bbox_inches": "tight"} if tight else {}
-    fig.savefig(buf, format="png", dpi=90, metadata={"Software": None}, **crop)
-    plt_module().close(fig)
-    return buf.getvalue()
-
-
-def band(ax: Any, x: Any, lo: Any, hi: Any, color: str, alpha: float = 0.12) -> None:
-    """Shade between ``lo`` and ``hi`` over increasing ``x``, a gap where either is NaN
-    (what ``fill_between`` draws, as plain polygons: a fraction of its cost).
-
-    Parameters
-    ----------
-    ax : matplotlib.axes.Axes
-    x, lo, hi : ndarray, shape (K,)
-    color : str
-    alpha : float
-    """
-    ok = np.isfinite(lo) & np.isfinite(hi)
-    # Runs of consecutive finite points, each one polygon (a lone point draws nothing).
-    edges = np.flatnonzero(np.diff(np.concatenate(([0], ok.astype(np.int8), [0]))))
-    for a, b in zip(edges[::2], edges[1::2], strict=True):
-        if b - a > 1:
-            ax.fill(
-                np.concatenate((x[a:b], x[a:b][::-1])),
-                np.concatenate((lo[a:b], hi[a:b][::-1])),
-                color=color,
-                alpha=alpha,
-                lw=0,
-            )
-
-
-def fixed_margins(fig: Any, left: float = 0.75, bottom: float = 0.5, top: float = 0.3) -> None:
-    """Margins in inches (room for the y label, the x label and the titles), so that the
-    figure needs no cropping pass.
-
-    Parameters
-    ----------
-    fig : matplotlib.figure.Figure
-    left, bottom, top : float
-        Inches.
-    """
-    w, h = fig.get_size_inches()
-    fig.subplots_adjust(
-        left=left / w, right=1 - 0.1 / w, bottom=bottom / h, top=1 - top / h, wspace=0.22
-    )
 
 
 def _method_order(methods: Sequence[str]) -> list[str]:

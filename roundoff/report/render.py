@@ -127,16 +127,27 @@ _STYLE = (
 )
 
 
+def _png_size(png: bytes) -> tuple[int, int]:
+    """(width, height) in pixels from a PNG's header (so the page lays out before the
+    figures load)."""
+    if png[:8] != b"\x89PNG\r\n\x1a\n" or len(png) < 24:
+        return (0, 0)
+    return int.from_bytes(png[16:20], "big"), int.from_bytes(png[20:24], "big")
+
+
 def to_html(
     sections: Sequence[Section],
     meta: Mapping[str, str] | None = None,
     docs_root: str = "../docs",
+    figure_dir: str | None = "figures",
 ) -> str:
-    """The report as one self-contained static HTML page.
+    """The report as one static HTML page.
 
     A header with ``meta``, a table of contents, sections with anchors, scrollable
-    tables, captioned figures (embedded as data URIs) and the command that
-    reproduces each table and figure.
+    tables, captioned figures and the command that reproduces each table and figure.
+    The figures are files beside the page (``figure_dir/<name>``, as the Markdown links
+    them: the page stays light), or embedded as data URIs with ``figure_dir=None``
+    (one self-contained file).
 
     It is long because it writes the page in document order; each part is a few
     lines of markup.
@@ -147,6 +158,8 @@ def to_html(
     meta : mapping of str to str, optional
     docs_root : str
         Where ``docs:`` citations point (see :func:`to_markdown`).
+    figure_dir : str or None
+        The figures' folder relative to the page; None to embed them.
 
     Returns
     -------
@@ -190,7 +203,13 @@ def to_html(
                 if b.command:
                     body.append(f"<p class='repro'>Reproduce: {inline('`' + b.command + '`')}</p>")
             elif isinstance(b, Figure):
-                data = base64.b64encode(b.png).decode("ascii")
+                w, h = _png_size(b.png)
+                size = f" width='{w}' height='{h}'" if w and h else ""
+                src = (
+                    "data:image/png;base64," + base64.b64encode(b.png).decode("ascii")
+                    if figure_dir is None
+                    else html.escape(f"{figure_dir}/{b.name}", quote=True)
+                )
                 repro = (
                     f"<br><span class='repro'>Reproduce: {inline('`' + b.command + '`')}</span>"
                     if b.command
@@ -198,7 +217,7 @@ def to_html(
                 )
                 body.append(
                     f"<figure><img alt='{html.escape(b.caption, quote=True)}' "
-                    f"src='data:image/png;base64,{data}'><figcaption>"
+                    f"src='{src}'{size}><figcaption>"
                     f"{inline(b.caption)}{repro}</figcaption></figure>"
                 )
             elif b.startswith("- "):

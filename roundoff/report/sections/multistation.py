@@ -12,8 +12,8 @@ from roundoff.analysis.table import fmt
 from roundoff.multi import get_multi_method
 from roundoff.report.blocks import Figure, Section, Table
 from roundoff.report.context import Context
-from roundoff.report.figures import plt_module as _plt
-from roundoff.report.figures import png as _png
+from roundoff.report.plotting import plt_module as _plt
+from roundoff.report.plotting import png as _png
 
 COMMAND = "roundoff report"
 
