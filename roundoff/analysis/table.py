@@ -97,7 +97,7 @@ def quantiles(x: npt.NDArray[Any], qs: Sequence[float]) -> npt.NDArray[np.float6
     # Interpolating between infinities gives NaN: rank them as the largest values instead.
     big = np.finfo(np.float64).max
     v = np.quantile(np.where(np.isinf(x), np.sign(x) * big, x), np.asarray(qs, dtype=np.float64))
-    return np.where(np.abs(v) >= big / 2, np.sign(v) * np.inf, v)
+    return np.where(np.abs(v) >= big / 2, np.copysign(np.inf, v), v)
 
 
 #: Each column's distinct-value codes, by the array's id (checked through a weak reference,
