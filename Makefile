@@ -6,11 +6,13 @@ STAMP := $(VENV)/.installed
 
 .PHONY: test report bench lint clean
 
-# Re-install only when the project's metadata changes.
+# Re-install only when the project's metadata changes. No byte-compiling of every
+# installed module (a third of the install's time): Python compiles the ones a run
+# imports, once, on first import.
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e ".[report,dev]"
+	$(BIN)/python -m pip install --quiet --no-compile -e ".[report,dev]"
 	touch $(STAMP)
 
 lint: $(STAMP)
@@ -19,7 +21,10 @@ lint: $(STAMP)
 	$(BIN)/mypy
 	$(BIN)/lint-imports --no-cache
 
-test: lint
+# The kernels compile (two processes) while the linters run; the tests then load them.
+test: $(STAMP)
+	$(BIN)/python -c "from roundoff.harness.run import warm_in_processes as w; w(2)" & warm=$$!; \
+	$(MAKE) --no-print-directory lint; lint=$$?; wait $$warm; test $$lint -eq 0
 	$(BIN)/python -m pytest -q
 
 report: $(STAMP)

@@ -134,22 +134,14 @@ def quick_reports(tmp_path_factory: pytest.TempPathFactory) -> QuickReports:
 
 # Compile every kernel once, before pytest-xdist starts its workers: two processes
 # split the methods and the multi-station kernels by their measured compile times
-# (about 110 s of compiling on an empty cache, ~60 s on 2 cores), and every worker then
+# (about 110 s of compiling on an empty cache, ~55 s on 2 cores), and every worker then
 # loads the kernels from the on-disk cache instead of compiling them again itself. The
 # small block helpers every block kernel calls may be compiled by both processes at once
-# (a second or so; the cache keeps one). With the cache warm this costs about 2 s.
-_WARM = "import sys; from roundoff.harness.run import warm_kernels; warm_kernels(sys.argv[1:])"
-
-
+# (a second or so; the cache keeps one). With the cache warm (`make test` warms it while
+# the linters run) this costs about 2 s.
 def pytest_configure(config: pytest.Config) -> None:
     if hasattr(config, "workerinput") or os.environ.get("ROUNDOFF_NO_WARMUP"):
         return  # an xdist worker (the controller warmed the cache), or asked not to
-    from roundoff import method_names
-    from roundoff.harness.run import MULTI_KERNELS, kernel_shares
+    from roundoff.harness.run import warm_in_processes
 
-    procs = [
-        subprocess.Popen([sys.executable, "-c", _WARM, *group], cwd=ROOT)
-        for group in kernel_shares([*method_names(), MULTI_KERNELS], 2)
-    ]
-    for p in procs:
-        p.wait(timeout=600)
+    warm_in_processes(2)

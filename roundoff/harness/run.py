@@ -274,6 +274,30 @@ def warm_kernels(methods: Sequence[str]) -> None:
             trilaterate(batch.stations, batch.ranges, method=m, dtype=dt, compute_dtype=cdt)
 
 
+def warm_in_processes(parts: int = 2, timeout: float = 600.0) -> None:
+    """Compile (or load) every kernel in ``parts`` processes at once, the methods and the
+    multi-station kernels split by their measured compile times (:func:`kernel_shares`),
+    into the on-disk cache every later process loads them from.
+
+    Parameters
+    ----------
+    parts : int
+        Processes (the machine's cores, say).
+    timeout : float
+        Seconds to wait for each.
+    """
+    import subprocess
+    import sys
+
+    code = "import sys; from roundoff.harness.run import warm_kernels; warm_kernels(sys.argv[1:])"
+    procs = [
+        subprocess.Popen([sys.executable, "-c", code, *group])
+        for group in kernel_shares([*method_names(), MULTI_KERNELS], parts)
+    ]
+    for p in procs:
+        p.wait(timeout=timeout)
+
+
 def _measure_pending(
     pending: list[Task],
     record: Callable[[Task, dict[str, npt.NDArray[Any]]], None],
