@@ -6,13 +6,12 @@ STAMP := $(VENV)/.installed
 
 .PHONY: test report bench lint clean
 
-# Re-install only when the project's metadata changes. No byte-compiling of every
-# installed module (a third of the install's time): Python compiles the ones a run
-# imports, once, on first import.
+# Re-install only when the project's metadata changes. (Byte-compiling on install stays:
+# where PYTHONDONTWRITEBYTECODE is set, every process would compile its imports again.)
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet --no-compile -e ".[report,dev]"
+	$(BIN)/python -m pip install --quiet -e ".[report,dev]"
 	touch $(STAMP)
 
 lint: $(STAMP)
