@@ -412,3 +412,25 @@ def test_exact_answer_counts_status_and_every_coordinate():
     f64 = np.dtype("float64")
     sol = Solution(up, lo, status, "x", f64, f64)
     assert metrics.exact_answer(sol, ref).tolist() == [True, False, False, False]
+
+
+def test_every_legend_is_at_least_8_pt(small_table, monkeypatch):
+    """Each figure's legend text is ≥ 8 pt (one was about 5 pt), wherever it is drawn."""
+    import os
+
+    import roundoff.report.figures as figures_module
+    import roundoff.report.plotting as plotting
+
+    sizes: list[float] = []
+    real = plotting.png
+
+    def spy(fig, tight=True):
+        legends = [g for g in (*fig.legends, *(ax.get_legend() for ax in fig.axes)) if g]
+        sizes.extend(t.get_fontsize() for g in legends for t in g.get_texts())
+        return real(fig, tight)
+
+    monkeypatch.setattr(figures_module, "png", spy)
+    monkeypatch.setattr(os, "cpu_count", lambda: 1)  # drawn here, where the spy is
+    ops = {m: {"float32": 100.0 + i, "float64": 100.0 + i} for i, m in enumerate(method_names())}
+    report.build(small_table, FAMILIES, "test", ops=ops)
+    assert len(sizes) >= 10 and min(sizes) >= 8.0, sorted(sizes)[:5]

@@ -20,7 +20,7 @@ import numpy.typing as npt
 from roundoff.analysis.table import Cols, quantile, quantiles
 from roundoff.core.dtypes import PRECISION_BITS
 from roundoff.report.blocks import Figure
-from roundoff.report.plotting import band, fixed_margins, plt_module, png
+from roundoff.report.plotting import band, fixed_margins, plt_module, png, shared_legend
 
 FAITHFUL = ("naive", "formula12", "manolakis", "kahan")
 BASELINES = ("frame", "numpy_det", "lsq")
@@ -39,6 +39,7 @@ _COLOURS = {
 }
 #: Methods drawn in a panel of their own (iterative peers whose errors dwarf the rest).
 OWN_PANEL = ("lsq",)
+_MARKERS = "osD^vP*Xh<>p"
 
 
 def style(method: str) -> dict[str, Any]:
@@ -173,7 +174,7 @@ def sweep_figure(cols: Cols, family: str, parameter: str) -> Figure | None:
             if r == len(rows) - 1:
                 ax.set_xlabel(parameter + (" (0 at the left edge)" if edge else ""), fontsize=9)
             if j == 0 and r in (0, 2):
-                ax.legend(fontsize=7, ncol=2, loc="lower right")
+                ax.legend(fontsize=8, ncol=2, loc="lower right")
     return Figure(
         f"{family}.png",
         f"{family}: e_u and ρ against {parameter} — line median, band to p90, dotted max; "
@@ -277,28 +278,38 @@ def cost_accuracy_figure(points: Sequence[tuple[str, str, float, float, bool]]) 
         return None
     plt = plt_module()
     precisions = list(dict.fromkeys(p[0] for p in pts))
+    methods = _method_order(list(dict.fromkeys(p[1] for p in pts)))
+    # Hollow markers of distinct shapes: methods at the same point stay visible.
+    marker = {m: _MARKERS[i % len(_MARKERS)] for i, m in enumerate(methods)}
     fig, axes = plt.subplots(
-        1, len(precisions), figsize=(4.6 * len(precisions), 3.6), squeeze=False
+        1, len(precisions), figsize=(4.6 * len(precisions), 3.9), squeeze=False
     )
+    fig.subplots_adjust(bottom=0.27, wspace=0.3)
+    ops_all = [p[2] for p in pts]
     for j, precision in enumerate(precisions):
         ax = axes[0][j]
         mine = [p for p in pts if p[0] == precision]
-        for _, m, ops, bits, on_front in mine:
+        for _, m, ops, bits, _front in mine:
             st = style(m)
-            ax.plot(ops, bits, "o", color=st["color"], ms=7, label=m)
-            if on_front:  # only the front is named on the plot; the legend names them all
-                ax.annotate(m, (ops, bits), fontsize=7, xytext=(4, -9), textcoords="offset points")
-        if j == 0:
-            ax.legend(fontsize=6, ncol=2, loc="center left")
+            ax.plot(ops, bits, marker[m], color=st["color"], mfc="none", mew=1.6, ms=8, label=m)
         front = sorted((p for p in mine if p[4]), key=lambda p: p[2])
         if front:
             ax.step([p[2] for p in front], [p[3] for p in front], where="post", color="k", lw=0.8)
+        # Only the front is named on the plot (the legend names every method), each label
+        # to the right of its point, alternately above and below: two members at about
+        # the same cost do not print over each other; the axis leaves room on the right.
+        for i, (_, m, ops, bits, _front) in enumerate(front):
+            offset = (6, 6 if i % 2 == 0 else -13)
+            ax.annotate(m, (ops, bits), fontsize=8, xytext=offset, textcoords="offset points")
         ax.set_xscale("log")
+        ax.set_xlim(min(ops_all) / 1.6, max(ops_all) * 5)
         ax.set_xlabel("floating-point operations per solve (counted)", fontsize=8)
         ax.set_ylabel("p99 bits lost, worst regime", fontsize=8)
         ax.set_title(precision, fontsize=10)
-        ax.set_ylim(-1, PRECISION_BITS.get(precision, 53.0) + 2)
+        top = PRECISION_BITS.get(precision, 53.0)
+        ax.set_ylim(-0.12 * top, top + 4)  # room for a label below a point at 0 bits
         ax.grid(True, alpha=0.3)
+    shared_legend(fig, axes[0], methods, ncol=6)
     return Figure(
         "cost_accuracy.png",
         "Cost against accuracy (Herbie-style): each evaluation's p99 bits lost in its worst "
@@ -374,7 +385,7 @@ def where_figure(cols: Cols, families: Sequence[str], precision: str = "float64"
             if j == 0:
                 ax.set_ylabel(f"median bits lost ({precision})")
             ax.set_xlabel(str(cols["parameter"][sel][0]), fontsize=8)
-    axes[0][0].legend(fontsize=7, ncol=2)
+    axes[0][0].legend(fontsize=8, ncol=2)
     return Figure(
         f"where_{precision}.png",
         "Bits lost by each named intermediate (D3, D4, B1, B2 relative to their own exact "

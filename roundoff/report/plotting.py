@@ -85,3 +85,32 @@ def fixed_margins(fig: Any, left: float = 0.75, bottom: float = 0.5, top: float 
     fig.subplots_adjust(
         left=left / w, right=1 - 0.1 / w, bottom=bottom / h, top=1 - top / h, wspace=0.22
     )
+
+
+def shared_legend(fig: Any, axes: Any, order: Any, ncol: int = 6) -> None:
+    """One legend for all panels, below them (not over any panel's data), 8 pt, its
+    entries in ``order`` (each label once, from whichever panel drew it).
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        With room at the bottom (``subplots_adjust(bottom=...)``).
+    axes : sequence of matplotlib.axes.Axes
+    order : sequence of str
+        The labels, in legend order.
+    ncol : int
+        Columns at most.
+    """
+    handles: dict[str, Any] = {}
+    for ax in axes:
+        for h, label in zip(*ax.get_legend_handles_labels(), strict=True):
+            handles.setdefault(label, h)
+    labels = [m for m in order if m in handles]
+    fig.legend(
+        [handles[m] for m in labels],
+        labels,
+        loc="lower center",
+        ncol=max(1, min(len(labels), ncol)),
+        fontsize=8,
+        frameon=False,
+    )

@@ -14,6 +14,7 @@ from roundoff.report.blocks import Figure, Section, Table
 from roundoff.report.context import Context
 from roundoff.report.plotting import plt_module as _plt
 from roundoff.report.plotting import png as _png
+from roundoff.report.plotting import shared_legend
 
 COMMAND = "roundoff report"
 
@@ -89,7 +90,8 @@ def _efficiency_figure(eff: list[dict[str, Any]], methods: list[str]) -> Figure:
         ax.set_title(f"n = {n}")
         ax.set_xlabel("σ_r / array size")
     axes[0].set_ylabel("RMSE / CRB")
-    axes[-1].legend(fontsize=6)
+    fig.subplots_adjust(bottom=0.32)
+    shared_legend(fig, axes, methods, ncol=7)
     return Figure(
         "multi_efficiency.png",
         f"RMSE over the Cramér–Rao bound against range noise, family {am.NOISE_FAMILY}, "
