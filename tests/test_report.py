@@ -434,3 +434,21 @@ def test_every_legend_is_at_least_8_pt(small_table, monkeypatch):
     ops = {m: {"float32": 100.0 + i, "float64": 100.0 + i} for i, m in enumerate(method_names())}
     report.build(small_table, FAMILIES, "test", ops=ops)
     assert len(sizes) >= 10 and min(sizes) >= 8.0, sorted(sizes)[:5]
+
+
+@pytest.mark.xdist_group("quick_report")
+def test_the_findings_come_first_and_repeat_the_recommendations_overall_rows(quick_reports):
+    md = (quick_reports.here / "README.md").read_text(encoding="utf-8")
+    page = (quick_reports.here / "index.html").read_text(encoding="utf-8")
+    # Before the contents and the definitions, on both renderings.
+    assert md.index("**Findings**") < md.index("Contents:") < md.index("Metrics (")
+    assert page.index("Findings") < page.index("<nav>") < page.index("Metrics (")
+    findings = next(line for line in md.splitlines() if line.startswith("**Findings**"))
+    section = md.split("## Recommendation", 1)[1].split("\n## ", 1)[0]
+    named = 0
+    for row in section.splitlines():
+        cells = [c.strip() for c in row.strip("|").split("|")]
+        if len(cells) > 5 and cells[1] == "overall (worst regime)" and cells[4].startswith("**"):
+            assert f"**{cells[0]}**: use {cells[4]} — {cells[5]} bits lost" in findings, row
+            named += 1
+    assert named == 3  # float32, mixed, float64

@@ -35,6 +35,9 @@ class Section:
     title: str
     blocks: list[Block] = field(default_factory=list)
     level: int = 2
+    #: Paragraphs shown first, right under the title (before a page's header and
+    #: contents): the findings of a report, say.
+    lead: list[str] = field(default_factory=list)
 
     @property
     def anchor(self) -> str:

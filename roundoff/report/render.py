@@ -56,6 +56,8 @@ def _markdown(sections: Sequence[Section], figure_dir: str) -> str:
     anchors = _unique_anchors(sections)
     for i, sec in enumerate(sections):
         out += ["#" * sec.level + " " + sec.title, ""]
+        for lead in sec.lead:
+            out += [lead, ""]
         if i == 0 and len(sections) > 1:
             out += ["Contents:", ""]
             for s, a in zip(sections[1:], anchors[1:], strict=True):
@@ -113,7 +115,7 @@ def _emph(t: str) -> str:
 _STYLE = (
     "body{font-family:system-ui,sans-serif;max-width:1320px;margin:auto;padding:1em 2em;"
     "line-height:1.45;text-align:left;color:#222}"
-    "header{border-bottom:1px solid #ccc;margin-bottom:1em}"
+    "header{border-bottom:1px solid #ccc;margin-bottom:1em}.lead{font-size:17px}"
     "header dl{display:grid;grid-template-columns:max-content auto;gap:0 1em;font-size:13px}"
     "nav{background:#f6f6f6;padding:0.5em 1em;border-radius:4px;font-size:14px}"
     "nav ul{margin:0.2em 0;padding-left:1.2em}"
@@ -169,6 +171,7 @@ def to_html(
     body: list[str] = []
     if sections:
         body.append(f"<header><h1 id='{anchors[0]}'>{inline(sections[0].title)}</h1>")
+        body += [f"<p class='lead'>{inline(p, docs_root)}</p>" for p in sections[0].lead]
         if meta:
             rows = "".join(
                 f"<dt>{html.escape(k)}</dt><dd>{inline(v)}</dd>" for k, v in meta.items()
@@ -190,6 +193,7 @@ def to_html(
     for i, (sec, a) in enumerate(zip(sections, anchors, strict=True)):
         if i > 0:
             body.append(f"<h{sec.level} id='{a}'>{inline(sec.title)}</h{sec.level}>")
+            body += [f"<p class='lead'>{inline(p, docs_root)}</p>" for p in sec.lead]
         for b in sec.blocks:
             if isinstance(b, Table):
                 head = "".join(f"<th>{inline(h)}</th>" for h in b.header)

@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import numpy as np
+
 from roundoff.methods import get_method, method_names
 from roundoff.metrics import BAND, BAND_HEIGHT2
 from roundoff.multi import get_multi_method, multi_method_names
 from roundoff.report.blocks import Section
-from roundoff.report.context import Context, total_cases
+from roundoff.report.context import Context, pct, total_cases
 
 
 def _lapack_clause() -> str:
@@ -20,6 +22,56 @@ def _lapack_clause() -> str:
         f" and the rows of the evaluations that call LAPACK ({listed}: their last bits "
         "follow the machine's BLAS kernels)"
     )
+
+
+#: The Recommendation's regime that sums a precision up.
+_OVERALL = "overall (worst regime)"
+
+
+def findings(ctx: Context) -> list[str]:
+    """The report's findings in a few sentences, each derived from the Recommendation's
+    table by its rule (the overall row of every precision): what to use, what it loses,
+    what the most accurate and the cheapest evaluations lose.
+
+    Parameters
+    ----------
+    ctx : Context
+
+    Returns
+    -------
+    list of str
+        Empty where nothing was recommended (no operation counts, say).
+    """
+    out = []
+    for a in ctx.advice:
+        if a.regime != _OVERALL or a.nobody_answers or not a.use:
+            continue
+        by = {s.method: s for s in a.scores}
+        use = by[a.use[0]]
+        if not np.isfinite(use.ops):
+            continue
+        cheapest = by[a.pareto[0]] if a.pareto else use
+        sentence = (
+            f"**{a.precision}**: use **{use.method}** — {use.p99_bits:.1f} bits lost at p99 in "
+            f"its worst regime, {use.ops:.0f} operations per solve, "
+            f"{pct(use.no_answer)} without an answer"
+        )
+        best = [m for m in a.most_accurate if m != use.method]
+        if best:
+            sentence += f"; the most accurate, {best[0]}, loses {by[best[0]].p99_bits:.1f}"
+        if cheapest.method != use.method:
+            sentence += (
+                f"; the cheapest on the Pareto front, {cheapest.method} "
+                f"({cheapest.ops:.0f} operations), loses {cheapest.p99_bits:.1f}"
+            )
+        out.append(sentence + ".")
+    if not out:
+        return []
+    return [
+        "**Findings** (each derived from the [Recommendation](#recommendation)'s table by "
+        "its rule: the cheapest evaluation within 1 bit of the best p99 bits lost, over "
+        "every regime measured): " + " ".join(out)
+    ]
 
 
 def build(ctx: Context) -> list[Section]:
@@ -74,5 +126,6 @@ def build(ctx: Context) -> list[Section]:
                 "'in band' below counts those cases.",
             ],
             level=1,
+            lead=findings(ctx),
         )
     ]
