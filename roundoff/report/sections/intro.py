@@ -68,9 +68,9 @@ def findings(ctx: Context) -> list[str]:
     if not out:
         return []
     return [
-        "**Findings** (each derived from the [Recommendation](#recommendation)'s table by "
-        "its rule: the cheapest evaluation within 1 bit of the best p99 bits lost, over "
-        "every regime measured): " + " ".join(out)
+        "**Findings** (the [Recommendation](#recommendation)'s overall row of each "
+        "precision, by its rule: the cheapest evaluation within 1 bit of the best p99 bits "
+        "lost in the worst regime): " + " ".join(out)
     ]
 
 
