@@ -212,17 +212,18 @@ def run(
 MULTI_KERNELS = "multi-station kernels"
 
 # Seconds of compiling (one core, empty cache, numba 0.68, LLVM inlining the arithmetic):
-# weights for splitting the warm-up between processes, measured per name.
+# weights for splitting the warm-up between processes, from `python -m
+# benchmarks.compile_seconds`.
 _COMPILE_SECONDS = {
-    "certified": 30,
-    "compensated": 21,
-    "kahan": 13,
-    "stable": 13,
-    "formula12": 10,
-    "naive": 7,
-    MULTI_KERNELS: 6,
-    "manolakis": 5,
-    "frame": 4,
+    "certified": 25,
+    "compensated": 18,
+    "kahan": 11,
+    "stable": 11,
+    "formula12": 9,
+    "naive": 5,
+    MULTI_KERNELS: 5,
+    "manolakis": 3,
+    "frame": 3,
 }
 
 
