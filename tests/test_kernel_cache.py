@@ -282,3 +282,53 @@ def test_after_the_sessions_warm_up_a_process_compiles_no_kernel() -> None:
     )
     assert out.returncode == 0, out.stderr[-3000:]
     assert json.loads(out.stdout.strip().splitlines()[-1]) == []
+
+
+def test_writers_of_one_entry_never_leave_an_index_naming_another_writers_data(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Two writers saving the same kernel at once (two processes compiling it into one
+    folder) and a reader: every load returns one writer's whole entry, never an index
+    naming the other's data file (it failed the third process's check once in CI). The
+    writers are slowed between the data file and the index, where they used to interleave."""
+    import threading
+    import time
+
+    def cache_file() -> kernel_cache._VerifiedFile:
+        return kernel_cache._VerifiedFile(
+            cache_path=str(tmp_path), filename_base="probe-1.py311", source_stamp="stamp"
+        )
+
+    real = kernel_cache._VerifiedFile._write
+
+    def slow_write(self, name, payload):  # type: ignore[no-untyped-def]
+        real(self, name, payload)
+        if name.endswith(".nbc"):
+            time.sleep(0.002)  # the data file written, its index not yet
+
+    monkeypatch.setattr(kernel_cache._VerifiedFile, "_write", slow_write)
+    damaged: list[str] = []
+
+    def writer(tag: int) -> None:
+        f = cache_file()
+        for i in range(60):
+            f.save("key", (tag, i, b"x" * 1000))
+
+    writers = [threading.Thread(target=writer, args=(t,)) for t in (1, 2)]
+
+    def reader() -> None:
+        f = cache_file()
+        while any(w.is_alive() for w in writers):
+            try:
+                f.load("key")
+            except kernel_cache.CacheDamaged as e:
+                damaged.append(str(e))
+
+    threads = [*writers, threading.Thread(target=reader)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert damaged == []
+    tag, i, _ = cache_file().load("key")
+    assert tag in (1, 2) and i == 59

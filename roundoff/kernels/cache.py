@@ -20,6 +20,7 @@ from there instead of compiling every kernel a second time.
 # mypy: disable-error-code="no-untyped-call"
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import itertools
 import os
@@ -28,6 +29,7 @@ import tempfile
 import threading
 import warnings
 import zlib
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -163,9 +165,37 @@ class _VerifiedFile(IndexDataCacheFile):
     def _save_index(self, overloads: dict[Any, Any]) -> None:
         self._write(self._index_name, self._dump((self._version, self._source_stamp, overloads)))
 
+    @contextlib.contextmanager
+    def _locked(self, exclusive: bool) -> Iterator[None]:
+        """The index and its data files held still: exclusive to rewrite them (one writer
+        at a time: two processes compiling one kernel into one folder would otherwise
+        interleave their data and index files), shared to read them. A reader takes the
+        lock only if a writer made its file (a folder no one writes is never written)."""
+        try:
+            import fcntl
+        except ImportError:  # no flock (Windows): each file is still replaced atomically
+            yield
+            return
+        path = self._index_path + ".lock"
+        try:
+            f = open(path, "ab" if exclusive else "rb")
+        except OSError:
+            yield
+            return
+        with f:
+            fcntl.flock(f.fileno(), fcntl.LOCK_EX if exclusive else fcntl.LOCK_SH)
+            try:
+                yield
+            finally:
+                fcntl.flock(f.fileno(), fcntl.LOCK_UN)
+
     def save(self, key: Any, data: Any, ir: str | None = None) -> None:
         """The data file first, then the index entry that names it with its digest."""
         payload = self._dump(data)
+        with self._locked(exclusive=True):
+            self._save_locked(key, payload, ir)
+
+    def _save_locked(self, key: Any, payload: bytes, ir: str | None) -> None:
         try:
             overloads = self._load_index()
         except Exception:  # a damaged index is rewritten
@@ -184,20 +214,22 @@ class _VerifiedFile(IndexDataCacheFile):
 
     def load(self, key: Any) -> Any:
         """The entry's data, None when there is none; CacheDamaged when it is damaged."""
-        entry = self._load_index().get(key)
-        if entry is None:
-            return None
-        name, digest = entry
-        try:
-            payload = self._read(name)
-        except FileNotFoundError:
-            return None
+        with self._locked(exclusive=False):
+            entry = self._load_index().get(key)
+            if entry is None:
+                return None
+            name, digest = entry
+            try:
+                payload = self._read(name)
+            except FileNotFoundError:
+                return None
         if hashlib.sha256(payload).hexdigest() != digest:
             raise CacheDamaged(f"{name}: not the file its index entry was written for")
         return pickle.loads(payload)
 
     def flush(self) -> None:
-        self._save_index({})
+        with self._locked(exclusive=True):
+            self._save_index({})
 
 
 class VerifiedCache(FunctionCache):
