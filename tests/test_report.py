@@ -452,3 +452,23 @@ def test_the_findings_come_first_and_repeat_the_recommendations_overall_rows(qui
             assert f"**{cells[0]}**: use {cells[4]} — {cells[5]} bits lost" in findings, row
             named += 1
     assert named == 3  # float32, mixed, float64
+
+
+@pytest.mark.xdist_group("quick_report")
+def test_the_quick_reports_own_page_in_a_real_browser(quick_reports, tmp_path):
+    """The page `roundoff report` writes (not a test-built one): within 1400 px, no table
+    wider than the column, every contents link resolving, every figure loaded from its
+    file, the findings on the first screen."""
+    import shutil
+
+    from tests.browser import probe_page
+
+    folder = tmp_path / "rep"
+    shutil.copytree(quick_reports.here, folder)
+    html = (folder / "index.html").read_text(encoding="utf-8")
+    found, shot = probe_page(html, folder)
+    assert found["page_width"] <= 1400 and found["wide_tables"] == [], found
+    assert found["broken_links"] == [] and found["links"] >= 20
+    assert found["figures"] >= 10 and found["images_loaded"]
+    assert html.index("Findings") < html.index("<nav>")
+    assert shot.read_bytes().startswith(PNG)
