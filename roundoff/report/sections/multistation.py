@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 
 from roundoff.analysis import multi as am
-from roundoff.analysis.table import fmt
+from roundoff.analysis.table import fmt, groups
 from roundoff.multi import get_multi_method
 from roundoff.report.blocks import Figure, Section, Table
 from roundoff.report.context import Context
@@ -211,14 +211,52 @@ def build(ctx: Context) -> list[Section]:
     )
     eff_blocks: list[Any] = [
         f"Family `{am.NOISE_FAMILY}` (the UWB room), per station count and range "
-        "noise; 1.00 is the bound. RMSE over the answered cases.",
-        _efficiency_table(eff, "float64", methods),
+        "noise; 1.00 is the bound. RMSE over the answered cases, over the RMS of the "
+        "per-case bound.",
+        _below_one(eff, cols),
     ]
+    for precision in [
+        p for p in ("float32", "mixed", "float64") if any(e["precision"] == p for e in eff)
+    ]:
+        eff_blocks += [f"**{precision}**", _efficiency_table(eff, precision, methods)]
     if ctx.figures:
         fig = ctx.draw(_efficiency_figure, eff, methods)
         if fig:
             eff_blocks.append(fig)
-    out.append(
-        Section("Statistical efficiency (RMSE / Cramér–Rao bound), float64", eff_blocks, level=3)
-    )
+    out.append(Section("Statistical efficiency (RMSE / Cramér–Rao bound)", eff_blocks, level=3))
     return out
+
+
+#: The share of a block's largest per-case bounds whose weight :func:`_below_one` states.
+_TOP_SHARE = 0.01
+
+
+def _below_one(eff: list[dict[str, Any]], cols: Any) -> str:
+    """Why a ratio can read below 1, with this table's counts: the bound holds for unbiased
+    estimators, and the RMS of the per-case bounds is carried by the few near-singular
+    cases of a block (where every solver's error stays bounded, and biased)."""
+    cells = [e for e in eff if e["noise"] > 0 and np.isfinite(e["ratio"])]
+    below = sum(e["ratio"] < 1.0 for e in cells)
+    shares = []
+    sel = (cols["family"] == am.NOISE_FAMILY) & (cols["value"] > 0)
+    for _, idx in groups(cols, ["n", "value", "precision", "method"], sel):
+        b = cols["crb"][idx]
+        b2 = np.sort(b[np.isfinite(b)] ** 2)[::-1]
+        if b2.size >= 1 / _TOP_SHARE and b2.sum() > 0:
+            top = max(1, round(_TOP_SHARE * b2.size))
+            shares.append(float(b2[:top].sum() / b2.sum()))
+    weight = (
+        f"; in every block, the largest {100 * _TOP_SHARE:g}% of the per-case bounds carry "
+        f"{100 * min(shares):.0f}–{100 * max(shares):.0f}% of Σ CRB² (median "
+        f"{100 * float(np.median(shares)):.0f}%)"
+        if shares
+        else ""
+    )
+    return (
+        f"{below} of {len(cells)} cells read below 1. No estimator beats the bound for "
+        "unbiased estimators: below 1 means the solvers are biased where the geometry is "
+        "near-singular (a point near the anchors' plane, where the bound in z is huge but "
+        "every solver's error stays bounded by the room), and the RMS of the per-case bounds "
+        f"is carried by those few cases{weight}. A ratio is therefore compared across "
+        "solvers of one cell, not against 1 alone."
+    )
