@@ -232,31 +232,35 @@ _TOP_SHARE = 0.01
 
 
 def _below_one(eff: list[dict[str, Any]], cols: Any) -> str:
-    """Why a ratio can read below 1, with this table's counts: the bound holds for unbiased
-    estimators, and the RMS of the per-case bounds is carried by the few near-singular
-    cases of a block (where every solver's error stays bounded, and biased)."""
+    """What a ratio below 1 means, with this table's counts: how many cells, the sampling
+    error their case counts allow, and how uneven the per-case bounds of a block are."""
     cells = [e for e in eff if e["noise"] > 0 and np.isfinite(e["ratio"])]
     below = sum(e["ratio"] < 1.0 for e in cells)
-    shares = []
+    shares, counts = [], []
     sel = (cols["family"] == am.NOISE_FAMILY) & (cols["value"] > 0)
     for _, idx in groups(cols, ["n", "value", "precision", "method"], sel):
+        counts.append(int(np.isfinite(cols["err_true"][idx]).sum()))
         b = cols["crb"][idx]
         b2 = np.sort(b[np.isfinite(b)] ** 2)[::-1]
         if b2.size >= 1 / _TOP_SHARE and b2.sum() > 0:
             top = max(1, round(_TOP_SHARE * b2.size))
             shares.append(float(b2[:top].sum() / b2.sum()))
-    weight = (
-        f"; in every block, the largest {100 * _TOP_SHARE:g}% of the per-case bounds carry "
-        f"{100 * min(shares):.0f}–{100 * max(shares):.0f}% of Σ CRB² (median "
-        f"{100 * float(np.median(shares)):.0f}%)"
-        if shares
-        else ""
+    text = (
+        f"{below} of {len(cells)} cells read below 1. The bound holds for unbiased "
+        "estimators only: below 1 is a solver that is biased there, or a cell with too few "
+        "cases, not one that beats the bound."
     )
-    return (
-        f"{below} of {len(cells)} cells read below 1. No estimator beats the bound for "
-        "unbiased estimators: below 1 means the solvers are biased where the geometry is "
-        "near-singular (a point near the anchors' plane, where the bound in z is huge but "
-        "every solver's error stays bounded by the room), and the RMS of the per-case bounds "
-        f"is carried by those few cases{weight}. A ratio is therefore compared across "
-        "solvers of one cell, not against 1 alone."
-    )
+    if counts and min(counts) > 0:
+        lo, hi = min(counts), max(counts)
+        text += (
+            f" A cell has {lo}–{hi} answered cases, so its RMSE has a sampling error of "
+            f"about 1/√(2N) = {100 / np.sqrt(2 * hi):.0f}–{100 / np.sqrt(2 * lo):.0f}%."
+        )
+    if shares:
+        text += (
+            f" The per-case bounds of a block are uneven: its largest {100 * _TOP_SHARE:g}% "
+            f"carry {100 * min(shares):.0f}–{100 * max(shares):.0f}% of Σ CRB² (median "
+            f"{100 * float(np.median(shares)):.0f}%), so a few near-singular cases weigh on "
+            "the RMS bound of some cells. Compare solvers within a cell."
+        )
+    return text
