@@ -503,3 +503,32 @@ def test_float32_truth_is_the_truth_of_the_float32_inputs():
     b = exact(st.astype(np.float32).astype(np.float64), rg.astype(np.float32), objective="squared")
     assert np.array_equal(a.to_float64()[0], b.to_float64()[0])
     assert a.rounded()[0].dtype == np.float32
+
+
+def test_the_below_one_sentence_counts_cells_cases_and_uneven_bounds():
+    from roundoff.analysis.multi import NOISE_FAMILY
+    from roundoff.report.sections.multistation import _below_one
+
+    n_cases = 200
+    crb = np.ones(n_cases)
+    crb[:2] = 7.0  # the largest 1% (2 cases) carry 98 / (98 + 198) = 33% of Σ CRB²
+    err = np.ones(n_cases)
+    err[-50:] = np.inf  # 150 answered
+    cols = {
+        "family": np.array([NOISE_FAMILY] * n_cases),
+        "value": np.full(n_cases, 0.01),
+        "n": np.full(n_cases, 4),
+        "precision": np.array(["float64"] * n_cases),
+        "method": np.array(["srls"] * n_cases),
+        "crb": crb,
+        "err_true": err,
+    }
+    eff = [
+        {"noise": 0.01, "ratio": 0.5},
+        {"noise": 0.01, "ratio": 2.0},
+        {"noise": 0.0, "ratio": 0.1},  # noise-free cells have no bound: not counted
+    ]
+    text = _below_one(eff, cols)
+    assert text.startswith("1 of 2 cells read below 1.")
+    assert "150–150 answered cases" in text and "= 6–6%" in text  # 1/√300
+    assert "carry 33–33% of Σ CRB²" in text
