@@ -42,6 +42,8 @@ def columns(table: pa.Table | Cols) -> Cols:
             out[name] = words[enc.indices.to_numpy(zero_copy_only=False)]
         else:
             out[name] = col.to_numpy(zero_copy_only=False)
+        # Read-only: the table's columns are data, and :func:`groups` may keep their codes.
+        out[name].flags.writeable = False
     return out
 
 
@@ -100,9 +102,10 @@ def quantiles(x: npt.NDArray[Any], qs: Sequence[float]) -> npt.NDArray[np.float6
     return np.where(np.abs(v) >= big / 2, np.copysign(np.inf, v), v)
 
 
-#: Each column's distinct-value codes, by the array's id (checked through a weak reference,
-#: so a new array at a recycled address is factorized afresh). A report groups the same
-#: few columns of millions of rows dozens of times; sorting strings dominates otherwise.
+#: Each read-only column's distinct-value codes, by the array's id (checked through a weak
+#: reference, so a new array at a recycled address is factorized afresh). A report groups
+#: the same few columns of millions of rows dozens of times; sorting strings dominates
+#: otherwise. A writeable array could change after its codes were kept: never kept.
 _CODES: dict[int, tuple[weakref.ref[Any], int, npt.NDArray[np.int64]]] = {}
 
 
@@ -113,14 +116,14 @@ def _factorized(a: npt.NDArray[Any]) -> tuple[int, npt.NDArray[np.int64]]:
         return hit[1], hit[2]
     u, inv = np.unique(a, return_inverse=True)
     codes = inv.ravel().astype(np.int64)
+    if a.flags.writeable:
+        return len(u), codes
     for key in [k for k, v in _CODES.items() if v[0]() is None]:
         del _CODES[key]
     try:
         _CODES[id(a)] = (weakref.ref(a), len(u), codes)
     except TypeError:  # not weakly referenceable: not kept
-        return len(u), codes
-    # The codes stay true only while the column does: an edit in place would now raise.
-    a.flags.writeable = False
+        pass
     return len(u), codes
 
 
