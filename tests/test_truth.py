@@ -201,3 +201,38 @@ def test_sqrt_quotient_keeps_its_digits_for_tiny_and_huge_quotients():
         assert abs(mpmath.mpf(q) / mpmath.mpf(2) ** e / want - 1) < mpmath.mpf(2) ** -62
     assert exact.sqrt_quotient(0, 5, 64) == (0, 0)
     assert exact.sqrt_quotient(-3, 5, 64) == (0, 0)
+
+
+def _mpmath_round_sqrt(d2: int, k: int, bits: int) -> float:
+    # mpmath's square root is correctly rounded at the requested precision.
+    from mpmath import libmp
+
+    root = libmp.mpf_sqrt(libmp.from_int(d2), bits, libmp.round_nearest)
+    return float(mpmath.mpf(libmp.mpf_shift(root, k)))
+
+
+@pytest.mark.parametrize("bits", [24, 53])
+def test_range_square_root_is_mpmaths_correct_rounding_bit_for_bit(bits):
+    """The integer square root the case ranges use rounds as mpmath does: random
+    integers of 1–260 bits at exponents from subnormal to overflow, exact midpoints
+    (ties to even) and their neighbours one unit away."""
+    import math
+    import random
+
+    from roundoff.truth.ranges import _round_sqrt
+
+    rnd = random.Random(bits)
+    args = [
+        (rnd.getrandbits(rnd.randint(1, 260)) or 1, rnd.randint(-1200, 1100)) for _ in range(4000)
+    ]
+    for j in (0, 1, 7, 30):
+        for a in (0, 1, 18, 1000):
+            tie = ((1 << bits) + 2 * a + 1) ** 2 << (2 * j)  # sqrt = a midpoint, exactly
+            args += [(tie + d, k - j) for d in (-1, 0, 1) for k in (-1100, -149, 0, 960)]
+    args += [(0, 0), (1, 0), (4, -3)]
+    ties = 0
+    for d2, k in args:
+        got, want = _round_sqrt(d2, k, bits), _mpmath_round_sqrt(d2, k, bits)
+        assert got == want or (math.isinf(got) and math.isinf(want)), (d2, k, got, want)
+        ties += math.isqrt(d2) ** 2 == d2 and math.isqrt(d2).bit_length() == bits + 1
+    assert ties >= 16  # the midpoints were really exercised

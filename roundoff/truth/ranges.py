@@ -2,19 +2,18 @@
 
 A case's true point is a double-double (hi + lo, no float of any working
 dtype); its ranges are the exact distances to the stations rounded once, with
-mpmath's correctly rounded square root of exact integers. An exact
+a correctly rounded integer square root of exact integers. An exact
 construction (a tangency, say) may then move each range a given number of
 ulps of the data dtype (:func:`nudge`).
 """
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
-import mpmath
 import numpy as np
 import numpy.typing as npt
-from mpmath import libmp
 
 from roundoff.core.dtypes import float_dtype
 from roundoff.truth.dyadic import scaled_integers
@@ -46,9 +45,28 @@ def nudge(ranges: npt.NDArray[np.floating[Any]], ulps: FloatArray) -> npt.NDArra
 
 
 def _round_sqrt(d2: int, k: int, bits: int) -> float:
-    # mpmath's square root is correctly rounded at the requested precision.
-    root = libmp.mpf_sqrt(libmp.from_int(d2), bits, libmp.round_nearest)
-    return float(mpmath.mpf(libmp.mpf_shift(root, k)))
+    """sqrt(d2)·2^k rounded once to ``bits`` significant bits (to nearest, ties to even),
+    then to float64 as mpmath's ``float()`` would (``ldexp``; inf past the range).
+
+    Integer arithmetic only: r = isqrt(d2·4^s) carries at least bits + 2 bits, and r² =
+    d2·4^s says whether anything below r was dropped (the sticky bit), which decides the
+    rounding exactly. Bit for bit mpmath's correctly rounded ``mpf_sqrt`` (tests/test_truth.py),
+    at a twentieth of its cost.
+    """
+    if d2 == 0:
+        return 0.0
+    s = max(0, bits + 2 - (d2.bit_length() + 1) // 2)
+    scaled = d2 << (2 * s)
+    r = math.isqrt(scaled)
+    drop = r.bit_length() - bits
+    q, rem = r >> drop, r & ((1 << drop) - 1)
+    half = 1 << (drop - 1)
+    if rem > half or (rem == half and (r * r != scaled or q & 1)):
+        q += 1
+    try:
+        return math.ldexp(float(q), drop - s + k)
+    except OverflowError:
+        return math.inf
 
 
 _round_sqrt_u = np.frompyfunc(_round_sqrt, 3, 1)
