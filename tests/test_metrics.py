@@ -143,3 +143,36 @@ def test_band_constants_are_pinned_just_inside_and_just_outside():
         # The inconsistent case: S sets the bound 256 u S / L against |D4| shape.
         S2 = np.full(2, d4_shape[1] * L[1] / (BAND_HEIGHT2 * u)) * factor
         assert bool(near_boundary(ref, np.zeros(2), rg, S2)[1]) is inside
+
+
+def test_report_quantiles_are_numpys_linear_quantile_bit_for_bit():
+    """The report's quantile (NaN dropped, inf ranked as the largest finite values) is
+    numpy's default quantile on those values, bit for bit, at every size and q."""
+    import warnings
+
+    from roundoff.analysis.table import quantiles
+
+    rng = np.random.default_rng(7)
+    big = np.finfo(np.float64).max
+    for t in range(3000):
+        n = int(rng.integers(1, 40)) if t % 50 else int(rng.integers(1000, 5000))
+        x = rng.standard_normal(n) * 10.0 ** rng.integers(-300, 300)
+        if t % 3 == 0:
+            x[rng.integers(0, n, 3)] = np.inf
+        if t % 7 == 0:
+            x[rng.integers(0, n, 2)] = -np.inf
+        if t % 5 == 0:
+            x[rng.integers(0, n, 2)] = np.nan
+        if t % 11 == 0:
+            x = np.round(x * 1e-300 * 10.0 ** rng.integers(0, 4))  # ties between neighbours
+        qs = [*rng.random(3).tolist(), 0.0, 0.5, 0.9, 0.99, 1.0]
+        kept = x[~np.isnan(x)]
+        got = quantiles(x, qs)
+        if not kept.size:
+            assert np.isnan(got).all()
+            continue
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # numpy's own overflow at ±big
+            v = np.quantile(np.where(np.isinf(kept), np.sign(kept) * big, kept), np.array(qs))
+        want = np.where(np.abs(v) >= big / 2, np.copysign(np.inf, v), v)
+        np.testing.assert_array_equal(got, want)

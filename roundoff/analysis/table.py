@@ -6,6 +6,8 @@ Pure functions of arrays: no I/O.
 
 from __future__ import annotations
 
+import math
+
 import weakref
 from collections.abc import Mapping, Sequence
 from typing import Any
@@ -94,12 +96,30 @@ def quantiles(x: npt.NDArray[Any], qs: Sequence[float]) -> npt.NDArray[np.float6
     """
     x = np.asarray(x, dtype=np.float64)
     x = x[~np.isnan(x)]
-    if not x.size:
+    n = x.size
+    if not n:
         return np.full(len(qs), np.nan)
-    # Interpolating between infinities gives NaN: rank them as the largest values instead.
-    big = np.finfo(np.float64).max
-    v = np.quantile(np.where(np.isinf(x), np.sign(x) * big, x), np.asarray(qs, dtype=np.float64))
-    return np.where(np.abs(v) >= big / 2, np.copysign(np.inf, v), v)
+    # numpy's default ("linear") quantile written out, its arithmetic step for step in
+    # binary64 (the same bits, tests/test_metrics.py) without its per-call overhead, which
+    # dominated a report's tables (some ten thousand calls on small groups). Interpolating
+    # between infinities gives NaN: they rank as the largest finite values instead.
+    big = float(np.finfo(np.float64).max)
+    picks = []
+    for q in qs:
+        virtual = (n - 1) * float(q)
+        lo = math.floor(virtual)
+        if virtual >= n - 1:
+            picks.append((n - 1, n - 1, virtual - lo))
+        else:
+            picks.append((max(lo, 0), min(lo + 1, n - 1), virtual - lo))
+    x = np.partition(x, sorted({i for p in picks for i in p[:2]}))
+    out = np.empty(len(qs))
+    for k, (lo, hi, gamma) in enumerate(picks):
+        a, b = (max(-big, min(big, float(x[i]))) for i in (lo, hi))
+        diff = b - a
+        v = b - diff * (1 - gamma) if gamma >= 0.5 else a + diff * gamma
+        out[k] = math.copysign(math.inf, v) if abs(v) >= big / 2 else v
+    return out
 
 
 #: Each read-only column's distinct-value codes, by the array's id (checked through a weak
