@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 
@@ -10,6 +12,8 @@ from roundoff.cli import main
 
 
 def test_twenty_second_search_finds_ten_bits_and_replays_exactly(tmp_path, capsys):
+    # --until-bits stops the search once ten bits are found: the property is that a
+    # 20-second budget finds them, not that it spends all of it.
     code = main(
         [
             "fuzz",
@@ -19,6 +23,8 @@ def test_twenty_second_search_finds_ten_bits_and_replays_exactly(tmp_path, capsy
             "float32",
             "--seconds",
             "20",
+            "--until-bits",
+            "10",
             "--family",
             "near_plane",
             "--out",
@@ -33,7 +39,38 @@ def test_twenty_second_search_finds_ten_bits_and_replays_exactly(tmp_path, capsy
     replayed = table.column("bits_lost").to_numpy()
     # Exactness is the point: the hex floats replay bit for bit.
     np.testing.assert_array_equal(replayed, recorded)
-    assert "worst" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "worst" in out
+    seconds = float(re.search(r"cases in ([0-9.]+) s", out).group(1))
+    assert seconds < 20.0
+    assert "or until 10 bits" in (tmp_path / "naive-float32.toml").read_text()
+
+
+def test_until_bits_stops_at_the_first_round_that_reaches_it_and_never_before():
+    from roundoff.harness import fuzz
+
+    fam = [cases.load_families()["near_plane"]]
+    # Reached by the starting pool already: no round is run.
+    start = fuzz.search("naive", "float32", seconds=30, families=fam, until_bits=1e-9)
+    pool = fuzz.search("naive", "float32", seconds=0, families=fam)
+    assert start.evaluations == pool.evaluations
+    # Out of reach: the whole budget is spent.
+    budget = fuzz.search("naive", "float32", seconds=1.0, families=fam, until_bits=1e9)
+    assert budget.seconds >= 1.0 and budget.evaluations > pool.evaluations
+    # Just above what the pool reached: the search runs rounds, then stops at the first
+    # one whose best reaches the target (the one before it stayed below).
+    best0 = float(pool.bits[0])
+    rounds = []
+    found = fuzz.search(
+        "naive",
+        "float32",
+        seconds=30,
+        families=fam,
+        until_bits=best0 + 1,
+        progress=lambda _t, _n, best: rounds.append(best),
+    )
+    assert found.bits[0] >= best0 + 1 and found.seconds < 30
+    assert rounds[-1] >= best0 + 1 and all(b < best0 + 1 for b in rounds[:-1])
 
 
 def _recorded_bits(path):

@@ -271,6 +271,11 @@ def advise(
     regime_of = np.array([(regimes or {}).get(str(f), str(f)) for f in names], dtype=str)[
         inverse.ravel()
     ]
+    # Integer codes: comparing millions of strings per (regime, method) dominated otherwise.
+    method_names, method_code = np.unique(cols["method"], return_inverse=True)
+    method_index = {str(m): i for i, m in enumerate(method_names)}
+    regime_names, regime_code = np.unique(regime_of, return_inverse=True)
+    regime_index = {str(r): i for i, r in enumerate(regime_names)}
     out: list[Advice] = []
     for precision in dict.fromkeys(cols["precision"].tolist()):
         psel = cols["precision"] == precision
@@ -278,11 +283,11 @@ def advise(
         dtype = "float32" if precision == "float32" else "float64"
         per_regime: list[Advice] = []
         for regime in dict.fromkeys(regime_of[psel].tolist()):
-            rsel = psel & (regime_of == regime)
+            rsel = psel & (regime_code.ravel() == regime_index[regime])
             scores = [
                 score(
                     cols,
-                    rsel & (cols["method"] == m),
+                    rsel & (method_code.ravel() == method_index[m]),
                     m,
                     precision,
                     float((ops or {}).get(m, {}).get(dtype, np.nan)),

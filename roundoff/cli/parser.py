@@ -67,7 +67,10 @@ _VERBS: dict[str, tuple[str, list[str]]] = {
     ),
     "fuzz": (
         "Search for the inputs on which a method loses most bits; writes a replayable family file.",
-        ["roundoff fuzz --method stable --precision float32 --seconds 10"],
+        [
+            "roundoff fuzz --method stable --precision float32 --seconds 10",
+            "roundoff fuzz --method naive --precision float32 --seconds 20 --until-bits 10",
+        ],
     ),
     "solve": (
         "One case: every method's two solutions, status and error against the exact truth.",
@@ -252,6 +255,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--precision", choices=list(PRECISIONS), default="float64", help="precision scheme"
     )
     p.add_argument("--seconds", type=positive_float, default=60.0, help="time budget (default 60)")
+    p.add_argument(
+        "--until-bits",
+        type=positive_float,
+        default=None,
+        help="stop early once a case loses at least this many bits (default: use the budget)",
+    )
     p.add_argument("--family", action="append", help="start from this family (default all)")
     p.add_argument("--seed", type=int, default=0, help="seed of the search")
     p.add_argument(

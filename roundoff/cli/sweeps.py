@@ -423,6 +423,7 @@ def cmd_fuzz(args: argparse.Namespace) -> int:
         seed=args.seed,
         keep=args.keep,
         progress=show,
+        until_bits=args.until_bits,
     )
     bar.close()
     name, file_name = fuzz.found_names(args.method, args.precision)
@@ -431,7 +432,9 @@ def cmd_fuzz(args: argparse.Namespace) -> int:
         found,
         name,
         f"Worst cases of {args.method} at {args.precision} found by roundoff fuzz "
-        f"({args.seconds:g} s, seed {args.seed}, {where})",
+        f"({args.seconds:g} s"
+        + (f" or until {args.until_bits:g} bits" if args.until_bits else "")
+        + f", seed {args.seed}, {where})",
     )
     path = out / file_name
     path.write_text(text, encoding="utf-8")

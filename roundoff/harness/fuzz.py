@@ -119,6 +119,7 @@ def search(
     keep: int = 10,
     start_instances: int = 20,
     progress: Progress | None = None,
+    until_bits: float | None = None,
 ) -> Found:
     """Search for the inputs on which a method loses most bits.
 
@@ -139,6 +140,9 @@ def search(
         Cases per sweep value drawn from each family to seed the pool.
     progress : callable, optional
         ``progress(elapsed_s, evaluations, best_bits)``, once per round.
+    until_bits : float, optional
+        Stop before the budget is spent once a case loses at least this many bits
+        (checked after the starting pool and after every round).
 
     Returns
     -------
@@ -164,7 +168,10 @@ def search(
     cur_st, cur_rg, cur_bits = st0[order], rg0[order], bits0[order]
     # Everything seen, for the final top-k (duplicates removed at the end).
     seen_st, seen_rg, seen_bits = [st0], [rg0], [bits0]
-    while time.perf_counter() - t0 < seconds:
+    def reached() -> bool:
+        return until_bits is not None and float(cur_bits.max(initial=-np.inf)) >= until_bits
+
+    while time.perf_counter() - t0 < seconds and not reached():
         kid_st, kid_rg = _mutate(rng, cur_st, cur_rg, children, dtype)
         kid_bits = measure_bits(kid_st, kid_rg, method, precision)
         evaluations += kid_bits.size
