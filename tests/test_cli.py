@@ -48,13 +48,19 @@ def test_report_quick_writes_measured_numbers(quick_reports):
     base = quick_reports.here.parent
     args = quick_report_args(base)
     args[args.index("--out") + 1] = str(base / "again")
-    assert main(args) == 0
+    # Without figures (drawing is most of a build; they are checked on the first report).
+    assert main([*args, "--no-figures"]) == 0
+    assert not list((base / "again" / "figures").glob("*.png"))
 
     def measured(t):
-        # Everything but the Cost section, whose timings vary by run.
-        return re.sub(r"\n## Cost.*?(?=\n## |\Z)", "\n", t, flags=re.S)
+        # Everything but the Cost section, whose timings vary by run, and the figures.
+        t = re.sub(r"\n## Cost.*?(?=\n## |\Z)", "\n", t, flags=re.S)
+        figure = r"!\[[^\n]*\]\(figures/[^)\n]+\)\n\n\*[^\n]*\*\n\n(Reproduce: `[^`\n]*`\n\n?)?"
+        return re.sub(figure, "", t).rstrip("\n")
 
-    assert measured((base / "again" / "README.md").read_text()) == measured(text)
+    again = (base / "again" / "README.md").read_text()
+    assert "](figures/" in text and "](figures/" not in again
+    assert measured(again) == measured(text)
 
 
 _VERBS = ["cases", "methods", "sweep", "report", "recommend", "errors", "fuzz", "solve"]

@@ -186,6 +186,11 @@ def build_parser() -> argparse.ArgumentParser:
         "--quick", action="store_true", help="a small sweep (a few cases per sweep point)"
     )
     p.add_argument(
+        "--no-figures",
+        action="store_true",
+        help="tables and text only: no figures/ (most of the building time; default: draw them)",
+    )
+    p.add_argument(
         "--run-dir",
         default=None,
         help="where the sweep is kept (default: runs/default/full, or runs/default/quick "

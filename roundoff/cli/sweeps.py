@@ -260,6 +260,7 @@ def cmd_report(args: argparse.Namespace) -> int:
         meta=meta,
         progress=ProgressBar("building the report", "sections"),
         multi=multi,
+        figures=not args.no_figures,
     )
     out = Path(args.out)
     _write_sections(sections, out, meta)
