@@ -7,7 +7,6 @@ Pure functions of arrays: no I/O.
 from __future__ import annotations
 
 import math
-
 import weakref
 from collections.abc import Mapping, Sequence
 from typing import Any

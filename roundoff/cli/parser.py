@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from roundoff.cli import single, sweeps
+from roundoff.cli import search, single, sweeps
 from roundoff.cli.values import instances, positive_float, positive_int
 from roundoff.core.dtypes import PRECISIONS
 
@@ -273,7 +273,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--out", default="found", help="folder for the replayable family file")
     p.add_argument("--cases", default=None, help="folder of family files (default: cases/)")
-    p.set_defaults(func=sweeps.cmd_fuzz)
+    p.set_defaults(func=search.cmd_fuzz)
 
     p = _verb(sub, "solve", "one case: every method's solutions, status and error")
     p.add_argument("--stations", required=True, help="x1,y1,z1,x2,y2,z2,x3,y3,z3")

@@ -168,6 +168,7 @@ def search(
     cur_st, cur_rg, cur_bits = st0[order], rg0[order], bits0[order]
     # Everything seen, for the final top-k (duplicates removed at the end).
     seen_st, seen_rg, seen_bits = [st0], [rg0], [bits0]
+
     def reached() -> bool:
         return until_bits is not None and float(cur_bits.max(initial=-np.inf)) >= until_bits
 

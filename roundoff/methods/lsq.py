@@ -16,16 +16,17 @@ flagged NOT_CONVERGED.
 
 from __future__ import annotations
 
+from importlib.util import find_spec
+
 import numpy as np
 
 from roundoff.core.contract import FloatArray, MethodOutput
 from roundoff.core.status import Status, new_status
 from roundoff.methods.registry import register
 
-try:
-    from scipy.optimize import least_squares
-except ImportError:  # pragma: no cover - exercised where scipy is absent
-    least_squares = None
+#: scipy is imported on the first solve, not with roundoff: scipy.optimize alone took
+#: 0.7 s of the 1.0 s ``import roundoff`` (every process, every subprocess of the tests).
+HAVE_SCIPY = find_spec("scipy") is not None
 
 
 def _distances(st: np.ndarray, p: np.ndarray) -> np.ndarray:
@@ -39,6 +40,8 @@ def _solve_one(st: np.ndarray, r: np.ndarray, start: np.ndarray) -> tuple[np.nda
 
     def jacobian(p: np.ndarray) -> np.ndarray:
         return (p - st) / _distances(st, p)[:, None]
+
+    from scipy.optimize import least_squares
 
     with np.errstate(all="ignore"):
         res = least_squares(residual, start, jac=jacobian, method="lm")
@@ -108,7 +111,7 @@ def evaluate(stations: FloatArray, ranges: FloatArray) -> MethodOutput:
     return MethodOutput(upper.astype(dt), lower.astype(dt), status)
 
 
-if least_squares is not None:
+if HAVE_SCIPY:
     register(
         "lsq",
         "scipy.optimize.least_squares (MINPACK LM) from off the plane, float64 — baseline",
