@@ -43,6 +43,9 @@ print(json.dumps({"digests": out, "warnings": warned}))
 """
 
 METHODS = ("formula12", "compensated")
+#: The kernel the compile-from-nothing tests compile: manolakis (three cached kernels, one
+#: calling the others) compiles from nothing in 5.8 s, formula12 in 8–10 s, naive in 13 s.
+FRESH = "manolakis"
 
 
 def _probe(env_extra: dict[str, str], *methods: str) -> dict[str, object]:
@@ -62,7 +65,7 @@ def _probe(env_extra: dict[str, str], *methods: str) -> dict[str, object]:
 @pytest.fixture(scope="module")
 def clean() -> dict[str, str]:
     """The digests of a run on the session's verified cache (the kernels warm)."""
-    return _probe({}, *METHODS)["digests"]  # type: ignore[return-value]
+    return _probe({}, *METHODS, FRESH)["digests"]  # type: ignore[return-value]
 
 
 @pytest.fixture
@@ -188,8 +191,8 @@ def test_an_unwritable_cache_compiles_without_caching_and_never_beside_the_sourc
         {"HOME": str(blocker / "home"), "XDG_CACHE_HOME": "", "NUMBA_CACHE_DIR": ""},
         {"NUMBA_CACHE_DIR": str(blocker / "cache")},
     ):
-        got = _probe({**env, "PROBE_DTYPES": "float64"}, "formula12")
-        assert got["digests"] == {"formula12/float64": clean["formula12/float64"]}
+        got = _probe({**env, "PROBE_DTYPES": "float64"}, FRESH)
+        assert got["digests"] == {f"{FRESH}/float64": clean[f"{FRESH}/float64"]}
         warned = got["warnings"]
         assert isinstance(warned, list) and len(warned) == 1, warned
         assert "cannot be written" in warned[0] and "without a cache" in warned[0]
@@ -224,7 +227,7 @@ def test_concurrent_first_compiles_share_one_empty_cache(
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path), "PROBE_DTYPES": "float64"}
     procs = [
         subprocess.Popen(
-            [sys.executable, "-c", _PROBE, "formula12"],
+            [sys.executable, "-c", _PROBE, FRESH],
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,
             text=True,
@@ -232,13 +235,13 @@ def test_concurrent_first_compiles_share_one_empty_cache(
         )
         for _ in range(2)
     ]
-    want = {"formula12/float64": clean["formula12/float64"]}
+    want = {f"{FRESH}/float64": clean[f"{FRESH}/float64"]}
     for p in procs:
         out, err = p.communicate(timeout=600)
         assert p.returncode == 0, err[-3000:]
         got = json.loads(out.strip().splitlines()[-1])
         assert got == {"digests": want, "warnings": []}
-    third = _probe({"NUMBA_CACHE_DIR": str(tmp_path), "PROBE_DTYPES": "float64"}, "formula12")
+    third = _probe({"NUMBA_CACHE_DIR": str(tmp_path), "PROBE_DTYPES": "float64"}, FRESH)
     assert third == {"digests": want, "warnings": []}
 
 
