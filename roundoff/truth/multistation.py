@@ -34,7 +34,7 @@ from roundoff.core import portable
 from roundoff.core.dtypes import float_dtype
 from roundoff.core.inputs import prepare_multi
 from roundoff.core.status import NO_ANSWER, Status
-from roundoff.truth import range_ls, squared
+from roundoff.truth import range_ls, squared, valley
 from roundoff.truth.dyadic import scaled_integers
 from roundoff.truth.solver import DEFAULT_PREC, _to_mpf_u, rational_pairs, round_pair_to_float32
 
@@ -261,6 +261,7 @@ def _range_answers(
         held = best[j]
         if got is not None and (held is None or got[1] < held[1]):
             best[j] = got
+    _valley_answers(stations, ranges, cases, seen, best, prec, frac)
     out = []
     for j, (A, _, k) in enumerate(cases):
         flag = sq[j][0]
@@ -279,6 +280,58 @@ def _range_answers(
         else:
             out.append(((0, X, list(X), 1 << frac), k))
     return out
+
+
+def _valley_answers(
+    stations: npt.NDArray[Any],
+    ranges: npt.NDArray[Any],
+    cases: list[tuple[Any, ...]],
+    seen: dict[int, list[Any]],
+    best: list[tuple[list[int], int] | None],
+    prec: int,
+    frac: int,
+) -> None:
+    """Where no start was certified: a flat valley about a nearly straight station set,
+    where Newton in Cartesian coordinates crawls. Newton about the stations' line
+    (roundoff.truth.valley) — a float64 ring search from every float start turned about
+    the line, then mpmath — brings the best distinct points close enough to certify.
+    Fills ``best`` in place."""
+    todo = [j for j in range(len(cases)) if best[j] is None and seen.get(j)]
+    owners = [j for j in todo for _ in seen[j]]
+    if not owners:
+        return
+    pts, vals = valley.ring_search(
+        stations[owners], ranges[owners], np.array([p for j in todo for p in seen[j]])
+    )
+    # The certification runs WORK_BITS wider (Newton's own rounding there is amplified
+    # by 1/λ_min); the certified point and objective come back to 2^frac.
+    wide = frac + valley.WORK_BITS
+    extra = wide - frac
+    for j in todo:
+        rows = [i for i, o in enumerate(owners) if o == j]
+        cand = pts[rows].reshape(-1, 3)
+        order = np.argsort(vals[rows].ravel(), kind="stable")
+        A, R, k = cases[j]
+        size = float(np.ptp(stations[j], axis=0).max())
+        tried: list[Any] = []
+        for i in order:
+            p = cand[i]
+            if not np.isfinite(p).all() or len(tried) >= valley.POLISHED:
+                continue
+            if any(np.abs(p - t).max() <= 1e-6 * size for t in tried):
+                continue
+            tried.append(p)
+            x = valley.minimize(stations[j], ranges[j], p, prec)
+            if x is None:
+                continue
+            X = [valley.to_fixed(v, k, wide) for v in x]
+            certified = range_ls.refine(X, A, R, wide, prec)
+            if certified is None:
+                continue
+            got = ([c >> extra for c in certified[0]], certified[1] >> (2 * extra))
+            held = best[j]
+            if held is None or got[1] < held[1]:
+                best[j] = got
 
 
 def _float_mirror(stations: npt.NDArray[Any], p: npt.NDArray[np.float64]) -> list[Any]:

@@ -1,0 +1,329 @@
+"""Range least squares in a flat, curved valley: Newton about the stations' line.
+
+Stations that lie nearly on a line make Σ(‖x − aᵢ‖ − rᵢ)² nearly invariant under
+rotation about that line: its minimizers sit at the bottom of a ring-shaped valley
+whose curvature along the ring is tiny (λ_min/λ_max down to 1e-12 at a thickness of
+1e-9). Newton's method in Cartesian coordinates crawls along such a valley — each step
+that follows the tangent leaves the ring and is refused — and a float64 start is too
+far from the minimizer for the integer certification (:func:`range_ls.refine`, plain
+Newton) to converge.
+
+In cylindrical coordinates about the line the valley is straight: x = c + s·e₁ +
+ρ(cos θ·e₂ + sin θ·e₃). A damped Newton iteration in (s, ρ, θ), in mpmath at prec + 128
+bits, takes the start to within 2^-(prec+8) of the stationary point in a few dozen
+steps; the integer Cartesian Newton then certifies it (or not) exactly as any other
+candidate. The coordinates are only a parametrization — any axis near the stations'
+line makes the valley nearly straight — so the axis is taken from floats (the
+principal direction of the stations, one-sided Jacobi) and made orthonormal in mpmath.
+
+No floats decide anything here beyond the choice of coordinates; no I/O.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import mpmath
+import numpy as np
+import numpy.typing as npt
+
+from roundoff.core import portable
+
+#: Damped Newton steps at most, from a ring-search point (quadratic from there: 3–10).
+MAX_STEPS = 40
+#: Distinct ring-search points per case taken on to mpmath and the certification.
+POLISHED = 3
+#: Working bits beyond prec: the valley's flat direction amplifies rounding by 1/λ_min
+#: (λ_min/λ_max down to about 2^-64 where these minimizers are still isolated).
+WORK_BITS = 128
+#: Below this distance from the line (relative to the stations' size) the angle is
+#: ill-defined: the cylindrical route is not taken.
+MIN_RADIUS = 1e-6
+
+
+#: Float64 damped-Newton steps of the ring search (it only brings starts close).
+FLOAT_STEPS = 80
+#: Copies of each start turned about the line (the ring is searched from all of them).
+TURNS = 8
+
+
+def ring_search(
+    stations: npt.NDArray[np.float64], ranges: npt.NDArray[np.float64], starts: npt.NDArray[Any]
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    """Damped Newton in cylindrical coordinates about each case's station line, in
+    float64, vectorised, from each start and its copies turned by 2πk/TURNS about the
+    line (a flat ring can hold its minimum anywhere around it).
+
+    Parameters
+    ----------
+    stations : ndarray, shape (M, n, 3)
+    ranges : ndarray, shape (M, n)
+    starts : ndarray, shape (M, 3)
+
+    Returns
+    -------
+    points : ndarray, shape (M, TURNS, 3)
+        Where each copy stopped (NaN where it broke down): starts for :func:`minimize`.
+    values : ndarray, shape (M, TURNS)
+        The objective there (inf where it broke down).
+    """
+    st = np.asarray(stations, dtype=np.float64)
+    M, n, _ = st.shape
+    c = portable.total(st, axis=1) / n  # elementwise sums: the same bits on every machine
+    _, v = portable.singular_values(st - c[:, None, :])
+    e1 = v[:, :, 0]
+    p = np.asarray(starts, dtype=np.float64) - c
+    s0 = portable.dot(p, e1)
+    radial = p - s0[:, None] * e1
+    rho0 = portable.norm(radial)
+    with np.errstate(all="ignore"):
+        e2 = radial / rho0[:, None]
+        e3 = np.stack(
+            [
+                e1[:, 1] * e2[:, 2] - e1[:, 2] * e2[:, 1],
+                e1[:, 2] * e2[:, 0] - e1[:, 0] * e2[:, 2],
+                e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0],
+            ],
+            axis=1,
+        )
+    rep = np.repeat(np.arange(M), TURNS)
+    turn = np.tile(np.arange(TURNS) * (2 * np.pi / TURNS), M)
+    q = np.stack([s0[rep], rho0[rep], turn], axis=1)
+    frame = (c[rep], e1[rep], e2[rep], e3[rep])
+    a, r = st[rep], np.asarray(ranges, dtype=np.float64)[rep]
+    lam = np.full(q.shape[0], 1e-3)
+    with np.errstate(all="ignore"):
+        f, g, H, x = _float_terms(q, frame, a, r)
+        for _ in range(FLOAT_STEPS):
+            diag = np.abs(np.stack([H[:, 0, 0], H[:, 1, 1], H[:, 2, 2]], axis=1)).max(axis=1)
+            step = portable.solve(H + (lam * diag)[:, None, None] * np.eye(3), g)
+            qn = q - step
+            fn, gn, Hn, xn = _float_terms(qn, frame, a, r)
+            better = fn <= f
+            q = np.where(better[:, None], qn, q)
+            f = np.where(better, fn, f)
+            g = np.where(better[:, None], gn, g)
+            H = np.where(better[:, None, None], Hn, H)
+            x = np.where(better[:, None], xn, x)
+            lam = np.clip(np.where(better, lam * 0.1, lam * 10.0), 1e-15, 1e15)
+    bad = ~np.isfinite(x).all(axis=1) | ~np.isfinite(f)
+    x[bad] = np.nan
+    f = np.where(bad, np.inf, f)
+    return x.reshape(M, TURNS, 3), f.reshape(M, TURNS)
+
+
+def _float_terms(
+    q: npt.NDArray[np.float64],
+    frame: tuple[npt.NDArray[np.float64], ...],
+    a: npt.NDArray[np.float64],
+    r: npt.NDArray[np.float64],
+) -> tuple[npt.NDArray[np.float64], ...]:
+    """:func:`_terms` over a batch in float64 (elementwise: the same bits everywhere)."""
+    c, e1, e2, e3 = frame
+    sn, cs = portable.sin_cos(q[:, 2])
+    b = cs[:, None] * e2 + sn[:, None] * e3
+    t = -sn[:, None] * e2 + cs[:, None] * e3
+    x = c + q[:, 0:1] * e1 + q[:, 1:2] * b
+    d = x[:, None, :] - a
+    dist = portable.norm(d, axis=2)
+    res = dist - r
+    u = d / dist[..., None]
+    w = r / dist
+    f = portable.total(res * res, axis=1)
+    g = 2 * portable.total(res[..., None] * u, axis=1)
+    outer = (w[..., None, None] * u[..., :, None]) * u[..., None, :]
+    H = 2 * (
+        portable.total(1 - w, axis=1)[:, None, None] * np.eye(3) + portable.total(outer, axis=1)
+    )
+    J = np.stack([e1, b, q[:, 1:2] * t], axis=2)  # (M, 3 coordinates, 3 parameters)
+    gq = np.stack([portable.dot(g, J[:, :, k]) for k in range(3)], axis=1)
+    HJ = np.stack([portable.matvec(H, J[:, :, k]) for k in range(3)], axis=2)
+    Hq = np.stack(
+        [
+            np.stack([portable.dot(J[:, :, k], HJ[:, :, m]) for m in range(3)], axis=1)
+            for k in range(3)
+        ],
+        axis=1,
+    )
+    gt = portable.dot(g, t)
+    Hq[:, 1, 2] += gt
+    Hq[:, 2, 1] += gt
+    Hq[:, 2, 2] -= q[:, 1] * portable.dot(g, b)
+    return f, gq, Hq, x
+
+
+def _frame(st: npt.NDArray[np.float64]) -> tuple[Any, list[Any], list[Any], list[Any]]:
+    """Centroid and an orthonormal frame (e₁ along the stations' principal direction),
+    as mpmath vectors at the working precision."""
+    c = portable.total(st, axis=0) / st.shape[0]
+    _, v = portable.singular_values((st - c)[None])
+    axes = [[mpmath.mpf(float(x)) for x in v[0, :, j]] for j in range(3)]
+    ortho: list[list[Any]] = []
+    for a in axes:  # Gram–Schmidt, twice for orthogonality to the working precision
+        for _ in range(2):
+            for b in ortho:
+                d = _dot(a, b)
+                a = [a[i] - d * b[i] for i in range(3)]
+        n = mpmath.sqrt(_dot(a, a))
+        ortho.append([a[i] / n for i in range(3)])
+    return [mpmath.mpf(float(x)) for x in c], ortho[0], ortho[1], ortho[2]
+
+
+def _dot(a: list[Any], b: list[Any]) -> Any:
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def _terms(
+    q: list[Any], frame: tuple[Any, ...], A: list[list[Any]], R: list[Any]
+) -> tuple[Any, list[Any], list[list[Any]], list[Any]]:
+    """Objective, gradient and Hessian in (s, ρ, θ), and the point x, at q."""
+    c, e1, e2, e3 = frame
+    s, rho, th = q
+    cs, sn = mpmath.cos(th), mpmath.sin(th)
+    b = [cs * e2[i] + sn * e3[i] for i in range(3)]
+    t = [-sn * e2[i] + cs * e3[i] for i in range(3)]
+    x = [c[i] + s * e1[i] + rho * b[i] for i in range(3)]
+    f = mpmath.mpf(0)
+    g = [mpmath.mpf(0)] * 3
+    H = [[mpmath.mpf(0)] * 3 for _ in range(3)]
+    for a, r in zip(A, R, strict=True):
+        d = [x[i] - a[i] for i in range(3)]
+        dist = mpmath.sqrt(_dot(d, d))
+        res = dist - r
+        f += res * res
+        u = [d[i] / dist for i in range(3)]
+        w = r / dist
+        for i in range(3):
+            g[i] += 2 * res * u[i]
+            H[i][i] += 2 * (1 - w)
+            for j in range(3):
+                H[i][j] += 2 * w * u[i] * u[j]
+    J = [e1, b, [rho * t[i] for i in range(3)]]  # columns ∂x/∂s, ∂x/∂ρ, ∂x/∂θ
+    gq = [_dot(g, J[k]) for k in range(3)]
+    HJ = [[_dot(H[i], J[k]) for k in range(3)] for i in range(3)]
+    Hq = [[sum(J[k][i] * HJ[i][m] for i in range(3)) for m in range(3)] for k in range(3)]
+    # The second derivatives of x(q): ∂²x/∂ρ∂θ = t, ∂²x/∂θ² = −ρ b.
+    gt = _dot(g, t)
+    Hq[1][2] += gt
+    Hq[2][1] += gt
+    Hq[2][2] -= rho * _dot(g, b)
+    return f, gq, Hq, x
+
+
+def _solve(H: list[list[Any]], g: list[Any]) -> list[Any] | None:
+    """H⁻¹g for a positive definite 3×3 H (Sylvester), else None."""
+    a, b, c = H[0]
+    d, e, f = H[1]
+    gg, h, i = H[2]
+    if not (a > 0 and a * e - b * d > 0):
+        return None
+    adj = [
+        [e * i - f * h, c * h - b * i, b * f - c * e],
+        [f * gg - d * i, a * i - c * gg, c * d - a * f],
+        [d * h - e * gg, b * gg - a * h, a * e - b * d],
+    ]
+    det = a * adj[0][0] + b * adj[1][0] + c * adj[2][0]
+    if not det > 0:
+        return None
+    return [(adj[j][0] * g[0] + adj[j][1] * g[1] + adj[j][2] * g[2]) / det for j in range(3)]
+
+
+def minimize(
+    stations: npt.NDArray[np.float64],
+    ranges: npt.NDArray[np.float64],
+    start: npt.NDArray[np.float64],
+    prec: int,
+) -> list[Any] | None:
+    """A stationary point of Σ(‖x − aᵢ‖ − rᵢ)² near ``start``, by damped Newton in
+    cylindrical coordinates about the stations' line.
+
+    Parameters
+    ----------
+    stations : ndarray, shape (n, 3)
+        float64, exact values of the data.
+    ranges : ndarray, shape (n,)
+    start : ndarray, shape (3,)
+    prec : int
+        The point is returned within about 2^-(prec+8) of the stationary point
+        (relative to the stations' size), computed at prec + WORK_BITS bits.
+
+    Returns
+    -------
+    list of 3 mpmath numbers, or None
+        None where the start is on the line, a step breaks down, or the budget ends
+        first (the caller then has no candidate from this start).
+    """
+    st = np.asarray(stations, dtype=np.float64)
+    with mpmath.workprec(prec + WORK_BITS):
+        frame = _frame(st)
+        c, e1, e2, e3 = frame
+        A = [[mpmath.mpf(float(v)) for v in row] for row in st]
+        R = [mpmath.mpf(float(r)) for r in ranges]
+        size = max(mpmath.sqrt(sum((a[i] - c[i]) ** 2 for i in range(3))) for a in A)
+        p = [mpmath.mpf(float(v)) - c[i] for i, v in enumerate(start)]
+        s = _dot(p, e1)
+        y, z = _dot(p, e2), _dot(p, e3)
+        rho = mpmath.sqrt(y * y + z * z)
+        if not rho > MIN_RADIUS * size:
+            return None
+        q = [s, rho, mpmath.atan2(z, y)]
+        f, g, H, x = _terms(q, frame, A, R)
+        tol = size * mpmath.ldexp(1, -(prec + 8))
+        mu = mpmath.mpf(0)
+        floor = mpmath.ldexp(1, -60)
+        slack = mpmath.ldexp(1, -(prec + WORK_BITS - 8))
+        for _ in range(MAX_STEPS):
+            # Stationary: the undamped Newton step (H positive definite) is below the
+            # tolerance. Tested first, and apart from any decrease of f, which rounding
+            # decides once the steps are that small.
+            newton = _solve(H, g)
+            if newton is not None and _moved(newton, q) <= tol:
+                return x
+            step: list[Any] | None = newton
+            if mu != 0 or newton is None:
+                scale = max(abs(H[0][0]), abs(H[1][1]), abs(H[2][2]))
+                mu = max(mu, floor)
+                step = _solve(
+                    [[H[i][j] + (mu * scale if i == j else 0) for j in range(3)] for i in range(3)],
+                    g,
+                )
+            if step is None:
+                mu *= 4
+                continue
+            q_new = [q[k] - step[k] for k in range(3)]
+            f_new, g_new, H_new, x_new = _terms(q_new, frame, A, R)
+            # f's own rounding (a few units of its last bit) must not refuse a step:
+            # near the minimum Newton's decrease is that small.
+            if f_new <= f + slack * (f + size * size):
+                q, f, g, H, x = q_new, f_new, g_new, H_new, x_new
+                mu = mu / 8 if mu > floor else mpmath.mpf(0)
+            else:
+                mu = max(4 * mu, floor)
+    return None
+
+
+def _moved(step: list[Any], q: list[Any]) -> Any:
+    """A step in (s, ρ, θ) as a length: the largest of |δs|, |δρ|, |ρ δθ|."""
+    return max(abs(step[0]), abs(step[1]), abs(q[1] * step[2]))
+
+
+def to_fixed(value: Any, k: int, frac: int) -> int:
+    """An mpmath number as a fixed-point integer in a case's unit 2^k (⌊value·2^(frac−k)⌋).
+
+    Parameters
+    ----------
+    value : mpmath.mpf
+    k, frac : int
+
+    Returns
+    -------
+    int
+    """
+    # From the exact mantissa and exponent: mpmath.floor would round a number this wide
+    # to the default 53 bits.
+    # value = (−1)^sign · man · 2^exp, read as stored (mpmath.mpf(value) would round it
+    # to the current precision).
+    sign, man, exp, _ = (value if isinstance(value, mpmath.mpf) else mpmath.mpf(value))._mpf_
+    m = -int(man) if sign else int(man)
+    shift = int(exp) + frac - k
+    return m << shift if shift >= 0 else m >> -shift
