@@ -26,6 +26,7 @@ MULTI_ONLY = {
     "multi",
     "truth/squared.py",
     "truth/range_ls.py",
+    "truth/valley.py",
     "truth/multistation.py",
     "cases/multistation.py",
     "cases/generators/multi.py",
