@@ -19,6 +19,7 @@ from roundoff.core import portable
 from roundoff.core.contract import FloatArray
 from roundoff.core.portable import solve
 from roundoff.core.status import Status
+from roundoff.kernels import eft
 from roundoff.multi._common import (
     COPLANAR,
     DEGENERATE,
@@ -47,13 +48,34 @@ _NOT_CONVERGED = int(Status.NOT_CONVERGED)
 TOL = float(np.finfo(np.float64).eps)
 
 
+def _range_residuals(x: FloatArray, a: FloatArray, r: FloatArray, d: FloatArray) -> Any:
+    """‖x − aᵢ‖ − rᵢ in double-word arithmetic, rounded once.
+
+    The plain difference of two rounded lengths carries an error of u·(‖x − aᵢ‖ + rᵢ):
+    in a flat valley (nearly collinear stations) that noise in the gradient, divided by
+    a λ_min of 1e-12, moved Newton's stopping point centimetres from the minimizer. Here
+    x − aᵢ is exact (TwoSum), its squared length a double word, its square root and the
+    difference with rᵢ double-word operations: the residual is off by about u·|ρᵢ| + u²·
+    (‖x − aᵢ‖ + rᵢ), and the magnitude returned for the stop rule says so.
+    """
+    hi, lo = eft.two_sum(np.broadcast_to(x[:, None, :], a.shape), -a)
+    acc = eft.dw(np.zeros(a.shape[:2], dtype=a.dtype))
+    for k in range(3):
+        p, e = eft.two_prod(hi[..., k], hi[..., k])
+        acc = eft.add(acc, eft.fast_two_sum(p, e + 2 * hi[..., k] * lo[..., k]))
+    dist = eft.sqrt(acc)
+    res = eft.to_single(eft.sub(dist, eft.dw(r)))
+    length = dist[0]
+    eps = float(np.finfo(a.dtype).eps)
+    return res, d / length[..., None], np.abs(res) + _const(a, eps) * (length + r)
+
+
 def _residuals(x: FloatArray, a: FloatArray, r: FloatArray, objective: str) -> Any:
     """Residuals ρ (N, n), Jacobian (N, n, 3), and the magnitudes of the terms each
     residual is the difference of (N, n): its rounding error is about u times that."""
     d = x[:, None, :] - a
     if objective == "range":
-        dist = np.sqrt((d * d).sum(axis=2))
-        return dist - r, d / dist[..., None], dist + r
+        return _range_residuals(x, a, r, d)
     d2 = (d * d).sum(axis=2)
     return d2 - r * r, 2 * d, d2 + r * r
 
@@ -100,11 +122,13 @@ def levenberg_marquardt(
     -------
     x : ndarray, shape (N, 3)
     converged : ndarray of bool, shape (N,)
-        An accepted step with damping λ ≤ 1 was below 8·u relative to ‖x‖ + the
-        stations' size, or within NOISE_STEPS times its own rounding noise
-        u·‖(Σ (mᵢ‖Jᵢ‖)²)^½‖ / λ_min(H), mᵢ the magnitudes residual i is the difference
-        of: in an ill-conditioned direction the steps there are rounding, not progress
-        (a heavily damped step is small whatever the distance left, so it never counts).
+        A step was accepted, and the undamped step H⁻¹g from the point it left was
+        below 8·u relative to ‖x‖ + the stations' size, or within NOISE_STEPS times the
+        step the gradient's rounding alone causes, u·‖(Σ (mᵢ‖Jᵢ‖)²)^½‖ / λ_min(H), mᵢ
+        the size of residual i's rounding error in units of u (range residuals are
+        double-word, :func:`_range_residuals`): in an ill-conditioned direction such
+        steps are rounding, not progress. A damped step never decides (it is small
+        wherever the damping exceeds the curvature, whatever the distance left).
     """
     dt = a.dtype
     eps = np.finfo(dt).eps
@@ -132,26 +156,29 @@ def levenberg_marquardt(
             # Within rounding of the minimum the cost cannot tell steps apart: a step
             # that does not raise it beyond its own rounding noise is taken.
             better = cost_n <= cost[i] + 16 * eps * (np.abs(res[i]) * mag[i]).sum(axis=1)
-            # Converged: the step is at the resolution of x, or within a few times the
-            # step that the rounding of the gradient alone would cause.
-            norm = np.sqrt((step * step).sum(axis=1))
+            # Converged: the undamped step from x (Newton's, or Gauss–Newton's) is at the
+            # resolution of x, or within a few times the step that the rounding of the
+            # gradient alone would cause. The undamped step, not the one taken: damping
+            # λ·diag(JᵀJ) shrinks a step wherever it exceeds the curvature, which in a
+            # flat valley (λ_min ≈ 1e-12, nearly collinear stations) it does at λ ≈ 1e-9
+            # — a damped step there is small 0.6 m from the minimizer.
             scale = np.sqrt((x[i] * x[i]).sum(axis=1)) + size[i]
             g_noise = eps * np.sqrt(((mag[i] * np.sqrt((J[i] * J[i]).sum(axis=2))) ** 2).sum(1))
-            resolved = norm <= 8 * eps * scale
-            undamped = lam[i] <= 1  # damping λ·diag(JᵀJ) at most halves the step
-            # λ_min only where it can decide: an accepted, undamped step not yet at x's
-            # resolution (elsewhere `done` below is decided without it).
-            need = better & undamped & ~resolved & np.isfinite(xn).all(axis=1)
+            ok = better & np.isfinite(xn).all(axis=1)
+            plain = np.full(i.size, np.inf, dtype=dt)
             low = np.zeros(i.size, dtype=dt)
-            if need.any():
-                low[need] = lowest_eigenvalue(H[need])
+            if ok.any():
+                newton_step = solve(H[ok], g[ok])
+                plain[ok] = np.sqrt((newton_step * newton_step).sum(axis=1))
+                low[ok] = lowest_eigenvalue(H[ok])
+            resolved = plain <= 8 * eps * scale
             step_noise = np.where(low > 0, g_noise / low, 0)
-            small = resolved | (norm <= NOISE_STEPS * step_noise)
+            small = resolved | (plain <= NOISE_STEPS * step_noise)
             b = i[better]
             x[b], res[b], J[b] = xn[better], res_n[better], J_n[better]
             cost[b], mag[b] = cost_n[better], mag_n[better]
             lam[i] = np.clip(np.where(better, lam[i] / 10, lam[i] * 10), 1e-12, 1e12)
-            done = better & small & undamped & np.isfinite(xn).all(axis=1)
+            done = ok & small
             converged[i[done]] = True
             active = i[~done & np.isfinite(step).all(axis=1)]
     return x, converged
