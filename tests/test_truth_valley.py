@@ -80,3 +80,95 @@ def test_to_fixed_keeps_the_sign_and_floors():
         wide = mpmath.mpf(2) ** 250 + 1
     assert valley.to_fixed(wide, 0, 0) == 2**250 + 1
     assert valley.to_fixed(mpmath.mpf(3), 1, 0) == 1  # unit 2^1: ⌊3/2⌋
+
+
+def _range_cost(st: np.ndarray, rg: np.ndarray, x: np.ndarray) -> np.ndarray:
+    return ((np.sqrt(((x[:, None, :] - st) ** 2).sum(axis=2)) - rg) ** 2).sum(axis=1)
+
+
+def test_given_starts_are_certified_and_the_lowest_certified_minimum_wins(monkeypatch):
+    """Issue 25: a solver once reached a lower certified minimum than the range truth's
+    own starts. Every start given (the harness gives every range solver's answers) is
+    refined and certified like the truth's own, and the lowest certified one wins.
+    Shown on m_noise cases with a second minimum, the truth's own starts switched off."""
+    from roundoff.truth import multistation as ms
+    from roundoff.truth import nearest_local_minimum
+
+    b = load_multi_families()["m_noise"].generate("float64", 6, 2, 300)
+    up = exact(b.stations, b.ranges, objective="range").to_float64()[0]
+    c = b.stations.mean(axis=1)
+    normal = np.linalg.svd(b.stations - c[:, None])[2][:, -1]
+    mirror = up - 2 * ((up - c) * normal).sum(axis=1)[:, None] * normal
+    (other, _), found = nearest_local_minimum(b.stations, b.ranges, mirror)
+    rows = np.flatnonzero(found & (np.linalg.norm(other - up, axis=1) > 1e-3))[:4]
+    assert rows.size >= 1
+    st, rg = b.stations[rows], b.ranges[rows]
+    no_own = (0, [0, 0, 0], [0, 0, 0], 0)  # no squared minimizer: no start of its own
+    monkeypatch.setattr(ms.squared, "squared_case", lambda *a: no_own)
+    monkeypatch.setattr(ms, "_float_mirror", lambda *a: [])
+    one = exact(st, rg, objective="range", starts=other[rows][:, None, :])
+    assert (np.asarray(one.status) == 0).all()
+    np.testing.assert_allclose(one.to_float64()[0], other[rows], rtol=0, atol=1e-9)
+    both = exact(st, rg, objective="range", starts=np.stack([other[rows], up[rows]], axis=1))
+    np.testing.assert_allclose(both.to_float64()[0], up[rows], rtol=0, atol=1e-9)
+    assert (_range_cost(st, rg, up[rows]) < _range_cost(st, rg, other[rows])).all()
+    none = exact(st, rg, objective="range")
+    assert (np.asarray(none.status) & int(Status.NOT_CONVERGED)).all()
+
+
+@pytest.mark.parametrize("family", ["m_near_collinear", "m_noise", "m_near_coplanar"])
+def test_no_range_solver_beats_the_truth_the_sweep_measures_against(family):
+    """In the harness the range truth starts from every range solver's answers: no
+    solver's status-OK point has a lower objective than it (float64 rounding aside)."""
+    from roundoff.harness import multi as hm
+    from roundoff.multi import get_multi_method, multi_method_names
+
+    fam = dataclasses.replace(load_multi_families()[family], seed=31337)
+    b = fam.generate("float64", fam.stations[0], 0, count=12)
+    methods = [m for m in multi_method_names() if get_multi_method(m).objectives[0] == "range"]
+    import roundoff
+
+    solved = []
+    for m in methods:
+        sol = roundoff.multilaterate(b.stations, b.ranges, method=m)
+        solved.append(("float64", m, get_multi_method(m), [len(b.ranges)], sol))
+    tr = hm._range_truth(b, "float64", 0, [len(b.ranges)], solved)
+    ok_t = np.asarray(tr.status) & int(Status.NOT_CONVERGED) == 0
+    c_t = _range_cost(b.stations, b.ranges, tr.to_float64()[0])
+    for _, m, _, _, sol in solved:
+        ok = ok_t & (np.asarray(sol.status) == 0) & np.isfinite(sol.upper).all(axis=1)
+        c_s = _range_cost(b.stations, b.ranges, np.asarray(sol.upper, dtype=np.float64))
+        assert (c_t[ok] <= c_s[ok] * (1 + 1e-9) + 1e-24).all(), m
+
+
+def test_a_cases_range_truth_does_not_depend_on_its_batch():
+    """Each case's answer is a function of that case alone (its starts, their float
+    stage, the valley route), whatever else its batch holds."""
+    fam = dataclasses.replace(load_multi_families()["m_near_collinear"], seed=12)
+    b = fam.generate("float64", 4, 2, count=15)
+    together = exact(b.stations, b.ranges, objective="range")
+    for i in range(15):
+        alone = exact(b.stations[i : i + 1], b.ranges[i : i + 1], objective="range")
+        assert alone.status[0] == together.status[i]
+        assert list(alone.num_upper[0]) == list(together.num_upper[i])
+        assert alone.den[0] == together.den[i] and alone.exp[0] == together.exp[i]
+
+
+def test_a_failed_start_lower_than_the_certified_minimum_takes_the_valley_route(
+    monkeypatch,
+):
+    """m_near_collinear, seed 12, n = 4, thickness 1e-3, case 8: Cartesian Newton
+    certifies a minimum 8.7 m from the global one (objective 5.35e-5 against 3.43e-5),
+    and its start in the lower valley fails to certify. A failed start that lies lower
+    than the certified minimum goes the valley route, which certifies the lower one."""
+    fam = dataclasses.replace(load_multi_families()["m_near_collinear"], seed=12)
+    b = fam.generate("float64", 4, 2, count=15)
+    st, rg = b.stations[8:9], b.ranges[8:9]
+    found = exact(st, rg, objective="range")
+    monkeypatch.setattr(valley, "minimize", lambda *a: None)
+    cartesian = exact(st, rg, objective="range")
+    c_found = _range_cost(st, rg, found.to_float64()[0])[0]
+    c_cart = _range_cost(st, rg, cartesian.to_float64()[0])[0]
+    assert found.status[0] == 0 and cartesian.status[0] == 0
+    assert c_found < 0.7 * c_cart
+    assert np.linalg.norm(found.to_float64()[0] - cartesian.to_float64()[0]) > 1.0

@@ -189,6 +189,7 @@ def measure_blocks(
     bounds = [crb(b.stations, b.point, b.sigma) for b in batches]
     parts: list[list[pa.Table]] = [[] for _ in batches]
     sizes = [b.stations.shape[0] for b in batches]
+    solved = []
     for prec in precisions:
         dt, cdt = PRECISIONS[prec]
         if dt != data:
@@ -201,31 +202,60 @@ def measure_blocks(
             st_all = np.concatenate([b.stations[:k] for b, k in zip(batches, counts, strict=True)])
             rg_all = np.concatenate([b.ranges[:k] for b, k in zip(batches, counts, strict=True)])
             sol_all = multilaterate(st_all, rg_all, method=m, dtype=dt, compute_dtype=cdt)
-            start = 0
-            for j, (batch, k) in enumerate(zip(batches, counts, strict=True)):
-                sol = _slice_solution(sol_all, start, start + k)
-                start += k
-                st, rg = batch.stations[:k], batch.ranges[:k]
-                ref = _truth_for(batch, dt, sol.objective, caches[j], sol.triple)
-                pairs = ref.to_float64_pair()
-                if m.per_row:
-                    pairs = tuple((h[:k], lo[:k]) for h, lo in pairs)
-                ts = np.asarray(ref.status).reshape(-1)[:k]
-                other = np.zeros(k, dtype=bool)
-                if sol.objective == "range":
-                    pairs, other = _local_reference(st, rg, sol, pairs, ts, dt, prec)
-                judged = judge_multi(
-                    sol.upper,
-                    sol.lower,
-                    sol.status,
-                    pairs,
-                    ts,
-                    st,
-                    int(PRECISION_BITS[prec]),
-                    nearest=sol.objective == "triple",
-                )
-                parts[j].append(_rows(batch, regime, prec, name, sol, ts, judged, other, bounds[j]))
+            solved.append((prec, name, m, counts, sol_all))
+    # Every answer a range solver gave is a start for the range truth (a solver that
+    # found a lower certified minimum than the truth's own starts makes it the truth).
+    if any(sol.objective == "range" for *_, sol in solved):
+        for j, batch in enumerate(batches):
+            caches[j]["range"] = _range_truth(batch, data, j, sizes, solved)
+    for prec, name, m, counts, sol_all in solved:
+        dt = PRECISIONS[prec][0]
+        start = 0
+        for j, (batch, k) in enumerate(zip(batches, counts, strict=True)):
+            sol = _slice_solution(sol_all, start, start + k)
+            start += k
+            st, rg = batch.stations[:k], batch.ranges[:k]
+            ref = _truth_for(batch, dt, sol.objective, caches[j], sol.triple)
+            pairs = ref.to_float64_pair()
+            if m.per_row:
+                pairs = tuple((h[:k], lo[:k]) for h, lo in pairs)
+            ts = np.asarray(ref.status).reshape(-1)[:k]
+            other = np.zeros(k, dtype=bool)
+            if sol.objective == "range":
+                pairs, other = _local_reference(st, rg, sol, pairs, ts, dt, prec)
+            judged = judge_multi(
+                sol.upper,
+                sol.lower,
+                sol.status,
+                pairs,
+                ts,
+                st,
+                int(PRECISION_BITS[prec]),
+                nearest=sol.objective == "triple",
+            )
+            parts[j].append(_rows(batch, regime, prec, name, sol, ts, judged, other, bounds[j]))
     return [pa.concat_tables(p) if p else SCHEMA.empty_table() for p in parts]
+
+
+def _range_truth(
+    batch: MultiCaseBatch, dtype: str, j: int, sizes: list[int], solved: list[Any]
+) -> Any:
+    """The range truth of one block, started also from every range solver's answers
+    (both branches, every precision) to its cases."""
+    n = sizes[j]
+    extra = []
+    for _, _, _, counts, sol in solved:
+        if sol.objective != "range":
+            continue
+        first = sum(counts[:j])
+        for branch in (sol.upper, sol.lower):
+            pts = np.full((n, 3), np.nan)
+            pts[: counts[j]] = np.asarray(branch[first : first + counts[j]], dtype=np.float64)
+            extra.append(pts)
+    starts = np.stack(extra, axis=1) if extra else None
+    return truth.multilaterate(
+        batch.stations, batch.ranges, objective="range", dtype=dtype, starts=starts
+    )
 
 
 def _slice_solution(sol: Any, lo: int, hi: int) -> Any:

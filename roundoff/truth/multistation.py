@@ -27,6 +27,7 @@ from dataclasses import dataclass
 from functools import cached_property
 from typing import Any
 
+import mpmath
 import numpy as np
 import numpy.typing as npt
 
@@ -136,6 +137,7 @@ def multilaterate(
     objective: str = "squared",
     dtype: Any = "float64",
     prec: int = DEFAULT_PREC,
+    starts: Any = None,
 ) -> LeastSquaresTruth:
     """The exact minimizer of a least-squares objective for n ≥ 3 stations.
 
@@ -152,6 +154,10 @@ def multilaterate(
         Inputs are rounded to it first and then taken as exact.
     prec : int
         Bits kept of the irrational parts (square roots; the range Newton's steps).
+    starts : array-like, shape (..., k, 3), optional
+        More starting points for "range" (e.g. every solver's answers to these cases;
+        NaN rows are skipped): each is refined and certified like the truth's own, and
+        the certified minimum with the lowest objective wins.
 
     Returns
     -------
@@ -170,10 +176,15 @@ def multilaterate(
     exp = np.zeros(N, dtype=object)
     todo = np.flatnonzero(status == 0)
     cases = [_integer_case(batch.stations[i], batch.ranges[i]) for i in todo]
+    extra = None
+    if starts is not None:
+        extra = np.asarray(starts, dtype=np.float64).reshape(N, -1, 3)
 
-    def solve(st: npt.NDArray[Any], rg: npt.NDArray[Any], cs: list[Any]) -> list[Any]:
+    def solve(
+        st: npt.NDArray[Any], rg: npt.NDArray[Any], cs: list[Any], rows: Any = todo
+    ) -> list[Any]:
         if objective == "range":
-            return _range_answers(st, rg, cs, prec)
+            return _range_answers(st, rg, cs, prec, None if extra is None else extra[rows])
         if objective == "squared":
             return [(squared.squared_case(A, R, prec), k) for A, R, k in cs]
         centred = objective == "linear_centred"
@@ -185,7 +196,12 @@ def multilaterate(
         # One case's float starting guess out of range must not fail the batch: case by
         # case, and a case that still fails has no certified answer.
         answers = [
-            _guarded(solve, batch.stations[[i]], batch.ranges[[i]], c)
+            _guarded(
+                lambda st, rg, cs, i=i: solve(st, rg, cs, [i]),
+                batch.stations[[i]],
+                batch.ranges[[i]],
+                c,
+            )
             for i, c in zip(todo, cases, strict=True)
         ]
     for i, ((flag, up, lo, d), k) in zip(todo, answers, strict=True):
@@ -219,27 +235,35 @@ def _guarded(solve: Any, st: npt.NDArray[Any], rg: npt.NDArray[Any], case: Any) 
 
 
 def _range_answers(
-    stations: npt.NDArray[Any], ranges: npt.NDArray[Any], cases: list[tuple[Any, ...]], prec: int
+    stations: npt.NDArray[Any],
+    ranges: npt.NDArray[Any],
+    cases: list[tuple[Any, ...]],
+    prec: int,
+    extra: npt.NDArray[np.float64] | None = None,
 ) -> list[tuple[squared.Answer, int]]:
-    """Range least squares for a batch: float starts, integer refinement, the best."""
+    """Range least squares for a batch: float starts (the squared minimizers, their
+    mirrors, and ``extra`` (M, k, 3) given by the caller), integer refinement, the best."""
     frac = prec + 32
     starts, owners, sq = [], [], []
     for j, (A, R, k) in enumerate(cases):
         ans = squared.squared_case(A, R, prec)
         sq.append(ans)
-        if ans[3] == 0:
-            continue
-        two = 2 if ans[0] & int(Status.COPLANAR_STATIONS) else 1
-        pts = list(
-            rational_pairs(
-                np.array([ans[1], ans[2]][:two], dtype=object),
-                np.array([ans[3]] * two, dtype=object),
-                np.array([k] * two, dtype=object),
-            )[0]
-        )
+        if ans[0] & int(Status.DEGENERATE_STATIONS):
+            continue  # collinear: a circle of minimizers, none to certify
+        pts: list[Any] = []
+        if ans[3] != 0:
+            two = 2 if ans[0] & int(Status.COPLANAR_STATIONS) else 1
+            pts = list(
+                rational_pairs(
+                    np.array([ans[1], ans[2]][:two], dtype=object),
+                    np.array([ans[3]] * two, dtype=object),
+                    np.array([k] * two, dtype=object),
+                )[0]
+            )
         more = [q for p in pts for q in _float_mirror(stations[j], p)]
-        starts.extend(pts + more)
-        owners.extend([j] * (len(pts) + len(more)))
+        given = [] if extra is None else [p for p in extra[j] if np.isfinite(p).all()]
+        starts.extend(pts + more + given)
+        owners.extend([j] * (len(pts) + len(more) + len(given)))
     found = (
         range_ls.float_newton(stations[owners], ranges[owners], np.array(starts).reshape(-1, 3))
         if starts
@@ -247,6 +271,7 @@ def _range_answers(
     )
     best: list[tuple[list[int], int] | None] = [None] * len(cases)
     seen: dict[int, list[Any]] = {}
+    failed: dict[int, list[Any]] = {}
     for p, j in zip(found, owners, strict=True):
         A, R, k = cases[j]
         if not np.isfinite(p).all():
@@ -258,10 +283,12 @@ def _range_answers(
         seen.setdefault(j, []).append(p)
         X = [range_ls.to_fixed(float(c), k, frac) for c in p]
         got = range_ls.refine(X, A, R, frac, prec)
+        if got is None:
+            failed.setdefault(j, []).append(p)
         held = best[j]
         if got is not None and (held is None or got[1] < held[1]):
             best[j] = got
-    _valley_answers(stations, ranges, cases, seen, best, prec, frac)
+    _valley_answers(stations, ranges, cases, failed, best, prec, frac)
     out = []
     for j, (A, _, k) in enumerate(cases):
         flag = sq[j][0]
@@ -286,22 +313,32 @@ def _valley_answers(
     stations: npt.NDArray[Any],
     ranges: npt.NDArray[Any],
     cases: list[tuple[Any, ...]],
-    seen: dict[int, list[Any]],
+    failed: dict[int, list[Any]],
     best: list[tuple[list[int], int] | None],
     prec: int,
     frac: int,
 ) -> None:
-    """Where no start was certified: a flat valley about a nearly straight station set,
-    where Newton in Cartesian coordinates crawls. Newton about the stations' line
-    (roundoff.truth.valley) — a float64 ring search from every float start turned about
-    the line, then mpmath — brings the best distinct points close enough to certify.
-    Fills ``best`` in place."""
-    todo = [j for j in range(len(cases)) if best[j] is None and seen.get(j)]
-    owners = [j for j in todo for _ in seen[j]]
+    """The float points Cartesian Newton could not certify, where nothing was certified
+    or where such a point lies lower than the certified minimum: a flat valley about a
+    nearly straight station set, where Newton in Cartesian coordinates crawls. Newton
+    about the stations' line (roundoff.truth.valley) — a float64 ring search from each
+    of them turned about the line, then mpmath — brings the best distinct points close
+    enough to certify. Fills ``best`` in place."""
+
+    def lower(j: int) -> bool:
+        held = best[j]
+        if held is None:
+            return True
+        k = cases[j][2]
+        top = float(mpmath.ldexp(mpmath.mpf(held[1]), 2 * k - 2 * frac))
+        return any(_objective(stations[j], ranges[j], p) < top for p in failed[j])
+
+    todo = [j for j in sorted(failed) if lower(j)]
+    owners = [j for j in todo for _ in failed[j]]
     if not owners:
         return
     pts, vals = valley.ring_search(
-        stations[owners], ranges[owners], np.array([p for j in todo for p in seen[j]])
+        stations[owners], ranges[owners], np.array([p for j in todo for p in failed[j]])
     )
     # The certification runs WORK_BITS wider (Newton's own rounding there is amplified
     # by 1/λ_min); the certified point and objective come back to 2^frac.
@@ -332,6 +369,12 @@ def _valley_answers(
             held = best[j]
             if held is None or got[1] < held[1]:
                 best[j] = got
+
+
+def _objective(st: npt.NDArray[Any], rg: npt.NDArray[Any], p: npt.NDArray[Any]) -> float:
+    """Σ(‖p − aᵢ‖ − rᵢ)² in float64 (only to rank candidates; nothing is decided by it)."""
+    res = portable.norm(np.asarray(st, dtype=np.float64) - p, axis=1) - rg
+    return float(portable.total(res * res))
 
 
 def _float_mirror(stations: npt.NDArray[Any], p: npt.NDArray[np.float64]) -> list[Any]:
