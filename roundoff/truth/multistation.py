@@ -27,7 +27,6 @@ from dataclasses import dataclass
 from functools import cached_property
 from typing import Any
 
-import mpmath
 import numpy as np
 import numpy.typing as npt
 
@@ -234,17 +233,18 @@ def _guarded(solve: Any, st: npt.NDArray[Any], rg: npt.NDArray[Any], case: Any) 
         return (int(Status.NOT_CONVERGED), [0, 0, 0], [0, 0, 0], 0), case[2]
 
 
-def _range_answers(
+def _starts(
     stations: npt.NDArray[Any],
-    ranges: npt.NDArray[Any],
     cases: list[tuple[Any, ...]],
     prec: int,
-    extra: npt.NDArray[np.float64] | None = None,
-) -> list[tuple[squared.Answer, int]]:
-    """Range least squares for a batch: float starts (the squared minimizers, their
-    mirrors, and ``extra`` (M, k, 3) given by the caller), integer refinement, the best."""
-    frac = prec + 32
-    starts, owners, sq = [], [], []
+    extra: npt.NDArray[np.float64] | None,
+) -> tuple[list[Any], list[int], list[squared.Answer]]:
+    """The float starts of the range truth (each case's squared minimizers, their mirror
+    and lifted images, and the finite rows of ``extra``), their cases, and each case's
+    squared answer (whose flags the range answer keeps)."""
+    starts: list[Any] = []
+    owners: list[int] = []
+    sq = []
     for j, (A, R, k) in enumerate(cases):
         ans = squared.squared_case(A, R, prec)
         sq.append(ans)
@@ -264,6 +264,20 @@ def _range_answers(
         given = [] if extra is None else [p for p in extra[j] if np.isfinite(p).all()]
         starts.extend(pts + more + given)
         owners.extend([j] * (len(pts) + len(more) + len(given)))
+    return starts, owners, sq
+
+
+def _range_answers(
+    stations: npt.NDArray[Any],
+    ranges: npt.NDArray[Any],
+    cases: list[tuple[Any, ...]],
+    prec: int,
+    extra: npt.NDArray[np.float64] | None = None,
+) -> list[tuple[squared.Answer, int]]:
+    """Range least squares for a batch: float starts (the squared minimizers, their
+    mirrors, and ``extra`` (M, k, 3) given by the caller), integer refinement, the best."""
+    frac = prec + 32
+    starts, owners, sq = _starts(stations, cases, prec, extra)
     found = (
         range_ls.float_newton(stations[owners], ranges[owners], np.array(starts).reshape(-1, 3))
         if starts
@@ -288,7 +302,7 @@ def _range_answers(
         held = best[j]
         if got is not None and (held is None or got[1] < held[1]):
             best[j] = got
-    _valley_answers(stations, ranges, cases, failed, best, prec, frac)
+    valley.certify(stations, ranges, cases, failed, best, prec, frac)
     out = []
     for j, (A, _, k) in enumerate(cases):
         flag = sq[j][0]
@@ -307,74 +321,6 @@ def _range_answers(
         else:
             out.append(((0, X, list(X), 1 << frac), k))
     return out
-
-
-def _valley_answers(
-    stations: npt.NDArray[Any],
-    ranges: npt.NDArray[Any],
-    cases: list[tuple[Any, ...]],
-    failed: dict[int, list[Any]],
-    best: list[tuple[list[int], int] | None],
-    prec: int,
-    frac: int,
-) -> None:
-    """The float points Cartesian Newton could not certify, where nothing was certified
-    or where such a point lies lower than the certified minimum: a flat valley about a
-    nearly straight station set, where Newton in Cartesian coordinates crawls. Newton
-    about the stations' line (roundoff.truth.valley) — a float64 ring search from each
-    of them turned about the line, then mpmath — brings the best distinct points close
-    enough to certify. Fills ``best`` in place."""
-
-    def lower(j: int) -> bool:
-        held = best[j]
-        if held is None:
-            return True
-        k = cases[j][2]
-        top = float(mpmath.ldexp(mpmath.mpf(held[1]), 2 * k - 2 * frac))
-        return any(_objective(stations[j], ranges[j], p) < top for p in failed[j])
-
-    todo = [j for j in sorted(failed) if lower(j)]
-    owners = [j for j in todo for _ in failed[j]]
-    if not owners:
-        return
-    pts, vals = valley.ring_search(
-        stations[owners], ranges[owners], np.array([p for j in todo for p in failed[j]])
-    )
-    # The certification runs WORK_BITS wider (Newton's own rounding there is amplified
-    # by 1/λ_min); the certified point and objective come back to 2^frac.
-    wide = frac + valley.WORK_BITS
-    extra = wide - frac
-    for j in todo:
-        rows = [i for i, o in enumerate(owners) if o == j]
-        cand = pts[rows].reshape(-1, 3)
-        order = np.argsort(vals[rows].ravel(), kind="stable")
-        A, R, k = cases[j]
-        size = float(np.ptp(stations[j], axis=0).max())
-        tried: list[Any] = []
-        for i in order:
-            p = cand[i]
-            if not np.isfinite(p).all() or len(tried) >= valley.POLISHED:
-                continue
-            if any(np.abs(p - t).max() <= 1e-6 * size for t in tried):
-                continue
-            tried.append(p)
-            x = valley.minimize(stations[j], ranges[j], p, prec)
-            if x is None:
-                continue
-            X = [valley.to_fixed(v, k, wide) for v in x]
-            certified = range_ls.refine(X, A, R, wide, prec)
-            if certified is None:
-                continue
-            got = ([c >> extra for c in certified[0]], certified[1] >> (2 * extra))
-            held = best[j]
-            if held is None or got[1] < held[1]:
-                best[j] = got
-
-
-def _objective(st: npt.NDArray[Any], rg: npt.NDArray[Any], p: npt.NDArray[Any]) -> float:
-    """Σ(‖p − aᵢ‖ − rᵢ)² in float64 (only to rank candidates; nothing is decided by it)."""
-    res = portable.norm(np.asarray(st, dtype=np.float64) - p, axis=1) - rg
-    return float(portable.total(res * res))
 
 
 def _float_mirror(stations: npt.NDArray[Any], p: npt.NDArray[np.float64]) -> list[Any]:

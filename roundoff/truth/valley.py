@@ -28,6 +28,7 @@ import numpy as np
 import numpy.typing as npt
 
 from roundoff.core import portable
+from roundoff.truth import range_ls
 
 #: Damped Newton steps at most, from a ring-search point (quadratic from there: 3–10).
 MAX_STEPS = 40
@@ -327,3 +328,86 @@ def to_fixed(value: Any, k: int, frac: int) -> int:
     m = -int(man) if sign else int(man)
     shift = int(exp) + frac - k
     return m << shift if shift >= 0 else m >> -shift
+
+
+def certify(
+    stations: npt.NDArray[Any],
+    ranges: npt.NDArray[Any],
+    cases: list[tuple[Any, ...]],
+    failed: dict[int, list[Any]],
+    best: list[tuple[list[int], int] | None],
+    prec: int,
+    frac: int,
+) -> None:
+    """The float points Cartesian Newton could not certify, where nothing was certified
+    or where such a point lies lower than the certified minimum: a flat valley about a
+    nearly straight station set, where Newton in Cartesian coordinates crawls. Newton
+    about the stations' line (roundoff.truth.valley) — a float64 ring search from each
+    of them turned about the line, then mpmath — brings the best distinct points close
+    enough to certify. Fills ``best`` in place.
+
+    Parameters
+    ----------
+    stations, ranges : ndarray, shape (M, n, 3) and (M, n)
+        The batch's cases, float64 (exact values of the data).
+    cases : list of (A, R, k)
+        Each case as integers in its unit 2^k.
+    failed : dict of int to list of ndarray
+        Per case, the float points (3,) Cartesian Newton could not certify.
+    best : list of (point, objective) or None
+        Per case, the certified minimum so far (point at scale 2^frac, objective at
+        scale 2^(2·frac)); replaced where a lower one is certified.
+    prec, frac : int
+        The truth's precision and fractional bits.
+    """
+
+    def lower(j: int) -> bool:
+        held = best[j]
+        if held is None:
+            return True
+        k = cases[j][2]
+        top = float(mpmath.ldexp(mpmath.mpf(held[1]), 2 * k - 2 * frac))
+        return any(_objective(stations[j], ranges[j], p) < top for p in failed[j])
+
+    todo = [j for j in sorted(failed) if lower(j)]
+    owners = [j for j in todo for _ in failed[j]]
+    if not owners:
+        return
+    pts, vals = ring_search(
+        stations[owners], ranges[owners], np.array([p for j in todo for p in failed[j]])
+    )
+    # The certification runs WORK_BITS wider (Newton's own rounding there is amplified
+    # by 1/λ_min); the certified point and objective come back to 2^frac.
+    wide = frac + WORK_BITS
+    extra = wide - frac
+    for j in todo:
+        rows = [i for i, o in enumerate(owners) if o == j]
+        cand = pts[rows].reshape(-1, 3)
+        order = np.argsort(vals[rows].ravel(), kind="stable")
+        A, R, k = cases[j]
+        size = float(np.ptp(stations[j], axis=0).max())
+        tried: list[Any] = []
+        for i in order:
+            p = cand[i]
+            if not np.isfinite(p).all() or len(tried) >= POLISHED:
+                continue
+            if any(np.abs(p - t).max() <= 1e-6 * size for t in tried):
+                continue
+            tried.append(p)
+            x = minimize(stations[j], ranges[j], p, prec)
+            if x is None:
+                continue
+            X = [to_fixed(v, k, wide) for v in x]
+            certified = range_ls.refine(X, A, R, wide, prec)
+            if certified is None:
+                continue
+            got = ([c >> extra for c in certified[0]], certified[1] >> (2 * extra))
+            held = best[j]
+            if held is None or got[1] < held[1]:
+                best[j] = got
+
+
+def _objective(st: npt.NDArray[Any], rg: npt.NDArray[Any], p: npt.NDArray[Any]) -> float:
+    """Σ(‖p − aᵢ‖ − rᵢ)² in float64 (only to rank candidates; nothing is decided by it)."""
+    res = portable.norm(np.asarray(st, dtype=np.float64) - p, axis=1) - rg
+    return float(portable.total(res * res))
