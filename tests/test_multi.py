@@ -327,6 +327,35 @@ def test_the_rule_recommends_sound_and_efficient_of_the_lowest_cost_class():
     assert "use eigen" in adv.sentence()
 
 
+def test_a_solver_measured_on_a_subsample_is_never_called_efficient():
+    """Rule 2: an RMSE over a subsample of the cases proves nothing: scipy (per_row) at
+    the bound itself is not efficient, and newton, 1.05 × the bound, is."""
+    rows = []
+    for m, ratio in (("scipy", 1.0), ("newton", 1.05)):
+        for k in range(100):
+            rows.append(
+                {
+                    "family": "m_noise",
+                    "precision": "float64",
+                    "method": m,
+                    "objective": "range",
+                    "e_u": 2.0,
+                    "bits_lost": 1.0,
+                    "answered": True,
+                    "status_ok": True,
+                    "n": 6,
+                    "value": 0.001,
+                    "err_true": ratio * 0.1,
+                    "crb": 0.1,
+                    "case": k,
+                }
+            )
+    adv = am.advise(_cols(rows))[0]
+    eff = {s.method: s.efficient for s in adv.scores}
+    assert eff == {"scipy": False, "newton": True}
+    assert adv.scores[0].method == "newton"
+
+
 def test_multi_families_load_and_are_reproducible():
     fams = load_multi_families()
     assert {

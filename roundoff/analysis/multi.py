@@ -268,8 +268,10 @@ def advise(
             # No noisy cases at this precision (a user's noise-free region): rule 2 is
             # not applied, and the advice says so.
             judged = any(e["precision"] == prec for e in eff)
+            # Rule 2: an RMSE over a subsample (a per_row solver) proves nothing either.
             efficient = not judged or (
                 bool(mine_eff)
+                and not get_multi_method(meth).per_row
                 and all(
                     e["answered"] >= 0.99
                     and e["ratio"] <= EFFICIENT * floor.get((e["n"], e["noise"]), np.inf)

@@ -4,11 +4,14 @@ The objective (maximum likelihood under independent Gaussian range noise) has no
 closed form, so this truth is **local**: Newton's method in fixed-point integer
 arithmetic (``frac`` fractional bits in the input's integer unit, square roots by
 ``math.isqrt``) from every start we can enumerate — the exact squared-range
-minimizers and their mirror images in the stations' best-fit plane — each
+minimizers, their mirror images in the stations' best-fit plane and any the caller
+gives (the sweep gives every solver's answers) — each
 certified as a minimum (last Newton step below 2^-prec units, Hessian positive
 definite by Sylvester's criterion), and the certified one with the smallest
 objective kept. A global minimum elsewhere, reached from none of these starts,
-would be missed; the tests compare with a multistart search on random cases.
+would be missed; the tests compare with a multistart search on random cases. Where
+these starts cannot be certified in a flat valley (nearly collinear stations),
+:mod:`roundoff.truth.valley` brings them close enough first.
 
 Floats serve only to bring a start within float64 accuracy of a minimum (a
 vectorised damped Newton over the batch); every decision is made in integers.

@@ -142,7 +142,9 @@ def _intro(cols: Any) -> str:
         "own* objective for the same noisy, rounded ranges "
         "(`roundoff.truth.multilaterate`: squared-range least squares exactly and globally "
         "from an integer degree-7 secular polynomial; range least squares by integer "
-        "Newton, certified locally; the linearized systems exactly; `best_triple` against "
+        "Newton, certified locally, the lowest certified minimum from its own starts and "
+        "every solver's answers ([the range truth](docs:multistation.md#the-range-truth)); "
+        "the linearized systems exactly; `best_triple` against "
         "the exact trilateration of the triple it chose), and **statistically**, its RMSE "
         "against the true point over the Cramér–Rao bound √tr(J⁻¹), J = Σuᵢuᵢᵀ/σ² "
         "(Patwari et al. 2005). Failures follow the same semantics as above: no answer "
@@ -190,8 +192,8 @@ def build(ctx: Context) -> list[Section]:
                     "squares has local minima: a solver that ended at a certified local "
                     "minimum other than the truth's global one is measured against that "
                     "minimum, and the share is given as 'other minimum' (a global failure, "
-                    "which the efficiency table sees; the truth's own global claim is local, "
-                    "over the starts it enumerates).",
+                    "which the efficiency table sees; the truth's global claim is over the starts "
+                    "it tries, every solver's answers among them).",
                     _accuracy_table(acc, p, methods),
                 ],
                 level=3,
