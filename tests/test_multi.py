@@ -561,3 +561,41 @@ def test_the_below_one_sentence_counts_cells_cases_and_uneven_bounds():
     assert text.startswith("1 of 2 cells read below 1.")
     assert "150–150 answered cases" in text and "= 6–6%" in text  # 1/√300
     assert "carry 33–33% of Σ CRB²" in text
+
+
+def test_truth_coverage_counts_each_case_once_and_names_why_it_has_no_answer():
+    statuses = [0, 0, 128, int(Status.NOT_CONVERGED), int(Status.DEGENERATE_STATIONS), 4]
+    rows = []
+    for prec in ("float32", "mixed", "float64"):
+        for m, obj in (("newton", "range"), ("gauss_newton", "range"), ("eigen", "squared")):
+            for k, ts in enumerate(statuses):
+                rows.append(
+                    {
+                        "family": "m_x",
+                        "precision": prec,
+                        "method": m,
+                        "objective": obj,
+                        "e_u": 1.0,
+                        "bits_lost": 0.0,
+                        "answered": True,
+                        "status_ok": True,
+                        "n": 6,
+                        "value": 0.0,
+                        "err_true": 0.1,
+                        "crb": 0.1,
+                        "case": k,
+                        "truth_status": ts,
+                    }
+                )
+    rows.append({**rows[0], "method": "best_triple", "objective": "triple", "truth_status": 32})
+    got = {(c["data"], c["objective"]): c for c in am.truth_coverage(_cols(rows))}
+    assert set(got) == {(d, o) for d in ("float32", "float64") for o in ("range", "squared")}
+    for c in got.values():
+        # Six distinct cases, whatever the number of solvers and precisions that ran them.
+        assert (c["cases"], c["answered"], c["not_converged"], c["collinear"], c["other"]) == (
+            6,
+            3,
+            1,
+            1,
+            1,
+        )

@@ -40,12 +40,55 @@ import numpy as np
 
 from roundoff.analysis.table import Cols, groups, quantile
 from roundoff.core.dtypes import PRECISION_BITS
+from roundoff.core.status import NO_ANSWER, Status
 from roundoff.multi import get_multi_method
 
 #: The family whose noise sweep decides efficiency, and the noise levels that count.
 NOISE_FAMILY = "m_noise"
 MAX_NOISE = 0.01
 EFFICIENT = 1.10
+
+
+def truth_coverage(cols: Cols) -> list[dict[str, Any]]:
+    """How the exact truth answered each family's cases, per data dtype and objective.
+
+    Parameters
+    ----------
+    cols : dict of ndarray
+        The multi-station table's columns (``truth_status`` per row).
+
+    Returns
+    -------
+    list of dict
+        Keys family, data ("float32": the float32 and mixed rows; "float64"),
+        objective, cases (distinct), answered, not_converged (no certified minimizer
+        found), collinear (DEGENERATE_STATIONS: a circle of minimizers), other (any
+        other no-answer flag). ``best_triple``'s per-triple references are left out.
+    """
+    data = np.where(cols["precision"] == "float64", "float64", "float32")
+    keep = cols["objective"] != "triple"
+    table = {k: np.asarray(v)[keep] for k, v in cols.items()}
+    table["data"] = data[keep]
+    out = []
+    for (fam, dt, obj), idx in groups(table, ["family", "data", "objective"]):
+        _, first = np.unique(table["case"][idx], return_index=True)
+        ts = table["truth_status"][idx[first]].astype(np.int64)
+        none = (ts & (int(NO_ANSWER) | int(Status.NOT_CONVERGED))) != 0
+        nc = (ts & int(Status.NOT_CONVERGED)) != 0
+        col = (ts & int(Status.DEGENERATE_STATIONS)) != 0
+        out.append(
+            {
+                "family": str(fam),
+                "data": str(dt),
+                "objective": str(obj),
+                "cases": int(ts.size),
+                "answered": int((~none).sum()),
+                "not_converged": int(nc.sum()),
+                "collinear": int((col & ~nc).sum()),
+                "other": int((none & ~nc & ~col).sum()),
+            }
+        )
+    return out
 
 
 def accuracy(cols: Cols) -> list[dict[str, Any]]:

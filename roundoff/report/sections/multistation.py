@@ -133,6 +133,48 @@ def _ranking(advice: am.MultiAdvice) -> Table:
     )
 
 
+def _coverage_section(cols: Any) -> Section:
+    """The truth's coverage: per family, data dtype and objective, how many cases the
+    exact truth answered, and why the others have no answer."""
+    rows = [
+        [
+            c["family"],
+            c["data"],
+            c["objective"],
+            str(c["cases"]),
+            f"{c['answered']} ({100 * c['answered'] / max(c['cases'], 1):.1f}%)",
+            str(c["not_converged"]),
+            str(c["collinear"]),
+            str(c["other"]),
+        ]
+        for c in am.truth_coverage(cols)
+    ]
+    table = Table(
+        [
+            "family",
+            "data",
+            "objective",
+            "cases",
+            "answered",
+            "no certified minimizer (NOT_CONVERGED)",
+            "collinear (a circle of minimizers)",
+            "other no-answer flags",
+        ],
+        rows,
+        command=COMMAND,
+    )
+    lead = (
+        "Every number below is measured where the truth answers; here is where it does. "
+        "A case without an answer is judged by status only and never enters a p99 or an "
+        "RMSE. NOT_CONVERGED counts the cases where no start, the solvers' answers "
+        "included, reached a certified minimizer "
+        "([the range truth](docs:multistation.md#the-range-truth)); no rigorous lower "
+        "bound confirms the range minima yet (0% of the cases): their global claim is "
+        "over the starts tried."
+    )
+    return Section("Where the truth answers", [lead, table], level=3)
+
+
 def _intro(cols: Any) -> str:
     cases = int(np.unique(np.char.add(cols["family"].astype(str), cols["case"].astype(str))).size)
     return (
@@ -180,6 +222,7 @@ def build(ctx: Context) -> list[Section]:
     for a in advice:
         blocks.append(f"**{a.sentence()}**")
     out = [Section("More than three stations (least squares)", blocks)]
+    out.append(_coverage_section(cols))
     for a in advice:
         out.append(Section(f"Ranking for n ≥ 4, {a.precision}", [_ranking(a)], level=3))
     for p in precisions:
