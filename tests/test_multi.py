@@ -592,7 +592,7 @@ def test_truth_coverage_counts_each_case_once_and_names_why_it_has_no_answer():
     assert set(got) == {(d, o) for d in ("float32", "float64") for o in ("range", "squared")}
     for c in got.values():
         # Six distinct cases, whatever the number of solvers and precisions that ran them.
-        assert (c["cases"], c["answered"], c["not_converged"], c["collinear"], c["other"]) == (
+        assert (c["cases"], c["answered"], c["not_converged"], c["no_unique"], c["other"]) == (
             6,
             3,
             1,

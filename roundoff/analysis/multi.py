@@ -62,8 +62,9 @@ def truth_coverage(cols: Cols) -> list[dict[str, Any]]:
     list of dict
         Keys family, data ("float32": the float32 and mixed rows; "float64"),
         objective, cases (distinct), answered, not_converged (no certified minimizer
-        found), collinear (DEGENERATE_STATIONS: a circle of minimizers), other (any
-        other no-answer flag). ``best_triple``'s per-triple references are left out.
+        found), no_unique (DEGENERATE_STATIONS: no unique minimizer — collinear
+        stations, and for the linearized systems coplanar ones), other (any other
+        no-answer flag). ``best_triple``'s per-triple references are left out.
     """
     data = np.where(cols["precision"] == "float64", "float64", "float32")
     keep = cols["objective"] != "triple"
@@ -84,7 +85,7 @@ def truth_coverage(cols: Cols) -> list[dict[str, Any]]:
                 "cases": int(ts.size),
                 "answered": int((~none).sum()),
                 "not_converged": int(nc.sum()),
-                "collinear": int((col & ~nc).sum()),
+                "no_unique": int((col & ~nc).sum()),
                 "other": int((none & ~nc & ~col).sum()),
             }
         )

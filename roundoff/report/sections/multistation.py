@@ -144,7 +144,7 @@ def _coverage_section(cols: Any) -> Section:
             str(c["cases"]),
             f"{c['answered']} ({100 * c['answered'] / max(c['cases'], 1):.1f}%)",
             str(c["not_converged"]),
-            str(c["collinear"]),
+            str(c["no_unique"]),
             str(c["other"]),
         ]
         for c in am.truth_coverage(cols)
@@ -157,7 +157,7 @@ def _coverage_section(cols: Any) -> Section:
             "cases",
             "answered",
             "no certified minimizer (NOT_CONVERGED)",
-            "collinear (a circle of minimizers)",
+            "no unique minimizer (collinear; coplanar for the linear systems)",
             "other no-answer flags",
         ],
         rows,
