@@ -252,7 +252,9 @@ def _starts(
             continue  # collinear: a circle of minimizers, none to certify
         pts: list[Any] = []
         if ans[3] != 0:
-            two = 2 if ans[0] & int(Status.COPLANAR_STATIONS) else 1
+            # Two starts where the squared truth has two minimizers (coplanar stations,
+            # or Beck's hard case off a plane).
+            two = 2 if ans[0] & int(Status.COPLANAR_STATIONS) or ans[1] != ans[2] else 1
             pts = list(
                 rational_pairs(
                     np.array([ans[1], ans[2]][:two], dtype=object),

@@ -326,7 +326,8 @@ def squared_case(A: list[Vec], R: list[int], prec: int) -> Answer:
     Answer
         Status 0, or COPLANAR (both mirror minimizers; equal where the minimizer is on
         the stations' plane), DEGENERATE (collinear: a circle of minimizers, no answer),
-        UNSOLVED (Beck's hard case off a plane: not handled, no answer).
+        Beck's hard case off a plane (mirror-symmetric stations): status 0 with the two
+        minimizers as upper and lower; UNSOLVED where no exact hard case is found.
     """
     n, C, S, v, B = _centred(A, R)
     t2, t3 = _minors2(S), _det(S)
@@ -344,10 +345,66 @@ def squared_case(A: list[Vec], R: list[int], prec: int) -> Answer:
     else:
         lo = _lower_bracket(S, P, e, S[0][0] + S[1][1] + S[2][2])
         if lo is None:
-            return (UNSOLVED, [0, 0, 0], [0, 0, 0], 0)
+            return _hard_case(n, C, S, N, v, B, prec)
         m = _root(P, lo, 0, e)
     num, den = _point(N, q, m, e, C, n)
     return (0, num, list(num), den)
+
+
+def _hard_case(n: int, C: Vec, S: Mat, N: list[Poly], v: Vec, B: int, prec: int) -> Answer:
+    """Beck's hard case off a plane: φ has no root in (−λ₁, 0) because v is orthogonal
+    to the eigenvector w of S's smallest eigenvalue λ₁ (mirror-symmetric stations with
+    pairwise equal ranges). Then μ* = −λ₁ and the minimizers are the mirror pair
+    x_p ± t·ŵ, x_p = −(S − λ₁I)⁺v / 2, t² = (B − 2λ₁)/n − ‖x_p‖² (Beck, Stoica & Li 2008,
+    Section III). Exactly: S has integer entries and q(μ) = det(S + μI) is monic, so an
+    exact hard case (v ⊥ w with v ≠ 0) needs λ₁ rational, hence an integer; it is
+    found by bisection on positive definiteness and checked by q(−λ₁) = 0 and
+    adj(S − λ₁I)v = 0. Anything else stays UNSOLVED.
+
+    Returns both minimizers, ``upper`` on the side w points to (w's first non-zero
+    coordinate made positive), status 0; t is truncated at ``prec`` fractional bits as
+    in the coplanar case.
+    """
+    unsolved: Answer = (UNSOLVED, [0, 0, 0], [0, 0, 0], 0)
+    lo, hi = -(S[0][0] + S[1][1] + S[2][2]), 0  # S + lo·I is not positive definite
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        lo, hi = (lo, mid) if _positive_definite(S, mid, 0) else (mid, hi)
+    m0 = lo  # λ₁ = −m0 if λ₁ is an integer
+    Sm = [[S[i][j] + (m0 if i == j else 0) for j in range(3)] for i in range(3)]
+    if _det(Sm) != 0 or any(_scaled_eval(Nj, m0, 0) != 0 for Nj in N):
+        return unsolved
+    rows = Sm
+    w = [0, 0, 0]
+    for a, b in ((0, 1), (0, 2), (1, 2)):
+        w = _cross(rows[a], rows[b])
+        if any(w):
+            break
+    if not any(w):
+        return unsolved  # λ₁ is a double eigenvalue: a circle of minimizers
+    if next(c for c in w if c) < 0:
+        w = [-c for c in w]
+    M = [[Sm[i][j] + w[i] * w[j] for j in range(3)] for i in range(3)]
+    D = _det(M)  # M = S − λ₁I + wwᵀ is positive definite; M x_p = −v/2 with x_p ⊥ w
+    u = _matvec(_adj(M), v)  # x_p = −u / (2D)
+    T = 4 * D * D * (B + 2 * m0) - n * (u[0] ** 2 + u[1] ** 2 + u[2] ** 2)  # = 4nD²t²
+    if D <= 0 or T < 0:
+        return unsolved
+    ww = w[0] ** 2 + w[1] ** 2 + w[2] ** 2
+    f = prec
+    den = (2 * n * D) << f
+    upper, lower = [], []
+    for j in range(3):
+        lift = isqrt((T * w[j] ** 2 << (2 * f)) // (4 * n * D * D * ww)) if T > 0 else 0
+        lift = lift if w[j] >= 0 else -lift
+        centre = (2 * D * C[j] - u[j]) << f
+        upper.append(centre + 2 * D * lift)
+        lower.append(centre - 2 * D * lift)
+    return (0, upper, lower, den)
+
+
+def _cross(a: Vec, b: Vec) -> Vec:
+    return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
 
 
 def _coplanar(A: list[Vec], n: int, C: Vec, S: Mat, v: Vec, B: int, e: int, prec: int) -> Answer:
