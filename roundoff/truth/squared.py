@@ -390,17 +390,24 @@ def _hard_case(n: int, C: Vec, S: Mat, N: list[Poly], v: Vec, B: int, prec: int)
     T = 4 * D * D * (B + 2 * m0) - n * (u[0] ** 2 + u[1] ** 2 + u[2] ** 2)  # = 4nD²t²
     if D <= 0 or T < 0:
         return unsolved
-    ww = w[0] ** 2 + w[1] ** 2 + w[2] ** 2
-    f = prec
+    upper, lower, den = _mirror_pair(n, C, u, D, T, w, prec)
+    return (0, upper, lower, den)
+
+
+def _mirror_pair(n: int, C: Vec, u: Vec, D: int, T: int, nu: Vec, f: int) -> tuple[Vec, Vec, int]:
+    """Numerators of (C + x_p ± t·ν̂)/n over their denominator, x_p = −u/(2D) and
+    T = 4nD²t² ≥ 0 (centred, scaled coordinates): t·ν̂_j = sign(ν_j)·sqrt(T ν_j² /
+    (4 n D² ‖ν‖²)), truncated at f fractional bits."""
+    nn = nu[0] ** 2 + nu[1] ** 2 + nu[2] ** 2
     den = (2 * n * D) << f
     upper, lower = [], []
     for j in range(3):
-        lift = isqrt((T * w[j] ** 2 << (2 * f)) // (4 * n * D * D * ww)) if T > 0 else 0
-        lift = lift if w[j] >= 0 else -lift
+        lift = isqrt((T * nu[j] ** 2 << (2 * f)) // (4 * n * D * D * nn)) if T > 0 else 0
+        lift = lift if nu[j] >= 0 else -lift
         centre = (2 * D * C[j] - u[j]) << f
         upper.append(centre + 2 * D * lift)
         lower.append(centre - 2 * D * lift)
-    return (0, upper, lower, den)
+    return upper, lower, den
 
 
 def _cross(a: Vec, b: Vec) -> Vec:
@@ -423,18 +430,7 @@ def _coplanar(A: list[Vec], n: int, C: Vec, S: Mat, v: Vec, B: int, e: int, prec
     # μ* = 0: x_p ± t·ν̂ with t² = B/n − ‖x_p‖², x_p = −w / (2 t₂), w = t₁v − Sv.
     w = [N[j][0] for j in range(3)]
     T = 4 * B * t2 * t2 - n * (w[0] ** 2 + w[1] ** 2 + w[2] ** 2)  # = 4 n t₂² t² ≥ 0
-    nu = plane_normal(A)
-    nn = nu[0] ** 2 + nu[1] ** 2 + nu[2] ** 2
-    f = prec
-    den = (2 * n * t2) << f
-    upper, lower = [], []
-    for j in range(3):
-        # t·ν̂_j = sign(ν_j)·sqrt(T ν_j² / (4 n t₂² ‖ν‖²)), truncated at f fractional bits.
-        lift = isqrt((T * nu[j] ** 2 << (2 * f)) // (4 * n * t2 * t2 * nn)) if T > 0 else 0
-        lift = lift if nu[j] >= 0 else -lift
-        centre = (2 * t2 * C[j] - w[j]) << f
-        upper.append(centre + 2 * t2 * lift)
-        lower.append(centre - 2 * t2 * lift)
+    upper, lower, den = _mirror_pair(n, C, w, t2, T, plane_normal(A), prec)
     return (COPLANAR, upper, lower, den)
 
 
