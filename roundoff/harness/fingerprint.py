@@ -25,6 +25,7 @@ NOT_MEASURING = {
 MULTI_ONLY = {
     "multi",
     "truth/squared.py",
+    "truth/intmat.py",
     "truth/range_ls.py",
     "truth/valley.py",
     "truth/multistation.py",

@@ -30,6 +30,7 @@ import math
 from math import isqrt
 
 from roundoff.core.status import Status
+from roundoff.truth.intmat import adj, cross, det, matvec, minors2, positive_definite
 
 Poly = list[int]  # coefficients, lowest degree first
 Vec = list[int]
@@ -66,43 +67,6 @@ def _scaled_eval(p: Poly, m: int, e: int) -> int:
 
 def _derivative(p: Poly) -> Poly:
     return [j * c for j, c in enumerate(p)][1:] or [0]
-
-
-def _matvec(S: Mat, v: Vec) -> Vec:
-    return [S[i][0] * v[0] + S[i][1] * v[1] + S[i][2] * v[2] for i in range(3)]
-
-
-def _adj(S: Mat) -> Mat:
-    a, b, c = S[0]
-    d, e, f = S[1]
-    g, h, i = S[2]
-    return [
-        [e * i - f * h, c * h - b * i, b * f - c * e],
-        [f * g - d * i, a * i - c * g, c * d - a * f],
-        [d * h - e * g, b * g - a * h, a * e - b * d],
-    ]
-
-
-def _det(S: Mat) -> int:
-    adj = _adj(S)
-    return S[0][0] * adj[0][0] + S[0][1] * adj[1][0] + S[0][2] * adj[2][0]
-
-
-def _minors2(S: Mat) -> int:
-    return (
-        S[0][0] * S[1][1]
-        - S[0][1] * S[1][0]
-        + S[0][0] * S[2][2]
-        - S[0][2] * S[2][0]
-        + S[1][1] * S[2][2]
-        - S[1][2] * S[2][1]
-    )
-
-
-def _positive_definite(S: Mat, m: int, e: int) -> bool:
-    """Whether S + (m / 2^e)·I is positive definite (Sylvester's criterion, exact)."""
-    M = [[(S[i][j] << e) + (m if i == j else 0) for j in range(3)] for i in range(3)]
-    return M[0][0] > 0 and M[0][0] * M[1][1] - M[0][1] ** 2 > 0 and _det(M) > 0
 
 
 def _norm2_poly(vecs: list[Poly]) -> Poly:
@@ -198,12 +162,12 @@ def _float_newton(p: Poly, lo: int, hi: int, e: int) -> int:
 def _lagrange_poly(S: Mat, v: Vec, B: int, n: int) -> tuple[list[Poly], Poly, Poly]:
     """adj(S + μI)·v, det(S + μI) and P(μ) as integer polynomials in μ."""
     t1 = S[0][0] + S[1][1] + S[2][2]
-    t2 = _minors2(S)
-    Sv = _matvec(S, v)
-    adjv = _matvec(_adj(S), v)
+    t2 = minors2(S)
+    Sv = matvec(S, v)
+    adjv = matvec(adj(S), v)
     # adj(S + μI) = μ² I + μ (tr S · I − S) + adj S for a 3×3 S.
     N = [[adjv[j], t1 * v[j] - Sv[j], v[j]] for j in range(3)]
-    q = [_det(S), t2, t1, 1]
+    q = [det(S), t2, t1, 1]
     P = _padd(_pmul([n], _norm2_poly(N)), _pmul([-4 * B, -8], _pmul(q, q)))
     return N, q, P
 
@@ -229,7 +193,7 @@ def _lower_bracket(S: Mat, P: Poly, e: int, floor: int) -> int | None:
     low, high = -(floor << e), 0  # S + low·I is not positive definite; P(high) < 0
     for _ in range(4 * e + 4 * floor.bit_length() + 64):
         mid = (low + high) // 2
-        if not _positive_definite(S, mid, e):
+        if not positive_definite(S, mid, e):
             low = mid
         elif _scaled_eval(P, mid, e) > 0:
             return mid
@@ -330,7 +294,7 @@ def squared_case(A: list[Vec], R: list[int], prec: int) -> Answer:
         minimizers as upper and lower; UNSOLVED where no exact hard case is found.
     """
     n, C, S, v, B = _centred(A, R)
-    t2, t3 = _minors2(S), _det(S)
+    t2, t3 = minors2(S), det(S)
     if t2 == 0:
         return _NONE
     e = _scale_bits(S, t2, t3)
@@ -369,15 +333,15 @@ def _hard_case(n: int, C: Vec, S: Mat, N: list[Poly], v: Vec, B: int, prec: int)
     lo, hi = -(S[0][0] + S[1][1] + S[2][2]), 0  # S + lo·I is not positive definite
     while hi - lo > 1:
         mid = (lo + hi) // 2
-        lo, hi = (lo, mid) if _positive_definite(S, mid, 0) else (mid, hi)
+        lo, hi = (lo, mid) if positive_definite(S, mid, 0) else (mid, hi)
     m0 = lo  # λ₁ = −m0 if λ₁ is an integer
     Sm = [[S[i][j] + (m0 if i == j else 0) for j in range(3)] for i in range(3)]
-    if _det(Sm) != 0 or any(_scaled_eval(Nj, m0, 0) != 0 for Nj in N):
+    if det(Sm) != 0 or any(_scaled_eval(Nj, m0, 0) != 0 for Nj in N):
         return unsolved
     rows = Sm
     w = [0, 0, 0]
     for a, b in ((0, 1), (0, 2), (1, 2)):
-        w = _cross(rows[a], rows[b])
+        w = cross(rows[a], rows[b])
         if any(w):
             break
     if not any(w):
@@ -385,8 +349,8 @@ def _hard_case(n: int, C: Vec, S: Mat, N: list[Poly], v: Vec, B: int, prec: int)
     if next(c for c in w if c) < 0:
         w = [-c for c in w]
     M = [[Sm[i][j] + w[i] * w[j] for j in range(3)] for i in range(3)]
-    D = _det(M)  # M = S − λ₁I + wwᵀ is positive definite; M x_p = −v/2 with x_p ⊥ w
-    u = _matvec(_adj(M), v)  # x_p = −u / (2D)
+    D = det(M)  # M = S − λ₁I + wwᵀ is positive definite; M x_p = −v/2 with x_p ⊥ w
+    u = matvec(adj(M), v)  # x_p = −u / (2D)
     T = 4 * D * D * (B + 2 * m0) - n * (u[0] ** 2 + u[1] ** 2 + u[2] ** 2)  # = 4nD²t²
     if D <= 0 or T < 0:
         return unsolved
@@ -410,15 +374,11 @@ def _mirror_pair(n: int, C: Vec, u: Vec, D: int, T: int, nu: Vec, f: int) -> tup
     return upper, lower, den
 
 
-def _cross(a: Vec, b: Vec) -> Vec:
-    return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
-
-
 def _coplanar(A: list[Vec], n: int, C: Vec, S: Mat, v: Vec, B: int, e: int, prec: int) -> Answer:
     # In the plane S has eigenvalues σ₁, σ₂ > 0 and v lies in it, so adj(S + μI)v and
     # det(S + μI) share the factor μ: what is left is the plane's own secular equation.
-    t1, t2 = S[0][0] + S[1][1] + S[2][2], _minors2(S)
-    Sv = _matvec(S, v)
+    t1, t2 = S[0][0] + S[1][1] + S[2][2], minors2(S)
+    Sv = matvec(S, v)
     N = [[t1 * v[j] - Sv[j], v[j]] for j in range(3)]
     q = [t2, t1, 1]
     P = _padd(_pmul([n], _norm2_poly(N)), _pmul([-4 * B, -8], _pmul(q, q)))
@@ -452,10 +412,10 @@ def linear_case(A: list[Vec], R: list[int], centred: bool) -> Answer:
     """
     if centred:
         n, C, S, v, _ = _centred(A, R)
-        t3 = _det(S)
+        t3 = det(S)
         if t3 == 0:
             return (DEGENERATE | COPLANAR, [0, 0, 0], [0, 0, 0], 0)
-        av = _matvec(_adj(S), v)
+        av = matvec(adj(S), v)
         num = [2 * t3 * C[j] - av[j] for j in range(3)]
         return (0, num, list(num), 2 * n * t3)
     G = [[0] * 3 for _ in range(3)]
@@ -467,9 +427,9 @@ def linear_case(A: list[Vec], R: list[int], centred: bool) -> Answer:
             h[i] += c * d[i]
             for j in range(3):
                 G[i][j] += d[i] * d[j]
-    g3 = _det(G)
+    g3 = det(G)
     if g3 == 0:
         return (DEGENERATE | COPLANAR, [0, 0, 0], [0, 0, 0], 0)
-    ah = _matvec(_adj(G), h)
+    ah = matvec(adj(G), h)
     num = [2 * g3 * A[0][j] + ah[j] for j in range(3)]
     return (0, num, list(num), 2 * g3)

@@ -1,0 +1,110 @@
+"""Exact 3×3 integer matrix helpers of the squared-range truth (no floats, no I/O)."""
+
+from __future__ import annotations
+
+Vec = list[int]
+Mat = list[list[int]]
+
+
+def matvec(S: Mat, v: Vec) -> Vec:
+    """S·v.
+
+    Parameters
+    ----------
+    S : list of 3 lists of 3 ints
+    v : list of 3 ints
+
+    Returns
+    -------
+    list of 3 ints
+    """
+    return [S[i][0] * v[0] + S[i][1] * v[1] + S[i][2] * v[2] for i in range(3)]
+
+
+def adj(S: Mat) -> Mat:
+    """The adjugate: adj S · S = det S · I.
+
+    Parameters
+    ----------
+    S : list of 3 lists of 3 ints
+
+    Returns
+    -------
+    list of 3 lists of 3 ints
+    """
+    a, b, c = S[0]
+    d, e, f = S[1]
+    g, h, i = S[2]
+    return [
+        [e * i - f * h, c * h - b * i, b * f - c * e],
+        [f * g - d * i, a * i - c * g, c * d - a * f],
+        [d * h - e * g, b * g - a * h, a * e - b * d],
+    ]
+
+
+def det(S: Mat) -> int:
+    """The determinant.
+
+    Parameters
+    ----------
+    S : list of 3 lists of 3 ints
+
+    Returns
+    -------
+    int
+    """
+    a = adj(S)
+    return S[0][0] * a[0][0] + S[0][1] * a[1][0] + S[0][2] * a[2][0]
+
+
+def minors2(S: Mat) -> int:
+    """The sum of the principal 2×2 minors (the μ coefficient of det(S + μI)).
+
+    Parameters
+    ----------
+    S : list of 3 lists of 3 ints
+
+    Returns
+    -------
+    int
+    """
+    return (
+        S[0][0] * S[1][1]
+        - S[0][1] * S[1][0]
+        + S[0][0] * S[2][2]
+        - S[0][2] * S[2][0]
+        + S[1][1] * S[2][2]
+        - S[1][2] * S[2][1]
+    )
+
+
+def positive_definite(S: Mat, m: int, e: int) -> bool:
+    """Whether S + (m / 2^e)·I is positive definite (Sylvester's criterion, exact).
+
+    Parameters
+    ----------
+    S : list of 3 lists of 3 ints
+        Symmetric.
+    m, e : int
+        The shift m / 2^e.
+
+    Returns
+    -------
+    bool
+    """
+    M = [[(S[i][j] << e) + (m if i == j else 0) for j in range(3)] for i in range(3)]
+    return M[0][0] > 0 and M[0][0] * M[1][1] - M[0][1] ** 2 > 0 and det(M) > 0
+
+
+def cross(a: Vec, b: Vec) -> Vec:
+    """a × b.
+
+    Parameters
+    ----------
+    a, b : list of 3 ints
+
+    Returns
+    -------
+    list of 3 ints
+    """
+    return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
