@@ -380,8 +380,11 @@ def certify(
     # by 1/λ_min); the certified point and objective come back to 2^frac.
     wide = frac + WORK_BITS
     extra = wide - frac
+    rows_of: dict[int, list[int]] = {}
+    for i, o in enumerate(owners):
+        rows_of.setdefault(o, []).append(i)
     for j in todo:
-        rows = [i for i, o in enumerate(owners) if o == j]
+        rows = rows_of[j]
         cand = pts[rows].reshape(-1, 3)
         order = np.argsort(vals[rows].ravel(), kind="stable")
         A, R, k = cases[j]
