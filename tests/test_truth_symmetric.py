@@ -85,3 +85,33 @@ def test_a_set_that_is_not_exactly_symmetric_is_not_taken_for_the_hard_case():
     assert tr.status[0] == 0
     up, lo = tr.to_float64()
     np.testing.assert_array_equal(up, lo)
+
+
+def test_the_range_truth_gives_both_mirror_minimizers_of_an_exactly_symmetric_set():
+    rng = np.random.default_rng(9)
+    found = 0
+    for pairs in (3, 4, 5, 8, 4, 6):
+        st, rg = symmetric_set(rng, pairs, 0.05, 1e-3)
+        tr = exact(st[None], rg[None], objective="range")
+        assert tr.status[0] == 0
+        up, lo = (b[0] for b in tr.to_float64())
+        assert abs((up[2] + lo[2]) / 2 - 2) < 1e-12  # a mirror pair about z = 2, or one point on it
+        np.testing.assert_allclose(up[:2], lo[:2], rtol=0, atol=1e-12)
+        if abs(up[2] - lo[2]) > 1e-6:
+            found += 1
+            assert up[2] > lo[2]  # upper on the side of the squared truth's upper
+            for branch in (tr.upper[0], tr.lower[0]):
+                with mpmath.workprec(300):
+                    g = [mpmath.mpf(0)] * 3
+                    for a, r in zip(st, rg, strict=True):
+                        dv = [branch[i] - mpmath.mpf(float(a[i])) for i in range(3)]
+                        dist = mpmath.sqrt(sum(c * c for c in dv))
+                        for i in range(3):
+                            g[i] += 2 * (dist - mpmath.mpf(float(r))) * dv[i] / dist
+                    assert max(abs(c) for c in g) < mpmath.mpf(2) ** -150
+    assert found >= 1
+    # Broken by 1e-10 in one range: one minimizer.
+    st, rg = symmetric_set(rng, 4, 0.05, 1e-3)
+    rg[0] *= 1 + 1e-10
+    up, lo = exact(st[None], rg[None], objective="range").to_float64()
+    np.testing.assert_array_equal(up, lo)

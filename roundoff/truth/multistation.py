@@ -306,7 +306,7 @@ def _range_answers(
             best[j] = got
     valley.certify(stations, ranges, cases, failed, best, prec, frac)
     out = []
-    for j, (A, _, k) in enumerate(cases):
+    for j, (A, R, k) in enumerate(cases):
         flag = sq[j][0]
         found_j = best[j]
         if found_j is None:
@@ -321,8 +321,40 @@ def _range_answers(
             up, lo = (X, Y) if side >= 0 else (Y, X)
             out.append(((int(Status.COPLANAR_STATIONS), up, lo, 1 << frac), k))
         else:
-            out.append(((0, X, list(X), 1 << frac), k))
+            pair = _mirror_pair(X, A, R, sq[j], frac, prec)
+            out.append(((0, *(pair or (X, list(X))), 1 << frac), k))
     return out
+
+
+def _mirror_pair(
+    X: list[int], A: list[Any], R: list[int], sq: squared.Answer, frac: int, prec: int
+) -> tuple[list[int], list[int]] | None:
+    """Both range minimizers where the data are exactly mirror-symmetric (Beck's hard
+    case off a plane: the squared truth's two minimizers U, L give the plane, their
+    perpendicular bisector): (upper, lower), upper on U's side, the mirror image of the
+    certified X certified in turn; None where the data are not exactly symmetric."""
+    status, U, L, den = sq
+    if status != 0 or den == 0 or U == L:
+        return None
+    d = [U[i] - L[i] for i in range(3)]
+    m2 = [U[i] + L[i] for i in range(3)]  # 2·den·(midpoint)
+    dd = d[0] ** 2 + d[1] ** 2 + d[2] ** 2
+
+    def reflected(P: list[int], scale: int) -> list[int]:
+        # P·2^-scale reflected, times den·dd·2^scale: exact integers.
+        t = sum((2 * den * P[i] - (m2[i] << scale)) * d[i] for i in range(3))
+        return [P[i] * den * dd - t * d[i] for i in range(3)]
+
+    stations = {(tuple(a[i] * den * dd for i in range(3)), r) for a, r in zip(A, R, strict=True)}
+    if any((tuple(reflected(a, 0)), r) not in stations for a, r in zip(A, R, strict=True)):
+        return None
+    Y = [c // (den * dd) for c in reflected(X, frac)]
+    certified = range_ls.refine(Y, A, R, frac, prec)
+    if certified is None:
+        return None
+    Y = certified[0]
+    side = sum((2 * den * X[i] - (m2[i] << frac)) * d[i] for i in range(3))
+    return (X, Y) if side >= 0 else (Y, X)
 
 
 def _float_mirror(stations: npt.NDArray[Any], p: npt.NDArray[np.float64]) -> list[Any]:
