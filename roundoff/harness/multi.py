@@ -241,11 +241,14 @@ def _range_truth(
     batch: MultiCaseBatch, dtype: str, j: int, sizes: list[int], solved: list[Any]
 ) -> Any:
     """The range truth of one block, started also from every range solver's answers
-    (both branches, every precision) to its cases."""
+    (both branches, every precision) to its cases — but a per_row solver's (scipy): two
+    runs of MINPACK on the same inputs in two processes have given different points in
+    flat valleys (m_near_collinear, n = 12: 3 of 1,600 rows), and the truth must not
+    inherit that."""
     n = sizes[j]
     extra = []
-    for _, _, _, counts, sol in solved:
-        if sol.objective != "range":
+    for _, _, m, counts, sol in solved:
+        if sol.objective != "range" or m.per_row:
             continue
         first = sum(counts[:j])
         for branch in (sol.upper, sol.lower):
