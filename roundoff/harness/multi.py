@@ -243,7 +243,7 @@ def _range_truth(
     """The range truth of one block, started also from every range solver's answers
     (both branches, every precision) to its cases — but a per_row solver's (scipy): two
     runs of MINPACK on the same inputs in two processes have given different points in
-    flat valleys (m_near_collinear, n = 12: 3 of 1,600 rows), and the truth must not
+    flat valleys (m_near_collinear, n = 12: 3 of its 80 rows), and the truth must not
     inherit that."""
     n = sizes[j]
     extra = []
