@@ -48,7 +48,7 @@ _NOT_CONVERGED = int(Status.NOT_CONVERGED)
 TOL = float(np.finfo(np.float64).eps)
 
 
-def _range_residuals(x: FloatArray, a: FloatArray, r: FloatArray, d: FloatArray) -> Any:
+def _range_residuals(x: FloatArray, a: FloatArray, r: FloatArray) -> Any:
     """‖x − aᵢ‖ − rᵢ in double-word arithmetic, rounded once.
 
     The plain difference of two rounded lengths carries an error of u·(‖x − aᵢ‖ + rᵢ):
@@ -67,15 +67,16 @@ def _range_residuals(x: FloatArray, a: FloatArray, r: FloatArray, d: FloatArray)
     res = eft.to_single(eft.sub(dist, eft.dw(r)))
     length = dist[0]
     eps = float(np.finfo(a.dtype).eps)
-    return res, d / length[..., None], np.abs(res) + _const(a, eps) * (length + r)
+    # hi is x − aᵢ rounded (TwoSum's sum): the Jacobian's rows.
+    return res, hi / length[..., None], np.abs(res) + _const(a, eps) * (length + r)
 
 
 def _residuals(x: FloatArray, a: FloatArray, r: FloatArray, objective: str) -> Any:
     """Residuals ρ (N, n), Jacobian (N, n, 3), and the magnitudes of the terms each
     residual is the difference of (N, n): its rounding error is about u times that."""
-    d = x[:, None, :] - a
     if objective == "range":
-        return _range_residuals(x, a, r, d)
+        return _range_residuals(x, a, r)
+    d = x[:, None, :] - a
     d2 = (d * d).sum(axis=2)
     return d2 - r * r, 2 * d, d2 + r * r
 
@@ -170,8 +171,11 @@ def levenberg_marquardt(
             if ok.any():
                 newton_step = solve(H[ok], g[ok])
                 plain[ok] = np.sqrt((newton_step * newton_step).sum(axis=1))
-                low[ok] = lowest_eigenvalue(H[ok])
             resolved = plain <= 8 * eps * scale
+            # λ_min only where it can decide (an accepted step not yet at x's resolution).
+            need = ok & ~resolved
+            if need.any():
+                low[need] = lowest_eigenvalue(H[need])
             step_noise = np.where(low > 0, g_noise / low, 0)
             small = resolved | (plain <= NOISE_STEPS * step_noise)
             b = i[better]

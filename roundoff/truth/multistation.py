@@ -321,12 +321,12 @@ def _range_answers(
             up, lo = (X, Y) if side >= 0 else (Y, X)
             out.append(((int(Status.COPLANAR_STATIONS), up, lo, 1 << frac), k))
         else:
-            pair = _mirror_pair(X, A, R, sq[j], frac, prec)
+            pair = _symmetric_pair(X, A, R, sq[j], frac, prec)
             out.append(((0, *(pair or (X, list(X))), 1 << frac), k))
     return out
 
 
-def _mirror_pair(
+def _symmetric_pair(
     X: list[int], A: list[Any], R: list[int], sq: squared.Answer, frac: int, prec: int
 ) -> tuple[list[int], list[int]] | None:
     """Both range minimizers where the data are exactly mirror-symmetric (Beck's hard

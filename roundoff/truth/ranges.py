@@ -51,7 +51,7 @@ def _round_sqrt(d2: int, k: int, bits: int) -> float:
     Integer arithmetic only: r = isqrt(d2·4^s) carries at least bits + 2 bits, and r² =
     d2·4^s says whether anything below r was dropped (the sticky bit), which decides the
     rounding exactly. Bit for bit mpmath's correctly rounded ``mpf_sqrt`` (tests/test_truth.py),
-    at a twentieth of its cost.
+    at a fifth of its cost (2.0 µs against 10.3 µs a call).
     """
     if d2 == 0:
         return 0.0

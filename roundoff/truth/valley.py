@@ -28,7 +28,7 @@ import numpy as np
 import numpy.typing as npt
 
 from roundoff.core import portable
-from roundoff.truth import range_ls
+from roundoff.truth import intmat, range_ls
 
 #: Damped Newton steps at most, from a ring-search point (quadratic from there: 3–10).
 MAX_STEPS = 40
@@ -213,20 +213,13 @@ def _terms(
 
 def _solve(H: list[list[Any]], g: list[Any]) -> list[Any] | None:
     """H⁻¹g for a positive definite 3×3 H (Sylvester), else None."""
-    a, b, c = H[0]
-    d, e, f = H[1]
-    gg, h, i = H[2]
-    if not (a > 0 and a * e - b * d > 0):
+    if not (H[0][0] > 0 and H[0][0] * H[1][1] - H[0][1] * H[1][0] > 0):
         return None
-    adj = [
-        [e * i - f * h, c * h - b * i, b * f - c * e],
-        [f * gg - d * i, a * i - c * gg, c * d - a * f],
-        [d * h - e * gg, b * gg - a * h, a * e - b * d],
-    ]
-    det = a * adj[0][0] + b * adj[1][0] + c * adj[2][0]
-    if not det > 0:
+    a = intmat.adj(H)  # plain arithmetic: it serves mpmath numbers as well as integers
+    d = H[0][0] * a[0][0] + H[0][1] * a[1][0] + H[0][2] * a[2][0]
+    if not d > 0:
         return None
-    return [(adj[j][0] * g[0] + adj[j][1] * g[1] + adj[j][2] * g[2]) / det for j in range(3)]
+    return [v / d for v in intmat.matvec(a, g)]
 
 
 def minimize(
