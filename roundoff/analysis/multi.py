@@ -38,58 +38,19 @@ from typing import Any
 
 import numpy as np
 
+from roundoff.analysis.coverage import identifiable, side_shares
+from roundoff.analysis.coverage import truth_coverage as truth_coverage  # the report's name
 from roundoff.analysis.table import Cols, groups, quantile
 from roundoff.core.dtypes import PRECISION_BITS
-from roundoff.core.status import NO_ANSWER, Status
 from roundoff.multi import get_multi_method
 
 #: The family whose noise sweep decides efficiency, and the noise levels that count.
 NOISE_FAMILY = "m_noise"
 MAX_NOISE = 0.01
 EFFICIENT = 1.10
-
-
-def truth_coverage(cols: Cols) -> list[dict[str, Any]]:
-    """How the exact truth answered each family's cases, per data dtype and objective.
-
-    Parameters
-    ----------
-    cols : dict of ndarray
-        The multi-station table's columns (``truth_status`` per row).
-
-    Returns
-    -------
-    list of dict
-        Keys family, data ("float32": the float32 and mixed rows; "float64"),
-        objective, cases (distinct), answered, not_converged (no certified minimizer
-        found), no_unique (DEGENERATE_STATIONS: no unique minimizer — collinear
-        stations, and for the linearized systems coplanar ones), other (any other
-        no-answer flag). ``best_triple``'s per-triple references are left out.
-    """
-    data = np.where(cols["precision"] == "float64", "float64", "float32")
-    keep = cols["objective"] != "triple"
-    table = {k: np.asarray(v)[keep] for k, v in cols.items()}
-    table["data"] = data[keep]
-    out = []
-    for (fam, dt, obj), idx in groups(table, ["family", "data", "objective"]):
-        _, first = np.unique(table["case"][idx], return_index=True)
-        ts = table["truth_status"][idx[first]].astype(np.int64)
-        none = (ts & (int(NO_ANSWER) | int(Status.NOT_CONVERGED))) != 0
-        nc = (ts & int(Status.NOT_CONVERGED)) != 0
-        col = (ts & int(Status.DEGENERATE_STATIONS)) != 0
-        out.append(
-            {
-                "family": str(fam),
-                "data": str(dt),
-                "objective": str(obj),
-                "cases": int(ts.size),
-                "answered": int((~none).sum()),
-                "not_converged": int(nc.sum()),
-                "no_unique": int((col & ~nc).sum()),
-                "other": int((none & ~nc & ~col).sum()),
-            }
-        )
-    return out
+#: The least share of a family's answered cases on which a sound solver's side flag
+#: must be the truth's (rule 1).
+SIDE_AGREE = 0.99
 
 
 def accuracy(cols: Cols) -> list[dict[str, Any]]:
@@ -106,11 +67,17 @@ def accuracy(cols: Cols) -> list[dict[str, Any]]:
         Keys family, precision, method, objective, cases (where the truth answers),
         p99_eu, p99_bits, lost (share of total losses), status_wrong (share of the
         truth's no-answer cases the solver answered anyway), other_minimum (share that
-        ended at a certified local minimum other than the truth's global one).
+        ended at a certified local minimum other than the truth's global one),
+        ambiguous (share whose side the data cannot tell: the truth's AMBIGUOUS_SIDE),
+        side_wrong (share where the solver's side flag is not the truth's),
+        side_missed (share of the ambiguous ones it did not flag), side_false (share
+        of the others it flagged).
     """
     out = []
-    # Tables written before the column existed have no other_minimum: none marked.
+    # Tables written before the columns existed: nothing marked.
     other = cols.get("other_minimum", np.zeros(len(cols["method"]), dtype=bool))
+    amb = cols.get("ambiguous", np.zeros(len(cols["method"]), dtype=bool))
+    side_ok = cols.get("side_ok", np.ones(len(cols["method"]), dtype=bool))
     for (fam, prec, meth), idx in groups(cols, ["family", "precision", "method"]):
         truth_answers = np.isfinite(cols["e_u"][idx]) | np.isinf(cols["e_u"][idx])
         sel = idx[truth_answers]
@@ -127,6 +94,9 @@ def accuracy(cols: Cols) -> list[dict[str, Any]]:
                 "lost": float(np.mean(~cols["answered"][sel])) if sel.size else 0.0,
                 "status_wrong": float(np.mean(~cols["status_ok"][none])) if none.size else 0.0,
                 "other_minimum": float(np.mean(other[sel])) if sel.size else 0.0,
+                "ambiguous": float(np.mean(amb[sel])) if sel.size else 0.0,
+                "side_wrong": float(np.mean(~side_ok[sel])) if sel.size else 0.0,
+                **side_shares(amb[sel], side_ok[sel]),
             }
         )
     return out
@@ -145,11 +115,16 @@ def efficiency(cols: Cols, family: str | None = NOISE_FAMILY) -> list[dict[str, 
     -------
     list of dict
         Keys n, noise (σ_r / array size), precision, method, rmse, crb, ratio,
-        answered (share of cases with an answer).
+        answered (share of cases with an answer), over the cases whose side is
+        identifiable (:func:`identifiable`); ambiguous (the share left out).
     """
     sel = cols["family"] == family if family is not None else None
+    side = identifiable(cols)
     out = []
-    for (n, value, prec, meth), idx in groups(cols, ["n", "value", "precision", "method"], sel):
+    for (n, value, prec, meth), every in groups(cols, ["n", "value", "precision", "method"], sel):
+        idx = every[side[every]]
+        if not idx.size:
+            continue
         err = cols["err_true"][idx]
         ok = np.isfinite(err)
         bound = cols["crb"][idx]
@@ -167,6 +142,7 @@ def efficiency(cols: Cols, family: str | None = NOISE_FAMILY) -> list[dict[str, 
                 "crb": crb_rms,
                 "ratio": float(ratio),
                 "answered": float(ok.mean()),
+                "ambiguous": 1.0 - idx.size / every.size,
             }
         )
     return out
@@ -186,6 +162,9 @@ class MultiScore:
     #: The largest share of total losses in any family, and that family.
     worst_lost: float = 0.0
     lost_family: str = ""
+    #: The largest share of wrong side flags in any family, and that family.
+    worst_side: float = 0.0
+    side_family: str = ""
 
     def key(self) -> tuple[Any, ...]:
         """The ranking key, smaller first (rule 3 of the module docstring).
@@ -251,8 +230,14 @@ class MultiAdvice:
                 if best.worst_lost > 0
                 else ""
             )
+            side = (
+                f", side flag wrong in {100 * best.worst_side:.1f}% of {best.side_family}"
+                if best.worst_side > 1 - SIDE_AGREE
+                else ""
+            )
             why.append(
-                f"not sound (p99 {best.worst_p99_bits:.1f} bits lost in {best.worst_family}{lost})"
+                f"not sound (p99 {best.worst_p99_bits:.1f} bits lost in "
+                f"{best.worst_family}{lost}{side})"
             )
         return (
             f"{self.precision}: no solver met the rule; {who}{tie} comes closest: "
@@ -286,8 +271,7 @@ def advise(
     out = []
     for prec in precs:
         rows = [a for a in acc if a["precision"] == prec]
-        best = _best_p99(rows)
-        floor: dict[tuple[int, float], float] = {}
+        best, floor = _best_p99(rows), dict[tuple[int, float], float]()
         for e in eff:
             # A solver that leaves cases unanswered has a survivor's RMSE, and one measured
             # on a subsample (per_row) another sample's: neither is the reference.
@@ -306,11 +290,11 @@ def advise(
             # first name): a tie must not name a family where the solver does well.
             worst = min(mine, key=lambda a: (-a["p99_bits"], -a["lost"], a["family"]))
             most_lost = min(mine, key=lambda a: (-a["lost"], -a["p99_bits"], a["family"]))
+            sided = min(mine, key=lambda a: (-a.get("side_wrong", 0.0), a["family"]))
             sound = all(_sound(a, best) for a in mine)
             mine_eff = [e for e in eff if e["precision"] == prec and e["method"] == meth]
             worst_ratio = max((e["ratio"] for e in mine_eff), default=float("inf"))
-            # No noisy cases at this precision (a user's noise-free region): rule 2 is
-            # not applied, and the advice says so.
+            # No noisy cases here (a user's noise-free region): rule 2 is not applied.
             judged = any(e["precision"] == prec for e in eff)
             # Rule 2: an RMSE over a subsample (a per_row solver) proves nothing either.
             efficient = not judged or (
@@ -333,6 +317,8 @@ def advise(
                     get_multi_method(meth).cost_class,
                     float(most_lost["lost"]),
                     most_lost["family"],
+                    float(sided.get("side_wrong", 0.0)),
+                    sided["family"],
                 )
             )
         scores.sort(key=lambda s: (s.key(), s.method))
@@ -396,7 +382,8 @@ def _best_p99(acc: list[dict[str, Any]]) -> dict[tuple[str, str], float]:
 def _sound(a: dict[str, Any], best: dict[tuple[str, str], float]) -> bool:
     """Rule 1 for one accuracy row."""
     ref = best.get((a["family"], a["precision"]), np.inf)
-    return bool(a["p99_bits"] <= sound_bound(a["precision"], ref))
+    side = a.get("side_wrong", 0.0) <= 1 - SIDE_AGREE
+    return bool(a["p99_bits"] <= sound_bound(a["precision"], ref) and side)
 
 
 def as_columns(table: Any) -> Cols:
@@ -413,7 +400,7 @@ def as_columns(table: Any) -> Cols:
     from roundoff.analysis.table import columns
 
     cols = columns(table)
-    for key in ("answered", "status_ok", "band", "other_minimum"):
+    for key in ("answered", "status_ok", "band", "other_minimum", "ambiguous", "side_ok"):
         if key in cols:
             cols[key] = np.asarray(cols[key], dtype=bool)
     return cols

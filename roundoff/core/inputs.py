@@ -281,3 +281,35 @@ def prepare_multi(stations: Any, ranges: Any, dtype: Any) -> Batch:
         st_r[bad] = ph_st
         rg_r[bad] = ph_rg
     return Batch(st_r, rg_r, status, tuple(batch_shape), dt)
+
+
+def prepare_sigma(sigma: Any, batch_shape: tuple[int, ...], n: int) -> npt.NDArray[Any]:
+    """``sigma`` as given to :func:`roundoff.multilaterate`, checked, as (N, n) float64.
+
+    Parameters
+    ----------
+    sigma : array-like
+        A scalar, (..., 1) or (..., n) broadcastable to the batch shape + (n,).
+    batch_shape : tuple of int
+    n : int
+        Stations per case.
+
+    Returns
+    -------
+    ndarray, shape (N, n)
+        ValueError naming ``sigma`` where it is negative, not finite or does not
+        broadcast; TypeError where it is not numeric.
+    """
+    try:
+        s = np.asarray(sigma, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise TypeError(f"sigma must be numeric, got {type(sigma).__name__}") from exc
+    try:
+        s = np.broadcast_to(s, (*batch_shape, n))
+    except ValueError as exc:
+        raise ValueError(
+            f"sigma of shape {s.shape} does not broadcast to the ranges' {(*batch_shape, n)}"
+        ) from exc
+    if not np.isfinite(s).all() or (s < 0).any():
+        raise ValueError("sigma must be finite and non-negative")
+    return s.reshape(-1, n)

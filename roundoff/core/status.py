@@ -40,6 +40,12 @@ class Status(enum.IntFlag):
         lies on the plane). Three stations are always coplanar: ``multilaterate``
         flags them so; ``trilaterate`` (whose two branches are this pair by
         definition) does not.
+    AMBIGUOUS_SIDE
+        More than three stations nearly in one plane, given the range noise σ
+        (:func:`roundoff.multilaterate`'s ``sigma``): the minima on the two sides
+        of the stations' plane explain the ranges within what σ can distinguish
+        (:mod:`roundoff.multi.side`); ``upper``/``lower`` are the two. Held only by
+        multi-station statuses (:data:`MULTI_STATUS_DTYPE`).
     """
 
     OK = 0
@@ -51,10 +57,14 @@ class Status(enum.IntFlag):
     NOT_CONVERGED = 32
     ON_BASE_PLANE = 64
     COPLANAR_STATIONS = 128
+    AMBIGUOUS_SIDE = 256
 
 
 #: The integer dtype status arrays are stored in.
 STATUS_DTYPE = np.dtype(np.uint8)
+#: The dtype of multi-station statuses (:func:`roundoff.multilaterate`, its truth): one
+#: bit wider, for AMBIGUOUS_SIDE, which three stations never raise.
+MULTI_STATUS_DTYPE = np.dtype(np.uint16)
 
 #: Statuses whose branches are NaN by convention (no answer at all).
 NO_ANSWER = Status.DEGENERATE_STATIONS | Status.INVALID_INPUT | Status.OVERFLOW | Status.UNDERFLOW

@@ -26,6 +26,7 @@ from roundoff import truth
 from roundoff.cases.multistation import MultiCaseBatch, MultiFamily
 from roundoff.core import portable
 from roundoff.core.dtypes import PRECISION_BITS, PRECISIONS
+from roundoff.core.status import Status
 from roundoff.harness.fingerprint import NOT_MEASURING, code_fingerprint
 from roundoff.harness.pool import worker_pool
 from roundoff.harness.store import BlockStore
@@ -34,6 +35,9 @@ from roundoff.multi import get_multi_method, multi_method_names, multilaterate
 
 #: Cases per block a per-row solver (scipy) is measured on.
 PER_ROW_CASES = 20
+_AMBIGUOUS = int(Status.AMBIGUOUS_SIDE)
+#: Either flag that gives two candidates for the two sides of the stations' plane.
+_TWO = _AMBIGUOUS | int(Status.COPLANAR_STATIONS)
 
 SCHEMA = pa.schema(
     [
@@ -46,14 +50,16 @@ SCHEMA = pa.schema(
         ("method", pa.string()),
         ("objective", pa.string()),
         ("case", pa.int64()),
-        ("status", pa.uint8()),
-        ("truth_status", pa.uint8()),
+        ("status", pa.uint16()),
+        ("truth_status", pa.uint16()),
         ("e_u", pa.float64()),
         ("bits_lost", pa.float64()),
         ("answered", pa.bool_()),
         ("status_ok", pa.bool_()),
         ("band", pa.bool_()),
         ("other_minimum", pa.bool_()),
+        ("ambiguous", pa.bool_()),
+        ("side_ok", pa.bool_()),
         ("err_true", pa.float64()),
         ("crb", pa.float64()),
         ("sigma", pa.float64()),
@@ -87,7 +93,9 @@ def _local_reference(
     up = sol.upper.astype(np.float64)
     bits = PRECISION_BITS[prec]
     with np.errstate(invalid="ignore"):
-        far = np.abs(up - uh).max(axis=1) > portable.exp2(-bits / 2) * np.fmax(
+        # Far from both exact branches (two where the side is ambiguous).
+        gap = np.fmin(np.abs(up - uh).max(axis=1), np.abs(up - lh).max(axis=1))
+        far = gap > portable.exp2(-bits / 2) * np.fmax(
             np.abs(uh).max(axis=1), np.abs(st).max(axis=(1, 2))
         )
     far &= (ts == 0) & (sol.status == 0) & np.isfinite(up).all(axis=1)
@@ -112,8 +120,10 @@ def _rows(
     judged: dict[str, Any],
     other: Any,
     bound: Any,
+    sides: Any,
 ) -> pa.Table:
-    """One solver × precision's rows of :data:`SCHEMA`."""
+    """One solver × precision's rows of :data:`SCHEMA` (``sides``: the range truth's
+    statuses, whose side test decides ``ambiguous`` and ``side_ok``)."""
     cnt = sol.upper.shape[0]
     return pa.table(
         {
@@ -126,10 +136,15 @@ def _rows(
             "method": [name] * cnt,
             "objective": [sol.objective] * cnt,
             "case": batch.ids[:cnt],
-            "status": sol.status.astype(np.uint8),
-            "truth_status": ts.astype(np.uint8),
+            "status": sol.status.astype(np.uint16),
+            "truth_status": ts.astype(np.uint16),
             **{k: judged[k] for k in ("e_u", "bits_lost", "answered", "status_ok", "band")},
             "other_minimum": other,
+            "ambiguous": (sides[:cnt] & _AMBIGUOUS) != 0,
+            # Two candidates (either flag) where the truth has two; judged where the
+            # answer counts (a lost case is a loss already).
+            "side_ok": (((sol.status & _TWO) != 0) == ((sides[:cnt] & _TWO) != 0))
+            | ~judged["answered"],
             "err_true": error_to_true(sol.upper, sol.lower, batch.point[:cnt]),
             "crb": bound[:cnt],
             "sigma": batch.sigma[:cnt],
@@ -201,13 +216,18 @@ def measure_blocks(
             counts = [min(PER_ROW_CASES, c) if m.per_row else c for c in sizes]
             st_all = np.concatenate([b.stations[:k] for b, k in zip(batches, counts, strict=True)])
             rg_all = np.concatenate([b.ranges[:k] for b, k in zip(batches, counts, strict=True)])
-            sol_all = multilaterate(st_all, rg_all, method=m, dtype=dt, compute_dtype=cdt)
+            sg_all = np.concatenate([b.sigma[:k] for b, k in zip(batches, counts, strict=True)])
+            sol_all = multilaterate(
+                st_all, rg_all, method=m, dtype=dt, compute_dtype=cdt, sigma=sg_all[:, None]
+            )
             solved.append((prec, name, m, counts, sol_all))
     # Every answer a range solver gave is a start for the range truth (a solver that
     # found a lower certified minimum than the truth's own starts makes it the truth).
-    if any(sol.objective == "range" for *_, sol in solved):
-        for j, batch in enumerate(batches):
-            caches[j]["range"] = _range_truth(batch, data, j, sizes, solved)
+    # Its side test says, for every solver's rows, whether the side is identifiable.
+    sides = []
+    for j, batch in enumerate(batches):
+        caches[j]["range"] = _range_truth(batch, data, j, sizes, solved)
+        sides.append(np.asarray(caches[j]["range"].status).astype(np.int64))
     for prec, name, m, counts, sol_all in solved:
         dt = PRECISIONS[prec][0]
         start = 0
@@ -233,7 +253,9 @@ def measure_blocks(
                 int(PRECISION_BITS[prec]),
                 nearest=sol.objective == "triple",
             )
-            parts[j].append(_rows(batch, regime, prec, name, sol, ts, judged, other, bounds[j]))
+            parts[j].append(
+                _rows(batch, regime, prec, name, sol, ts, judged, other, bounds[j], sides[j])
+            )
     return [pa.concat_tables(p) if p else SCHEMA.empty_table() for p in parts]
 
 
@@ -257,7 +279,12 @@ def _range_truth(
             extra.append(pts)
     starts = np.stack(extra, axis=1) if extra else None
     return truth.multilaterate(
-        batch.stations, batch.ranges, objective="range", dtype=dtype, starts=starts
+        batch.stations,
+        batch.ranges,
+        objective="range",
+        dtype=dtype,
+        starts=starts,
+        sigma=batch.sigma[:, None],
     )
 
 

@@ -26,9 +26,14 @@ The rules for the cases that go wrong (docs/multistation.md#the-rule-for-n-stati
   minimum, is measured against that one and counted as ``other_minimum``
   (:func:`roundoff.harness.multi.measure_block`): its arithmetic was right, its
   global choice is what the statistics measure.
+- The side the data cannot tell (AMBIGUOUS_SIDE, the range truth's side test at the
+  family's σ): the flag is judged on its own (``side_ok``: the solver's flag is the
+  truth's), never as a loss; where solver and truth disagree on it, the answer is
+  judged by its branch nearer an exact one, where both raise it, by the pairing.
 - Statistics: the error against the true point uses the branch nearer to it (a user
   breaks a mirror ambiguity with prior knowledge); cases with no answer are left out
-  of the RMSE and counted in the no-answer share.
+  of the RMSE and counted in the no-answer share; efficiency is measured on the
+  cases whose side is identifiable, the ambiguous share beside it.
 """
 
 from __future__ import annotations
@@ -43,6 +48,7 @@ from roundoff.core.status import NO_ANSWER, Status
 
 FloatArray = npt.NDArray[np.floating[Any]]
 _COPLANAR = int(Status.COPLANAR_STATIONS)
+_AMBIGUOUS = int(Status.AMBIGUOUS_SIDE)
 _NOT_CONVERGED = int(Status.NOT_CONVERGED)
 _NO_REAL = int(Status.NO_REAL_SOLUTION)
 _NONE = int(NO_ANSWER) | _NOT_CONVERGED
@@ -125,10 +131,14 @@ def judge_multi(
         paired = np.minimum(np.maximum(d_uu, d_ll), np.maximum(d_ul, d_lu))
         nearer = np.minimum(np.minimum(d_uu, d_ul), np.minimum(d_lu, d_ll))
         solver_pair = (st & _COPLANAR) != 0
-        err = np.where(band & solver_pair & ((ts & _COPLANAR) == 0), nearer, paired)
+        # One of solver and truth finds the side ambiguous, the other not: the answer is
+        # judged by its branch nearer an exact one (the flag is judged on its own).
+        one_sided = ((st ^ ts) & _AMBIGUOUS) != 0
+        coplanar_free = band & solver_pair & ((ts & _COPLANAR) == 0)
+        err = np.where(coplanar_free | one_sided, nearer, paired)
         err = nearer if nearest else err
     truth_answers = (ts & _NONE) == 0
-    free = np.where(band, _COPLANAR, 0) | (ts & (_COPLANAR | _NO_REAL))
+    free = np.where(band, _COPLANAR, 0) | (ts & (_COPLANAR | _NO_REAL)) | _AMBIGUOUS
     extra = st & ~free
     finite = np.isfinite(up).all(axis=1) & np.isfinite(lo).all(axis=1)
     answered = truth_answers & finite & (extra == 0)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -16,13 +16,14 @@ class MultiOutput(NamedTuple):
     """What a solver returns for N cases, in the compute dtype.
 
     upper, lower: (N, 3) (equal unless the solver reports two mirror minimizers);
-    status: (N,) uint8 flags; triple: (N, 3) station indices the answer was computed
-    from (``best_triple``), or None.
+    status: (N,) flags (uint8 from a solver, uint16 once the side test may add
+    AMBIGUOUS_SIDE); triple: (N, 3) station indices the answer was computed from
+    (``best_triple``), or None.
     """
 
     upper: FloatArray
     lower: FloatArray
-    status: npt.NDArray[np.uint8]
+    status: npt.NDArray[np.unsignedinteger[Any]]
     triple: npt.NDArray[np.int64] | None = None
 
 

@@ -10,10 +10,12 @@ import numpy.typing as npt
 
 from roundoff.core.contract import MethodOutput
 from roundoff.core.dtypes import float_dtype
-from roundoff.core.inputs import prepare_multi
+from roundoff.core.inputs import prepare_multi, prepare_sigma
 from roundoff.core.solution import Solution, finish
+from roundoff.core.status import MULTI_STATUS_DTYPE
 from roundoff.multi._common import register_twins
 from roundoff.multi.registry import MultiMethod, MultiOutput, get_multi_method
+from roundoff.multi.side import resolve_side
 
 #: The solver used when none is named: the one the committed report names for n ≥ 4
 #: stations in float64 (recommended, or closest to the rule when none meets it);
@@ -46,7 +48,7 @@ SCALE_BAND = {"float32": 32, "float64": 256}
 
 def _normalized(
     st: npt.NDArray[Any], rg: npt.NDArray[Any]
-) -> tuple[npt.NDArray[Any], npt.NDArray[Any], npt.NDArray[np.int64] | None]:
+) -> tuple[npt.NDArray[Any], npt.NDArray[Any], npt.NDArray[np.int32] | None]:
     """Cases outside :data:`SCALE_BAND` scaled by 2^-e (e the exponent of their largest
     magnitude), exactly; the others as they are. Returns the shifts e (None: none)."""
     with np.errstate(invalid="ignore"):
@@ -56,9 +58,8 @@ def _normalized(
     outside = (e > band) | (e < -band)
     if not outside.any():
         return st, rg, None
-    shift = np.where(outside, e, 0).astype(np.int64)
-    neg = -shift.astype(np.int32)
-    return np.ldexp(st, neg[:, None, None]), np.ldexp(rg, neg[:, None]), shift
+    shift = np.where(outside, e, 0).astype(np.int32)
+    return np.ldexp(st, -shift[:, None, None]), np.ldexp(rg, -shift[:, None]), shift
 
 
 def multilaterate(
@@ -69,6 +70,7 @@ def multilaterate(
     objective: str | None = None,
     dtype: Any = "float64",
     compute_dtype: Any | None = None,
+    sigma: Any = None,
 ) -> MultiSolution:
     """Locate a point from its ranges to n ≥ 3 stations by least squares.
 
@@ -88,12 +90,17 @@ def multilaterate(
         Data precision: inputs are rounded to it, outputs are in it.
     compute_dtype : float32 or float64, optional
         Precision of the computation (default ``dtype``).
+    sigma : array-like, optional
+        The range noise's standard deviation (same unit): a scalar, or per station
+        (..., n). Given, the side test runs (:mod:`roundoff.multi.side`): where the
+        minima on the two sides of nearly coplanar stations explain the ranges within
+        what σ distinguishes, AMBIGUOUS_SIDE and both. None: no side test.
 
     Returns
     -------
     MultiSolution
-        ``upper``/``lower`` (..., 3) — equal unless COPLANAR_STATIONS gives the two
-        mirror minimizers — and ``status`` (...).
+        ``upper``/``lower`` (..., 3) — equal unless COPLANAR_STATIONS or AMBIGUOUS_SIDE
+        gives the two mirror minimizers — and ``status`` (...), uint16.
 
     Examples
     --------
@@ -114,24 +121,29 @@ def multilaterate(
         raise ValueError(f"method {m.name!r} computes in {m.compute_dtypes} only, not {cdt.name}")
     register_twins()
     batch = prepare_multi(stations, ranges, dt)
-    st = batch.stations.astype(cdt, copy=False)
-    rg = batch.ranges.astype(cdt, copy=False)
+    n = batch.ranges.shape[1]
+    sig = prepare_sigma(sigma, batch.batch_shape, n) if sigma is not None else None
+    st, rg = batch.stations.astype(cdt, copy=False), batch.ranges.astype(cdt, copy=False)
     if st.shape[0] == 0:
         # An empty batch: nothing to solve (the solvers' batched algebra needs a case).
         empty = np.empty((0, 3), dtype=cdt)
         triple = np.empty((0, 3), dtype=np.int64) if obj == "triple" else None
-        out = MultiOutput(empty, empty.copy(), np.zeros(0, dtype=np.uint8), triple)
+        out = MultiOutput(empty, empty.copy(), np.zeros(0, dtype=MULTI_STATUS_DTYPE), triple)
     else:
         st, rg, shift = _normalized(st, rg)
         with np.errstate(all="ignore"):
             out = m.solve(st, rg, obj)
+            if sig is not None:
+                # σ scaled as the case was (exactly, by the same power of two).
+                s_c = sig if shift is None else np.ldexp(sig, -shift[:, None])
+                out = resolve_side(st, rg, out, s_c.astype(cdt))
         if shift is not None:
             up = np.ldexp(out.upper, shift[:, None]).astype(cdt, copy=False)
             lo = np.ldexp(out.lower, shift[:, None]).astype(cdt, copy=False)
             out = MultiOutput(up, lo, out.status, out.triple)
     base = finish(
-        MethodOutput(out.upper, out.lower, out.status),
-        batch.status,
+        MethodOutput(out.upper, out.lower, out.status.astype(MULTI_STATUS_DTYPE)),
+        batch.status.astype(MULTI_STATUS_DTYPE),
         dt,
         batch.batch_shape,
         m.name,

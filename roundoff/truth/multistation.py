@@ -18,7 +18,9 @@ as exact binary rationals, the minimizer of one of four objectives:
 
 Coplanar stations flag COPLANAR_STATIONS and give both mirror minimizers as
 ``upper``/``lower`` (upper on the side ν = (a₂ − a₁) × (aⱼ − a₁) points to);
-collinear ones are DEGENERATE_STATIONS (a circle of minimizers).
+collinear ones are DEGENERATE_STATIONS (a circle of minimizers). Given the range
+noise σ, "range" runs the side test (:mod:`roundoff.truth.side`): AMBIGUOUS_SIDE and
+both certified minima where the data cannot tell the two sides of the plane apart.
 """
 
 from __future__ import annotations
@@ -32,9 +34,10 @@ import numpy.typing as npt
 
 from roundoff.core import portable
 from roundoff.core.dtypes import float_dtype
-from roundoff.core.inputs import prepare_multi
-from roundoff.core.status import NO_ANSWER, Status
+from roundoff.core.inputs import prepare_multi, prepare_sigma
+from roundoff.core.status import MULTI_STATUS_DTYPE, NO_ANSWER, Status
 from roundoff.truth import range_ls, squared, valley
+from roundoff.truth import side as side_test
 from roundoff.truth.dyadic import scaled_integers
 from roundoff.truth.solver import DEFAULT_PREC, _to_mpf_u, rational_pairs, round_pair_to_float32
 
@@ -54,7 +57,7 @@ class LeastSquaresTruth:
     num_lower: npt.NDArray[np.object_]
     den: npt.NDArray[np.object_]
     exp: npt.NDArray[np.object_]
-    status: npt.NDArray[np.uint8]
+    status: npt.NDArray[np.uint16]
     objective: str
     batch_shape: tuple[int, ...]
     dtype: np.dtype[np.floating[Any]]
@@ -137,6 +140,7 @@ def multilaterate(
     dtype: Any = "float64",
     prec: int = DEFAULT_PREC,
     starts: Any = None,
+    sigma: Any = None,
 ) -> LeastSquaresTruth:
     """The exact minimizer of a least-squares objective for n ≥ 3 stations.
 
@@ -157,6 +161,8 @@ def multilaterate(
         More starting points for "range" (e.g. every solver's answers to these cases;
         NaN rows are skipped): each is refined and certified like the truth's own, and
         the certified minimum with the lowest objective wins.
+    sigma : array-like, shape (..., n) or broadcastable, optional
+        Range noise per station: the side test for "range" (module docstring).
 
     Returns
     -------
@@ -168,7 +174,9 @@ def multilaterate(
     dt = float_dtype(dtype, argument="dtype")
     batch = prepare_multi(stations, ranges, dt)
     N = batch.ranges.shape[0]
-    status = batch.status.copy()
+    status = batch.status.astype(MULTI_STATUS_DTYPE)
+    n = batch.ranges.shape[1]
+    sig = prepare_sigma(sigma, batch.batch_shape, n) if sigma is not None else None
     num_up = np.zeros((N, 3), dtype=object)
     num_lo = np.zeros((N, 3), dtype=object)
     den = np.zeros(N, dtype=object)
@@ -183,7 +191,8 @@ def multilaterate(
         st: npt.NDArray[Any], rg: npt.NDArray[Any], cs: list[Any], rows: Any = todo
     ) -> list[Any]:
         if objective == "range":
-            return _range_answers(st, rg, cs, prec, None if extra is None else extra[rows])
+            more = None if extra is None else extra[rows]
+            return _range_answers(st, rg, cs, prec, more, None if sig is None else sig[rows])
         if objective == "squared":
             return [(squared.squared_case(A, R, prec), k) for A, R, k in cs]
         centred = objective == "linear_centred"
@@ -275,9 +284,11 @@ def _range_answers(
     cases: list[tuple[Any, ...]],
     prec: int,
     extra: npt.NDArray[np.float64] | None = None,
+    sigma: npt.NDArray[np.float64] | None = None,
 ) -> list[tuple[squared.Answer, int]]:
     """Range least squares for a batch: float starts (the squared minimizers, their
-    mirrors, and ``extra`` (M, k, 3) given by the caller), integer refinement, the best."""
+    mirrors, and ``extra`` (M, k, 3) given by the caller), integer refinement, the best;
+    with ``sigma`` (M, n), the side test."""
     frac = prec + 32
     starts, owners, sq = _starts(stations, cases, prec, extra)
     found = (
@@ -286,6 +297,7 @@ def _range_answers(
         else np.zeros((0, 3))
     )
     best: list[tuple[list[int], int] | None] = [None] * len(cases)
+    certified: list[list[tuple[list[int], int]]] = [[] for _ in cases]
     seen: dict[int, list[Any]] = {}
     failed: dict[int, list[Any]] = {}
     for p, j in zip(found, owners, strict=True):
@@ -301,6 +313,8 @@ def _range_answers(
         got = range_ls.refine(X, A, R, frac, prec)
         if got is None:
             failed.setdefault(j, []).append(p)
+        else:
+            certified[j].append(got)
         held = best[j]
         if got is not None and (held is None or got[1] < held[1]):
             best[j] = got
@@ -322,7 +336,13 @@ def _range_answers(
             out.append(((int(Status.COPLANAR_STATIONS), up, lo, 1 << frac), k))
         else:
             pair = _symmetric_pair(X, A, R, sq[j], frac, prec)
-            out.append(((0, *(pair or (X, list(X))), 1 << frac), k))
+            flag = 0
+            if sigma is not None and (sigma[j] > 0).all():
+                pair = pair or side_test.side_pair(
+                    stations[j], ranges[j], cases[j], found_j, certified[j], sigma[j], prec, frac
+                )
+                flag = int(Status.AMBIGUOUS_SIDE) if pair is not None else 0
+            out.append(((flag, *(pair or (X, list(X))), 1 << frac), k))
     return out
 
 

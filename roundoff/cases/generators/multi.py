@@ -100,6 +100,26 @@ def _one_height(
     return st, _tags(rng, count, room), np.full(count, room)
 
 
+@geometry("lowered")
+def _lowered(
+    rng: np.random.Generator,
+    value: float,
+    count: int,
+    n: int,
+    *,
+    room: float = 10.0,
+    height: float = 3.0,
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Anchors on a flat ceiling, one of them (a random one) value·room lower: the
+    mounting error UWB and acoustic arrays have, where the side below or above the
+    ceiling is decided by that one anchor alone."""
+    st = _room_anchors(rng, count, n, room, height)
+    st[..., 2] = height - 0.2
+    which = rng.integers(0, n, count)
+    st[np.arange(count), which, 2] -= value * room
+    return st, _tags(rng, count, room), np.full(count, room)
+
+
 @geometry("far")
 def _far(
     rng: np.random.Generator,

@@ -15,6 +15,7 @@ from roundoff.report.context import Context
 from roundoff.report.plotting import plt_module as _plt
 from roundoff.report.plotting import png as _png
 from roundoff.report.plotting import shared_legend
+from roundoff.truth.side import SIDE_Z
 
 COMMAND = "roundoff report"
 
@@ -46,7 +47,8 @@ def _efficiency_table(eff: list[dict[str, Any]], precision: str, methods: list[s
     for n, noise in keys:
         if noise <= 0:
             continue
-        row = [str(n), f"{100 * noise:g}%"]
+        left = max(e.get("ambiguous", 0.0) for k, e in by.items() if k[:2] == (n, noise))
+        row = [str(n), f"{100 * noise:g}%", f"{100 * left:.1f}%"]
         for m in methods:
             e = by.get((n, noise, m))
             if e is None:
@@ -55,7 +57,44 @@ def _efficiency_table(eff: list[dict[str, Any]], precision: str, methods: list[s
             short = f" ({100 * e['answered']:.0f}% answered)" if e["answered"] < 0.99 else ""
             row.append(f"{e['ratio']:.2f}{short}")
         rows.append(row)
-    return Table(["n", "σ_r / array", *methods], rows, command=COMMAND)
+    return Table(["n", "σ_r / array", "ambiguous (left out)", *methods], rows, command=COMMAND)
+
+
+def _side_table(acc: list[dict[str, Any]], precision: str, methods: list[str]) -> Table:
+    """Per family: the share the truth finds ambiguous, and each solver's side flag
+    misses / false alarms (shares of the ambiguous / identifiable cases)."""
+    rows = []
+    for f in dict.fromkeys(a["family"] for a in acc if a["precision"] == precision):
+        by = {a["method"]: a for a in acc if a["precision"] == precision and a["family"] == f}
+        amb = max((a.get("ambiguous", 0.0) for a in by.values()), default=0.0)
+        row = [f, f"{100 * amb:.1f}%"]
+        for m in methods:
+            a = by.get(m)
+            row.append(
+                "—"
+                if a is None or not a["cases"]
+                else f"{100 * a['side_missed']:.1f}% / {100 * a['side_false']:.1f}%"
+            )
+        rows.append(row)
+    return Table(["family", "ambiguous", *methods], rows, command=COMMAND)
+
+
+def _side_section(acc: list[dict[str, Any]], precisions: list[str], methods: list[str]) -> Section:
+    lead = (
+        "Where the stations are nearly in one plane, the range minima on its two sides may "
+        "explain the ranges equally well at the family's noise: the truth's side test "
+        "([docs](docs:multistation.md#the-side-the-data-cannot-tell): the two χ² "
+        f"differ by less than {SIDE_Z:g} standard deviations of their difference) then "
+        "says AMBIGUOUS_SIDE. 'ambiguous' is the share of the cases where it does; each "
+        "solver's cell is its misses (one answer where the truth has two candidates, as "
+        "a share of the ambiguous cases) / false alarms (two where the truth has one, as "
+        "a share of the others), over the cases it answered. A sound solver has the side "
+        f"right on at least {100 * am.SIDE_AGREE:.0f}% of each family's answered cases."
+    )
+    blocks: list[Any] = [lead]
+    for p in precisions:
+        blocks += [f"**{p}**", _side_table(acc, p, methods)]
+    return Section("The side the data cannot tell", blocks, level=3)
 
 
 def _where_table(cols: Any, precisions: list[str]) -> Table:
@@ -112,6 +151,7 @@ def _ranking(advice: am.MultiAdvice) -> Table:
                 m.objectives[0],
                 "yes" if s.sound else "no",
                 f"{s.worst_p99_bits:.1f} ({s.worst_family})",
+                f"{100 * s.worst_side:.1f}% ({s.side_family})",
                 "yes" if s.efficient else "no",
                 fmt(s.worst_ratio),
                 ["closed form", "iterative", "per case (Python)"][s.cost_class],
@@ -124,6 +164,7 @@ def _ranking(advice: am.MultiAdvice) -> Table:
             "objective",
             "sound",
             "worst p99 bits lost (family)",
+            "side flag wrong, worst (family)",
             "efficient",
             "worst RMSE/CRB",
             "cost class",
@@ -242,6 +283,7 @@ def build(ctx: Context) -> list[Section]:
                 level=3,
             )
         )
+    out.append(_side_section(acc, precisions, methods))
     out.append(
         Section(
             "Where each solver is sound",
@@ -256,8 +298,9 @@ def build(ctx: Context) -> list[Section]:
     )
     eff_blocks: list[Any] = [
         f"Family `{am.NOISE_FAMILY}` (the UWB room), per station count and range "
-        "noise; 1.00 is the bound. RMSE over the answered cases, over the RMS of the "
-        "per-case bound.",
+        "noise; 1.00 is the bound. RMSE over the answered cases whose side is "
+        "identifiable, over the RMS of their per-case bound; the share left out as "
+        "ambiguous (the truth's side test) is in its own column.",
         _below_one(eff, cols),
     ]
     for precision in [

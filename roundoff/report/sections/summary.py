@@ -20,7 +20,7 @@ def flag_shares(status: np.ndarray[Any, Any]) -> str:
 
     Parameters
     ----------
-    status : ndarray of uint8
+    status : ndarray of unsigned int
 
     Returns
     -------
@@ -28,8 +28,9 @@ def flag_shares(status: np.ndarray[Any, Any]) -> str:
         E.g. "NO_REAL_SOLUTION 12.0%".
     """
     parts = []
+    flags = np.asarray(status).astype(np.int64)
     for s in _FLAGS:
-        share = float(np.mean((status & int(s)) != 0))
+        share = float(np.mean((flags & int(s)) != 0))
         if share > 0:
             parts.append(f"{s.name} {100 * share:.1f}%")
     return ", ".join(parts) or "all OK"

@@ -1,0 +1,142 @@
+"""The exact side test: are the range minima on the two sides of the stations' plane
+told apart by the data at the given noise?
+
+The statistic (docs/multistation.md#the-side-the-data-cannot-tell): for two candidates
+x₁, x₂ with distances dₖᵢ = ‖xₖ − aᵢ‖ and residuals eₖᵢ = dₖᵢ − rᵢ, δᵢ = d₂ᵢ − d₁ᵢ,
+
+    q = |Σ δᵢ(e₁ᵢ + e₂ᵢ)/σᵢ²| / (2‖δ/σ‖),
+
+the difference of the two χ² in standard deviations of that difference under Gaussian
+range noise (to first order its mean is ±‖δ/σ‖², its standard deviation 2‖δ/σ‖). The
+side is identifiable where q ≥ :data:`SIDE_Z`. Here x₁ is the certified global
+candidate and x₂ the lowest certified minimum on the other side of the stations'
+least-squares plane, both exact binary rationals; q is evaluated in mpmath at 2·prec
+bits, far beyond what decides a comparison with SIDE_Z away from ties.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import mpmath
+import numpy as np
+import numpy.typing as npt
+
+from roundoff.core import portable
+from roundoff.truth import range_ls
+from roundoff.truth.squared import plane_normal
+
+#: The side test's threshold, in standard deviations of the χ² difference: a side
+#: chosen where q ≥ SIDE_Z is the wrong one with probability at most Φ(−3) = 0.13%
+#: (to first order). roundoff.multi.side applies the same test to the solvers.
+SIDE_Z = 3.0
+
+Vec = list[int]
+
+
+def statistic(
+    X: Vec, Y: Vec, A: list[Vec], R: list[int], k: int, frac: int, sigma: Any, prec: int
+) -> Any:
+    """q of the module docstring for two points of one case, in mpmath.
+
+    Parameters
+    ----------
+    X, Y : list of 3 ints
+        The candidates at scale 2^frac in the case's unit 2^k.
+    A, R : the case's stations and ranges as integers (unit 2^k)
+    k, frac : int
+    sigma : sequence of float, length n
+        σᵢ in length units, > 0.
+    prec : int
+        Working bits (2·prec are used).
+
+    Returns
+    -------
+    mpmath.mpf
+        q ≥ 0; 0 where δ = 0.
+    """
+    with mpmath.workprec(2 * prec):
+        one = mpmath.ldexp(1, -frac)
+        chi2, spread = mpmath.mpf(0), mpmath.mpf(0)
+        for a, r, s in zip(A, R, sigma, strict=True):
+            d1 = mpmath.sqrt(sum((X[j] - (a[j] << frac)) ** 2 for j in range(3))) * one
+            d2 = mpmath.sqrt(sum((Y[j] - (a[j] << frac)) ** 2 for j in range(3))) * one
+            w = mpmath.ldexp(1, k) / mpmath.mpf(float(s))  # 1/σᵢ in the case's unit
+            delta = d2 - d1
+            chi2 += delta * w * w * ((d1 - r) + (d2 - r))
+            spread += (delta * w) ** 2
+        if spread == 0:
+            return mpmath.mpf(0)
+        return abs(chi2) / (2 * mpmath.sqrt(spread))
+
+
+def _plane(stations: npt.NDArray[Any]) -> tuple[npt.NDArray[Any], npt.NDArray[Any]]:
+    """The stations' centroid and least-squares plane normal (float64, portable)."""
+    st = np.asarray(stations, dtype=np.float64)
+    c = st.mean(axis=0)
+    _, v = portable.singular_values((st - c)[None])
+    return c, v[0, :, 2]
+
+
+def side_pair(
+    stations: npt.NDArray[Any],
+    ranges: npt.NDArray[Any],
+    case: tuple[Any, ...],
+    best: tuple[Vec, int],
+    certified: list[tuple[Vec, int]],
+    sigma: npt.NDArray[Any],
+    prec: int,
+    frac: int,
+) -> tuple[Vec, Vec] | None:
+    """Both candidates where the side test fails, else None.
+
+    Parameters
+    ----------
+    stations, ranges : ndarray, shape (n, 3) and (n,)
+        The case, float64 (exact values of the data).
+    case : (A, R, k)
+        The case as integers in its unit 2^k.
+    best : (point, objective)
+        The certified minimizer (scale 2^frac; objective at 2^(2·frac)).
+    certified : list of (point, objective)
+        Every certified minimum found for the case (``best`` among them or not).
+    sigma : ndarray, shape (n,)
+        σᵢ in length units; some σᵢ ≤ 0: None (noise-free data always tell).
+    prec, frac : int
+        The truth's precision and fractional bits.
+
+    Returns
+    -------
+    (upper, lower) or None
+        Upper on the side ν = plane_normal(A) points to, as for COPLANAR_STATIONS.
+    """
+    A, R, k = case
+    if (np.asarray(sigma) <= 0).any():
+        return None
+    c, normal = _plane(stations)
+    scale = 2.0 ** (k - frac)
+
+    def height(X: Vec) -> float:
+        return float(portable.dot(np.array([float(v) * scale for v in X]) - c, normal))
+
+    h0 = height(best[0])
+    others = [g for g in certified if height(g[0]) * h0 < 0]
+    if not others:
+        # The mirror image of the minimizer, brought close in floats and certified.
+        p = np.array([float(v) * scale for v in best[0]])
+        start = p - 2.0 * float(portable.dot(p - c, normal)) * normal
+        q = range_ls.float_newton(stations[None], ranges[None], start[None])[0]
+        if np.isfinite(q).all():
+            X0 = [range_ls.to_fixed(float(v), k, frac) for v in q]
+            got = range_ls.refine(X0, A, R, frac, prec)
+            if got is not None and height(got[0]) * h0 < 0:
+                others = [got]
+    if not others:
+        return None
+    Y = min(others, key=lambda g: g[1])[0]
+    X = best[0]
+    if statistic(X, Y, A, R, k, frac, sigma, prec) >= SIDE_Z:
+        return None
+    nu = plane_normal(A)
+    side = sum((X[i] - Y[i]) * nu[i] for i in range(3))
+    return (X, Y) if side >= 0 else (Y, X)
