@@ -59,7 +59,8 @@ def _invalid(n: int, dtype: Any) -> MethodOutput:
 
 _INVALID = int(Status.INVALID_INPUT)
 #: The largest valid flag combination (every flag of roundoff.Status set).
-_FLAG_MAX = int(sum(int(s) for s in Status))
+# Three-station flags: AMBIGUOUS_SIDE is for more than three stations only (uint16).
+_FLAG_MAX = int(sum(int(s) for s in Status if s != Status.AMBIGUOUS_SIDE))
 
 
 def _checked_user_output(

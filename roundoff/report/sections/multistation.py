@@ -259,9 +259,7 @@ def build(ctx: Context) -> list[Section]:
     advice = am.advise(cols)
     methods = list(dict.fromkeys(cols["method"].tolist()))
     precisions = list(dict.fromkeys(cols["precision"].tolist()))
-    blocks: list[Any] = [_intro(cols)]
-    for a in advice:
-        blocks.append(f"**{a.sentence()}**")
+    blocks: list[Any] = [_intro(cols), *(f"**{a.sentence()}**" for a in advice)]
     out = [Section("More than three stations (least squares)", blocks)]
     out.append(_coverage_section(cols))
     for a in advice:
