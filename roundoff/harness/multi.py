@@ -123,7 +123,8 @@ def _rows(
     sides: Any,
 ) -> pa.Table:
     """One solver × precision's rows of :data:`SCHEMA` (``sides``: the range truth's
-    statuses, whose side test decides ``ambiguous`` and ``side_ok``)."""
+    statuses, whose side test decides ``ambiguous`` and ``side_ok``, and where its two
+    candidates round to one point of the data dtype)."""
     cnt = sol.upper.shape[0]
     return pa.table(
         {
@@ -140,11 +141,13 @@ def _rows(
             "truth_status": ts.astype(np.uint16),
             **{k: judged[k] for k in ("e_u", "bits_lost", "answered", "status_ok", "band")},
             "other_minimum": other,
-            "ambiguous": (sides[:cnt] & _AMBIGUOUS) != 0,
+            "ambiguous": (sides[0][:cnt] & _AMBIGUOUS) != 0,
             # Two candidates (either flag) where the truth has two; judged where the
-            # answer counts (a lost case is a loss already).
-            "side_ok": (((sol.status & _TWO) != 0) == ((sides[:cnt] & _TWO) != 0))
-            | ~judged["answered"],
+            # answer counts (a lost case is a loss already) and the truth's two differ
+            # in the data dtype.
+            "side_ok": (((sol.status & _TWO) != 0) == ((sides[0][:cnt] & _TWO) != 0))
+            | ~judged["answered"]
+            | (sides[1][:cnt] & ((sides[0][:cnt] & _TWO) != 0)),
             "err_true": error_to_true(sol.upper, sol.lower, batch.point[:cnt]),
             "crb": bound[:cnt],
             "sigma": batch.sigma[:cnt],
@@ -227,7 +230,11 @@ def measure_blocks(
     sides = []
     for j, batch in enumerate(batches):
         caches[j]["range"] = _range_truth(batch, data, j, sizes, solved)
-        sides.append(np.asarray(caches[j]["range"].status).astype(np.int64))
+        ref = caches[j]["range"]
+        up, lo = ref.rounded()
+        # Two candidates that round to one point of the data dtype: one answer is as right.
+        same = (up == lo).all(axis=1)
+        sides.append((np.asarray(ref.status).astype(np.int64), same))
     for prec, name, m, counts, sol_all in solved:
         dt = PRECISIONS[prec][0]
         start = 0

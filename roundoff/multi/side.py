@@ -99,18 +99,37 @@ def resolve_side(
         # The test is about the data, not the solver: it compares the range minima on
         # the two sides, the one nearest the answer (Newton from it: at once where the
         # answer is one) and the one nearest its mirror image.
-        p0 = x1[rows]
-        both = np.concatenate([p0, p0 - (2 * (p0 * nu).sum(axis=1))[:, None] * nu])
-        aa, rr = a[rows], ranges[rows]
-        x, converged = levenberg_marquardt(
-            np.concatenate([aa, aa]), np.concatenate([rr, rr]), both, "range", newton=True
+        p0, aa, rr = x1[rows], a[rows], ranges[rows]
+        h0 = (p0 * nu).sum(axis=1)[:, None]
+        # Two starts on the far side: the mirror image, and twice its distance from the answer
+        # but at least a tenth of the stations' size (Newton from the image alone missed
+        # the other minimum in 2.5% of m_uwb_room; near the plane the image is the answer).
+        size = np.sqrt((aa * aa).sum(axis=2).max(axis=1))[:, None]
+        push = np.fmax(4 * np.abs(h0), size * aa.dtype.type(0.1)) * np.sign(h0)
+        starts = np.concatenate([p0, p0 - 2 * h0 * nu, p0 - push * nu])
+        x, ok = levenberg_marquardt(
+            np.concatenate([aa] * 3), np.concatenate([rr] * 3), starts, "range", newton=True
         )
-        p, x2 = x[: rows.size], x[rows.size :]
-        converged = converged[: rows.size] & converged[rows.size :]
-        h1, h2 = (p * nu).sum(axis=1), (x2 * nu).sum(axis=1)
+        m = rows.size
+        p, x2, x3 = x[:m], x[m : 2 * m], x[2 * m :]
+        h1, h2, h3 = ((y * nu).sum(axis=1) for y in (p, x2, x3))
+        # Of the two, the lower other-side minimum.
+        f2, f3 = (
+            portable.total((portable.norm(y[:, None] - aa, axis=2) - rr) ** 2, axis=1)
+            for y in (x2, x3)
+        )
+        far2 = ok[m : 2 * m] & (np.sign(h1) * np.sign(h2) < 0)
+        far3 = ok[2 * m :] & (np.sign(h1) * np.sign(h3) < 0)
+        take3 = far3 & (~far2 | (f3 < f2))
+        x2 = np.where(take3[:, None], x3, x2)
+        h2 = np.where(take3, h3, h2)
+        converged = ok[:m] & (far2 | far3)
         q = side_statistic(aa, rr, p, x2, sigma[rows])
-    # The other side's minimum, not the answer found again (one minimum near the plane).
-    other = converged & (np.sign(h1) * np.sign(h2) < 0)
+    # The other side's minimum, not the answer found again (one minimum near the plane),
+    # and a point apart from the answer in the user's coordinates: far from the origin
+    # the two can round to one point, which the dtype cannot tell apart either.
+    apart = ((x2 + c[rows]) != (x1[rows] + c[rows])).any(axis=1)
+    other = converged & (np.sign(h1) * np.sign(h2) < 0) & apart
     hit = rows[other & (q < SIDE_Z)]
     if not hit.size:
         return MultiOutput(out.upper, out.lower, status, out.triple)
