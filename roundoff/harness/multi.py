@@ -230,11 +230,7 @@ def measure_blocks(
     sides = []
     for j, batch in enumerate(batches):
         caches[j]["range"] = _range_truth(batch, data, j, sizes, solved)
-        ref = caches[j]["range"]
-        up, lo = ref.rounded()
-        # Two candidates that round to one point of the data dtype: one answer is as right.
-        same = (up == lo).all(axis=1)
-        sides.append((np.asarray(ref.status).astype(np.int64), same))
+        sides.append(_sides(caches[j]["range"]))
     for prec, name, m, counts, sol_all in solved:
         dt = PRECISIONS[prec][0]
         start = 0
@@ -293,6 +289,13 @@ def _range_truth(
         starts=starts,
         sigma=batch.sigma[:, None],
     )
+
+
+def _sides(ref: Any) -> tuple[Any, Any]:
+    """The range truth's statuses (its side test) and where its two candidates round to
+    one point of the data dtype (there one answer is as right as two)."""
+    up, lo = ref.rounded()
+    return np.asarray(ref.status).astype(np.int64), (up == lo).all(axis=1)
 
 
 def _slice_solution(sol: Any, lo: int, hi: int) -> Any:

@@ -15,6 +15,7 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from roundoff.core import portable
 from roundoff.core.contract import FloatArray
@@ -96,41 +97,13 @@ def resolve_side(
         return MultiOutput(out.upper, out.lower, status, out.triple)
     nu = normal[rows]
     with np.errstate(all="ignore"):
-        # The test is about the data, not the solver: it compares the range minima on
-        # the two sides, the one nearest the answer (Newton from it: at once where the
-        # answer is one) and the one nearest its mirror image.
-        p0, aa, rr = x1[rows], a[rows], ranges[rows]
-        h0 = (p0 * nu).sum(axis=1)[:, None]
-        # Two starts on the far side: the mirror image, and twice its distance from the answer
-        # but at least a tenth of the stations' size (Newton from the image alone missed
-        # the other minimum in 2.5% of m_uwb_room; near the plane the image is the answer).
-        size = np.sqrt((aa * aa).sum(axis=2).max(axis=1))[:, None]
-        push = np.fmax(4 * np.abs(h0), size * aa.dtype.type(0.1)) * np.sign(h0)
-        starts = np.concatenate([p0, p0 - 2 * h0 * nu, p0 - push * nu])
-        x, ok = levenberg_marquardt(
-            np.concatenate([aa] * 3), np.concatenate([rr] * 3), starts, "range", newton=True
-        )
-        m = rows.size
-        p, x2, x3 = x[:m], x[m : 2 * m], x[2 * m :]
-        h1, h2, h3 = ((y * nu).sum(axis=1) for y in (p, x2, x3))
-        # Of the two, the lower other-side minimum.
-        f2, f3 = (
-            portable.total((portable.norm(y[:, None] - aa, axis=2) - rr) ** 2, axis=1)
-            for y in (x2, x3)
-        )
-        far2 = ok[m : 2 * m] & (np.sign(h1) * np.sign(h2) < 0)
-        far3 = ok[2 * m :] & (np.sign(h1) * np.sign(h3) < 0)
-        take3 = far3 & (~far2 | (f3 < f2))
-        x2 = np.where(take3[:, None], x3, x2)
-        h2 = np.where(take3, h3, h2)
-        converged = ok[:m] & (far2 | far3)
-        q = side_statistic(aa, rr, p, x2, sigma[rows])
+        p, x2, found = _two_minima(a[rows], ranges[rows], x1[rows], nu)
+        q = side_statistic(a[rows], ranges[rows], p, x2, sigma[rows])
     # The other side's minimum, not the answer found again (one minimum near the plane),
     # and a point apart from the answer in the user's coordinates: far from the origin
     # the two can round to one point, which the dtype cannot tell apart either.
     apart = ((x2 + c[rows]) != (x1[rows] + c[rows])).any(axis=1)
-    other = converged & (np.sign(h1) * np.sign(h2) < 0) & apart
-    hit = rows[other & (q < SIDE_Z)]
+    hit = rows[found & apart & (q < SIDE_Z)]
     if not hit.size:
         return MultiOutput(out.upper, out.lower, status, out.triple)
     second = np.empty_like(x1)
@@ -140,3 +113,35 @@ def resolve_side(
     upper[hit], lower[hit] = up + c[hit], lo + c[hit]
     status[hit] |= _AMBIGUOUS
     return MultiOutput(upper, lower, status, out.triple)
+
+
+def _two_minima(
+    aa: FloatArray, rr: FloatArray, p0: FloatArray, nu: FloatArray
+) -> tuple[FloatArray, FloatArray, npt.NDArray[np.bool_]]:
+    """The range minima nearest an answer p0 and on the other side of the plane through
+    0 with normal nu (centred coordinates), and where both were found.
+
+    The test is about the data, not the solver: it compares the range minima on the two
+    sides, the one nearest the answer (Newton from it: at once where the answer is one)
+    and the lower of those Newton reaches from two starts on the far side: the mirror
+    image, and twice its distance from the answer but at least a tenth of the stations'
+    size (from the image alone Newton missed the other minimum in 2.5% of m_uwb_room;
+    near the plane the image is the answer itself).
+    """
+    h0 = (p0 * nu).sum(axis=1)[:, None]
+    size = np.sqrt((aa * aa).sum(axis=2).max(axis=1))[:, None]
+    push = np.fmax(4 * np.abs(h0), size * aa.dtype.type(0.1)) * np.sign(h0)
+    starts = np.concatenate([p0, p0 - 2 * h0 * nu, p0 - push * nu])
+    x, ok = levenberg_marquardt(
+        np.concatenate([aa] * 3), np.concatenate([rr] * 3), starts, "range", newton=True
+    )
+    m = p0.shape[0]
+    p, x2, x3 = x[:m], x[m : 2 * m], x[2 * m :]
+    h1, h2, h3 = ((y * nu).sum(axis=1) for y in (p, x2, x3))
+    f2, f3 = (
+        portable.total((portable.norm(y[:, None] - aa, axis=2) - rr) ** 2, axis=1) for y in (x2, x3)
+    )
+    far2 = ok[m : 2 * m] & (np.sign(h1) * np.sign(h2) < 0)
+    far3 = ok[2 * m :] & (np.sign(h1) * np.sign(h3) < 0)
+    take3 = far3 & (~far2 | (f3 < f2))
+    return p, np.where(take3[:, None], x3, x2), ok[:m] & (far2 | far3)
