@@ -47,7 +47,15 @@ def _efficiency_table(eff: list[dict[str, Any]], precision: str, methods: list[s
     for n, noise in keys:
         if noise <= 0:
             continue
-        left = max(e.get("ambiguous", 0.0) for k, e in by.items() if k[:2] == (n, noise))
+        # The share of the whole block (a per_row solver sees a subsample of it).
+        left = max(
+            (
+                e.get("ambiguous", 0.0)
+                for k, e in by.items()
+                if k[:2] == (n, noise) and not get_multi_method(k[2]).per_row
+            ),
+            default=0.0,
+        )
         row = [str(n), f"{100 * noise:g}%", f"{100 * left:.1f}%"]
         for m in methods:
             e = by.get((n, noise, m))
@@ -66,7 +74,9 @@ def _side_table(acc: list[dict[str, Any]], precision: str, methods: list[str]) -
     rows = []
     for f in dict.fromkeys(a["family"] for a in acc if a["precision"] == precision):
         by = {a["method"]: a for a in acc if a["precision"] == precision and a["family"] == f}
-        amb = max((a.get("ambiguous", 0.0) for a in by.values()), default=0.0)
+        # Over the whole family (a per_row solver sees a subsample of it).
+        whole = [a for m, a in by.items() if not get_multi_method(m).per_row]
+        amb = max((a.get("ambiguous", 0.0) for a in whole), default=0.0)
         row = [f, f"{100 * amb:.1f}%"]
         for m in methods:
             a = by.get(m)
