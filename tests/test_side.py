@@ -220,3 +220,23 @@ def test_the_lowered_anchor_family_has_both_kinds_of_case():
     b = measure_block(high, fam.regime, ["newton"], ["float64"]).to_pydict()
     assert np.mean(a["ambiguous"]) == 1.0 and np.mean(b["ambiguous"]) < 0.2
     assert all(a["side_ok"]) and all(b["side_ok"])
+
+
+def _near_collinear(n: int, rows: list[int]):
+    b = load_multi_families()["m_near_collinear"].generate("float64", n, 2, 60)
+    return b.stations[rows], b.ranges[rows], b.sigma[rows][:, None]
+
+
+def test_the_search_stops_after_search_steps_and_not_before():
+    # Flat valleys (thin = 1e-3): a far-side minimum Newton reaches only after more than
+    # 75 steps (flagged, as the truth does), and far-side points it reaches only after
+    # more than 300, which are no minimum the truth certifies (not flagged, as the truth).
+    from roundoff.multi import side
+
+    assert side.SEARCH_STEPS == 150
+    for n, rows, want in ((4, [22], [True]), (6, [26, 40], [False, False])):
+        st, rg, sg = _near_collinear(n, rows)
+        ref = truth.multilaterate(st, rg, objective="range", sigma=sg)
+        assert (((np.asarray(ref.status) & AMB) != 0) == want).all()
+        sol = roundoff.multilaterate(st, rg, method="newton", sigma=sg)
+        assert (((sol.status & AMB) != 0) == want).all(), (n, rows, sol.status)

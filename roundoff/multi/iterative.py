@@ -102,7 +102,12 @@ def _gram(J: FloatArray, w: FloatArray | None = None) -> FloatArray:
 
 
 def levenberg_marquardt(
-    a: FloatArray, r: FloatArray, x: FloatArray, objective: str, newton: bool = False
+    a: FloatArray,
+    r: FloatArray,
+    x: FloatArray,
+    objective: str,
+    newton: bool = False,
+    max_iter: int = MAX_ITER,
 ) -> tuple[FloatArray, np.ndarray]:
     """LM from x over a batch; the points and where the iteration converged.
 
@@ -118,6 +123,8 @@ def levenberg_marquardt(
     newton : bool
         Use the full Hessian JᵀJ + Σρᵢ∇²ρᵢ instead of Gauss–Newton's JᵀJ (quadratic
         convergence where the residuals are large), damped the same way.
+    max_iter : int
+        Iterations at most (a case still moving then is not converged).
 
     Returns
     -------
@@ -141,7 +148,7 @@ def levenberg_marquardt(
         res, J, mag = _residuals(x, a, r, objective)
         cost = (res * res).sum(axis=1)
         active = np.flatnonzero(np.isfinite(x).all(axis=1))
-        for _ in range(MAX_ITER):
+        for _ in range(max_iter):
             if not active.size:
                 break
             # Only the cases still iterating are computed (slow ones need hundreds).

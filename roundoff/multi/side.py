@@ -25,6 +25,14 @@ from roundoff.multi.iterative import levenberg_marquardt
 from roundoff.multi.registry import MultiOutput
 from roundoff.truth.side import SIDE_Z
 
+#: Damped-Newton iterations at most of the search for the two sides' minima. Where
+#: Newton reaches a minimum it does so in a few dozen; in the flat valleys about nearly
+#: collinear stations it crawls for hundreds. Measured on m_near_collinear, n = 12, 400
+#: float64 cases: the side test took 4.5 s at LM's 500 (eigen's solve 0.6 s), 1.9 s at
+#: 150, 1.25 s at 60 — but at 60 newton missed 7 of the truth's 18 ambiguous cases (of
+#: 480, n = 4…12), at 150 one; at 300 it flags points the truth certifies no minimum at.
+SEARCH_STEPS = 150
+
 _AMBIGUOUS = int(Status.AMBIGUOUS_SIDE)
 _SKIP = int(NO_ANSWER) | int(Status.COPLANAR_STATIONS)
 
@@ -133,7 +141,12 @@ def _two_minima(
     push = np.fmax(4 * np.abs(h0), size * aa.dtype.type(0.1)) * np.sign(h0)
     starts = np.concatenate([p0, p0 - 2 * h0 * nu, p0 - push * nu])
     x, ok = levenberg_marquardt(
-        np.concatenate([aa] * 3), np.concatenate([rr] * 3), starts, "range", newton=True
+        np.concatenate([aa] * 3),
+        np.concatenate([rr] * 3),
+        starts,
+        "range",
+        newton=True,
+        max_iter=SEARCH_STEPS,
     )
     m = p0.shape[0]
     p, x2, x3 = x[:m], x[m : 2 * m], x[2 * m :]
