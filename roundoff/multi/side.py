@@ -4,10 +4,11 @@ With stations close to one plane the range objective has two local minima, one o
 each side of it, whose objectives differ by little: at the given range noise the data
 may not say which side the point is on
 (docs/multistation.md#the-side-the-data-cannot-tell). Given a solver's answer,
-:func:`resolve_side` finds the range minimum nearest it and the one nearest its mirror
-image in the stations' least-squares plane (damped Newton on the range objective) and
-applies the side test of :func:`side_statistic` to the two: where it fails, the answer
-carries AMBIGUOUS_SIDE and both candidates as ``upper``/``lower``.
+:func:`resolve_side` finds the range minimum nearest it and the lowest it reaches on
+the other side of the stations' least-squares plane (damped Newton on the range
+objective, from the answer's mirror image and beyond) and applies the side test of
+:func:`side_statistic` to the two: where it fails, the answer carries AMBIGUOUS_SIDE and
+both candidates as ``upper``/``lower``.
 """
 
 from __future__ import annotations
