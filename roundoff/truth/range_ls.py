@@ -27,6 +27,7 @@ import numpy as np
 import numpy.typing as npt
 
 from roundoff.core import portable
+from roundoff.truth import intmat
 
 Vec = list[int]
 
@@ -109,20 +110,11 @@ def to_fixed(value: float, k: int, frac: int) -> int:
 
 def _solve3(H: list[list[int]], g: Vec, frac: int) -> Vec | None:
     """δ with H δ = g at scale 2^frac (H and g at that scale), or None if det H ≤ 0."""
-    a, b, c = H[0]
-    d, e, f = H[1]
-    gg, h, i = H[2]
-    adj = [
-        [e * i - f * h, c * h - b * i, b * f - c * e],
-        [f * gg - d * i, a * i - c * gg, c * d - a * f],
-        [d * h - e * gg, b * gg - a * h, a * e - b * d],
-    ]
-    det = a * adj[0][0] + b * adj[1][0] + c * adj[2][0]
+    a = intmat.adj(H)
+    det = H[0][0] * a[0][0] + H[0][1] * a[1][0] + H[0][2] * a[2][0]
     if det <= 0:
         return None
-    return [
-        ((adj[j][0] * g[0] + adj[j][1] * g[1] + adj[j][2] * g[2]) << frac) // det for j in range(3)
-    ]
+    return [(v << frac) // det for v in intmat.matvec(a, g)]
 
 
 def _newton_terms(

@@ -261,12 +261,7 @@ def plane_normal(A: list[Vec]) -> Vec:
         if not any(d1):
             continue
         for a in A[i + 1 :]:
-            d = [a[c] - A[0][c] for c in range(3)]
-            nu = [
-                d1[1] * d[2] - d1[2] * d[1],
-                d1[2] * d[0] - d1[0] * d[2],
-                d1[0] * d[1] - d1[1] * d[0],
-            ]
+            nu = cross(d1, [a[c] - A[0][c] for c in range(3)])
             if any(nu):
                 return nu
         return [0, 0, 0]
