@@ -7,7 +7,7 @@ ranges (N, n) in the compute dtype and an objective, and returns a
 """
 
 # Importing the solver modules registers them, in this order.
-from roundoff.multi import linear, srls, eigen, iterative, triple  # noqa: F401, I001
+from roundoff.multi import linear, srls, eigen, iterative, triple, compensated  # noqa: F401, I001
 from roundoff.multi.registry import MultiMethod, get_multi_method, multi_method_names
 from roundoff.multi.solve import DEFAULT_MULTI_METHOD, MultiSolution, multilaterate
 

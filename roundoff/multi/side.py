@@ -13,6 +13,7 @@ both candidates as ``upper``/``lower``.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -33,6 +34,10 @@ from roundoff.truth.side import SIDE_Z
 #: 150, 1.25 s at 60 — but at 60 newton missed 7 of the truth's 18 ambiguous cases (of
 #: 480, n = 4…12), at 150 one; at 300 it flags points the truth certifies no minimum at.
 SEARCH_STEPS = 150
+
+#: A side search's minimization: (stations, ranges, starts, max_iter) → (points, converged),
+#: the starts and points relative to the stations' centroid (``centred``'s).
+Refine = Callable[[FloatArray, FloatArray, FloatArray, int], tuple[FloatArray, Any]]
 
 _AMBIGUOUS = int(Status.AMBIGUOUS_SIDE)
 _SKIP = int(NO_ANSWER) | int(Status.COPLANAR_STATIONS)
@@ -72,7 +77,11 @@ def side_statistic(
 
 
 def resolve_side(
-    stations: FloatArray, ranges: FloatArray, out: MultiOutput, sigma: FloatArray
+    stations: FloatArray,
+    ranges: FloatArray,
+    out: MultiOutput,
+    sigma: FloatArray,
+    refine: Refine | None = None,
 ) -> MultiOutput:
     """A solver's answers with the side test applied (module docstring).
 
@@ -85,6 +94,12 @@ def resolve_side(
         The solver's answers to them.
     sigma : ndarray, shape (N, n)
         Range noise per station (same unit); a case with some σᵢ = 0 is never flagged.
+    refine : callable, optional
+        ``refine(st, r, starts, max_iter) -> (x, converged)``: the range minimization the
+        search runs from its starts (stations (m, n, 3), ranges (m, n), starts and points
+        (m, 3) relative to the stations' centroid); default the numpy damped Newton of
+        :mod:`roundoff.multi.iterative`. A solver of its own precision passes its own, so
+        that the other side's minimum is found as accurately as its answer.
 
     Returns
     -------
@@ -106,7 +121,9 @@ def resolve_side(
         return MultiOutput(out.upper, out.lower, status, out.triple)
     nu = normal[rows]
     with np.errstate(all="ignore"):
-        p, x2, found = _two_minima(a[rows], ranges[rows], x1[rows], nu)
+        p, x2, found = _two_minima(
+            stations[rows], a[rows], ranges[rows], x1[rows], nu, refine or _newton
+        )
         q = side_statistic(a[rows], ranges[rows], p, x2, sigma[rows])
     # The other side's minimum, not the answer found again (one minimum near the plane),
     # and a point apart from the answer in the user's coordinates: far from the origin
@@ -124,8 +141,19 @@ def resolve_side(
     return MultiOutput(upper, lower, status, out.triple)
 
 
+def _newton(st: FloatArray, r: FloatArray, x: FloatArray, max_iter: int) -> Any:
+    """The default refinement of the side search: the numpy damped Newton."""
+    _, a = centred(st)
+    return levenberg_marquardt(a, r, x, "range", newton=True, max_iter=max_iter)
+
+
 def _two_minima(
-    aa: FloatArray, rr: FloatArray, p0: FloatArray, nu: FloatArray
+    st: FloatArray,
+    aa: FloatArray,
+    rr: FloatArray,
+    p0: FloatArray,
+    nu: FloatArray,
+    refine: Refine,
 ) -> tuple[FloatArray, FloatArray, npt.NDArray[np.bool_]]:
     """The range minima nearest an answer p0 and on the other side of the plane through
     0 with normal nu (centred coordinates), and where both were found.
@@ -141,14 +169,7 @@ def _two_minima(
     size = np.sqrt((aa * aa).sum(axis=2).max(axis=1))[:, None]
     push = np.fmax(4 * np.abs(h0), size * aa.dtype.type(0.1)) * np.sign(h0)
     starts = np.concatenate([p0, p0 - 2 * h0 * nu, p0 - push * nu])
-    x, ok = levenberg_marquardt(
-        np.concatenate([aa] * 3),
-        np.concatenate([rr] * 3),
-        starts,
-        "range",
-        newton=True,
-        max_iter=SEARCH_STEPS,
-    )
+    x, ok = refine(np.concatenate([st] * 3), np.concatenate([rr] * 3), starts, SEARCH_STEPS)
     m = p0.shape[0]
     p, x2, x3 = x[:m], x[m : 2 * m], x[2 * m :]
     h1, h2, h3 = ((y * nu).sum(axis=1) for y in (p, x2, x3))

@@ -136,7 +136,7 @@ def multilaterate(
             if sig is not None:
                 # σ scaled as the case was (exactly, by the same power of two).
                 s_c = sig if shift is None else np.ldexp(sig, -shift[:, None])
-                out = resolve_side(st, rg, out, s_c.astype(cdt))
+                out = resolve_side(st, rg, out, s_c.astype(cdt), m.side_refine)
         if shift is not None:
             up = np.ldexp(out.upper, shift[:, None]).astype(cdt, copy=False)
             lo = np.ldexp(out.lower, shift[:, None]).astype(cdt, copy=False)

@@ -1,6 +1,9 @@
-"""Exact 3×3 integer matrix helpers of the squared-range truth (no floats, no I/O)."""
+"""Exact 3×3 integer matrix helpers of the squared-range truth (no I/O; floats only read
+exactly, as integers times a power of two)."""
 
 from __future__ import annotations
+
+from typing import Any
 
 Vec = list[int]
 Mat = list[list[int]]
@@ -108,3 +111,45 @@ def cross(a: Vec, b: Vec) -> Vec:
     list of 3 ints
     """
     return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+
+
+def exact_shape(stations: Any) -> tuple[Any, Any]:
+    """Whether each case's stations are exactly coplanar, and exactly collinear.
+
+    The squared-range truth's own test (:func:`roundoff.truth.squared.squared_case`):
+    with the stations as exact integers (one power of two per case) and S the scatter of
+    n·aᵢ − Σa, coplanar iff det S = 0 and collinear iff its 2×2 principal minors sum to 0
+    (S is positive semidefinite, so that sum is 0 only at rank ≤ 1).
+
+    Parameters
+    ----------
+    stations : ndarray, shape (N, n, 3)
+        Finite float32 or float64.
+
+    Returns
+    -------
+    coplanar, collinear : ndarray of bool, shape (N,)
+    """
+    import numpy as np
+
+    from roundoff.truth.dyadic import scaled_integers
+
+    st = np.asarray(stations)
+    N, n = st.shape[0], st.shape[1]
+    coplanar = np.zeros(N, dtype=bool)
+    collinear = np.zeros(N, dtype=bool)
+    if N == 0:
+        return coplanar, collinear
+    ints, _ = scaled_integers(st.reshape(N, n * 3))
+    for c in range(N):
+        A = [[int(ints[c, 3 * i + k]) for k in range(3)] for i in range(n)]
+        C = [sum(a[k] for a in A) for k in range(3)]
+        S = [[0] * 3 for _ in range(3)]
+        for a in A:
+            d = [n * a[k] - C[k] for k in range(3)]
+            for i in range(3):
+                for j in range(3):
+                    S[i][j] += d[i] * d[j]
+        collinear[c] = minors2(S) == 0
+        coplanar[c] = det(S) == 0
+    return coplanar, collinear

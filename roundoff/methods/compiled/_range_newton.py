@@ -1,0 +1,352 @@
+"""The kernel of ``compensated_newton`` (:mod:`roundoff.multi.compensated`): damped Newton
+on the range objective Σ(‖x − aᵢ‖ − rᵢ)², one case at a time, compiled.
+
+Where the plain residuals are noise it works in double-word arithmetic: the stations
+relative to their centroid are kept exactly as pairs (TwoSum), each residual is
+(‖x − aᵢ‖² − rᵢ²)/(‖x − aᵢ‖ + rᵢ) with the numerator a double-word difference rounded
+once, and the gradient Σ (x − aᵢ)·ρᵢ/‖x − aᵢ‖ is accumulated in double words wherever its
+plain rounding could move the step by more than u/4 of the scale (a bound from λ_min ≥
+det H / tr² H decides). The iteration starts with plain residuals and changes to these
+once its step is below √u of the scale. The plain residuals carry an error
+of u·(‖x − aᵢ‖ + rᵢ), which a flat valley's 1/λ_min turns into centimetres; these carry
+u·|ρᵢ|, and the gradient's error is then along each (x − aᵢ), not across the valley. The
+Hessian Σ(1 − qᵢ)uᵢuᵢᵀ + (Σqᵢ)I (uᵢ the unit vectors, qᵢ = ρᵢ/‖x − aᵢ‖) needs only the
+working precision: it sets the step, the gradient sets where the iteration stops.
+
+Nearly collinear stations leave a ring-shaped valley about their line, which no step in
+Cartesian coordinates can follow (a step along its tangent leaves the ring and is
+refused; measured: the numpy ``newton`` NOT_CONVERGED in 39 of 40 cases at 1e-9). There
+the iteration runs in local cylindrical coordinates (s along the line, ρ from it, arc
+length t about it), in which the ring is straight; the tangent–tangent curvature is
+computed from the stations' offsets from the line, not as the difference of two sums of
+the size of the residuals that cancel there.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from roundoff.kernels.jit import half_eps, kernel, like, splitter
+from roundoff.methods.compiled._double_word import add, fast_two_sum, two_prod, two_sum
+
+#: Iterations at most per start (Newton converges quadratically; damped steps from a
+#: poor start take a few dozen).
+MAX_ITER = 120
+#: Plain-residual iterations at most before the double-word ones (Cartesian only).
+PLAIN_STEPS = 12
+
+
+@kernel
+def _cholesky_solve(M: Any, b: Any, x: Any) -> bool:
+    """x = M⁻¹b for symmetric 3×3 M by Cholesky; False where M is not positive definite."""
+    zero = like(M[0, 0], 0.0)
+    l00 = M[0, 0]
+    if not (l00 > zero):
+        return False
+    l00 = np.sqrt(l00)
+    l10 = M[1, 0] / l00
+    l20 = M[2, 0] / l00
+    d1 = M[1, 1] - l10 * l10
+    if not (d1 > zero):
+        return False
+    l11 = np.sqrt(d1)
+    l21 = (M[2, 1] - l20 * l10) / l11
+    d2 = M[2, 2] - l20 * l20 - l21 * l21
+    if not (d2 > zero):
+        return False
+    l22 = np.sqrt(d2)
+    y0 = b[0] / l00
+    y1 = (b[1] - l10 * y0) / l11
+    y2 = (b[2] - l20 * y0 - l21 * y1) / l22
+    x[2] = y2 / l22
+    x[1] = (y1 - l21 * x[2]) / l11
+    x[0] = (y0 - l10 * x[1] - l20 * x[2]) / l00
+    return bool(np.isfinite(x[0]) and np.isfinite(x[1]) and np.isfinite(x[2]))
+
+
+@kernel
+def two_square(a: Any) -> Any:
+    """a² as a double word, exactly (Dekker's product with one split)."""
+    p = a * a
+    c = a * splitter(a)
+    ah = c - (c - a)
+    al = a - ah
+    return (p, ((ah * ah - p) + like(a, 2.0) * ah * al) + al * al)
+
+
+@kernel
+def _evaluate(
+    x: Any,
+    hi: Any,
+    lo: Any,
+    r: Any,
+    rr: Any,
+    dh: Any,
+    dl: Any,
+    dist: Any,
+    rho: Any,
+    dw: bool,
+) -> Any:
+    """Residuals at x (centred), rr = (hi, lo) the double-word squares of r. Fills x − aᵢ
+    (dh + dl, exactly where dw), the lengths and the residuals: in double words rounded
+    once where dw, else plain.
+    Returns (Σρᵢ², a bound on its rounding error)."""
+    zero = like(x[0], 0.0)
+    n = r.shape[0]
+    u = half_eps(x[0])
+    # How far each ρᵢ may be off: u|ρᵢ| from its last rounding, and u (plain) or u²
+    # (double words) of the lengths it is the difference of.
+    eps = u * u if dw else u
+    total, noise = zero, zero
+    for i in range(r.shape[0]):
+        if not dw:
+            t = zero
+            for k in range(3):
+                d = x[k] - hi[i, k]
+                dh[i, k], dl[i, k] = d, zero
+                t += d * d
+            dist[i] = np.sqrt(t)
+            rho[i] = dist[i] - r[i]
+            total += rho[i] * rho[i]
+            e = u * abs(rho[i]) + eps * (dist[i] + r[i])
+            noise += (like(x[0], 2.0) * abs(rho[i]) + e) * e
+            continue
+        # ‖d‖² of the exact d = s + e: three non-negative double-word squares, their high
+        # parts summed by TwoSum (no cancellation: the low parts are added plainly).
+        lo2 = zero
+        ssum = zero
+        for k in range(3):
+            s, e = two_sum(x[k], -hi[i, k])
+            s, e = fast_two_sum(s, e - lo[i, k])
+            dh[i, k], dl[i, k] = s, e
+            p, pe = two_square(s)
+            ssum, t = two_sum(ssum, p)
+            lo2 += pe + like(x[0], 2.0) * s * e + t
+        acc = fast_two_sum(ssum, lo2)
+        # ρ = (‖d‖² − r²)/(‖d‖ + r): the numerator a double-word difference rounded
+        # once, so ρ is within a few u of itself, not of ‖d‖ + r.
+        num = add(acc, (-rr[0][i], -rr[1][i]))
+        dist[i] = np.sqrt(acc[0])
+        den = dist[i] + r[i]
+        rho[i] = (num[0] + num[1]) / den if den > zero else dist[i] - r[i]
+        total += rho[i] * rho[i]
+        e = like(x[0], 4.0) * u * abs(rho[i]) + eps * (dist[i] + r[i])
+        noise += (like(x[0], 2.0) * abs(rho[i]) + e) * e
+    return total, noise + like(x[0], n) * u * total
+
+
+@kernel
+def _derivatives(
+    dh: Any, dl: Any, dist: Any, rho: Any, g: Any, H: Any, q: Any, dw: bool, scale: Any
+) -> None:
+    """The gradient Σ(x − aᵢ)qᵢ (into g; where dw, accumulated in double words and
+    rounded once unless its plain rounding cannot matter at ``scale``) and the Hessian
+    Σ(1 − qᵢ)uᵢuᵢᵀ + (Σqᵢ)I, qᵢ = ρᵢ/‖x − aᵢ‖ (into q)."""
+    zero = like(g[0], 0.0)
+    one = like(g[0], 1.0)
+    n = rho.shape[0]
+    h00, h01, h02, h11, h12, h22, qs = zero, zero, zero, zero, zero, zero, zero
+    g0, g1, g2, gerr = zero, zero, zero, zero
+    for i in range(n):
+        inv = one / dist[i] if dist[i] > zero else zero
+        qi = rho[i] * inv
+        q[i] = qi
+        qs += qi
+        if dist[i] > zero:
+            wi = one - qi
+            u0, u1, u2 = dh[i, 0] * inv, dh[i, 1] * inv, dh[i, 2] * inv
+            h00 += wi * u0 * u0
+            h01 += wi * u0 * u1
+            h02 += wi * u0 * u2
+            h11 += wi * u1 * u1
+            h12 += wi * u1 * u2
+            h22 += wi * u2 * u2
+        g0 += dh[i, 0] * qi
+        g1 += dh[i, 1] * qi
+        g2 += dh[i, 2] * qi
+        gerr += (abs(dh[i, 0]) + abs(dh[i, 1]) + abs(dh[i, 2])) * abs(qi)
+    H[0, 0], H[1, 1], H[2, 2] = h00 + qs, h11 + qs, h22 + qs
+    H[0, 1], H[0, 2], H[1, 2] = h01, h02, h12
+    H[1, 0], H[2, 0], H[2, 1] = h01, h02, h12
+    g[0], g[1], g[2] = g0, g1, g2
+    if not dw:
+        return
+    # The plain gradient's rounding, ≤ (n + 2)u·Σ‖dᵢ‖₁|qᵢ|, moves Newton's step by at most
+    # that over λ_min ≥ det H / tr(H)² (the other two eigenvalues' product is below
+    # tr²): where that is below u/4 of the scale, the plain gradient decides nothing the
+    # double words would change (and where det H is within rounding of 0, it might).
+    u = half_eps(g[0])
+    tr = abs(H[0, 0]) + abs(H[1, 1]) + abs(H[2, 2])
+    det = (
+        H[0, 0] * (H[1, 1] * H[2, 2] - h12 * h12)
+        - h01 * (h01 * H[2, 2] - h12 * h02)
+        + h02 * (h01 * h12 - H[1, 1] * h02)
+    )
+    bound = like(g[0], n + 2.0) * u * gerr
+    if det > like(g[0], 64.0) * u * tr * tr * tr and bound * tr * tr <= u * scale * det / like(
+        g[0], 4.0
+    ):
+        return
+    for k in range(3):
+        acc = (zero, zero)
+        for i in range(n):
+            p, e = two_prod(dh[i, k], q[i])
+            acc = add(acc, fast_two_sum(p, e + dl[i, k] * q[i]))
+        g[k] = acc[0] + acc[1]
+
+
+@kernel
+def _local(
+    x: Any, E: Any, g: Any, H: Any, hi: Any, dist: Any, q: Any, P: Any, M: Any, b: Any
+) -> Any:
+    """Cylindrical coordinates about the axis E through the centroid at x: the frame
+    (rows of P: E, p, q̂), the right-hand side −∇ (into b) and the Hessian (into M) in the
+    coordinates (s, ρ, t = arc length about the axis). Returns ρ (0: x on the axis)."""
+    zero = like(x[0], 0.0)
+    s = x[0] * E[0] + x[1] * E[1] + x[2] * E[2]
+    px, py, pz = x[0] - s * E[0], x[1] - s * E[1], x[2] - s * E[2]
+    rho = np.sqrt(px * px + py * py + pz * pz)
+    if not (rho > zero):
+        return zero
+    P[0, 0], P[0, 1], P[0, 2] = E[0], E[1], E[2]
+    P[1, 0], P[1, 1], P[1, 2] = px / rho, py / rho, pz / rho
+    P[2, 0] = E[1] * P[1, 2] - E[2] * P[1, 1]
+    P[2, 1] = E[2] * P[1, 0] - E[0] * P[1, 2]
+    P[2, 2] = E[0] * P[1, 1] - E[1] * P[1, 0]
+    for a in range(3):
+        b[a] = -(P[a, 0] * g[0] + P[a, 1] * g[1] + P[a, 2] * g[2])
+        for c in range(3):
+            acc = zero
+            for k in range(3):
+                for m in range(3):
+                    acc += P[a, k] * H[k, m] * P[c, m]
+            M[a, c] = acc
+    # ∂²f/∂ρ∂t gains g·q̂/ρ; ∂²f/∂t² is qᵀHq − g·p/ρ, whose two sums of the residuals'
+    # size cancel on the valley floor: written out, it is Σ(1 − qᵢ)(q̂·aᵢ/‖x − aᵢ‖)² +
+    # Σqᵢ(p·aᵢ)/ρ (q̂·x = 0, p·x = ρ), each term of the size of the offsets from the line.
+    M[1, 2] += -b[2] / rho
+    M[2, 1] = M[1, 2]
+    one = like(x[0], 1.0)
+    tt = zero
+    for i in range(hi.shape[0]):
+        if dist[i] > zero:
+            qa = (P[2, 0] * hi[i, 0] + P[2, 1] * hi[i, 1] + P[2, 2] * hi[i, 2]) / dist[i]
+            pa = P[1, 0] * hi[i, 0] + P[1, 1] * hi[i, 1] + P[1, 2] * hi[i, 2]
+            tt += (one - q[i]) * qa * qa + q[i] * pa / rho
+    M[2, 2] = tt
+    return rho
+
+
+@kernel
+def _trial(x: Any, step: Any, cyl: bool, P: Any, rho: Any, out: Any) -> bool:
+    """The point a step leads to (Cartesian, or (δs, δρ, δt) about the axis, the angle
+    by Cayley's rational rotation); False where it leaves ρ > 0 or is not finite."""
+    zero = like(x[0], 0.0)
+    one = like(x[0], 1.0)
+    if not cyl:
+        for k in range(3):
+            out[k] = x[k] + step[k]
+    else:
+        rn = rho + step[1]
+        if not (rn > zero):
+            return False
+        s = P[0, 0] * x[0] + P[0, 1] * x[1] + P[0, 2] * x[2] + step[0]
+        tau = step[2] / (like(x[0], 2.0) * rho)
+        den = one + tau * tau
+        cp, sp = (one - tau * tau) / den, like(x[0], 2.0) * tau / den
+        for k in range(3):
+            out[k] = s * P[0, k] + rn * (cp * P[1, k] + sp * P[2, k])
+    return bool(np.isfinite(out[0]) and np.isfinite(out[1]) and np.isfinite(out[2]))
+
+
+@kernel
+def _iterate(
+    x: Any, E: Any, cyl: bool, hi: Any, lo: Any, r: Any, size: Any, w: Any, max_iter: int
+) -> Any:
+    """Damped Newton from x (overwritten with the last accepted point). Returns
+    (converged, Σρ², iterations). Converged: in double words, the undamped step from a
+    point where the Hessian (in the iteration's coordinates) is positive definite is
+    within 8u of ‖x‖ + the stations' size. Cartesian iterations start with plain
+    residuals (a fifth of the work) until their undamped step is below √u of that scale
+    or PLAIN_STEPS have passed: the double words are needed only where the plain
+    residuals' noise decides the step."""
+    dh, dl, dist, rho, q, g, H, P, M, Md, b, step, xt, rrh, rrl = w
+    for i in range(r.shape[0]):
+        rrh[i], rrl[i] = two_prod(r[i], r[i])
+    u = half_eps(x[0])
+    zero = like(x[0], 0.0)
+    floor = like(x[0], 1e-8)
+    dw = cyl
+    F, Fn = _evaluate(x, hi, lo, r, (rrh, rrl), dh, dl, dist, rho, dw)
+    lam = zero
+    for it in range(max_iter):
+        if not dw and it >= PLAIN_STEPS:
+            dw = True
+            F, Fn = _evaluate(x, hi, lo, r, (rrh, rrl), dh, dl, dist, rho, dw)
+        scale = np.sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2]) + size
+        _derivatives(dh, dl, dist, rho, g, H, q, dw, scale)
+        rad = zero
+        if cyl:
+            rad = _local(x, E, g, H, hi, dist, q, P, M, b)
+            if not (rad > zero):
+                return False, F, it
+        else:
+            for a in range(3):
+                b[a] = -g[a]
+                for c in range(3):
+                    M[a, c] = H[a, c]
+        tr = (abs(M[0, 0]) + abs(M[1, 1]) + abs(M[2, 2])) / like(x[0], 3.0)
+        if not (tr > zero):
+            tr = like(x[0], 1.0)
+        solved = False
+        for _ in range(40):
+            for a in range(3):
+                for c in range(3):
+                    Md[a, c] = M[a, c]
+                Md[a, a] += lam * tr
+            if _cholesky_solve(Md, b, step):
+                solved = True
+                break
+            lam = floor if lam < floor else lam * like(x[0], 10.0)
+        if not solved:
+            return False, F, it
+        length = np.sqrt(step[0] * step[0] + step[1] * step[1] + step[2] * step[2])
+        at_rest = dw and lam == zero and length <= like(x[0], 8.0) * u * scale
+        switch = not dw and lam == zero and length <= np.sqrt(u) * scale
+        if at_rest:
+            # A step at the resolution of x: taken without comparing Σρ², which rounding
+            # decides that close to the minimum.
+            # (Σρ² returned is the one at the point before it: as close as rounding tells.)
+            if _trial(x, step, cyl, P, rad, xt):
+                for k in range(3):
+                    x[k] = xt[k]
+            return True, F, it + 1
+        if switch:
+            # Near enough for the double words: the step is taken and the residuals at its
+            # end computed in them at once (a plain Σρ² would not compare with theirs).
+            dw = True
+            if _trial(x, step, cyl, P, rad, xt):
+                for k in range(3):
+                    x[k] = xt[k]
+            F, Fn = _evaluate(x, hi, lo, r, (rrh, rrl), dh, dl, dist, rho, dw)
+            continue
+        Ft = F
+        ok = _trial(x, step, cyl, P, rad, xt)
+        if ok:
+            Ft, Ftn = _evaluate(xt, hi, lo, r, (rrh, rrl), dh, dl, dist, rho, dw)
+            # Within rounding of the minimum Σρ² cannot tell points apart: a step that
+            # raises it by no more than its own rounding is taken.
+            ok = Ft <= F + like(x[0], 4.0) * (Fn + Ftn)
+        if ok:
+            for k in range(3):
+                x[k] = xt[k]
+            F, Fn = Ft, Ftn
+            lam = lam / like(x[0], 10.0)
+            if lam < floor:
+                lam = zero
+        else:
+            lam = floor if lam < floor else lam * like(x[0], 10.0)
+            F, Fn = _evaluate(x, hi, lo, r, (rrh, rrl), dh, dl, dist, rho, dw)
+    return False, F, max_iter

@@ -1,0 +1,290 @@
+"""The batch kernels of ``compensated_newton`` (:mod:`roundoff.multi.compensated`): per
+case, the stations centred exactly, the start(s) chosen by their shape, and the damped
+Newton of :mod:`._range_newton` run from each.
+
+Stations spread in three dimensions (4 det S / tr³ S > FLAT, S their scatter) start from
+the linearized least-squares point −S⁻¹v/2 (a Cholesky solve, no eigenvalues). The
+others go through S's eigenbasis (cyclic Jacobi): nearly collinear (σ₁ ≤ RING·σ₂) from
+RING_STARTS angles about the line, in cylindrical coordinates; nearly coplanar
+(σ₀ ≤ FLAT·σ₂, or exactly) from both sides of the plane; the lowest converged minimum
+kept. Every operation is an IEEE one in a fixed order (no LAPACK, no libm beyond sqrt):
+the answers do not depend on the machine.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from roundoff.kernels.jit import half_eps, kernel, like
+from roundoff.methods.compiled._double_word import two_sum
+from roundoff.methods.compiled._range_newton import MAX_ITER, _cholesky_solve, _iterate
+
+#: σ₁ ≤ RING·σ₂ (eigenvalues of the centred stations' scatter S): nearly collinear, the
+#: iteration runs in cylindrical coordinates about the stations' principal axis.
+RING = 1e-4
+#: σ₀ ≤ FLAT·σ₂: nearly coplanar, both mirror starts p ± t·ν are refined.
+FLAT = 1e-2
+#: Start angles about the line for nearly collinear stations (a ring may hold its
+#: minimum anywhere; the linear estimate of the angle is noise there).
+RING_STARTS = 4
+
+
+@kernel
+def _eigen3(S: Any, w: Any, V: Any) -> None:
+    """Eigenvalues (ascending, into w) and vectors (columns of V) of symmetric S by cyclic
+    Jacobi; S is overwritten."""
+    zero = like(S[0, 0], 0.0)
+    one = like(S[0, 0], 1.0)
+    u = half_eps(S[0, 0])
+    for i in range(3):
+        for j in range(3):
+            V[i, j] = one if i == j else zero
+    for _ in range(16):
+        off = abs(S[0, 1]) + abs(S[0, 2]) + abs(S[1, 2])
+        diag = abs(S[0, 0]) + abs(S[1, 1]) + abs(S[2, 2])
+        if not (off > u * diag):
+            break
+        for p, q in ((0, 1), (0, 2), (1, 2)):
+            apq = S[p, q]
+            if apq == zero:
+                continue
+            theta = (S[q, q] - S[p, p]) / (like(apq, 2.0) * apq)
+            t = one / (abs(theta) + np.sqrt(one + theta * theta))
+            if theta < zero:
+                t = -t
+            c = one / np.sqrt(one + t * t)
+            s = t * c
+            for k in range(3):
+                skp, skq = S[k, p], S[k, q]
+                S[k, p] = c * skp - s * skq
+                S[k, q] = s * skp + c * skq
+            for k in range(3):
+                spk, sqk = S[p, k], S[q, k]
+                S[p, k] = c * spk - s * sqk
+                S[q, k] = s * spk + c * sqk
+            for k in range(3):
+                vkp, vkq = V[k, p], V[k, q]
+                V[k, p] = c * vkp - s * vkq
+                V[k, q] = s * vkp + c * vkq
+    for i in range(3):
+        w[i] = S[i, i]
+    for i in range(3):  # sort ascending, vectors along
+        for j in range(2 - i):
+            if w[j] > w[j + 1]:
+                w[j], w[j + 1] = w[j + 1], w[j]
+                for k in range(3):
+                    V[k, j], V[k, j + 1] = V[k, j + 1], V[k, j]
+
+
+@kernel
+def _workspace(x: Any, n: int) -> Any:
+    """The arrays :func:`_iterate` works in, for n stations, in x's dtype."""
+    dt = np.asarray(x).dtype
+    v3, m3 = np.empty(3, dtype=dt), np.empty((3, 3), dtype=dt)
+    return (
+        np.empty((n, 3), dtype=dt), np.empty((n, 3), dtype=dt), np.empty(n, dtype=dt),
+        np.empty(n, dtype=dt), np.empty(n, dtype=dt), v3.copy(), m3.copy(), m3.copy(),
+        m3.copy(), m3.copy(), v3.copy(), v3.copy(), v3.copy(), np.empty(n, dtype=dt),
+        np.empty(n, dtype=dt),
+    )  # fmt: skip
+
+
+@kernel
+def _centre(a: Any, hi: Any, lo: Any, cen: Any) -> Any:
+    """The centroid (into cen) and the stations relative to it as exact pairs hi + lo;
+    returns the largest ‖hi‖."""
+    n = a.shape[0]
+    zero = like(a[0, 0], 0.0)
+    for k in range(3):
+        s = zero
+        for i in range(n):
+            s += a[i, k]
+        cen[k] = s / like(a[0, 0], n)
+    size = zero
+    for i in range(n):
+        t = zero
+        for k in range(3):
+            hi[i, k], lo[i, k] = two_sum(a[i, k], -cen[k])
+            t += hi[i, k] * hi[i, k]
+        size = max(size, np.sqrt(t))
+    return size
+
+
+@kernel
+def _scatter(hi: Any, r: Any, S: Any, v: Any) -> Any:
+    """S = Σhᵢhᵢᵀ and v = Σbᵢhᵢ (into S, v), bᵢ = rᵢ² − ‖hᵢ‖²; returns B/n, B = Σbᵢ:
+    ‖x‖² at the squared-range minimizer of coplanar stations (the hard case's
+    constraint). The linearized least-squares point is −S⁻¹v/2."""
+    n = hi.shape[0]
+    zero = like(r[0], 0.0)
+    for a in range(3):
+        v[a] = zero
+        for c in range(3):
+            S[a, c] = zero
+    B = zero
+    for i in range(n):
+        bi = r[i] * r[i] - (hi[i, 0] * hi[i, 0] + hi[i, 1] * hi[i, 1] + hi[i, 2] * hi[i, 2])
+        B += bi
+        for a in range(3):
+            v[a] += bi * hi[i, a]
+            for c in range(3):
+                S[a, c] += hi[i, a] * hi[i, c]
+    return B / like(r[0], n)
+
+
+@kernel
+def _well_spread(S: Any) -> bool:
+    """σ₀ > FLAT·σ₂ for sure: 4 det S / tr(S)³ bounds σ₀/σ₂ from below (σ₁σ₂ ≤ tr²/4,
+    σ₂ ≤ tr), so no eigenvalues are needed for stations spread in three dimensions."""
+    tr = S[0, 0] + S[1, 1] + S[2, 2]
+    det = (
+        S[0, 0] * (S[1, 1] * S[2, 2] - S[1, 2] * S[2, 1])
+        - S[0, 1] * (S[1, 0] * S[2, 2] - S[1, 2] * S[2, 0])
+        + S[0, 2] * (S[1, 0] * S[2, 1] - S[1, 1] * S[2, 0])
+    )
+    return bool(like(tr, 4.0) * det > like(tr, FLAT) * tr * tr * tr)
+
+
+@kernel
+def _eigen_start(S: Any, v: Any, ev: Any, V: Any, y: Any) -> None:
+    """S's eigenvalues (ascending, into ev) and vectors (V's columns; S overwritten), and
+    the linearized point's coordinates in that basis (into y; 0 along a null direction)."""
+    zero = like(v[0], 0.0)
+    _eigen3(S, ev, V)
+    for j in range(3):
+        wj = V[0, j] * v[0] + V[1, j] * v[1] + V[2, j] * v[2]
+        y[j] = -wj / (like(v[0], 2.0) * ev[j]) if ev[j] > zero else zero
+
+
+@kernel
+def _keep(best: Any, x: Any, conv: bool, F: Any, bconv: bool, bF: Any) -> Any:
+    """Keep x if it beats the best so far (converged first, then the lower Σρ²)."""
+    if (conv and not bconv) or (conv == bconv and F < bF) or not np.isfinite(bF):
+        for k in range(3):
+            best[k] = x[k]
+        return conv, F
+    return bconv, bF
+
+
+@kernel
+def solve_batch(
+    st: Any,
+    rg: Any,
+    coplanar: Any,
+    collinear: Any,
+    normal: Any,
+    up: Any,
+    low: Any,
+    code: Any,
+    iters: Any,
+) -> None:
+    """Every case of a batch: stations (N, n, 3), ranges (N, n), the batch's shape flags
+    and plane normals; writes both branches (N, 3), a code per case (N,): 0 converged,
+    1 not converged (the best point kept), 2 no answer (collinear, or not finite), and
+    the Newton iterations it took (N,), over all its starts (+1000 per start beyond the
+    first, so that the route shows)."""
+    N, n = rg.shape
+    dt = rg.dtype
+    hi, lo = np.empty((n, 3), dtype=dt), np.empty((n, 3), dtype=dt)
+    w = _workspace(rg[0, 0], n)
+    cen, ev, y = np.empty(3, dtype=dt), np.empty(3, dtype=dt), np.empty(3, dtype=dt)
+    V, E = np.empty((3, 3), dtype=dt), np.empty(3, dtype=dt)
+    x, best = np.empty(3, dtype=dt), np.empty(3, dtype=dt)
+    zero = like(rg[0, 0], 0.0)
+    for c in range(N):
+        finite = True
+        for i in range(n):
+            finite &= np.isfinite(rg[c, i])
+            for k in range(3):
+                finite &= np.isfinite(st[c, i, k])
+        if collinear[c] or not finite:
+            for k in range(3):
+                up[c, k], low[c, k] = np.nan, np.nan
+            code[c] = 2
+            continue
+        size = _centre(st[c], hi, lo, cen)
+        r = rg[c]
+        S, v = w[6], w[5]
+        sq = _scatter(hi, r, S, v)
+        bconv, bF = False, like(size, np.inf)
+        if not coplanar[c] and _well_spread(S):
+            for k in range(3):
+                y[k] = -v[k] / like(size, 2.0)
+            if _cholesky_solve(S, y, best):
+                bconv, bF, its = _iterate(best, E, False, hi, lo, r, size, w, MAX_ITER)
+                code[c] = 0 if bconv else 1
+                iters[c] = its
+                for k in range(3):
+                    up[c, k] = best[k] + cen[k]
+                    low[c, k] = up[c, k]
+                continue
+            S, v = w[6], w[5]
+            sq = _scatter(hi, r, S, v)
+        _eigen_start(S, v, ev, V, y)
+        iters[c] = 0
+        for k in range(3):
+            best[k] = zero
+        if ev[1] <= like(size, RING) * ev[2]:
+            # About the line: s from the linear point, ρ from ‖x‖² = B/n, the angle
+            # RING_STARTS ways (the quarter turns are exact).
+            for k in range(3):
+                E[k] = V[k, 2]
+            rad2 = sq - y[2] * y[2]
+            rad = np.sqrt(rad2) if rad2 > zero else like(size, 1e-3) * size
+            d0 = np.sqrt(y[0] * y[0] + y[1] * y[1])
+            c0 = y[0] / d0 if d0 > zero else zero
+            s0 = y[1] / d0 if d0 > zero else like(size, 1.0)
+            for j in range(RING_STARTS):
+                cj = c0 if j == 0 else -s0 if j == 1 else -c0 if j == 2 else s0
+                sj = s0 if j == 0 else c0 if j == 1 else -s0 if j == 2 else -c0
+                for k in range(3):
+                    x[k] = y[2] * V[k, 2] + rad * (cj * V[k, 0] + sj * V[k, 1])
+                conv, F, its = _iterate(x, E, True, hi, lo, r, size, w, MAX_ITER)
+                iters[c] += its + (1000 if j else 0)
+                bconv, bF = _keep(best, x, conv, F, bconv, bF)
+        elif coplanar[c] or ev[0] <= like(size, FLAT) * ev[2]:
+            # Both sides of the plane: p ± t·ν, t from ‖x‖² = B/n (lifted off the plane,
+            # whose out-of-plane gradient vanishes for coplanar stations).
+            t2 = sq - y[1] * y[1] - y[2] * y[2]
+            t = max(np.sqrt(t2) if t2 > zero else zero, like(size, 1e-3) * size)
+            for side in (1.0, -1.0):
+                for k in range(3):
+                    x[k] = y[1] * V[k, 1] + y[2] * V[k, 2] + like(size, side) * t * V[k, 0]
+                conv, F, its = _iterate(x, E, False, hi, lo, r, size, w, MAX_ITER)
+                iters[c] += its + (1000 if side < 0 else 0)
+                bconv, bF = _keep(best, x, conv, F, bconv, bF)
+        else:
+            for k in range(3):
+                best[k] = y[0] * V[k, 0] + y[1] * V[k, 1] + y[2] * V[k, 2]
+            bconv, bF, its = _iterate(best, E, False, hi, lo, r, size, w, MAX_ITER)
+            iters[c] = its
+        code[c] = 0 if bconv else 1
+        # Coplanar stations: the mirror image in their plane (through the centroid) is a
+        # minimizer as well, with the same objective.
+        h = best[0] * normal[c, 0] + best[1] * normal[c, 1] + best[2] * normal[c, 2]
+        for k in range(3):
+            up[c, k] = best[k] + cen[k]
+            m = best[k] - like(size, 2.0) * h * normal[c, k] if coplanar[c] else best[k]
+            low[c, k] = m + cen[k]
+
+
+@kernel
+def refine_batch(st: Any, rg: Any, starts: Any, max_iter: int, out: Any, conv: Any) -> None:
+    """Damped Newton in Cartesian coordinates from given starts (N, 3), for the side
+    search: the points reached (N, 3) and whether each converged (N,), starts and points
+    relative to the stations' centroid (the left-to-right mean, as numpy's)."""
+    N, n = rg.shape
+    dt = rg.dtype
+    hi, lo = np.empty((n, 3), dtype=dt), np.empty((n, 3), dtype=dt)
+    w = _workspace(rg[0, 0], n)
+    cen, x, E = np.empty(3, dtype=dt), np.empty(3, dtype=dt), np.zeros(3, dtype=dt)
+    for c in range(N):
+        size = _centre(st[c], hi, lo, cen)
+        for k in range(3):
+            x[k] = starts[c, k]
+        ok, _, _ = _iterate(x, E, False, hi, lo, rg[c], size, w, max_iter)
+        conv[c] = ok
+        for k in range(3):
+            out[c, k] = x[k]

@@ -1,0 +1,105 @@
+"""``compensated_newton``: range least squares by damped Newton with double-word residuals
+and gradient, compiled, one case at a time (:mod:`roundoff.methods.compiled._range_solve`).
+
+Starts from the linearized least-squares point in the eigenbasis of the stations' scatter
+S; where the stations are nearly coplanar (σ₀ ≤ FLAT·σ₂) from both sides of their plane,
+the lower minimum kept; where they are nearly collinear (σ₁ ≤ RING·σ₂) in cylindrical
+coordinates about their line, from RING_STARTS angles. Exactly coplanar stations give the
+mirror pair (COPLANAR_STATIONS), exactly collinear ones no answer (DEGENERATE_STATIONS),
+as for every solver; NOT_CONVERGED where no start settled.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+
+from roundoff.core.contract import FloatArray
+from roundoff.core.status import Status
+from roundoff.multi._common import COPLANAR, DEGENERATE, centred, orient, shape_flags
+from roundoff.multi.registry import MultiMethod, MultiOutput, register
+from roundoff.truth.intmat import exact_shape
+
+
+def solve_compensated_newton(
+    stations: FloatArray, ranges: FloatArray, objective: str
+) -> MultiOutput:
+    """Newton on Σ(‖x − aᵢ‖ − rᵢ)² with double-word residuals and gradient, compiled.
+
+    Parameters
+    ----------
+    stations : ndarray, shape (N, n, 3)
+    ranges : ndarray, shape (N, n)
+    objective : str
+        "range" (the only one).
+
+    Returns
+    -------
+    MultiOutput
+        COPLANAR_STATIONS with the mirror pair, DEGENERATE_STATIONS (no answer) for
+        collinear stations, NOT_CONVERGED (its best point kept) where no start settled.
+    """
+    from roundoff.methods.compiled._range_solve import solve_batch
+
+    st = np.ascontiguousarray(stations)
+    rg = np.ascontiguousarray(ranges)
+    _, a = centred(st)
+    coplanar, collinear, normal = shape_flags(a)
+    # The rounded centred stations' singular values flag sets merely close to a plane or
+    # line (float32: within n·u); the exact test, on those only, keeps the flags where
+    # the stations really are, and the nearly planar or collinear routes take the rest.
+    flagged = np.flatnonzero(coplanar | collinear)
+    if flagged.size:
+        coplanar[flagged], collinear[flagged] = exact_shape(st[flagged])
+    normal = np.ascontiguousarray(normal, dtype=st.dtype)
+    up = np.empty((st.shape[0], 3), dtype=st.dtype)
+    low = np.empty_like(up)
+    code = np.zeros(st.shape[0], dtype=np.int8)
+    iters = np.zeros(st.shape[0], dtype=np.int32)
+    solve_batch(st, rg, coplanar, collinear, normal, up, low, code, iters)
+    status = np.where(code == 1, int(Status.NOT_CONVERGED), 0)
+    status |= np.where(coplanar, COPLANAR, 0) | np.where(collinear, DEGENERATE, 0)
+    if coplanar.any():
+        u2, l2 = orient(up, low, st, normal)
+        up = np.where(coplanar[:, None], u2, up)
+        low = np.where(coplanar[:, None], l2, low)
+    return MultiOutput(up, low, status.astype(np.uint8))
+
+
+def refine(
+    stations: FloatArray, ranges: FloatArray, starts: FloatArray, max_iter: int
+) -> tuple[FloatArray, npt.NDArray[np.bool_]]:
+    """The same iteration (Cartesian, double-word) from given starts, for the side search.
+
+    Parameters
+    ----------
+    stations : ndarray, shape (N, n, 3)
+    ranges : ndarray, shape (N, n)
+    starts : ndarray, shape (N, 3)
+    max_iter : int
+        Iterations at most per case.
+
+    Returns
+    -------
+    x : ndarray, shape (N, 3)
+    converged : ndarray of bool, shape (N,)
+    """
+    from roundoff.methods.compiled._range_solve import refine_batch
+
+    st = np.ascontiguousarray(stations)
+    x = np.empty((st.shape[0], 3), dtype=st.dtype)
+    ok = np.zeros(st.shape[0], dtype=np.bool_)
+    refine_batch(st, np.ascontiguousarray(ranges), np.ascontiguousarray(starts), max_iter, x, ok)
+    return x, ok
+
+
+register(
+    MultiMethod(
+        "compensated_newton",
+        solve_compensated_newton,
+        "damped Newton, double-word residuals and gradient, compiled; cylindrical near a line",
+        ("range",),
+        iterative=True,
+        side_refine=refine,
+    )
+)
