@@ -19,7 +19,7 @@ from roundoff.truth.side import SIDE_Z
 AMB = int(Status.AMBIGUOUS_SIDE)
 COPLANAR = int(Status.COPLANAR_STATIONS)
 # srls answers DEGENERATE_STATIONS on nearly coplanar sets (a loss the report counts).
-SOLVERS = ["eigen", "gauss_newton", "newton", "best_triple", "scipy"]
+SOLVERS = ["eigen", "gauss_newton", "newton", "compensated_newton", "best_triple", "scipy"]
 
 
 def lowered_ceiling(drop: float, count: int = 6, n: int = 6, seed: int = 11):

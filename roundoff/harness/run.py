@@ -221,7 +221,7 @@ _COMPILE_SECONDS = {
     "stable": 11,
     "formula12": 9,
     "naive": 5,
-    MULTI_KERNELS: 5,
+    MULTI_KERNELS: 38,
     "manolakis": 3,
     "frame": 3,
 }

@@ -103,3 +103,12 @@ register(
         side_refine=refine,
     )
 )
+
+
+def compile_kernels() -> None:
+    """Compile (or load from the cache) the solver's two kernels, float32 and float64."""
+    st = np.array([[[0, 0, 0], [4, 0, 0], [0, 4, 0], [0, 0, 4]]], dtype=np.float64)
+    rg = np.sqrt(((st - np.array([1.0, 2.0, 3.0])) ** 2).sum(axis=2))
+    for dt in (np.float32, np.float64):
+        solve_compensated_newton(st.astype(dt), rg.astype(dt), "range")
+        refine(st.astype(dt), rg.astype(dt), np.zeros((1, 3), dtype=dt), 4)

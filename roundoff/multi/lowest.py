@@ -55,7 +55,8 @@ def _eigen_kernel_ready(dtype: np.dtype[Any], wait: bool = False) -> bool:
 
 def compile_kernels() -> None:
     """Compile (or load from the cache) the multi-station solvers' kernels (the stop rule's
-    λ_min, and the twins of portable.solve and one-sided Jacobi), float32 and float64, now."""
+    λ_min, the twins of portable.solve and one-sided Jacobi, and ``compensated_newton``'s),
+    float32 and float64, now."""
     try:
         import roundoff.kernels.eigen3  # noqa: F401
     except ImportError:  # no numba: the numpy forms are used
@@ -64,6 +65,9 @@ def compile_kernels() -> None:
         _eigen_kernel_ready(np.dtype(dt), wait=True)
     register_twins()
     portable.linear.prepare_compiled()
+    from roundoff.multi.compensated import compile_kernels as compile_compensated
+
+    compile_compensated()
 
 
 def lowest_eigenvalue_numpy(H: FloatArray) -> FloatArray:

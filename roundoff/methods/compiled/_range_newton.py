@@ -223,19 +223,28 @@ def _local(
                 for m in range(3):
                     acc += P[a, k] * H[k, m] * P[c, m]
             M[a, c] = acc
-    # ∂²f/∂ρ∂t gains g·q̂/ρ; ∂²f/∂t² is qᵀHq − g·p/ρ, whose two sums of the residuals'
-    # size cancel on the valley floor: written out, it is Σ(1 − qᵢ)(q̂·aᵢ/‖x − aᵢ‖)² +
-    # Σqᵢ(p·aᵢ)/ρ (q̂·x = 0, p·x = ρ), each term of the size of the offsets from the line.
-    M[1, 2] += -b[2] / rho
-    M[2, 1] = M[1, 2]
+    # The rows of t, written out: ∂²f/∂t² = q̂ᵀHq̂ − g·p/ρ, whose two sums of the
+    # residuals' size cancel on the valley floor, is Σ(1 − qᵢ)(q̂·dᵢ/‖dᵢ‖)² + Σqᵢ(p·aᵢ)/ρ
+    # (q̂·x = 0, p·x = ρ); ∂²f/∂s∂t = Σ(1 − qᵢ)(E·dᵢ)(q̂·dᵢ)/‖dᵢ‖² and ∂²f/∂ρ∂t =
+    # Σ(1 − qᵢ)(p·dᵢ)(q̂·dᵢ)/‖dᵢ‖² + g·q̂/ρ, with q̂·dᵢ = −q̂·aᵢ. Each term is of the size
+    # of the stations' offsets from the line, where the entries of the Cartesian H carry
+    # errors of u‖H‖ that would swamp them (float32: the Schur complement was noise and the
+    # step along the ring too short, 133 units from the minimizer).
     one = like(x[0], 1.0)
-    tt = zero
+    tt, st, rt = zero, zero, zero
     for i in range(hi.shape[0]):
         if dist[i] > zero:
-            qa = (P[2, 0] * hi[i, 0] + P[2, 1] * hi[i, 1] + P[2, 2] * hi[i, 2]) / dist[i]
+            qa = -(P[2, 0] * hi[i, 0] + P[2, 1] * hi[i, 1] + P[2, 2] * hi[i, 2]) / dist[i]
             pa = P[1, 0] * hi[i, 0] + P[1, 1] * hi[i, 1] + P[1, 2] * hi[i, 2]
-            tt += (one - q[i]) * qa * qa + q[i] * pa / rho
+            ea = (s - (E[0] * hi[i, 0] + E[1] * hi[i, 1] + E[2] * hi[i, 2])) / dist[i]
+            wi = one - q[i]
+            tt += wi * qa * qa + q[i] * pa / rho
+            st += wi * ea * qa
+            rt += wi * ((rho - pa) / dist[i]) * qa
     M[2, 2] = tt
+    M[0, 2], M[2, 0] = st, st
+    M[1, 2] = rt - b[2] / rho
+    M[2, 1] = M[1, 2]
     return rho
 
 
@@ -286,7 +295,9 @@ def _iterate(
             dw = True
             F, Fn = _evaluate(x, hi, lo, r, (rrh, rrl), dh, dl, dist, rho, dw)
         scale = np.sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2]) + size
-        _derivatives(dh, dl, dist, rho, g, H, q, dw, scale)
+        # About the line the valley's curvature is ∂²f/∂t², far below the Cartesian λ_min
+        # that the gradient's bound divides by (scale 0: always the double words).
+        _derivatives(dh, dl, dist, rho, g, H, q, dw, zero if cyl else scale)
         rad = zero
         if cyl:
             rad = _local(x, E, g, H, hi, dist, q, P, M, b)
