@@ -271,6 +271,41 @@ def _trial(x: Any, step: Any, cyl: bool, P: Any, rho: Any, out: Any) -> bool:
 
 
 @kernel
+def _system(
+    x: Any, E: Any, cyl: bool, g: Any, H: Any, hi: Any, dist: Any, q: Any, P: Any, M: Any, b: Any
+) -> Any:
+    """The Newton system M·step = b in the iteration's coordinates: Cartesian (H, −g), or
+    about the axis E (:func:`_local`, whose ρ it returns; 0 in Cartesian ones)."""
+    if cyl:
+        return _local(x, E, g, H, hi, dist, q, P, M, b)
+    for a in range(3):
+        b[a] = -g[a]
+        for c in range(3):
+            M[a, c] = H[a, c]
+    return like(x[0], 0.0)
+
+
+@kernel
+def _damped_solve(M: Any, b: Any, lam: Any, Md: Any, step: Any) -> Any:
+    """(M + λ·tr(M)/3·I) step = b by Cholesky, λ raised tenfold (from 1e-8) until that
+    matrix is positive definite; returns (solved, λ)."""
+    zero = like(b[0], 0.0)
+    floor = like(b[0], 1e-8)
+    tr = (abs(M[0, 0]) + abs(M[1, 1]) + abs(M[2, 2])) / like(b[0], 3.0)
+    if not (tr > zero):
+        tr = like(b[0], 1.0)
+    for _ in range(40):
+        for a in range(3):
+            for c in range(3):
+                Md[a, c] = M[a, c]
+            Md[a, a] += lam * tr
+        if _cholesky_solve(Md, b, step):
+            return True, lam
+        lam = floor if lam < floor else lam * like(b[0], 10.0)
+    return False, lam
+
+
+@kernel
 def _iterate(
     x: Any, E: Any, cyl: bool, hi: Any, lo: Any, r: Any, size: Any, w: Any, max_iter: int
 ) -> Any:
@@ -298,62 +333,39 @@ def _iterate(
         # About the line the valley's curvature is ∂²f/∂t², far below the Cartesian λ_min
         # that the gradient's bound divides by (scale 0: always the double words).
         _derivatives(dh, dl, dist, rho, g, H, q, dw, zero if cyl else scale)
-        rad = zero
-        if cyl:
-            rad = _local(x, E, g, H, hi, dist, q, P, M, b)
-            if not (rad > zero):
-                return False, F, it
-        else:
-            for a in range(3):
-                b[a] = -g[a]
-                for c in range(3):
-                    M[a, c] = H[a, c]
-        tr = (abs(M[0, 0]) + abs(M[1, 1]) + abs(M[2, 2])) / like(x[0], 3.0)
-        if not (tr > zero):
-            tr = like(x[0], 1.0)
-        solved = False
-        for _ in range(40):
-            for a in range(3):
-                for c in range(3):
-                    Md[a, c] = M[a, c]
-                Md[a, a] += lam * tr
-            if _cholesky_solve(Md, b, step):
-                solved = True
-                break
-            lam = floor if lam < floor else lam * like(x[0], 10.0)
+        rad = _system(x, E, cyl, g, H, hi, dist, q, P, M, b)
+        if cyl and not (rad > zero):
+            return False, F, it
+        solved, lam = _damped_solve(M, b, lam, Md, step)
         if not solved:
             return False, F, it
         length = np.sqrt(step[0] * step[0] + step[1] * step[1] + step[2] * step[2])
         at_rest = dw and lam == zero and length <= like(x[0], 8.0) * u * scale
         switch = not dw and lam == zero and length <= np.sqrt(u) * scale
-        if at_rest:
-            # A step at the resolution of x: taken without comparing Σρ², which rounding
-            # decides that close to the minimum.
-            # (Σρ² returned is the one at the point before it: as close as rounding tells.)
+        if at_rest or switch:
+            # At the resolution of x the step is taken without comparing Σρ², which
+            # rounding decides that close (the Σρ² returned is the one before it); near
+            # enough for the double words, it is taken and the residuals at its end
+            # computed in them at once (a plain Σρ² would not compare with theirs).
             if _trial(x, step, cyl, P, rad, xt):
                 for k in range(3):
                     x[k] = xt[k]
-            return True, F, it + 1
-        if switch:
-            # Near enough for the double words: the step is taken and the residuals at its
-            # end computed in them at once (a plain Σρ² would not compare with theirs).
+            if at_rest:
+                return True, F, it + 1
             dw = True
-            if _trial(x, step, cyl, P, rad, xt):
-                for k in range(3):
-                    x[k] = xt[k]
             F, Fn = _evaluate(x, hi, lo, r, (rrh, rrl), dh, dl, dist, rho, dw)
             continue
-        Ft = F
         ok = _trial(x, step, cyl, P, rad, xt)
         if ok:
             Ft, Ftn = _evaluate(xt, hi, lo, r, (rrh, rrl), dh, dl, dist, rho, dw)
             # Within rounding of the minimum Σρ² cannot tell points apart: a step that
             # raises it by no more than its own rounding is taken.
             ok = Ft <= F + like(x[0], 4.0) * (Fn + Ftn)
+            if ok:
+                F, Fn = Ft, Ftn
         if ok:
             for k in range(3):
                 x[k] = xt[k]
-            F, Fn = Ft, Ftn
             lam = lam / like(x[0], 10.0)
             if lam < floor:
                 lam = zero

@@ -169,6 +169,57 @@ def _keep(best: Any, x: Any, conv: bool, F: Any, bconv: bool, bF: Any) -> Any:
 
 
 @kernel
+def _ring_route(
+    best: Any, x: Any, E: Any, V: Any, y: Any, sq: Any, size: Any, hi: Any, lo: Any, r: Any, w: Any
+) -> Any:
+    """Nearly collinear stations: s from the linear point, ρ from ‖x‖² = B/n, the angle
+    RING_STARTS ways (the quarter turns are exact), each in cylindrical coordinates about
+    the principal axis; the best into ``best``. Returns (converged, iterations + 1000
+    per start beyond the first)."""
+    zero = like(size, 0.0)
+    for k in range(3):
+        E[k] = V[k, 2]
+        best[k] = zero
+    rad2 = sq - y[2] * y[2]
+    rad = np.sqrt(rad2) if rad2 > zero else like(size, 1e-3) * size
+    d0 = np.sqrt(y[0] * y[0] + y[1] * y[1])
+    c0 = y[0] / d0 if d0 > zero else zero
+    s0 = y[1] / d0 if d0 > zero else like(size, 1.0)
+    bconv, bF, total = False, like(size, np.inf), 0
+    for j in range(RING_STARTS):
+        cj = c0 if j == 0 else -s0 if j == 1 else -c0 if j == 2 else s0
+        sj = s0 if j == 0 else c0 if j == 1 else -s0 if j == 2 else -c0
+        for k in range(3):
+            x[k] = y[2] * V[k, 2] + rad * (cj * V[k, 0] + sj * V[k, 1])
+        conv, F, its = _iterate(x, E, True, hi, lo, r, size, w, MAX_ITER)
+        total += its + (1000 if j else 0)
+        bconv, bF = _keep(best, x, conv, F, bconv, bF)
+    return bconv, total
+
+
+@kernel
+def _flat_route(
+    best: Any, x: Any, E: Any, V: Any, y: Any, sq: Any, size: Any, hi: Any, lo: Any, r: Any, w: Any
+) -> Any:
+    """Nearly coplanar stations: both sides of the plane, p ± t·ν with t from ‖x‖² = B/n
+    (lifted off the plane, whose out-of-plane gradient vanishes for coplanar stations);
+    the best into ``best``. Returns (converged, iterations + 1000 for the second start)."""
+    zero = like(size, 0.0)
+    t2 = sq - y[1] * y[1] - y[2] * y[2]
+    t = max(np.sqrt(t2) if t2 > zero else zero, like(size, 1e-3) * size)
+    bconv, bF, total = False, like(size, np.inf), 0
+    for k in range(3):
+        best[k] = zero
+    for side in (1.0, -1.0):
+        for k in range(3):
+            x[k] = y[1] * V[k, 1] + y[2] * V[k, 2] + like(size, side) * t * V[k, 0]
+        conv, F, its = _iterate(x, E, False, hi, lo, r, size, w, MAX_ITER)
+        total += its + (1000 if side < 0 else 0)
+        bconv, bF = _keep(best, x, conv, F, bconv, bF)
+    return bconv, total
+
+
+@kernel
 def solve_batch(
     st: Any,
     rg: Any,
@@ -192,7 +243,6 @@ def solve_batch(
     cen, ev, y = np.empty(3, dtype=dt), np.empty(3, dtype=dt), np.empty(3, dtype=dt)
     V, E = np.empty((3, 3), dtype=dt), np.empty(3, dtype=dt)
     x, best = np.empty(3, dtype=dt), np.empty(3, dtype=dt)
-    zero = like(rg[0, 0], 0.0)
     for c in range(N):
         finite = True
         for i in range(n):
@@ -208,58 +258,27 @@ def solve_batch(
         r = rg[c]
         S, v = w[6], w[5]
         sq = _scatter(hi, r, S, v)
-        bconv, bF = False, like(size, np.inf)
         if not coplanar[c] and _well_spread(S):
             for k in range(3):
                 y[k] = -v[k] / like(size, 2.0)
             if _cholesky_solve(S, y, best):
-                bconv, bF, its = _iterate(best, E, False, hi, lo, r, size, w, MAX_ITER)
+                bconv, _, its = _iterate(best, E, False, hi, lo, r, size, w, MAX_ITER)
                 code[c] = 0 if bconv else 1
                 iters[c] = its
                 for k in range(3):
                     up[c, k] = best[k] + cen[k]
                     low[c, k] = up[c, k]
                 continue
-            S, v = w[6], w[5]
-            sq = _scatter(hi, r, S, v)
         _eigen_start(S, v, ev, V, y)
-        iters[c] = 0
-        for k in range(3):
-            best[k] = zero
         if ev[1] <= like(size, RING) * ev[2]:
-            # About the line: s from the linear point, ρ from ‖x‖² = B/n, the angle
-            # RING_STARTS ways (the quarter turns are exact).
-            for k in range(3):
-                E[k] = V[k, 2]
-            rad2 = sq - y[2] * y[2]
-            rad = np.sqrt(rad2) if rad2 > zero else like(size, 1e-3) * size
-            d0 = np.sqrt(y[0] * y[0] + y[1] * y[1])
-            c0 = y[0] / d0 if d0 > zero else zero
-            s0 = y[1] / d0 if d0 > zero else like(size, 1.0)
-            for j in range(RING_STARTS):
-                cj = c0 if j == 0 else -s0 if j == 1 else -c0 if j == 2 else s0
-                sj = s0 if j == 0 else c0 if j == 1 else -s0 if j == 2 else -c0
-                for k in range(3):
-                    x[k] = y[2] * V[k, 2] + rad * (cj * V[k, 0] + sj * V[k, 1])
-                conv, F, its = _iterate(x, E, True, hi, lo, r, size, w, MAX_ITER)
-                iters[c] += its + (1000 if j else 0)
-                bconv, bF = _keep(best, x, conv, F, bconv, bF)
+            bconv, its = _ring_route(best, x, E, V, y, sq, size, hi, lo, r, w)
         elif coplanar[c] or ev[0] <= like(size, FLAT) * ev[2]:
-            # Both sides of the plane: p ± t·ν, t from ‖x‖² = B/n (lifted off the plane,
-            # whose out-of-plane gradient vanishes for coplanar stations).
-            t2 = sq - y[1] * y[1] - y[2] * y[2]
-            t = max(np.sqrt(t2) if t2 > zero else zero, like(size, 1e-3) * size)
-            for side in (1.0, -1.0):
-                for k in range(3):
-                    x[k] = y[1] * V[k, 1] + y[2] * V[k, 2] + like(size, side) * t * V[k, 0]
-                conv, F, its = _iterate(x, E, False, hi, lo, r, size, w, MAX_ITER)
-                iters[c] += its + (1000 if side < 0 else 0)
-                bconv, bF = _keep(best, x, conv, F, bconv, bF)
+            bconv, its = _flat_route(best, x, E, V, y, sq, size, hi, lo, r, w)
         else:
             for k in range(3):
                 best[k] = y[0] * V[k, 0] + y[1] * V[k, 1] + y[2] * V[k, 2]
-            bconv, bF, its = _iterate(best, E, False, hi, lo, r, size, w, MAX_ITER)
-            iters[c] = its
+            bconv, _, its = _iterate(best, E, False, hi, lo, r, size, w, MAX_ITER)
+        iters[c] = its
         code[c] = 0 if bconv else 1
         # Coplanar stations: the mirror image in their plane (through the centroid) is a
         # minimizer as well, with the same objective.
