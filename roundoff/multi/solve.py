@@ -20,7 +20,7 @@ from roundoff.multi.side import resolve_side
 #: The solver used when none is named: the one the committed report names for n ≥ 4
 #: stations in float64 (recommended, or closest to the rule when none meets it);
 #: tests/test_multi.py keeps the two consistent.
-DEFAULT_MULTI_METHOD = "newton"
+DEFAULT_MULTI_METHOD = "compensated_newton"
 
 
 @dataclass(frozen=True)
