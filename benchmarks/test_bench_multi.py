@@ -59,3 +59,23 @@ def test_bench_multi_truth(benchmark, objective):
     benchmark.extra_info["cases_per_second"] = rate
     RESULTS.append((f"exact truth {objective} (n=6)", "float64", rate))
     assert (tr.status == 0).mean() > 0.99
+
+
+@pytest.mark.parametrize("n", [6, 25])
+def test_bench_compensated_newton_kernel(benchmark, n):
+    """The compiled kernel alone (the shape flags given), one core: the solver's own rate,
+    without multilaterate's input checks and scaling."""
+    from roundoff.methods.compiled._range_solve import solve_batch
+    from roundoff.multi._common import centred, shape_flags
+
+    st, rg = room(N_SOLVE, n=n)
+    cop, col, nor = shape_flags(centred(st)[1])
+    nor = np.ascontiguousarray(nor)
+    up, lo = np.empty((N_SOLVE, 3)), np.empty((N_SOLVE, 3))
+    code, iters = np.zeros(N_SOLVE, np.int8), np.zeros(N_SOLVE, np.int32)
+    args = (st, rg, cop, col, nor, up, lo, code, iters)
+    solve_batch(*(a[:8] for a in args))
+    benchmark.pedantic(solve_batch, args=args, rounds=3, iterations=1)
+    rate = N_SOLVE / benchmark.stats["min"]
+    RESULTS.append((f"compensated_newton kernel (n={n})", "float64", rate))
+    assert (code == 0).mean() > 0.99
