@@ -69,7 +69,8 @@ def solve_compensated_newton(
 def refine(
     stations: FloatArray, ranges: FloatArray, starts: FloatArray, max_iter: int
 ) -> tuple[FloatArray, npt.NDArray[np.bool_]]:
-    """The same iteration (Cartesian, double-word) from given starts, for the side search.
+    """The same iteration (double-word; cylindrical about a line) from given starts, for
+    the side search.
 
     Parameters
     ----------

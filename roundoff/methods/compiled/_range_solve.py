@@ -291,19 +291,31 @@ def solve_batch(
 
 @kernel
 def refine_batch(st: Any, rg: Any, starts: Any, max_iter: int, out: Any, conv: Any) -> None:
-    """Damped Newton in Cartesian coordinates from given starts (N, 3), for the side
-    search: the points reached (N, 3) and whether each converged (N,), starts and points
-    relative to the stations' centroid (the left-to-right mean, as numpy's)."""
+    """Damped Newton from given starts (N, 3), for the side search: the points reached
+    (N, 3) and whether each converged (N,), starts and points relative to the stations'
+    centroid (the left-to-right mean, as numpy's). Cylindrical coordinates about nearly
+    collinear stations, Cartesian ones elsewhere."""
     N, n = rg.shape
     dt = rg.dtype
     hi, lo = np.empty((n, 3), dtype=dt), np.empty((n, 3), dtype=dt)
     w = _workspace(rg[0, 0], n)
     cen, x, E = np.empty(3, dtype=dt), np.empty(3, dtype=dt), np.zeros(3, dtype=dt)
+    ev, y, V = np.empty(3, dtype=dt), np.empty(3, dtype=dt), np.empty((3, 3), dtype=dt)
     for c in range(N):
         size = _centre(st[c], hi, lo, cen)
         for k in range(3):
             x[k] = starts[c, k]
-        ok, _, _ = _iterate(x, E, False, hi, lo, rg[c], size, w, max_iter)
+        # About a nearly straight line, in cylindrical coordinates as the solver does (a
+        # Cartesian search from the mirror image crawls along the ring).
+        S, v = w[6], w[5]
+        _scatter(hi, rg[c], S, v)
+        cyl = False
+        if not _well_spread(S):
+            _eigen_start(S, v, ev, V, y)
+            cyl = ev[1] <= like(size, RING) * ev[2]
+            for k in range(3):
+                E[k] = V[k, 2]
+        ok, _, _ = _iterate(x, E, cyl, hi, lo, rg[c], size, w, max_iter)
         conv[c] = ok
         for k in range(3):
             out[c, k] = x[k]
