@@ -188,3 +188,44 @@ def test_a_start_that_cannot_settle_is_not_converged():
         x, ok = np.empty((4, 3)), np.zeros(4, dtype=bool)
         refine_batch(st, np.ascontiguousarray(b.ranges), far, steps, x, ok)
         assert ok.all() == settled and (ok.any() or not settled)
+
+
+def test_the_side_search_finds_both_candidates_to_a_few_units_about_a_line():
+    # 1e-3 of the room off a line: the ring's other side is reached by the solver's own
+    # cylindrical iteration; the flag is the truth's on every case, and both candidates of
+    # the ambiguous ones are within 4 units of the truth's (a Cartesian search from the
+    # centred, rounded stations left them 10-58 units off).
+    b = block("m_near_collinear", "float64", 8, 2, 40)
+    sol, ref, v = judged(b.stations, b.ranges, "float64", b.sigma[:, None])
+    amb = (np.asarray(ref.status) & AMB) != 0
+    assert amb.sum() >= 3
+    assert (((np.asarray(sol.status) & AMB) != 0) == amb).all()
+    assert v["e_u"][amb].max() <= 4 and v["e_u"].max() <= 4
+
+
+def test_exact_shape_is_the_truths_test_to_the_last_bit():
+    from roundoff.truth.intmat import exact_shape
+
+    plane = np.array([[0, 0, 0], [6, 0, 0], [0, 5, 0], [6, 5, 0], [3, 2, 0]], dtype=float)
+    line = np.array([[k, 2 * k, -k] for k in range(5)], dtype=float) * 0.75
+    off = plane.copy()
+    off[4, 2] = np.nextafter(0.0, 1.0)  # one subnormal off the plane
+    bent = line.copy()
+    bent[3, 0] = np.nextafter(bent[3, 0], 10.0)  # one ulp off the line
+    cop, col = exact_shape(np.stack([plane, line, off, bent]))
+    assert cop.tolist() == [True, True, False, True]
+    assert col.tolist() == [False, True, False, False]
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_well_spread_is_a_sufficient_test_of_the_flat_ratio(seed):
+    from roundoff.methods.compiled._range_solve import FLAT, _well_spread
+
+    # 4 det S / tr³ S > FLAT must imply σ₀/σ₂ > FLAT for every scatter matrix.
+    rng = np.random.default_rng(seed)
+    for _ in range(400):
+        a = rng.standard_normal((6, 3)) * rng.uniform(1e-3, 1, 3)
+        S = np.ascontiguousarray(a.T @ a)
+        ev = np.linalg.eigvalsh(S)
+        if _well_spread(S.copy()):
+            assert ev[0] > FLAT * ev[2]
