@@ -48,7 +48,7 @@ def solve_compensated_newton(
     # The rounded centred stations' singular values flag sets merely close to a plane or
     # line (float32: within n·u); the exact test, on those only, keeps the flags where
     # the stations really are, and the nearly planar or collinear routes take the rest.
-    flagged = np.flatnonzero(coplanar | collinear)
+    flagged = np.flatnonzero((coplanar | collinear) & np.isfinite(st).all(axis=(1, 2)))
     if flagged.size:
         coplanar[flagged], collinear[flagged] = exact_shape(st[flagged])
     normal = np.ascontiguousarray(normal, dtype=st.dtype)
