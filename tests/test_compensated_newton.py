@@ -44,6 +44,8 @@ def block(family, dtype, n, index, count, seed=None):
 
 @pytest.mark.parametrize(("n", "seed"), [(4, 91), (7, 92), (10, 93)])
 def test_flat_valleys_about_a_line_are_solved_to_a_few_units(n, seed):
+    # (On the report's seed, 400 cases at 1e-9: p99 2.2, max 8.1 units — the floor of the
+    # residuals' last bit against a derivative along the ring of the offsets' size.)
     # 1e-9 of the room off a line: the valley's λ_min/λ_max is about 1e-12, where the
     # numpy newton answers NOT_CONVERGED in 39 of 40 cases; here every case is answered,
     # within 4 units of the exact minimizer (the stop rule's 8u·scale, rounded once).
@@ -71,14 +73,13 @@ def test_nearly_coplanar_float32_sets_are_not_called_coplanar(seed):
 
 @pytest.mark.parametrize(
     ("dtype", "compute", "limit"),
-    [("float64", None, 4.0), ("float32", None, 48.0), ("float32", "float64", 2.0)],
+    [("float64", None, 4.0), ("float32", None, 4.0), ("float32", "float64", 2.0)],
 )
 def test_every_family_answers_where_the_truth_does_within_a_few_units(dtype, compute, limit):
     # A few cases of every block of every family (other seeds than the report's), with
     # the family's σ: no loss, and e_u (the nearer branch where one side says ambiguous)
-    # within limit. float32's 48: about a line 1e-6 thin, the derivative along the ring
-    # is rounded to u·‖∇f‖ in a float32 frame (measured up to 38 units on the report's
-    # seed, n = 8); everywhere else a few units.
+    # within limit (measured worst 1.2 / 1.7 / 1.1 units on these cases; about a line the
+    # point is a double word, without which float32 stopped up to 81 units off at 1e-6).
     worst = 0.0
     for name, fam in load_multi_families().items():
         fam = dataclasses.replace(fam, seed=fam.seed + 1000)

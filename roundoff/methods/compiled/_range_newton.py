@@ -79,6 +79,7 @@ def two_square(a: Any) -> Any:
 @kernel
 def _evaluate(
     x: Any,
+    xl: Any,
     hi: Any,
     lo: Any,
     r: Any,
@@ -89,9 +90,10 @@ def _evaluate(
     rho: Any,
     dw: bool,
 ) -> Any:
-    """Residuals at x (centred), rr = (hi, lo) the double-word squares of r. Fills x − aᵢ
-    (dh + dl, exactly where dw), the lengths and the residuals: in double words rounded
-    once where dw, else plain.
+    """Residuals at x + xl (centred; xl the low part of a double-word point, 0 in Cartesian
+    iterations), rr = (hi, lo) the double-word squares of r. Fills x − aᵢ (dh + dl, exactly
+    where dw), the lengths and the residuals: in double words rounded once where dw, else
+    plain.
     Returns (Σρᵢ², a bound on its rounding error)."""
     zero = like(x[0], 0.0)
     n = r.shape[0]
@@ -119,7 +121,7 @@ def _evaluate(
         ssum = zero
         for k in range(3):
             s, e = two_sum(x[k], -hi[i, k])
-            s, e = fast_two_sum(s, e - lo[i, k])
+            s, e = fast_two_sum(s, e + (xl[k] - lo[i, k]))
             dh[i, k], dl[i, k] = s, e
             p, pe = two_square(s)
             ssum, t = two_sum(ssum, p)
@@ -249,24 +251,31 @@ def _local(
 
 
 @kernel
-def _trial(x: Any, step: Any, cyl: bool, P: Any, rho: Any, out: Any) -> bool:
-    """The point a step leads to (Cartesian, or (δs, δρ, δt) about the axis, the angle
-    by Cayley's rational rotation); False where it leaves ρ > 0 or is not finite."""
+def _trial(x: Any, xl: Any, step: Any, cyl: bool, P: Any, rho: Any, out: Any, outl: Any) -> bool:
+    """The point a step leads to: Cartesian (plain), or (δs, δρ, δt) about the axis, the
+    angle by Cayley's rational rotation, its displacement added to the double-word point
+    x + xl (into out + outl: a float32 point about a line 1e-6 thin was 38 units off for
+    want of its low part alone). False where it leaves ρ > 0 or is not finite."""
     zero = like(x[0], 0.0)
     one = like(x[0], 1.0)
+    two = like(x[0], 2.0)
     if not cyl:
         for k in range(3):
             out[k] = x[k] + step[k]
+            outl[k] = zero
     else:
         rn = rho + step[1]
         if not (rn > zero):
             return False
-        s = P[0, 0] * x[0] + P[0, 1] * x[1] + P[0, 2] * x[2] + step[0]
-        tau = step[2] / (like(x[0], 2.0) * rho)
+        tau = step[2] / (two * rho)
         den = one + tau * tau
-        cp, sp = (one - tau * tau) / den, like(x[0], 2.0) * tau / den
+        # cos − 1 and sin of the turn, the first without cancelling: −2τ²/(1 + τ²).
+        cm1, cp, sp = -two * tau * tau / den, (one - tau * tau) / den, two * tau / den
+        radial = rho * cm1 + step[1] * cp
         for k in range(3):
-            out[k] = s * P[0, k] + rn * (cp * P[1, k] + sp * P[2, k])
+            move = step[0] * P[0, k] + radial * P[1, k] + rn * sp * P[2, k]
+            hi, e = two_sum(x[k], move)
+            out[k], outl[k] = fast_two_sum(hi, e + xl[k])
     return bool(np.isfinite(out[0]) and np.isfinite(out[1]) and np.isfinite(out[2]))
 
 
@@ -309,26 +318,29 @@ def _damped_solve(M: Any, b: Any, lam: Any, Md: Any, step: Any) -> Any:
 def _iterate(
     x: Any, E: Any, cyl: bool, hi: Any, lo: Any, r: Any, size: Any, w: Any, max_iter: int
 ) -> Any:
-    """Damped Newton from x (overwritten with the last accepted point). Returns
+    """Damped Newton from x (overwritten with the last accepted point; about a line its low
+    part, a double word, is left in the workspace's xl, w[15]). Returns
     (converged, Σρ², iterations). Converged: in double words, the undamped step from a
     point where the Hessian (in the iteration's coordinates) is positive definite is
     within 8u of ‖x‖ + the stations' size. Cartesian iterations start with plain
     residuals (a fifth of the work) until their undamped step is below √u of that scale
     or PLAIN_STEPS have passed: the double words are needed only where the plain
     residuals' noise decides the step."""
-    dh, dl, dist, rho, q, g, H, P, M, Md, b, step, xt, rrh, rrl = w
+    dh, dl, dist, rho, q, g, H, P, M, Md, b, step, xt, rrh, rrl, xl, xtl, _ = w
+    for k in range(3):
+        xl[k] = like(x[0], 0.0)
     for i in range(r.shape[0]):
         rrh[i], rrl[i] = two_prod(r[i], r[i])
     u = half_eps(x[0])
     zero = like(x[0], 0.0)
     floor = like(x[0], 1e-8)
     dw = cyl
-    F, Fn = _evaluate(x, hi, lo, r, (rrh, rrl), dh, dl, dist, rho, dw)
+    F, Fn = _evaluate(x, xl, hi, lo, r, (rrh, rrl), dh, dl, dist, rho, dw)
     lam = zero
     for it in range(max_iter):
         if not dw and it >= PLAIN_STEPS:
             dw = True
-            F, Fn = _evaluate(x, hi, lo, r, (rrh, rrl), dh, dl, dist, rho, dw)
+            F, Fn = _evaluate(x, xl, hi, lo, r, (rrh, rrl), dh, dl, dist, rho, dw)
         scale = np.sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2]) + size
         # About the line the valley's curvature is ∂²f/∂t², far below the Cartesian λ_min
         # that the gradient's bound divides by (scale 0: always the double words).
@@ -347,17 +359,17 @@ def _iterate(
             # rounding decides that close (the Σρ² returned is the one before it); near
             # enough for the double words, it is taken and the residuals at its end
             # computed in them at once (a plain Σρ² would not compare with theirs).
-            if _trial(x, step, cyl, P, rad, xt):
+            if _trial(x, xl, step, cyl, P, rad, xt, xtl):
                 for k in range(3):
-                    x[k] = xt[k]
+                    x[k], xl[k] = xt[k], xtl[k]
             if at_rest:
                 return True, F, it + 1
             dw = True
-            F, Fn = _evaluate(x, hi, lo, r, (rrh, rrl), dh, dl, dist, rho, dw)
+            F, Fn = _evaluate(x, xl, hi, lo, r, (rrh, rrl), dh, dl, dist, rho, dw)
             continue
-        ok = _trial(x, step, cyl, P, rad, xt)
+        ok = _trial(x, xl, step, cyl, P, rad, xt, xtl)
         if ok:
-            Ft, Ftn = _evaluate(xt, hi, lo, r, (rrh, rrl), dh, dl, dist, rho, dw)
+            Ft, Ftn = _evaluate(xt, xtl, hi, lo, r, (rrh, rrl), dh, dl, dist, rho, dw)
             # Within rounding of the minimum Σρ² cannot tell points apart: a step that
             # raises it by no more than its own rounding is taken.
             ok = Ft <= F + like(x[0], 4.0) * (Fn + Ftn)
@@ -365,11 +377,11 @@ def _iterate(
                 F, Fn = Ft, Ftn
         if ok:
             for k in range(3):
-                x[k] = xt[k]
+                x[k], xl[k] = xt[k], xtl[k]
             lam = lam / like(x[0], 10.0)
             if lam < floor:
                 lam = zero
         else:
             lam = floor if lam < floor else lam * like(x[0], 10.0)
-            F, Fn = _evaluate(x, hi, lo, r, (rrh, rrl), dh, dl, dist, rho, dw)
+            F, Fn = _evaluate(x, xl, hi, lo, r, (rrh, rrl), dh, dl, dist, rho, dw)
     return False, F, max_iter

@@ -22,8 +22,11 @@ from roundoff.methods.compiled._double_word import two_sum
 from roundoff.methods.compiled._range_newton import MAX_ITER, _cholesky_solve, _iterate
 
 #: σ₁ ≤ RING·σ₂ (eigenvalues of the centred stations' scatter S): nearly collinear, the
-#: iteration runs in cylindrical coordinates about the stations' principal axis.
-RING = 1e-4
+#: iteration runs in cylindrical coordinates about the stations' principal axis. (At 1e-4 a
+#: float32 set with σ₁/σ₂ = 1.4e-4 went the Cartesian way and crawled to NOT_CONVERGED,
+#: m_near_collinear n = 4, thin 1e-3; about the line all four starts converge in 5–11
+#: steps. At 1e-3 and 1e-2 the 1,600 cases at thin 1e-3 and 0.1 come out alike.)
+RING = 1e-2
 #: σ₀ ≤ FLAT·σ₂: nearly coplanar, both mirror starts p ± t·ν are refined.
 FLAT = 1e-2
 #: Start angles about the line for nearly collinear stations (a ring may hold its
@@ -80,14 +83,15 @@ def _eigen3(S: Any, w: Any, V: Any) -> None:
 
 @kernel
 def _workspace(x: Any, n: int) -> Any:
-    """The arrays :func:`_iterate` works in, for n stations, in x's dtype."""
+    """The arrays :func:`_iterate` works in, for n stations, in x's dtype (w[15], w[16]:
+    the low parts of its point and trial point; w[17]: the best point's, for the routes)."""
     dt = np.asarray(x).dtype
     v3, m3 = np.empty(3, dtype=dt), np.empty((3, 3), dtype=dt)
     return (
         np.empty((n, 3), dtype=dt), np.empty((n, 3), dtype=dt), np.empty(n, dtype=dt),
         np.empty(n, dtype=dt), np.empty(n, dtype=dt), v3.copy(), m3.copy(), m3.copy(),
         m3.copy(), m3.copy(), v3.copy(), v3.copy(), v3.copy(), np.empty(n, dtype=dt),
-        np.empty(n, dtype=dt),
+        np.empty(n, dtype=dt), v3.copy(), v3.copy(), v3.copy(),
     )  # fmt: skip
 
 
@@ -159,11 +163,13 @@ def _eigen_start(S: Any, v: Any, ev: Any, V: Any, y: Any) -> None:
 
 
 @kernel
-def _keep(best: Any, x: Any, conv: bool, F: Any, bconv: bool, bF: Any) -> Any:
-    """Keep x if it beats the best so far (converged first, then the lower Σρ²)."""
+def _keep(best: Any, x: Any, w: Any, conv: bool, F: Any, bconv: bool, bF: Any) -> Any:
+    """Keep x, and the low part :func:`_iterate` left in w[15], as best (its low part in
+    w[17]) if it beats the best so far (converged first, then the lower Σρ²)."""
     if (conv and not bconv) or (conv == bconv and F < bF) or not np.isfinite(bF):
         for k in range(3):
             best[k] = x[k]
+            w[17][k] = w[15][k]
         return conv, F
     return bconv, bF
 
@@ -180,6 +186,7 @@ def _ring_route(
     for k in range(3):
         E[k] = V[k, 2]
         best[k] = zero
+        w[17][k] = zero
     rad2 = sq - y[2] * y[2]
     rad = np.sqrt(rad2) if rad2 > zero else like(size, 1e-3) * size
     d0 = np.sqrt(y[0] * y[0] + y[1] * y[1])
@@ -193,7 +200,7 @@ def _ring_route(
             x[k] = y[2] * V[k, 2] + rad * (cj * V[k, 0] + sj * V[k, 1])
         conv, F, its = _iterate(x, E, True, hi, lo, r, size, w, MAX_ITER)
         total += its + (1000 if j else 0)
-        bconv, bF = _keep(best, x, conv, F, bconv, bF)
+        bconv, bF = _keep(best, x, w, conv, F, bconv, bF)
     return bconv, total
 
 
@@ -210,12 +217,13 @@ def _flat_route(
     bconv, bF, total = False, like(size, np.inf), 0
     for k in range(3):
         best[k] = zero
+        w[17][k] = zero
     for side in (1.0, -1.0):
         for k in range(3):
             x[k] = y[1] * V[k, 1] + y[2] * V[k, 2] + like(size, side) * t * V[k, 0]
         conv, F, its = _iterate(x, E, False, hi, lo, r, size, w, MAX_ITER)
         total += its + (1000 if side < 0 else 0)
-        bconv, bF = _keep(best, x, conv, F, bconv, bF)
+        bconv, bF = _keep(best, x, w, conv, F, bconv, bF)
     return bconv, total
 
 
@@ -278,15 +286,19 @@ def solve_batch(
             for k in range(3):
                 best[k] = y[0] * V[k, 0] + y[1] * V[k, 1] + y[2] * V[k, 2]
             bconv, _, its = _iterate(best, E, False, hi, lo, r, size, w, MAX_ITER)
+            for k in range(3):
+                w[17][k] = w[15][k]
         iters[c] = its
         code[c] = 0 if bconv else 1
         # Coplanar stations: the mirror image in their plane (through the centroid) is a
         # minimizer as well, with the same objective.
         h = best[0] * normal[c, 0] + best[1] * normal[c, 1] + best[2] * normal[c, 2]
         for k in range(3):
-            up[c, k] = best[k] + cen[k]
+            # best + its low part (about a line a double word) + cen, rounded once.
+            s, e = two_sum(best[k], cen[k])
+            up[c, k] = s + (e + w[17][k])
             m = best[k] - like(size, 2.0) * h * normal[c, k] if coplanar[c] else best[k]
-            low[c, k] = m + cen[k]
+            low[c, k] = m + cen[k] if coplanar[c] else up[c, k]
 
 
 @kernel
@@ -318,4 +330,4 @@ def refine_batch(st: Any, rg: Any, starts: Any, max_iter: int, out: Any, conv: A
         ok, _, _ = _iterate(x, E, cyl, hi, lo, rg[c], size, w, max_iter)
         conv[c] = ok
         for k in range(3):
-            out[c, k] = x[k]
+            out[c, k] = x[k] + w[15][k]
