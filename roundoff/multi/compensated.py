@@ -67,7 +67,11 @@ def solve_compensated_newton(
 
 
 def refine(
-    stations: FloatArray, ranges: FloatArray, starts: FloatArray, max_iter: int
+    stations: FloatArray,
+    centred_stations: FloatArray,
+    ranges: FloatArray,
+    starts: FloatArray,
+    max_iter: int,
 ) -> tuple[FloatArray, npt.NDArray[np.bool_]]:
     """The same iteration (double-word; cylindrical about a line) from given starts, for
     the side search.
@@ -75,6 +79,9 @@ def refine(
     Parameters
     ----------
     stations : ndarray, shape (N, n, 3)
+    centred_stations : ndarray, shape (N, n, 3)
+        The same, centred and rounded: not used (the kernel centres them exactly itself,
+        which rounding them first would spoil).
     ranges : ndarray, shape (N, n)
     starts : ndarray, shape (N, 3)
     max_iter : int
@@ -112,4 +119,4 @@ def compile_kernels() -> None:
     rg = np.sqrt(((st - np.array([1.0, 2.0, 3.0])) ** 2).sum(axis=2))
     for dt in (np.float32, np.float64):
         solve_compensated_newton(st.astype(dt), rg.astype(dt), "range")
-        refine(st.astype(dt), rg.astype(dt), np.zeros((1, 3), dtype=dt), 4)
+        refine(st.astype(dt), st.astype(dt), rg.astype(dt), np.zeros((1, 3), dtype=dt), 4)

@@ -52,10 +52,10 @@ class MultiMethod:
     #: Calls LAPACK (SVD, eigenvalues, scipy): its last bits follow the machine's BLAS
     #: kernels, so the report's rows for it may differ between machines.
     lapack: bool = False
-    #: The side search's minimization for this solver's answers ((stations, ranges,
-    #: starts, max_iter) → (points, converged), :func:`roundoff.multi.side.resolve_side`);
-    #: None: the numpy damped Newton.
-    side_refine: Callable[[FloatArray, FloatArray, FloatArray, int], Any] | None = None
+    #: The side search's minimization for this solver's answers ((stations, the same
+    #: centred, ranges, starts, max_iter) → (points, converged),
+    #: :data:`roundoff.multi.side.Refine`); None: the numpy damped Newton.
+    side_refine: Callable[[FloatArray, FloatArray, FloatArray, FloatArray, int], Any] | None = None
 
     @property
     def cost_class(self) -> int:

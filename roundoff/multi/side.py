@@ -35,9 +35,10 @@ from roundoff.truth.side import SIDE_Z
 #: 480, n = 4…12), at 150 one; at 300 it flags points the truth certifies no minimum at.
 SEARCH_STEPS = 150
 
-#: A side search's minimization: (stations, ranges, starts, max_iter) → (points, converged),
-#: the starts and points relative to the stations' centroid (``centred``'s).
-Refine = Callable[[FloatArray, FloatArray, FloatArray, int], tuple[FloatArray, Any]]
+#: A side search's minimization: (stations, the same centred, ranges, starts, max_iter) →
+#: (points, converged), the starts and points relative to the stations' centroid
+#: (``centred``'s).
+Refine = Callable[[FloatArray, FloatArray, FloatArray, FloatArray, int], tuple[FloatArray, Any]]
 
 _AMBIGUOUS = int(Status.AMBIGUOUS_SIDE)
 _SKIP = int(NO_ANSWER) | int(Status.COPLANAR_STATIONS)
@@ -95,11 +96,12 @@ def resolve_side(
     sigma : ndarray, shape (N, n)
         Range noise per station (same unit); a case with some σᵢ = 0 is never flagged.
     refine : callable, optional
-        ``refine(st, r, starts, max_iter) -> (x, converged)``: the range minimization the
-        search runs from its starts (stations (m, n, 3), ranges (m, n), starts and points
-        (m, 3) relative to the stations' centroid); default the numpy damped Newton of
-        :mod:`roundoff.multi.iterative`. A solver of its own precision passes its own, so
-        that the other side's minimum is found as accurately as its answer.
+        ``refine(st, a, r, starts, max_iter) -> (x, converged)``: the range minimization
+        the search runs from its starts (stations (m, n, 3) as given and centred, ranges
+        (m, n), starts and points (m, 3) relative to the stations' centroid); default the
+        numpy damped Newton of :mod:`roundoff.multi.iterative`. A solver of its own
+        precision passes its own, so that the other side's minimum is found as accurately
+        as its answer.
 
     Returns
     -------
@@ -141,9 +143,9 @@ def resolve_side(
     return MultiOutput(upper, lower, status, out.triple)
 
 
-def _newton(st: FloatArray, r: FloatArray, x: FloatArray, max_iter: int) -> Any:
-    """The default refinement of the side search: the numpy damped Newton."""
-    _, a = centred(st)
+def _newton(st: FloatArray, a: FloatArray, r: FloatArray, x: FloatArray, max_iter: int) -> Any:
+    """The default refinement of the side search: the numpy damped Newton, on the centred
+    stations."""
     return levenberg_marquardt(a, r, x, "range", newton=True, max_iter=max_iter)
 
 
@@ -169,7 +171,13 @@ def _two_minima(
     size = np.sqrt((aa * aa).sum(axis=2).max(axis=1))[:, None]
     push = np.fmax(4 * np.abs(h0), size * aa.dtype.type(0.1)) * np.sign(h0)
     starts = np.concatenate([p0, p0 - 2 * h0 * nu, p0 - push * nu])
-    x, ok = refine(np.concatenate([st] * 3), np.concatenate([rr] * 3), starts, SEARCH_STEPS)
+    x, ok = refine(
+        np.concatenate([st] * 3),
+        np.concatenate([aa] * 3),
+        np.concatenate([rr] * 3),
+        starts,
+        SEARCH_STEPS,
+    )
     m = p0.shape[0]
     p, x2, x3 = x[:m], x[m : 2 * m], x[2 * m :]
     h1, h2, h3 = ((y * nu).sum(axis=1) for y in (p, x2, x3))

@@ -102,7 +102,7 @@ def _evaluate(
     # (double words) of the lengths it is the difference of.
     eps = u * u if dw else u
     total, noise = zero, zero
-    for i in range(r.shape[0]):
+    for i in range(n):
         if not dw:
             t = zero
             for k in range(3):
@@ -168,7 +168,8 @@ def _derivatives(
         g0 += dh[i, 0] * qi
         g1 += dh[i, 1] * qi
         g2 += dh[i, 2] * qi
-        gerr += (abs(dh[i, 0]) + abs(dh[i, 1]) + abs(dh[i, 2])) * abs(qi)
+        if dw:  # the plain gradient's rounding bound decides only there
+            gerr += (abs(dh[i, 0]) + abs(dh[i, 1]) + abs(dh[i, 2])) * abs(qi)
     H[0, 0], H[1, 1], H[2, 2] = h00 + qs, h11 + qs, h22 + qs
     H[0, 1], H[0, 2], H[1, 2] = h01, h02, h12
     H[1, 0], H[2, 0], H[2, 1] = h01, h02, h12
