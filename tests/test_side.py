@@ -227,16 +227,38 @@ def _near_collinear(n: int, rows: list[int]):
     return b.stations[rows], b.ranges[rows], b.sigma[rows][:, None]
 
 
-def test_the_search_stops_after_search_steps_and_not_before():
-    # Flat valleys (thin = 1e-3): a far-side minimum Newton reaches only after more than
-    # 75 steps (flagged, as the truth does), and far-side points it reaches only after
-    # more than 300, which are no minimum the truth certifies (not flagged, as the truth).
+def test_the_search_stops_after_search_steps_and_not_before(monkeypatch):
+    # m_lowered_anchor, n = 4, 1 cm below the ceiling: a far-side minimum the search
+    # reaches after 21-22 steps (ambiguous, as the truth certifies): found with
+    # SEARCH_STEPS, missed with half of it.
     from roundoff.multi import side
 
-    assert side.SEARCH_STEPS == 150
-    for n, rows, want in ((4, [22], [True]), (6, [26, 40], [False, False])):
-        st, rg, sg = _near_collinear(n, rows)
-        ref = truth.multilaterate(st, rg, objective="range", sigma=sg)
-        assert (((np.asarray(ref.status) & AMB) != 0) == want).all()
-        sol = roundoff.multilaterate(st, rg, method="newton", sigma=sg)
-        assert (((sol.status & AMB) != 0) == want).all(), (n, rows, sol.status)
+    assert side.SEARCH_STEPS == 40
+    b = load_multi_families()["m_lowered_anchor"].generate("float64", 4, 3, 40)
+    st, rg, sg = b.stations[[11]], b.ranges[[11]], b.sigma[[11]][:, None]
+    sol = roundoff.multilaterate(st, rg, method="newton", sigma=sg)
+    assert sol.status[0] & AMB
+    starts = np.stack([sol.upper, sol.lower], axis=1)
+    ref = truth.multilaterate(st, rg, objective="range", sigma=sg, starts=starts)
+    assert np.asarray(ref.status)[0] & AMB
+    monkeypatch.setattr(side, "SEARCH_STEPS", side.SEARCH_STEPS // 2)
+    sol = roundoff.multilaterate(st, rg, method="newton", sigma=sg)
+    assert not sol.status[0] & AMB
+
+
+def test_the_search_finds_far_side_minima_in_flat_valleys_that_the_truth_certifies():
+    # m_near_collinear, thin = 1e-3: far-side minima along the flat ring about the line,
+    # 0.13-0.22 standard deviations above the answer's; the truth certifies each one it
+    # is started from, and calls the side ambiguous as the search does.
+    n, rows = 6, [26, 40]
+    st, rg, sg = _near_collinear(n, rows)
+    sol = roundoff.multilaterate(st, rg, method="newton", sigma=sg)
+    assert ((sol.status & AMB) != 0).all()
+    assert (np.abs(sol.upper - sol.lower).max(axis=1) > 1.0).all()
+    starts = np.stack([sol.upper, sol.lower], axis=1)
+    ref = truth.multilaterate(st, rg, objective="range", sigma=sg, starts=starts)
+    assert ((np.asarray(ref.status) & AMB) != 0).all()
+    up, lo = ref.rounded()
+    # The same two points (to float64 accuracy over a flat valley), oriented alike.
+    np.testing.assert_allclose(sol.upper, up, rtol=0, atol=1e-7)
+    np.testing.assert_allclose(sol.lower, lo, rtol=0, atol=1e-7)

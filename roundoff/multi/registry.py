@@ -54,7 +54,7 @@ class MultiMethod:
     lapack: bool = False
     #: The side search's minimization for this solver's answers ((stations, the same
     #: centred, ranges, starts, max_iter) → (points, converged),
-    #: :data:`roundoff.multi.side.Refine`); None: the numpy damped Newton.
+    #: :data:`roundoff.multi.side.Refine`); None: compensated_newton's compiled iteration.
     side_refine: Callable[[FloatArray, FloatArray, FloatArray, FloatArray, int], Any] | None = None
 
     @property

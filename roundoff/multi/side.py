@@ -23,17 +23,19 @@ from roundoff.core import portable
 from roundoff.core.contract import FloatArray
 from roundoff.core.status import MULTI_STATUS_DTYPE, NO_ANSWER, Status
 from roundoff.multi._common import centred, orient, shape_flags
-from roundoff.multi.iterative import levenberg_marquardt
+from roundoff.multi.compensated import refine as compiled_refine
 from roundoff.multi.registry import MultiOutput
 from roundoff.truth.side import SIDE_Z
 
-#: Damped-Newton iterations at most of the search for the two sides' minima. Where
-#: Newton reaches a minimum it does so in a few dozen; in the flat valleys about nearly
-#: collinear stations it crawls for hundreds. Measured on m_near_collinear, n = 12, 400
-#: float64 cases: the side test took 4.5 s at LM's 500 (eigen's solve 0.6 s), 1.9 s at
-#: 150, 1.25 s at 60 — but at 60 newton missed 7 of the truth's 18 ambiguous cases (of
-#: 480, n = 4…12), at 150 one; at 300 it flags points the truth certifies no minimum at.
-SEARCH_STEPS = 150
+#: Iterations at most of the search for the two sides' minima (compensated_newton's
+#: iteration: double-word, cylindrical about a nearly straight station set). Measured on
+#: newton's answers, 40 cases per n and sweep value, float64 and float32, m_near_collinear,
+#: m_lowered_anchor, m_near_coplanar and m_uwb_room: every flag the same from 24 to 300
+#: steps; at 20 one far-side minimum of m_lowered_anchor (n = 4, the truth's ambiguous case)
+#: was not reached. Beyond that it is a cost cap: a search that does not settle in 40 steps
+#: of Newton is not converging. (The numpy damped Newton used before needed 150: it crawls
+#: along the flat ring about a line.)
+SEARCH_STEPS = 40
 
 #: A side search's minimization: (stations, the same centred, ranges, starts, max_iter) →
 #: (points, converged), the starts and points relative to the stations' centroid
@@ -98,10 +100,12 @@ def resolve_side(
     refine : callable, optional
         ``refine(st, a, r, starts, max_iter) -> (x, converged)``: the range minimization
         the search runs from its starts (stations (m, n, 3) as given and centred, ranges
-        (m, n), starts and points (m, 3) relative to the stations' centroid); default the
-        numpy damped Newton of :mod:`roundoff.multi.iterative`. A solver of its own
-        precision passes its own, so that the other side's minimum is found as accurately
-        as its answer.
+        (m, n), starts and points (m, 3) relative to the stations' centroid); default
+        ``compensated_newton``'s compiled iteration (:func:`roundoff.multi.compensated.refine`)
+        for every solver: the test is about the data, so every solver's answer is judged
+        with the same search, and the compiled one is both the most accurate we have and
+        fast (the numpy damped Newton it replaced was 42% of a quick report's
+        multi-station sweep).
 
     Returns
     -------
@@ -124,7 +128,7 @@ def resolve_side(
     nu = normal[rows]
     with np.errstate(all="ignore"):
         p, x2, found = _two_minima(
-            stations[rows], a[rows], ranges[rows], x1[rows], nu, refine or _newton
+            stations[rows], a[rows], ranges[rows], x1[rows], nu, refine or compiled_refine
         )
         q = side_statistic(a[rows], ranges[rows], p, x2, sigma[rows])
     # The other side's minimum, not the answer found again (one minimum near the plane),
@@ -141,12 +145,6 @@ def resolve_side(
     upper[hit], lower[hit] = up + c[hit], lo + c[hit]
     status[hit] |= _AMBIGUOUS
     return MultiOutput(upper, lower, status, out.triple)
-
-
-def _newton(st: FloatArray, a: FloatArray, r: FloatArray, x: FloatArray, max_iter: int) -> Any:
-    """The default refinement of the side search: the numpy damped Newton, on the centred
-    stations."""
-    return levenberg_marquardt(a, r, x, "range", newton=True, max_iter=max_iter)
 
 
 def _two_minima(

@@ -315,10 +315,11 @@ def _range_answers(
             failed.setdefault(j, []).append(p)
         else:
             certified[j].append(got)
-        held = best[j]
-        if got is not None and (held is None or got[1] < held[1]):
+        if got is not None and ((held := best[j]) is None or got[1] < held[1]):
             best[j] = got
     valley.certify(stations, ranges, cases, failed, best, prec, frac)
+    flat = [bool(a[0] & int(Status.COPLANAR_STATIONS)) for a in sq]
+    reached = side_test.reach_mirrors(stations, ranges, cases, best, sigma, flat, frac)
     out = []
     for j, (A, R, k) in enumerate(cases):
         flag = sq[j][0]
@@ -329,21 +330,26 @@ def _range_answers(
             continue
         X = found_j[0]
         if flag & int(Status.COPLANAR_STATIONS):
-            nu = squared.plane_normal(A)
-            Y = range_ls.mirror(X, A, nu, frac)
-            side = sum((X[i] - (A[0][i] << frac)) * nu[i] for i in range(3))
-            up, lo = (X, Y) if side >= 0 else (Y, X)
-            out.append(((int(Status.COPLANAR_STATIONS), up, lo, 1 << frac), k))
+            out.append(((int(Status.COPLANAR_STATIONS), *_mirror_pair(X, A, frac), 1 << frac), k))
         else:
             pair = _symmetric_pair(X, A, R, sq[j], frac, prec)
             flag = 0
             if sigma is not None and (sigma[j] > 0).all():
                 pair = pair or side_test.side_pair(
-                    stations[j], ranges[j], cases[j], found_j, certified[j], sigma[j], prec, frac
-                )
+                    stations[j], ranges[j], cases[j], found_j, certified[j], sigma[j], prec, frac,
+                    reached.get(j),
+                )  # fmt: skip
                 flag = int(Status.AMBIGUOUS_SIDE) if pair is not None else 0
             out.append(((flag, *(pair or (X, list(X))), 1 << frac), k))
     return out
+
+
+def _mirror_pair(X: list[int], A: list[Any], frac: int) -> tuple[list[int], list[int]]:
+    """Coplanar stations: X and its mirror image in their plane, (upper, lower)."""
+    nu = squared.plane_normal(A)
+    Y = range_ls.mirror(X, A, nu, frac)
+    side = sum((X[i] - (A[0][i] << frac)) * nu[i] for i in range(3))
+    return (X, Y) if side >= 0 else (Y, X)
 
 
 def _symmetric_pair(

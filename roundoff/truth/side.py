@@ -78,6 +78,70 @@ def _plane(stations: npt.NDArray[Any]) -> tuple[npt.NDArray[Any], npt.NDArray[An
     return c, v[0, :, 2]
 
 
+def mirror_start(stations: npt.NDArray[Any], X: Vec, k: int, frac: int) -> npt.NDArray[Any]:
+    """A certified point's mirror image in the stations' least-squares plane, in floats.
+
+    Parameters
+    ----------
+    stations : ndarray, shape (n, 3)
+    X : list of 3 ints
+        The point at scale 2^frac in the case's unit 2^k.
+    k, frac : int
+
+    Returns
+    -------
+    ndarray, shape (3,)
+    """
+    c, normal = _plane(stations)
+    p = np.array([float(v) * 2.0 ** (k - frac) for v in X])
+    return p - 2.0 * float(portable.dot(p - c, normal)) * normal
+
+
+def reach_mirrors(
+    stations: npt.NDArray[Any],
+    ranges: npt.NDArray[Any],
+    cases: list[tuple[Any, ...]],
+    best: list[tuple[Vec, int] | None],
+    sigma: npt.NDArray[Any] | None,
+    coplanar: list[bool],
+    frac: int,
+) -> dict[int, npt.NDArray[np.float64]]:
+    """Where float Newton from each case's minimizer's mirror image arrives
+    (:func:`side_pair`'s last resort), for every case the side test runs on, in one
+    vectorised run (case by case these were a quarter of the multi-station sweep's time).
+
+    Parameters
+    ----------
+    stations, ranges : ndarray, shape (M, n, 3) and (M, n)
+    cases : list of (A, R, k)
+    best : list of (point, objective) or None
+        Each case's certified minimizer (scale 2^frac).
+    sigma : ndarray, shape (M, n), optional
+        None: no side test, nothing to run.
+    coplanar : list of bool
+        Cases of exactly coplanar stations (their pair is the mirror pair; no test).
+    frac : int
+
+    Returns
+    -------
+    dict of int to ndarray, shape (3,)
+        Per case run.
+    """
+    if sigma is None:
+        return {}
+    have = [
+        (j, b)
+        for j, b in enumerate(best)
+        if b is not None and not coplanar[j] and (np.asarray(sigma[j]) > 0).all()
+    ]
+    if not have:
+        return {}
+    starts = np.array([mirror_start(stations[j], b[0], cases[j][2], frac) for j, b in have])
+    idx = [j for j, _ in have]
+    got = range_ls.float_newton(stations[idx], ranges[idx], starts)
+    return dict(zip(idx, got, strict=True))
+
+
 def side_pair(
     stations: npt.NDArray[Any],
     ranges: npt.NDArray[Any],
@@ -87,6 +151,7 @@ def side_pair(
     sigma: npt.NDArray[Any],
     prec: int,
     frac: int,
+    reached: npt.NDArray[np.float64] | None = None,
 ) -> tuple[Vec, Vec] | None:
     """Both candidates where the side test fails, else None.
 
@@ -104,6 +169,9 @@ def side_pair(
         σᵢ in length units; some σᵢ ≤ 0: None (noise-free data always tell).
     prec, frac : int
         The truth's precision and fractional bits.
+    reached : ndarray, shape (3,), optional
+        Where float Newton from the minimizer's mirror image arrived (:func:`reach_mirrors`,
+        a batch at once); computed here if not given and needed.
 
     Returns
     -------
@@ -123,9 +191,10 @@ def side_pair(
     others = [g for g in certified if height(g[0]) * h0 < 0]
     if not others:
         # The mirror image of the minimizer, brought close in floats and certified.
-        p = np.array([float(v) * scale for v in best[0]])
-        start = p - 2.0 * float(portable.dot(p - c, normal)) * normal
-        q = range_ls.float_newton(stations[None], ranges[None], start[None])[0]
+        q = reached
+        if q is None:
+            start = mirror_start(stations, best[0], k, frac)
+            q = range_ls.float_newton(stations[None], ranges[None], start[None])[0]
         if np.isfinite(q).all():
             X0 = [range_ls.to_fixed(float(v), k, frac) for v in q]
             got = range_ls.refine(X0, A, R, frac, prec)
