@@ -65,9 +65,9 @@ settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 
 # One quick report for every test that reads one (session scope; under pytest-xdist the
 # tests that use it share the group "quick_report", so one worker builds it once). It
-# includes a user's solver, and a second, independent run of the same command in a
-# subprocess with numpy's dispatched SIMD features turned off is started beside it: the
-# two must agree outside the Cost section (tests/test_reproducible.py).
+# includes a user's solver, and a second, independent run of the same command (without
+# figures) in a subprocess with numpy's dispatched SIMD features turned off is started
+# beside it: the two must agree outside the Cost section (tests/test_reproducible.py).
 import subprocess  # noqa: E402
 import sys  # noqa: E402
 from pathlib import Path  # noqa: E402
@@ -76,10 +76,11 @@ ROOT = Path(__file__).resolve().parent.parent
 USER_SOLVER = "examples.my_solver:solve"
 
 
-def quick_report_args(out: Path) -> list[str]:
+def quick_report_args(out: Path, figures: bool = True) -> list[str]:
     return [
         "report",
         "--quick",
+        *([] if figures else ["--no-figures"]),
         "--method",
         USER_SOLVER,
         "--out",
@@ -114,7 +115,9 @@ def quick_reports(tmp_path_factory: pytest.TempPathFactory) -> QuickReports:
     env = dict(os.environ, NPY_DISABLE_CPU_FEATURES=" ".join(disabled))
     code = "import sys; from roundoff.cli import main; sys.exit(main(sys.argv[1:]))"
     other = subprocess.Popen(
-        [sys.executable, "-c", code, *quick_report_args(base / "other")],
+        # Without figures: the comparison reads the numbers (README.md), and drawing is a
+        # third of a quick report's time.
+        [sys.executable, "-c", code, *quick_report_args(base / "other", figures=False)],
         cwd=ROOT,
         env=env,
         stdout=subprocess.PIPE,

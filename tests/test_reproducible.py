@@ -5,7 +5,8 @@ The committed table (tests/data/case_digests.json) holds each family's SHA-256 c
 digest at 8 cases per sweep point, per data dtype; `roundoff cases --hash --instances 8`
 prints the same table on any machine. A subprocess regenerates every family with numpy's
 dispatched SIMD features turned off (NPY_DISABLE_CPU_FEATURES) and must agree bit for
-bit; so must a whole quick report, outside its Cost section (timings).
+bit; so must a whole quick report, outside its Cost section (timings) and its figure
+links (the second run draws none; the numbers are all in the text).
 """
 
 from __future__ import annotations
@@ -101,7 +102,10 @@ def test_quick_report_is_identical_with_the_dispatched_simd_features_off(quick_r
     here = (quick_reports.here / "README.md").read_text()
     other = (quick_reports.other / "README.md").read_text()
     assert "## Cost" in here and "## Recommendation" in here
-    assert _without_cost(here) == _without_cost(other)
+    assert "](figures/" in here and "](figures/" not in other
+    # The second run draws no figures (tests/conftest.py): every other line must agree.
+    figure_lines = re.compile(r"^!\[.*\]\(figures/[^)]*\)\n", re.M)
+    assert _without_cost(figure_lines.sub("", here)) == _without_cost(other)
     # The two runs measured everything afresh (separate run folders): this is also the
     # check that two runs of one command agree.
     assert quick_reports.here.parent != quick_reports.other.parent

@@ -86,7 +86,27 @@ OPTIONS: dict[str, Any] = {"error_model": "numpy", "fastmath": False, "nogil": T
 
 
 def _cached(dispatcher: Any) -> Any:
-    return kernel_cache.attach(dispatcher, CACHE_UNWRITABLE is None, _CACHE_READABLE)
+    return kernel_cache.attach(
+        _typed_by_kind(dispatcher), CACHE_UNWRITABLE is None, _CACHE_READABLE
+    )
+
+
+def _typed_by_kind(dispatcher: Any) -> Any:
+    """A kernel called from another one is compiled for its arguments' types, not their
+    values: numba types a constant argument as a literal (``row(9, c)`` as
+    ``Literal[int](9)``) and compiles, caches and wraps one specialization per constant
+    (19 of ``row``, 24 of kahan's ``_consider``). The callee is inlined into its caller,
+    where LLVM folds the constants all the same; only the compiling is saved."""
+    template = dispatcher.get_call_template
+
+    def get_call_template(args: Any, kws: Any) -> Any:
+        return template(
+            tuple(types.unliteral(a) for a in args),
+            {k: types.unliteral(v) for k, v in kws.items()},
+        )
+
+    dispatcher.get_call_template = get_call_template
+    return dispatcher
 
 
 def kernel(fn: Callable[..., Any]) -> Any:
