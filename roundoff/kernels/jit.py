@@ -98,11 +98,11 @@ def _typed_by_kind(dispatcher: Any) -> Any:
     (19 of ``row``, 24 of kahan's ``_consider``). The callee is inlined into its caller,
     where LLVM folds the constants all the same; only the compiling is saved."""
     template = dispatcher.get_call_template
+    unliteral: Callable[[Any], Any] = types.unliteral
 
     def get_call_template(args: Any, kws: Any) -> Any:
         return template(
-            tuple(types.unliteral(a) for a in args),
-            {k: types.unliteral(v) for k, v in kws.items()},
+            tuple(unliteral(a) for a in args), {k: unliteral(v) for k, v in kws.items()}
         )
 
     dispatcher.get_call_template = get_call_template
