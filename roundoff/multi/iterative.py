@@ -59,10 +59,13 @@ def _range_residuals(x: FloatArray, a: FloatArray, r: FloatArray) -> Any:
     (‖x − aᵢ‖ + rᵢ), and the magnitude returned for the stop rule says so.
     """
     hi, lo = eft.two_sum(np.broadcast_to(x[:, None, :], a.shape), -a)
+    # The squares of the three coordinates at once (elementwise: the same bits as one at
+    # a time, in a third of the calls: this runs in every iteration), summed in order.
+    p, e = eft.two_prod(hi, hi)
+    sq_hi, sq_lo = eft.fast_two_sum(p, e + 2 * hi * lo)
     acc = eft.dw(np.zeros(a.shape[:2], dtype=a.dtype))
     for k in range(3):
-        p, e = eft.two_prod(hi[..., k], hi[..., k])
-        acc = eft.add(acc, eft.fast_two_sum(p, e + 2 * hi[..., k] * lo[..., k]))
+        acc = eft.add(acc, (sq_hi[..., k], sq_lo[..., k]))
     dist = eft.sqrt(acc)
     res = eft.to_single(eft.sub(dist, eft.dw(r)))
     length = dist[0]
