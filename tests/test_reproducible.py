@@ -103,9 +103,14 @@ def test_quick_report_is_identical_with_the_dispatched_simd_features_off(quick_r
     other = (quick_reports.other / "README.md").read_text()
     assert "## Cost" in here and "## Recommendation" in here
     assert "](figures/" in here and "](figures/" not in other
-    # The second run draws no figures (tests/conftest.py): every other line must agree.
-    figure_lines = re.compile(r"^!\[.*\]\(figures/[^)]*\)\n", re.M)
-    assert _without_cost(figure_lines.sub("", here)) == _without_cost(other)
+    # The second run draws no figures (tests/conftest.py): without each figure's block
+    # (image, caption, reproduce line) every line must agree.
+    figures = re.compile(
+        r"^!\[(.*)\]\(figures/[^)]*\)\n\n\*\1\*\n(?:\nReproduce: `[^`\n]*`\n)?(?:\n|\Z)", re.M
+    )
+    drawn = len(figures.findall(here))
+    assert drawn == here.count("](figures/") and drawn >= 10
+    assert _without_cost(figures.sub("", here)).rstrip() == _without_cost(other).rstrip()
     # The two runs measured everything afresh (separate run folders): this is also the
     # check that two runs of one command agree.
     assert quick_reports.here.parent != quick_reports.other.parent
