@@ -134,7 +134,8 @@ def inline_kernel(fn: Callable[..., Any]) -> Any:
     running several cases at once in vector registers. Inlined by LLVM rather than in
     numba's IR (``inline="always"``), each is typed and compiled once per signature, not
     once per call site: the same machine code speed (measured on every method) for 30%
-    less compile time (122 s → 86 s for all kernels on one core).
+    less compile time (122 s → 86 s for all kernels on one core). Only kernels call
+    them, so they get no CPython wrapper (certified + kahan compile 34.0 → 32.1 s).
 
     Parameters
     ----------
@@ -145,7 +146,7 @@ def inline_kernel(fn: Callable[..., Any]) -> Any:
     -------
     numba dispatcher
     """
-    return _cached(numba.njit(forceinline=True, **OPTIONS)(fn))
+    return _cached(numba.njit(forceinline=True, no_cpython_wrapper=True, **OPTIONS)(fn))
 
 
 def like(x: Any, value: float) -> Any:
