@@ -146,7 +146,8 @@ def inline_kernel(fn: Callable[..., Any]) -> Any:
     -------
     numba dispatcher
     """
-    return _cached(numba.njit(forceinline=True, no_cpython_wrapper=True, **OPTIONS)(fn))
+    options: dict[str, Any] = {**OPTIONS, "forceinline": True, "no_cpython_wrapper": True}
+    return _cached(numba.njit(**options)(fn))
 
 
 def like(x: Any, value: float) -> Any:
