@@ -246,19 +246,32 @@ def test_the_search_stops_after_search_steps_and_not_before(monkeypatch):
     assert not sol.status[0] & AMB
 
 
-def test_the_search_finds_far_side_minima_in_flat_valleys_that_the_truth_certifies():
+def test_far_side_minima_in_flat_valleys_are_found_by_the_search_and_by_the_truth_alone():
     # m_near_collinear, thin = 1e-3: far-side minima along the flat ring about the line,
-    # 0.13-0.22 standard deviations above the answer's; the truth certifies each one it
-    # is started from, and calls the side ambiguous as the search does.
+    # 0.13-0.22 standard deviations above the answer's. The solvers' search finds them;
+    # so does the truth on its own (no starts given: its float Newton from the mirror image
+    # cannot be certified there, and the valley's ring search about the line takes over).
     n, rows = 6, [26, 40]
     st, rg, sg = _near_collinear(n, rows)
     sol = roundoff.multilaterate(st, rg, method="newton", sigma=sg)
     assert ((sol.status & AMB) != 0).all()
     assert (np.abs(sol.upper - sol.lower).max(axis=1) > 1.0).all()
-    starts = np.stack([sol.upper, sol.lower], axis=1)
-    ref = truth.multilaterate(st, rg, objective="range", sigma=sg, starts=starts)
-    assert ((np.asarray(ref.status) & AMB) != 0).all()
-    up, lo = ref.rounded()
-    # The same two points (to float64 accuracy over a flat valley), oriented alike.
-    np.testing.assert_allclose(sol.upper, up, rtol=0, atol=1e-7)
-    np.testing.assert_allclose(sol.lower, lo, rtol=0, atol=1e-7)
+    for starts in (None, np.stack([sol.upper, sol.lower], axis=1)):
+        ref = truth.multilaterate(st, rg, objective="range", sigma=sg, starts=starts)
+        assert ((np.asarray(ref.status) & AMB) != 0).all()
+        up, lo = ref.rounded()
+        # The same two points (to float64 accuracy over a flat valley), oriented alike.
+        np.testing.assert_allclose(sol.upper, up, rtol=0, atol=1e-7)
+        np.testing.assert_allclose(sol.lower, lo, rtol=0, atol=1e-7)
+
+
+def test_without_the_valley_route_the_truth_alone_misses_them(monkeypatch):
+    # The same two cases with the ring search disabled: the truth alone finds no far-side
+    # minimum to test and calls both sides identifiable (what it did before the route).
+    from roundoff.truth import side as truth_side
+
+    monkeypatch.setattr(truth_side, "FAR_POLISHED", 0)
+    monkeypatch.setattr(truth_side.valley, "POLISHED", 0)
+    st, rg, sg = _near_collinear(6, [26, 40])
+    ref = truth.multilaterate(st, rg, objective="range", sigma=sg)
+    assert not ((np.asarray(ref.status) & AMB) != 0).any()

@@ -311,15 +311,14 @@ def _range_answers(
         seen.setdefault(j, []).append(p)
         X = [range_ls.to_fixed(float(c), k, frac) for c in p]
         got = range_ls.refine(X, A, R, frac, prec)
-        if got is None:
-            failed.setdefault(j, []).append(p)
-        else:
-            certified[j].append(got)
+        (failed.setdefault(j, []) if got is None else certified[j]).append(got or p)
         if got is not None and ((held := best[j]) is None or got[1] < held[1]):
             best[j] = got
     valley.certify(stations, ranges, cases, failed, best, prec, frac)
-    flat = [bool(a[0] & int(Status.COPLANAR_STATIONS)) for a in sq]
-    reached = side_test.reach_mirrors(stations, ranges, cases, best, sigma, flat, frac)
+    fl = [bool(a[0] & int(Status.COPLANAR_STATIONS)) for a in sq]
+    mirrors = side_test.mirror_minima(
+        stations, ranges, cases, best, certified, sigma, fl, prec, frac
+    )
     out = []
     for j, (A, R, k) in enumerate(cases):
         flag = sq[j][0]
@@ -337,7 +336,7 @@ def _range_answers(
             if sigma is not None and (sigma[j] > 0).all():
                 pair = pair or side_test.side_pair(
                     stations[j], ranges[j], cases[j], found_j, certified[j], sigma[j], prec, frac,
-                    reached.get(j),
+                    mirrors.get(j, []),
                 )  # fmt: skip
                 flag = int(Status.AMBIGUOUS_SIDE) if pair is not None else 0
             out.append(((flag, *(pair or (X, list(X))), 1 << frac), k))

@@ -23,7 +23,7 @@ import numpy as np
 import numpy.typing as npt
 
 from roundoff.core import portable
-from roundoff.truth import range_ls
+from roundoff.truth import range_ls, valley
 from roundoff.truth.squared import plane_normal
 
 #: The side test's threshold, in standard deviations of the χ² difference: a side
@@ -97,18 +97,45 @@ def mirror_start(stations: npt.NDArray[Any], X: Vec, k: int, frac: int) -> npt.N
     return p - 2.0 * float(portable.dot(p - c, normal)) * normal
 
 
-def reach_mirrors(
+#: Far-side ring points polished and certified per case in a flat valley (the lowest
+#: first; each is an mpmath Newton at prec + 128 bits, ~15 ms).
+FAR_POLISHED = 1
+
+
+def _beyond(
+    stations: npt.NDArray[Any], k: int, frac: int, best: tuple[Vec, int], found: list[Any]
+) -> bool:
+    """Some point of ``found`` lies beyond the stations' plane from ``best``'s point."""
+    if not found:
+        return False
+    c, normal = _plane(stations)
+    scale = 2.0 ** (k - frac)
+
+    def height(X: Vec) -> float:
+        return float(portable.dot(np.array([float(v) * scale for v in X]) - c, normal))
+
+    h0 = height(best[0])
+    return any(height(g[0]) * h0 < 0 for g in found)
+
+
+def mirror_minima(
     stations: npt.NDArray[Any],
     ranges: npt.NDArray[Any],
     cases: list[tuple[Any, ...]],
     best: list[tuple[Vec, int] | None],
+    certified: list[list[tuple[Vec, int]]],
     sigma: npt.NDArray[Any] | None,
     coplanar: list[bool],
+    prec: int,
     frac: int,
-) -> dict[int, npt.NDArray[np.float64]]:
-    """Where float Newton from each case's minimizer's mirror image arrives
-    (:func:`side_pair`'s last resort), for every case the side test runs on, in one
-    vectorised run (case by case these were a quarter of the multi-station sweep's time).
+) -> dict[int, list[tuple[Vec, int]]]:
+    """:func:`side_pair`'s last resort for every case the side test runs on, a batch at
+    once (case by case the float runs were a quarter of the multi-station sweep's time):
+    the certified minima reached from each minimizer's mirror image in the stations'
+    plane. Float Newton's end point, certified; where that cannot be certified (a flat
+    valley about a nearly straight station set, where Cartesian Newton crawls), the
+    valley's ring search about the line from the image, and its points on the far side
+    polished and certified (:func:`valley.polish`).
 
     Parameters
     ----------
@@ -116,30 +143,58 @@ def reach_mirrors(
     cases : list of (A, R, k)
     best : list of (point, objective) or None
         Each case's certified minimizer (scale 2^frac).
+    certified : list of list of (point, objective)
+        Each case's certified minima so far: a case with one beyond the plane from its
+        minimizer needs no search.
     sigma : ndarray, shape (M, n), optional
         None: no side test, nothing to run.
     coplanar : list of bool
         Cases of exactly coplanar stations (their pair is the mirror pair; no test).
-    frac : int
+    prec, frac : int
 
     Returns
     -------
-    dict of int to ndarray, shape (3,)
-        Per case run.
+    dict of int to list of (point, objective)
+        Per case run; not yet sorted by side (the caller keeps those beyond the plane).
     """
     if sigma is None:
         return {}
     have = [
         (j, b)
         for j, b in enumerate(best)
-        if b is not None and not coplanar[j] and (np.asarray(sigma[j]) > 0).all()
+        if b is not None
+        and not coplanar[j]
+        and (np.asarray(sigma[j]) > 0).all()
+        and not _beyond(stations[j], cases[j][2], frac, b, certified[j])
     ]
     if not have:
         return {}
-    starts = np.array([mirror_start(stations[j], b[0], cases[j][2], frac) for j, b in have])
     idx = [j for j, _ in have]
-    got = range_ls.float_newton(stations[idx], ranges[idx], starts)
-    return dict(zip(idx, got, strict=True))
+    starts = np.array([mirror_start(stations[j], b[0], cases[j][2], frac) for j, b in have])
+    reached = range_ls.float_newton(stations[idx], ranges[idx], starts)
+    out: dict[int, list[tuple[Vec, int]]] = {}
+    flat = []
+    for i, (j, p) in enumerate(zip(idx, reached, strict=True)):
+        A, R, k = cases[j]
+        got = None
+        if np.isfinite(p).all():
+            got = range_ls.refine(
+                [range_ls.to_fixed(float(v), k, frac) for v in p], A, R, frac, prec
+            )
+        if got is not None:
+            out[j] = [got]
+        else:
+            flat.append(i)
+    if flat:
+        rows = [idx[i] for i in flat]
+        pts, vals = valley.ring_search(stations[rows], ranges[rows], starts[flat])
+        for j, P, V, s0 in zip(rows, pts, vals, starts[flat], strict=True):
+            c, normal = _plane(stations[j])
+            # Only the ring's points beyond the plane, where the image started.
+            far = np.sign(portable.dot(P - c, normal)) == np.sign(portable.dot(s0 - c, normal))
+            P = np.where(far[:, None], P, np.nan)
+            out[j] = valley.polish(stations[j], ranges[j], cases[j], P, V, prec, frac, FAR_POLISHED)
+    return out
 
 
 def side_pair(
@@ -151,7 +206,7 @@ def side_pair(
     sigma: npt.NDArray[Any],
     prec: int,
     frac: int,
-    reached: npt.NDArray[np.float64] | None = None,
+    mirror: list[tuple[Vec, int]] | None = None,
 ) -> tuple[Vec, Vec] | None:
     """Both candidates where the side test fails, else None.
 
@@ -169,9 +224,9 @@ def side_pair(
         σᵢ in length units; some σᵢ ≤ 0: None (noise-free data always tell).
     prec, frac : int
         The truth's precision and fractional bits.
-    reached : ndarray, shape (3,), optional
-        Where float Newton from the minimizer's mirror image arrived (:func:`reach_mirrors`,
-        a batch at once); computed here if not given and needed.
+    mirror : list of (point, objective), optional
+        The certified minima reached from the minimizer's mirror image
+        (:func:`mirror_minima`, a batch at once); found here if not given and needed.
 
     Returns
     -------
@@ -190,16 +245,12 @@ def side_pair(
     h0 = height(best[0])
     others = [g for g in certified if height(g[0]) * h0 < 0]
     if not others:
-        # The mirror image of the minimizer, brought close in floats and certified.
-        q = reached
-        if q is None:
-            start = mirror_start(stations, best[0], k, frac)
-            q = range_ls.float_newton(stations[None], ranges[None], start[None])[0]
-        if np.isfinite(q).all():
-            X0 = [range_ls.to_fixed(float(v), k, frac) for v in q]
-            got = range_ls.refine(X0, A, R, frac, prec)
-            if got is not None and height(got[0]) * h0 < 0:
-                others = [got]
+        if mirror is None:
+            one = [False]
+            mirror = mirror_minima(
+                stations[None], ranges[None], [case], [best], [[]], sigma[None], one, prec, frac
+            ).get(0, [])
+        others = [g for g in mirror if height(g[0]) * h0 < 0]
     if not others:
         return None
     Y = min(others, key=lambda g: g[1])[0]

@@ -369,38 +369,72 @@ def certify(
     pts, vals = ring_search(
         stations[owners], ranges[owners], np.array([p for j in todo for p in failed[j]])
     )
-    # The certification runs WORK_BITS wider (Newton's own rounding there is amplified
-    # by 1/λ_min); the certified point and objective come back to 2^frac.
-    wide = frac + WORK_BITS
-    extra = wide - frac
     rows_of: dict[int, list[int]] = {}
     for i, o in enumerate(owners):
         rows_of.setdefault(o, []).append(i)
     for j in todo:
         rows = rows_of[j]
-        cand = pts[rows].reshape(-1, 3)
-        order = np.argsort(vals[rows].ravel(), kind="stable")
-        A, R, k = cases[j]
-        size = float(np.ptp(stations[j], axis=0).max())
-        tried: list[Any] = []
-        for i in order:
-            p = cand[i]
-            if not np.isfinite(p).all() or len(tried) >= POLISHED:
-                continue
-            if any(np.abs(p - t).max() <= 1e-6 * size for t in tried):
-                continue
-            tried.append(p)
-            x = minimize(stations[j], ranges[j], p, prec)
-            if x is None:
-                continue
-            X = [to_fixed(v, k, wide) for v in x]
-            certified = range_ls.refine(X, A, R, wide, prec)
-            if certified is None:
-                continue
-            got = ([c >> extra for c in certified[0]], certified[1] >> (2 * extra))
+        for got in polish(stations[j], ranges[j], cases[j], pts[rows], vals[rows], prec, frac):
             held = best[j]
             if held is None or got[1] < held[1]:
                 best[j] = got
+
+
+def polish(
+    stations: npt.NDArray[Any],
+    ranges: npt.NDArray[Any],
+    case: tuple[Any, ...],
+    points: npt.NDArray[Any],
+    values: npt.NDArray[Any],
+    prec: int,
+    frac: int,
+    limit: int = 0,
+) -> list[tuple[list[int], int]]:
+    """The ring search's lowest ``limit`` (default POLISHED) distinct points of one case,
+    each taken to the stationary point by :func:`minimize` and certified by the integer
+    Newton.
+
+    Parameters
+    ----------
+    stations, ranges : ndarray, shape (n, 3) and (n,)
+        float64, exact values of the data.
+    case : (A, R, k)
+        The case as integers in its unit 2^k.
+    points, values : ndarray, shape (..., 3) and (...)
+        :func:`ring_search`'s points and objectives for this case.
+    prec, frac : int
+    limit : int
+        Points taken on at most (0: POLISHED).
+
+    Returns
+    -------
+    list of (point, objective)
+        The certified minima (scale 2^frac; objective at 2^(2·frac)).
+    """
+    # The certification runs WORK_BITS wider (Newton's own rounding there is amplified
+    # by 1/λ_min); the certified point and objective come back to 2^frac.
+    wide = frac + WORK_BITS
+    extra = wide - frac
+    cand = np.asarray(points).reshape(-1, 3)
+    order = np.argsort(np.asarray(values).ravel(), kind="stable")
+    A, R, k = case
+    size = float(np.ptp(stations, axis=0).max())
+    tried: list[Any] = []
+    out = []
+    for i in order:
+        p = cand[i]
+        if not np.isfinite(p).all() or len(tried) >= (limit or POLISHED):
+            continue
+        if any(np.abs(p - t).max() <= 1e-6 * size for t in tried):
+            continue
+        tried.append(p)
+        x = minimize(stations, ranges, p, prec)
+        if x is None:
+            continue
+        certified = range_ls.refine([to_fixed(v, k, wide) for v in x], A, R, wide, prec)
+        if certified is not None:
+            out.append(([c >> extra for c in certified[0]], certified[1] >> (2 * extra)))
+    return out
 
 
 def _objective(st: npt.NDArray[Any], rg: npt.NDArray[Any], p: npt.NDArray[Any]) -> float:
