@@ -10,7 +10,9 @@ the difference of the two χ² in standard deviations of that difference under G
 range noise (to first order its mean is ±‖δ/σ‖², its standard deviation 2‖δ/σ‖). The
 side is identifiable where q ≥ :data:`SIDE_Z`. Here x₁ is the certified global
 candidate and x₂ the lowest certified minimum on the other side of the stations'
-least-squares plane, both exact binary rationals; q is evaluated in mpmath at 2·prec
+least-squares plane (among every start the truth tried, else from x₁'s mirror image,
+through the flat-valley route where Cartesian Newton cannot be certified:
+:func:`mirror_minima`), both exact binary rationals; q is evaluated in mpmath at 2·prec
 bits, far beyond what decides a comparison with SIDE_Z away from ties.
 """
 
