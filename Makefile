@@ -6,11 +6,12 @@ STAMP := $(VENV)/.installed
 
 .PHONY: test report bench lint clean
 
-# Re-install only when the project's metadata changes. (Byte-compiling on install stays:
+# Re-install only when the project's metadata changes. The venv's own pip (Python 3.11's
+# is 22.3 or later) installs an editable pyproject project; upgrading it cost 3 s of every
+# fresh `make test`. (Byte-compiling on install stays:
 # where PYTHONDONTWRITEBYTECODE is set, every process would compile its imports again.)
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e ".[report,dev]"
 	touch $(STAMP)
 

@@ -215,15 +215,15 @@ MULTI_KERNELS = "multi-station kernels"
 # weights for splitting the warm-up between processes, from `python -m
 # benchmarks.compile_seconds`.
 _COMPILE_SECONDS = {
-    "certified": 25,
-    "compensated": 18,
-    "kahan": 11,
-    "stable": 11,
-    "formula12": 9,
+    "certified": 23,
+    "compensated": 15,
+    "stable": 9,
+    "kahan": 6,
+    "formula12": 6,
     "naive": 5,
-    MULTI_KERNELS: 38,
-    "manolakis": 3,
+    MULTI_KERNELS: 32,
     "frame": 3,
+    "manolakis": 2,
 }
 
 
