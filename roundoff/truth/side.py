@@ -106,10 +106,11 @@ FAR_POLISHED = 1
 
 def _beyond(
     stations: npt.NDArray[Any], k: int, frac: int, best: tuple[Vec, int], found: list[Any]
-) -> bool:
-    """Some point of ``found`` lies beyond the stations' plane from ``best``'s point."""
+) -> list[Any]:
+    """The points of ``found`` beyond the stations' least-squares plane from ``best``'s
+    (each a (point, objective) at scale 2^frac in the case's unit 2^k)."""
     if not found:
-        return False
+        return []
     c, normal = _plane(stations)
     scale = 2.0 ** (k - frac)
 
@@ -117,7 +118,7 @@ def _beyond(
         return float(portable.dot(np.array([float(v) * scale for v in X]) - c, normal))
 
     h0 = height(best[0])
-    return any(height(g[0]) * h0 < 0 for g in found)
+    return [g for g in found if height(g[0]) * h0 < 0]
 
 
 def mirror_minima(
@@ -238,21 +239,14 @@ def side_pair(
     A, R, k = case
     if (np.asarray(sigma) <= 0).any():
         return None
-    c, normal = _plane(stations)
-    scale = 2.0 ** (k - frac)
-
-    def height(X: Vec) -> float:
-        return float(portable.dot(np.array([float(v) * scale for v in X]) - c, normal))
-
-    h0 = height(best[0])
-    others = [g for g in certified if height(g[0]) * h0 < 0]
+    others = _beyond(stations, k, frac, best, certified)
     if not others:
         if mirror is None:
             one = [False]
             mirror = mirror_minima(
                 stations[None], ranges[None], [case], [best], [[]], sigma[None], one, prec, frac
             ).get(0, [])
-        others = [g for g in mirror if height(g[0]) * h0 < 0]
+        others = _beyond(stations, k, frac, best, mirror)
     if not others:
         return None
     Y = min(others, key=lambda g: g[1])[0]
