@@ -21,11 +21,12 @@ lint: $(STAMP)
 	$(BIN)/mypy
 	$(BIN)/lint-imports --no-cache
 
-# The kernels compile (two processes) while the linters run; the tests then load them.
+# The kernels compile (two processes) while the linters run; the tests then load them
+# (warmed here, so pytest's own warm-up, tests/conftest.py, is skipped).
 test: $(STAMP)
 	$(BIN)/python -c "from roundoff.harness.run import warm_in_processes as w; w(2)" & warm=$$!; \
 	$(MAKE) --no-print-directory lint; lint=$$?; wait $$warm; test $$lint -eq 0
-	$(BIN)/python -m pytest -q
+	ROUNDOFF_NO_WARMUP=1 $(BIN)/python -m pytest -q
 
 report: $(STAMP)
 	$(BIN)/roundoff report --out reports
