@@ -73,8 +73,8 @@ def refine(
     starts: FloatArray,
     max_iter: int,
 ) -> tuple[FloatArray, npt.NDArray[np.bool_]]:
-    """The same iteration (double-word; cylindrical about a line) from given starts, for
-    the side search.
+    """The same iteration (double-word; cylindrical about a line) from given starts: the
+    side search of every solver (:func:`roundoff.multi.side.resolve_side`'s default).
 
     Parameters
     ----------
@@ -108,7 +108,6 @@ register(
         "damped Newton, double-word residuals and gradient, compiled; cylindrical near a line",
         ("range",),
         iterative=True,
-        side_refine=refine,
     )
 )
 

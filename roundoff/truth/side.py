@@ -73,29 +73,24 @@ def statistic(
 
 
 def _plane(stations: npt.NDArray[Any]) -> tuple[npt.NDArray[Any], npt.NDArray[Any]]:
-    """The stations' centroid and least-squares plane normal (float64, portable)."""
+    """The centroid and least-squares plane normal of stations (n, 3), or of each case of a
+    batch (M, n, 3) at once (float64, portable: a case's bits do not depend on its batch)."""
     st = np.asarray(stations, dtype=np.float64)
-    c = st.mean(axis=0)
-    _, v = portable.singular_values((st - c)[None])
-    return c, v[0, :, 2]
+    one = st.ndim == 2
+    st = st[None] if one else st
+    c = st.mean(axis=1)
+    _, v = portable.singular_values(st - c[:, None, :])
+    return (c[0], v[0, :, 2]) if one else (c, v[:, :, 2])
 
 
-def mirror_start(stations: npt.NDArray[Any], X: Vec, k: int, frac: int) -> npt.NDArray[Any]:
-    """A certified point's mirror image in the stations' least-squares plane, in floats.
+def _height(X: Vec, scale: float, c: npt.NDArray[Any], normal: npt.NDArray[Any]) -> float:
+    """Signed distance of X·scale from the plane through c with unit normal ``normal``."""
+    return float(portable.dot(np.array([float(v) * scale for v in X]) - c, normal))
 
-    Parameters
-    ----------
-    stations : ndarray, shape (n, 3)
-    X : list of 3 ints
-        The point at scale 2^frac in the case's unit 2^k.
-    k, frac : int
 
-    Returns
-    -------
-    ndarray, shape (3,)
-    """
-    c, normal = _plane(stations)
-    p = np.array([float(v) * 2.0 ** (k - frac) for v in X])
+def _mirror(X: Vec, scale: float, c: npt.NDArray[Any], normal: npt.NDArray[Any]) -> Any:
+    """X·scale reflected in that plane, in floats."""
+    p = np.array([float(v) * scale for v in X])
     return p - 2.0 * float(portable.dot(p - c, normal)) * normal
 
 
@@ -105,20 +100,12 @@ FAR_POLISHED = 1
 
 
 def _beyond(
-    stations: npt.NDArray[Any], k: int, frac: int, best: tuple[Vec, int], found: list[Any]
+    plane: tuple[Any, Any], scale: float, best: tuple[Vec, int], found: list[Any]
 ) -> list[Any]:
-    """The points of ``found`` beyond the stations' least-squares plane from ``best``'s
-    (each a (point, objective) at scale 2^frac in the case's unit 2^k)."""
-    if not found:
-        return []
-    c, normal = _plane(stations)
-    scale = 2.0 ** (k - frac)
-
-    def height(X: Vec) -> float:
-        return float(portable.dot(np.array([float(v) * scale for v in X]) - c, normal))
-
-    h0 = height(best[0])
-    return [g for g in found if height(g[0]) * h0 < 0]
+    """The points of ``found`` beyond the plane (centroid, normal) from ``best``'s (each
+    a (point, objective); ``scale`` takes a point to the stations' length unit)."""
+    h0 = _height(best[0], scale, *plane)
+    return [g for g in found if _height(g[0], scale, *plane) * h0 < 0]
 
 
 def mirror_minima(
@@ -162,18 +149,25 @@ def mirror_minima(
     """
     if sigma is None:
         return {}
-    have = [
+    todo = [
         (j, b)
         for j, b in enumerate(best)
-        if b is not None
-        and not coplanar[j]
-        and (np.asarray(sigma[j]) > 0).all()
-        and not _beyond(stations[j], cases[j][2], frac, b, certified[j])
+        if b is not None and not coplanar[j] and (np.asarray(sigma[j]) > 0).all()
     ]
+    if not todo:
+        return {}
+    # Each case's plane once, for the batch (it decides the sides below and in side_pair).
+    cs, normals = _plane(stations[[j for j, _ in todo]])
+    planes = {j: (c, nv) for (j, _), c, nv in zip(todo, cs, normals, strict=True)}
+
+    def scale(j: int) -> float:
+        return 2.0 ** (cases[j][2] - frac)
+
+    have = [(j, b) for j, b in todo if not _beyond(planes[j], scale(j), b, certified[j])]
     if not have:
         return {}
     idx = [j for j, _ in have]
-    starts = np.array([mirror_start(stations[j], b[0], cases[j][2], frac) for j, b in have])
+    starts = np.array([_mirror(b[0], scale(j), *planes[j]) for j, b in have])
     reached = range_ls.float_newton(stations[idx], ranges[idx], starts)
     out: dict[int, list[tuple[Vec, int]]] = {}
     flat = []
@@ -192,7 +186,7 @@ def mirror_minima(
         rows = [idx[i] for i in flat]
         pts, vals = valley.ring_search(stations[rows], ranges[rows], starts[flat])
         for j, P, V, s0 in zip(rows, pts, vals, starts[flat], strict=True):
-            c, normal = _plane(stations[j])
+            c, normal = planes[j]
             # Only the ring's points beyond the plane, where the image started.
             far = np.sign(portable.dot(P - c, normal)) == np.sign(portable.dot(s0 - c, normal))
             P = np.where(far[:, None], P, np.nan)
@@ -239,14 +233,15 @@ def side_pair(
     A, R, k = case
     if (np.asarray(sigma) <= 0).any():
         return None
-    others = _beyond(stations, k, frac, best, certified)
+    plane, scale = _plane(stations), 2.0 ** (k - frac)
+    others = _beyond(plane, scale, best, certified)
     if not others:
         if mirror is None:
             one = [False]
             mirror = mirror_minima(
                 stations[None], ranges[None], [case], [best], [[]], sigma[None], one, prec, frac
             ).get(0, [])
-        others = _beyond(stations, k, frac, best, mirror)
+        others = _beyond(plane, scale, best, mirror)
     if not others:
         return None
     Y = min(others, key=lambda g: g[1])[0]
