@@ -3,17 +3,32 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+REPORT_STAMP := $(VENV)/.installed-report
+comma := ,
 
 .PHONY: test report bench lint clean
 
-# Re-install only when the project's metadata changes. The venv's own pip (Python 3.11's
-# is 22.3 or later) installs an editable pyproject project; upgrading it cost 3 s of every
-# fresh `make test`. (Byte-compiling on install stays:
-# where PYTHONDONTWRITEBYTECODE is set, every process would compile its imports again.)
-$(STAMP): pyproject.toml
+# Re-install only when the project's metadata changes. `make report` needs only the
+# `report` extra (12 s to install here, against 24 s with `dev`); `make test` installs
+# both. pip byte-compiles one file at a time (20 of a fresh install's 45 s here);
+# compileall does it on every core and skips the files no run imports (tests shipped
+# inside packages, pip's own). Byte-compiling stays: where PYTHONDONTWRITEBYTECODE is
+# set, every process would compile its imports again (2.5 s each). compileall's status
+# is ignored: a file it cannot compile (a package's Python 2 example) is one no run imports.
+NO_PYC := /tests?/|/_vendor/|/(pip|setuptools)/
+define install
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet -e ".[report,dev]"
-	touch $(STAMP)
+	$(BIN)/python -m pip install --quiet --no-compile -e ".[$(1)]"
+	$(BIN)/python -m compileall -q -j 0 -x '$(NO_PYC)' $(VENV)/lib > /dev/null || true
+endef
+
+$(STAMP): pyproject.toml
+	$(call install,report$(comma)dev)
+	touch $(STAMP) $(REPORT_STAMP)
+
+$(REPORT_STAMP): pyproject.toml
+	$(call install,report)
+	touch $(REPORT_STAMP)
 
 lint: $(STAMP)
 	$(BIN)/ruff check roundoff tests benchmarks examples
@@ -28,7 +43,7 @@ test: $(STAMP)
 	$(MAKE) --no-print-directory lint; lint=$$?; wait $$warm; test $$lint -eq 0
 	ROUNDOFF_NO_WARMUP=1 $(BIN)/python -m pytest -q
 
-report: $(STAMP)
+report: $(REPORT_STAMP)
 	$(BIN)/roundoff report --out reports
 	$(BIN)/roundoff errors --out reports/errors
 
