@@ -5,6 +5,8 @@ from __future__ import annotations
 import mpmath
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from roundoff import cases, metrics, truth
 from roundoff.core.solution import Solution
@@ -176,3 +178,42 @@ def test_report_quantiles_are_numpys_linear_quantile_bit_for_bit():
             v = np.quantile(np.where(np.isinf(kept), np.sign(kept) * big, kept), np.array(qs))
         want = np.where(np.abs(v) >= big / 2, np.copysign(np.inf, v), v)
         np.testing.assert_array_equal(got, want)
+
+
+@given(
+    st.lists(st.sampled_from(["b", "a", "m_x", "ab", "", "zz"]), min_size=0, max_size=40),
+    st.lists(st.booleans(), min_size=40, max_size=40),
+)
+@settings(max_examples=60, deadline=None)
+def test_column_codes_agree_with_the_plain_string_operations(words, mask):
+    # The report's grouping reads string columns through cached integer codes (built from
+    # pyarrow's dictionary); every answer must be the one the strings themselves give.
+    import pyarrow as pa
+
+    from roundoff.analysis.table import columns, distinct, equal, first_seen, groups
+    from roundoff.report.context import total_cases
+
+    n = len(words)
+    table = pa.table(
+        {
+            "family": pa.array(words, type=pa.string()),
+            "dtype": pa.array([("float32", "float64")[i % 2] for i in range(n)]),
+            "case_id": pa.array([i % 3 for i in range(n)], type=pa.int64()),
+        }
+    )
+    cols = columns(table)
+    a = cols["family"]
+    values, codes = distinct(a)
+    assert values.tolist() == sorted(set(words))
+    assert values[codes].tolist() == words
+    assert first_seen(a) == list(dict.fromkeys(words))
+    sel = np.array(mask[:n], dtype=bool)
+    assert first_seen(a, sel) == list(dict.fromkeys(np.array(words, dtype=object)[sel].tolist()))
+    for w in ["a", "m_x", "absent", ""]:
+        assert equal(a, w).tolist() == [x == w for x in words]
+    by_index = groups(cols, ["family"], np.flatnonzero(sel))
+    by_mask = groups(cols, ["family"], sel)
+    assert [(k, i.tolist()) for k, i in by_index] == [(k, i.tolist()) for k, i in by_mask]
+    assert total_cases(cols) == len(
+        set(zip(words, cols["dtype"].tolist(), cols["case_id"].tolist(), strict=True))
+    )

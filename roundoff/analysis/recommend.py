@@ -32,7 +32,7 @@ import numpy as np
 import numpy.typing as npt
 import pyarrow as pa
 
-from roundoff.analysis.table import Cols, columns, quantile
+from roundoff.analysis.table import Cols, columns, distinct, equal, first_seen, quantile
 from roundoff.core.dtypes import PRECISION_BITS
 
 #: p99 differences below this many bits are ties.
@@ -267,34 +267,35 @@ def advise(
         (cheapest within :data:`WITHIN_BITS`), the Pareto set and the sentence.
     """
     cols = columns(table)
-    names, inverse = np.unique(cols["family"], return_inverse=True)
-    regime_of = np.array([(regimes or {}).get(str(f), str(f)) for f in names], dtype=str)[
-        inverse.ravel()
-    ]
     # Integer codes: comparing millions of strings per (regime, method) dominated otherwise.
-    method_names, method_code = np.unique(cols["method"], return_inverse=True)
-    method_index = {str(m): i for i, m in enumerate(method_names)}
-    regime_names, regime_code = np.unique(regime_of, return_inverse=True)
-    regime_index = {str(r): i for i, r in enumerate(regime_names)}
+    names, family_code = distinct(cols["family"])
+    regime_names, regime_of_family = np.unique(
+        np.array([(regimes or {}).get(str(f), str(f)) for f in names], dtype=str),
+        return_inverse=True,
+    )
+    regime_code = regime_of_family.ravel()[family_code]
+    method_names, method_code = distinct(cols["method"])
     out: list[Advice] = []
-    for precision in dict.fromkeys(cols["precision"].tolist()):
-        psel = cols["precision"] == precision
-        methods = sorted(dict.fromkeys(cols["method"][psel].tolist()))
+    for precision in first_seen(cols["precision"]):
+        psel = equal(cols["precision"], precision)
+        present = np.zeros(method_names.size, dtype=bool)
+        present[method_code[psel]] = True
+        methods = sorted(str(m) for m in method_names[present])
         dtype = "float32" if precision == "float32" else "float64"
         per_regime: list[Advice] = []
-        for regime in dict.fromkeys(regime_of[psel].tolist()):
-            rsel = psel & (regime_code.ravel() == regime_index[regime])
+        for r in _first_codes(regime_code, psel):
+            rsel = psel & (regime_code == r)
             scores = [
                 score(
                     cols,
-                    rsel & (method_code.ravel() == method_index[m]),
+                    rsel & (method_code == np.searchsorted(method_names, m)),
                     m,
                     precision,
                     float((ops or {}).get(m, {}).get(dtype, np.nan)),
                 )
                 for m in methods
             ]
-            per_regime.append(Advice(precision, str(regime), _ordered(scores)))
+            per_regime.append(Advice(precision, str(regime_names[r]), _ordered(scores)))
         out += per_regime
         if len(per_regime) > 1:
             overall = []
@@ -316,6 +317,13 @@ def advise(
                 )
             out.append(Advice(precision, "overall (worst regime)", _ordered(overall)))
     return out
+
+
+def _first_codes(codes: npt.NDArray[np.int64], sel: npt.NDArray[np.bool_]) -> list[int]:
+    """The codes present in the rows ``sel``, in order of first appearance."""
+    picked = codes[sel]
+    _, first = np.unique(picked, return_index=True)
+    return [int(picked[i]) for i in np.sort(first)]
 
 
 def mixed_advice(advice: Sequence[Advice]) -> str | None:

@@ -37,24 +37,34 @@ def columns(table: pa.Table | Cols) -> Cols:
     out: Cols = {}
     for name in table.column_names:
         col = table.column(name)
+        codes = None
         if pa.types.is_string(col.type) or pa.types.is_large_string(col.type):
             enc = col.combine_chunks().dictionary_encode()
             words = np.array(enc.dictionary.to_pylist(), dtype=str)
-            out[name] = words[enc.indices.to_numpy(zero_copy_only=False)]
+            # The dictionary sorted, so that the codes are :func:`distinct`'s.
+            order = np.argsort(words, kind="stable")
+            rank = np.empty(order.size, dtype=np.int64)
+            rank[order] = np.arange(order.size)
+            codes = rank[enc.indices.to_numpy(zero_copy_only=False)]
+            words = words[order]
+            out[name] = words[codes]
         else:
             out[name] = col.to_numpy(zero_copy_only=False)
-        # Read-only: the table's columns are data, and :func:`groups` may keep their codes.
+        # Read-only: the table's columns are data, and :func:`distinct` keeps their codes.
         out[name].flags.writeable = False
+        if codes is not None:
+            _keep(out[name], words, codes)
     return out
 
 
-def select(cols: Cols, mask: npt.NDArray[np.bool_]) -> Cols:
-    """The rows where a mask holds.
+def select(cols: Cols, mask: npt.NDArray[Any]) -> Cols:
+    """The rows where a mask holds (or the rows given).
 
     Parameters
     ----------
     cols : dict of str to ndarray
-    mask : ndarray of bool
+    mask : ndarray of bool or intp
+        The rows (a mask, or indices).
 
     Returns
     -------
@@ -121,29 +131,95 @@ def quantiles(x: npt.NDArray[Any], qs: Sequence[float]) -> npt.NDArray[np.float6
     return out
 
 
-#: Each read-only column's distinct-value codes, by the array's id (checked through a weak
-#: reference, so a new array at a recycled address is factorized afresh). A report groups
-#: the same few columns of millions of rows dozens of times; sorting strings dominates
-#: otherwise. A writeable array could change after its codes were kept: never kept.
-_CODES: dict[int, tuple[weakref.ref[Any], int, npt.NDArray[np.int64]]] = {}
+#: Each read-only column's distinct values and codes, by the array's id (checked through a
+#: weak reference, so a new array at a recycled address is factorized afresh). A report
+#: groups and compares the same few columns of millions of rows dozens of times; sorting
+#: and comparing strings dominates otherwise. A writeable array could change after its
+#: codes were kept: never kept.
+_CODES: dict[int, tuple[weakref.ref[Any], npt.NDArray[Any], npt.NDArray[np.int64]]] = {}
+
+
+def _keep(a: npt.NDArray[Any], values: npt.NDArray[Any], codes: npt.NDArray[np.int64]) -> None:
+    """Remember a read-only array's distinct values and codes."""
+    if a.flags.writeable:
+        return
+    for key in [k for k, v in _CODES.items() if v[0]() is None]:
+        del _CODES[key]
+    try:
+        _CODES[id(a)] = (weakref.ref(a), values, codes)
+    except TypeError:  # not weakly referenceable: not kept
+        pass
+
+
+def distinct(a: npt.NDArray[Any]) -> tuple[npt.NDArray[Any], npt.NDArray[np.int64]]:
+    """A column's distinct values, sorted, and each element's code (its value's index).
+
+    Parameters
+    ----------
+    a : ndarray, shape (N,)
+
+    Returns
+    -------
+    values : ndarray, shape (K,)
+        ``np.unique(a)``.
+    codes : ndarray of int64, shape (N,)
+        ``values[codes]`` is ``a``; computed once per read-only column.
+    """
+    hit = _CODES.get(id(a))
+    if hit is not None and hit[0]() is a:
+        return hit[1], hit[2]
+    values, inv = np.unique(a, return_inverse=True)
+    codes = inv.ravel().astype(np.int64)
+    _keep(a, values, codes)
+    return values, codes
 
 
 def _factorized(a: npt.NDArray[Any]) -> tuple[int, npt.NDArray[np.int64]]:
     """(number of distinct values, each element's code in 0..n−1) of a column."""
-    hit = _CODES.get(id(a))
-    if hit is not None and hit[0]() is a:
-        return hit[1], hit[2]
-    u, inv = np.unique(a, return_inverse=True)
-    codes = inv.ravel().astype(np.int64)
-    if a.flags.writeable:
-        return len(u), codes
-    for key in [k for k, v in _CODES.items() if v[0]() is None]:
-        del _CODES[key]
-    try:
-        _CODES[id(a)] = (weakref.ref(a), len(u), codes)
-    except TypeError:  # not weakly referenceable: not kept
-        pass
-    return len(u), codes
+    values, codes = distinct(a)
+    return len(values), codes
+
+
+def first_seen(a: npt.NDArray[Any], sel: npt.NDArray[Any] | None = None) -> list[Any]:
+    """A column's distinct values in order of first appearance (``dict.fromkeys(a.tolist())``).
+
+    Parameters
+    ----------
+    a : ndarray, shape (N,)
+    sel : ndarray of bool or intp, optional
+        Only these rows.
+
+    Returns
+    -------
+    list
+        Python scalars, as ``tolist`` gives them.
+    """
+    values, codes = distinct(a)
+    picked = codes if sel is None else codes[sel]
+    first = np.full(values.size, picked.size, dtype=np.int64)
+    np.minimum.at(first, picked, np.arange(picked.size))
+    present = np.flatnonzero(first < picked.size)
+    out: list[Any] = values[present[np.argsort(first[present], kind="stable")]].tolist()
+    return out
+
+
+def equal(a: npt.NDArray[Any], value: Any) -> npt.NDArray[np.bool_]:
+    """``a == value`` through the column's codes (a comparison of integers, not strings).
+
+    Parameters
+    ----------
+    a : ndarray, shape (N,)
+    value : scalar
+
+    Returns
+    -------
+    ndarray of bool, shape (N,)
+    """
+    values, codes = distinct(a)
+    k = int(np.searchsorted(values, value))
+    if k < values.size and values[k] == value:
+        return codes == k
+    return np.zeros(a.shape, dtype=bool)
 
 
 def groups(
@@ -158,14 +234,18 @@ def groups(
     cols : mapping of str to ndarray
     keys : sequence of str
         The columns to group by.
-    sel : ndarray of bool, optional
-        Only these rows.
+    sel : ndarray of bool or intp, optional
+        Only these rows (a mask, or ascending indices).
 
     Returns
     -------
     list of (tuple, ndarray of intp)
     """
-    idx_all = np.arange(len(cols[keys[0]])) if sel is None else np.flatnonzero(sel)
+    if sel is None:
+        idx_all = np.arange(len(cols[keys[0]]))
+    else:
+        sel = np.asarray(sel)
+        idx_all = np.flatnonzero(sel) if sel.dtype == bool else sel.astype(np.intp)
     if idx_all.size == 0:
         return []
     combined = np.zeros(idx_all.size, dtype=np.int64)

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from roundoff.analysis import recommend
-from roundoff.analysis.table import Cols, groups, quantile
+from roundoff.analysis.table import Cols, distinct, first_seen, groups, quantile
 from roundoff.localize import culprits as where
 from roundoff.report.blocks import Figure, Section
 
@@ -77,7 +77,7 @@ class Context:
 
     @cached_property
     def family_names(self) -> list[str]:
-        return list(dict.fromkeys(self.cols["family"].tolist()))
+        return [str(f) for f in first_seen(self.cols["family"])]
 
     def regime(self, family: str) -> str:
         """The regime a family belongs to (its file's ``regime``, else its name).
@@ -133,6 +133,24 @@ class Context:
         list of (tuple, ndarray of intp)
         """
         return groups(self.cols, keys, sel)
+
+    @cached_property
+    def family_index(self) -> dict[str, Any]:
+        """Row indices of every family, computed once."""
+        return {str(f): idx for (f,), idx in groups(self.cols, ["family"])}
+
+    def family_rows(self, family: str) -> Any:
+        """The rows of one family (ascending).
+
+        Parameters
+        ----------
+        family : str
+
+        Returns
+        -------
+        ndarray of intp
+        """
+        return self.family_index.get(family, np.zeros(0, dtype=np.intp))
 
     @cached_property
     def index(self) -> dict[tuple[str, str, str], Any]:
@@ -218,10 +236,16 @@ def total_cases(cols: Cols) -> int:
     -------
     int
     """
-    keys = set(
-        zip(cols["family"].tolist(), cols["dtype"].tolist(), cols["case_id"].tolist(), strict=True)
-    )
-    return len(keys)
+    fam_values, fam = distinct(cols["family"])
+    dt_values, dt = distinct(cols["dtype"])
+    case = np.asarray(cols["case_id"], dtype=np.int64)
+    if case.size == 0:
+        return 0
+    low, span = int(case.min()), int(case.max()) - int(case.min()) + 1
+    if fam_values.size * dt_values.size * span >= 1 << 62:  # one integer key would overflow
+        return len(set(zip(fam.tolist(), dt.tolist(), case.tolist(), strict=True)))
+    key = (fam * dt_values.size + dt) * span + (case - low)
+    return int(np.unique(key).size)
 
 
 def pct(x: float) -> str:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from roundoff.analysis.table import fmt, fmt_beyond, quantile
+from roundoff.analysis.table import equal, fmt, fmt_beyond, groups, quantile
 from roundoff.core.dtypes import PRECISION_BITS
 from roundoff.localize import culprits as where
 from roundoff.report.blocks import Block, Section, Table
@@ -145,10 +145,10 @@ def mixed_claim(ctx: Context) -> tuple[str, Table]:
     """
     cols = ctx.cols
     rows, bad = [], []
-    for (method,), idx in ctx.group_rows(["method"], cols["precision"] == "mixed"):
+    for (method,), idx in ctx.group_rows(["method"], equal(cols["precision"], "mixed")):
         worst_family, worst = "", -1.0
-        for family in dict.fromkeys(cols["family"][idx].tolist()):
-            p = quantile(cols["bits_lost"][idx][cols["family"][idx] == family], 0.99)
+        for (family,), fidx in groups(cols, ["family"], idx):
+            p = quantile(cols["bits_lost"][fidx], 0.99)
             if np.isfinite(p) and p > worst:
                 worst, worst_family = p, family
             if np.isfinite(p) and p > 1.0:
@@ -191,7 +191,6 @@ def at_fault(ctx: Context) -> tuple[str, Table]:
     -------
     tuple of (str, Table)
     """
-    cols = ctx.cols
     rows = []
     faulty = set()
     for family, precision, method in ctx.index:
@@ -211,7 +210,7 @@ def at_fault(ctx: Context) -> tuple[str, Table]:
                 cite(ctx, family, precision, method),
             ]
         )
-    methods = sorted(set(cols["method"][cols["precision"] != "mixed"].tolist()))
+    methods = sorted({m for _, p, m in ctx.index if p != "mixed"})
     never = [m for m in methods if m not in faulty]
     text = (
         f"Rule: an evaluation is at fault on a family where its p99 ρ over the cases away from a "

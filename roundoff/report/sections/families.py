@@ -137,7 +137,7 @@ def _heatmap_job(ctx: Context, family: str) -> tuple[Any, ...] | None:
     if not w:
         return None
     b = fam.generate_block("float64", 0, 0, 1)
-    sel = ctx.cols["family"] == family
+    sel = ctx.family_rows(family)
     fcols = {k: ctx.cols[k][sel] for k in _HEATMAP_COLUMNS}
     return (fcols, family, b.stations[0], (-w, w, -w, w))
 
@@ -159,7 +159,7 @@ def _figure_jobs(ctx: Context) -> dict[tuple[str, str], tuple[Any, tuple[Any, ..
             args = _heatmap_job(ctx, family)
             if args is not None:
                 jobs[family, "heatmap"] = (figures.heatmap_figure, args)
-        sel = cols["family"] == family
+        sel = ctx.family_rows(family)
         fcols = {k: cols[k][sel] for k in _FIGURE_COLUMNS}
         if len(set(fcols["value"].tolist())) > 1:
             args = (fcols, family, str(cols["parameter"][sel][0]))
@@ -196,7 +196,7 @@ def build(ctx: Context) -> list[Section]:
     draw_figures(ctx)
     drawn = ctx.family_figures or {}
     for family in ctx.family_names:
-        fcols = select(cols, cols["family"] == family)
+        fcols = select(cols, ctx.family_rows(family))
         fam = ctx.families.get(family)
         blocks: list[Block] = []
         if fam is not None:

@@ -3,10 +3,12 @@ how often ``certified`` needs its exact evaluation (docs/certified.md)."""
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import numpy.typing as npt
 
-from roundoff.analysis.table import Cols
+from roundoff.analysis.table import Cols, distinct
 from roundoff.report.blocks import Section, Table
 from roundoff.report.context import Context
 
@@ -16,7 +18,7 @@ COMPARED = ("stable", "compensated", "certified")
 SHARE_INSTANCES = 50
 
 
-def exact_answer_share(cols: Cols, rows: npt.NDArray[np.bool_]) -> float:
+def exact_answer_share(cols: Cols, rows: npt.NDArray[Any]) -> float:
     """Percent of ``rows`` answered exactly (the results' ``exact_answer`` column,
     docs/metrics.md#exact-answers).
 
@@ -24,17 +26,16 @@ def exact_answer_share(cols: Cols, rows: npt.NDArray[np.bool_]) -> float:
     ----------
     cols : dict of str to ndarray
         The results table's columns.
-    rows : ndarray of bool
-        The rows counted.
+    rows : ndarray of bool or intp
+        The rows counted (a mask or indices).
 
     Returns
     -------
     float
         NaN where no row is selected.
     """
-    if not rows.any():
-        return float("nan")
-    return 100.0 * float(np.asarray(cols["exact_answer"][rows], dtype=bool).mean())
+    picked = np.asarray(cols["exact_answer"][rows], dtype=bool)
+    return 100.0 * float(picked.mean()) if picked.size else float("nan")
 
 
 def _stage_cells(ctx: Context, family: str, dtype: str) -> list[str]:
@@ -65,20 +66,19 @@ def build(ctx: Context) -> list[Section]:
     list of Section
     """
     cols = ctx.cols
-    present = set(cols["method"].tolist())
+    present = set(distinct(cols["method"])[0].tolist())
     methods = [m for m in COMPARED if m in present]
     if "certified" not in methods:
         return []
     rows = []
+    measured = {(f, p) for f, p, _ in ctx.index}
     for family in ctx.family_names:
-        fam_rows = cols["family"] == family
         for precision in ("float32", "float64", "mixed"):
-            sel = fam_rows & (cols["precision"] == precision)
-            if not sel.any():
+            if (family, precision) not in measured:
                 continue
             cells = [family, precision]
             for m in methods:
-                share = exact_answer_share(cols, sel & (cols["method"] == m))
+                share = exact_answer_share(cols, ctx.rows(family, precision, m))
                 cells.append("–" if np.isnan(share) else f"{share:.1f}")
             cells += _stage_cells(ctx, family, precision) if precision != "mixed" else ["–", "–"]
             rows.append(cells)
