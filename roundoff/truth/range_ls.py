@@ -117,32 +117,54 @@ def _solve3(H: list[list[int]], g: Vec, frac: int) -> Vec | None:
     return [(v << frac) // det for v in intmat.matvec(a, g)]
 
 
+def _shifted(A: list[Vec], R: list[int], frac: int) -> list[tuple[int, int, int, int, int]]:
+    """Each station and range at scale 2^frac, and the range at scale 2^(2 frac)."""
+    return [
+        (a[0] << frac, a[1] << frac, a[2] << frac, r << frac, r << (2 * frac))
+        for a, r in zip(A, R, strict=True)
+    ]
+
+
 def _newton_terms(
-    X: Vec, A: list[Vec], R: list[int], frac: int
+    X: Vec, stations: list[tuple[int, int, int, int, int]], frac: int
 ) -> tuple[Vec, list[list[int]], int]:
-    """Gradient/2, Hessian/2 (scale 2^frac) and objective (scale 2^(2 frac)) at X."""
-    one = 1 << frac
-    g = [0, 0, 0]
-    H = [[0] * 3 for _ in range(3)]
+    """Gradient/2, Hessian/2 (scale 2^frac) and objective (scale 2^(2 frac)) at X, from
+    :func:`_shifted` stations.
+
+    Written out per coordinate: this loop is most of the range truth's time, and Python
+    spends it on indexing, not on the integers (every result is exact, so the order of
+    the sums does not matter)."""
+    x0, x1, x2 = X
+    g0 = g1 = g2 = 0
+    h00 = h01 = h02 = h11 = h12 = h22 = 0
+    diag = 0
     value = 0
-    for a, r in zip(A, R, strict=True):
-        dx = [X[j] - (a[j] << frac) for j in range(3)]
-        d2 = dx[0] * dx[0] + dx[1] * dx[1] + dx[2] * dx[2]
-        d = isqrt(d2)
+    for a0, a1, a2, r, r2 in stations:
+        d0, d1, d2 = x0 - a0, x1 - a1, x2 - a2
+        dd = d0 * d0 + d1 * d1 + d2 * d2
+        d = isqrt(dd)
         if d == 0:
             raise ZeroDivisionError
-        res = d - (r << frac)
+        res = d - r
         value += res * res
-        w = ((r << frac) << frac) // d  # rᵢ / dᵢ at scale 2^frac
-        for j in range(3):
-            g[j] += (res * dx[j]) // d
-            H[j][j] += one - w
-            for m in range(j, 3):
-                H[j][m] += (w * dx[j] * dx[m]) // d2
-    for j in range(3):
-        for m in range(j):
-            H[j][m] = H[m][j]
-    return g, H, value
+        w = r2 // d  # rᵢ / dᵢ at scale 2^frac
+        g0 += (res * d0) // d
+        g1 += (res * d1) // d
+        g2 += (res * d2) // d
+        diag -= w
+        w0, w1 = w * d0, w * d1
+        h00 += (w0 * d0) // dd
+        h01 += (w0 * d1) // dd
+        h02 += (w0 * d2) // dd
+        h11 += (w1 * d1) // dd
+        h12 += (w1 * d2) // dd
+        h22 += (w * d2 * d2) // dd
+    diag += len(stations) << frac
+    return (
+        [g0, g1, g2],
+        [[h00 + diag, h01, h02], [h01, h11 + diag, h12], [h02, h12, h22 + diag]],
+        value,
+    )
 
 
 def refine(X: Vec, A: list[Vec], R: list[int], frac: int, prec: int) -> tuple[Vec, int] | None:
@@ -164,9 +186,10 @@ def refine(X: Vec, A: list[Vec], R: list[int], frac: int, prec: int) -> tuple[Ve
         (point at scale 2^frac, objective at scale 2^(2·frac)) where the last step is
         small and the Hessian positive definite; None otherwise.
     """
+    shifted = _shifted(A, R, frac)
     try:
         for _ in range(INT_STEPS + 8):
-            g, H, value = _newton_terms(X, A, R, frac)
+            g, H, value = _newton_terms(X, shifted, frac)
             step = _solve3(H, g, frac)
             if step is None:
                 return None
