@@ -261,9 +261,9 @@ class BlockStore:
                     if not p.exists():
                         continue
                     want = rows if rows is not None else counts.get(key)
-                    why = _block_problem(p, recorded.get(key), want)
-                    if why is None:
-                        done[key] = pq.read_table(p)
+                    why, table = _block_problem(p, recorded.get(key), want)
+                    if table is not None:
+                        done[key] = table
                         self.sums[key] = recorded[key]
                         self.rows[key] = done[key].num_rows
                     elif notice:
@@ -316,21 +316,24 @@ class BlockStore:
         write_json(self.out / "manifest.json", data)
 
 
-def _block_problem(path: Path, recorded: str | None, rows: int | None) -> str | None:
-    """Why a block on disk may not be used (None where it may)."""
+def _block_problem(
+    path: Path, recorded: str | None, rows: int | None
+) -> tuple[str | None, pa.Table | None]:
+    """Why a block on disk may not be used (None where it may), and the block where it
+    may (read once: a report's rerun reads some fifteen hundred)."""
     if recorded is None:
-        return "no checksum in the manifest (written by another run)"
+        return "no checksum in the manifest (written by another run)", None
     try:
         if checksum(path) != recorded:
-            return "checksum differs from the manifest (corrupt or substituted)"
+            return "checksum differs from the manifest (corrupt or substituted)", None
         t = pq.read_table(path)
     except (OSError, pa.ArrowException) as exc:
-        return f"unreadable ({type(exc).__name__})"
+        return f"unreadable ({type(exc).__name__})", None
     if rows is None:
-        return "no row count in the manifest"
+        return "no row count in the manifest", None
     if t.num_rows != rows:
-        return f"holds {t.num_rows} rows, expected {rows}"
-    return None
+        return f"holds {t.num_rows} rows, expected {rows}", None
+    return None, t
 
 
 class SweepStore(BlockStore):
