@@ -94,12 +94,18 @@ class ExactSolution:
                 "num_upper", "num_lower", "den", "exp", "status", "sign_D3", "sign_D4", "D3", "D4"
             )
         }  # fmt: skip
-        return dataclasses.replace(
+        part = dataclasses.replace(
             self,
             **pick,
             batch_shape=(int(rows.size),),
             intermediates={k: v[rows] for k, v in self.intermediates.items()},
         )
+        # Each case's float64 pairs depend on that case alone: a part takes what the whole
+        # has computed (converting the rationals was half of a sweep's localization).
+        pairs = self.__dict__.get("_pairs")
+        if pairs is not None:
+            part.__dict__["_pairs"] = tuple((hi[rows], lo[rows]) for hi, lo in pairs)
+        return part
 
     def _shape(self, a: npt.NDArray[Any]) -> npt.NDArray[Any]:
         return a.reshape(*self.batch_shape, 3)
