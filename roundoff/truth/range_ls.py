@@ -56,32 +56,36 @@ def float_newton(
         start for the integer refinement, which certifies or rejects it.
     """
     c = stations.mean(axis=1)
-    a = stations - c[:, None, :]
+    a_all = stations - c[:, None, :]
     x = np.asarray(x0, dtype=np.float64) - c
-    lam = np.full(x.shape[0], 1e-3)
+    lam_all = np.full(x.shape[0], 1e-3)
     eye = np.eye(3)
+    # Only the starts still moving are iterated (a few slow ones need all the steps).
+    active = np.arange(x.shape[0])
     with np.errstate(all="ignore"):
         for _ in range(FLOAT_STEPS):
-            d = x[:, None, :] - a
+            if not active.size:
+                break
+            a, r, xa, lam = a_all[active], ranges[active], x[active], lam_all[active]
+            d = xa[:, None, :] - a
             dist = portable.norm(d, axis=2)
-            res = dist - ranges
+            res = dist - r
             u = d / dist[..., None]
             g = portable.total(res[..., None] * u, axis=1)
-            w = ranges / dist
+            w = r / dist
             outer = (w[..., None, None] * u[..., :, None]) * u[..., None, :]
             H = portable.total(1 - w, axis=1)[:, None, None] * eye + portable.total(outer, axis=1)
             f0 = portable.total(res * res, axis=1)
             step = -portable.solve(H + lam[:, None, None] * eye, g)
-            dn = portable.norm(x[:, None, :] + step[:, None, :] - a, axis=2)
-            f1 = portable.total((dn - ranges) * (dn - ranges), axis=1)
+            dn = portable.norm(xa[:, None, :] + step[:, None, :] - a, axis=2)
+            f1 = portable.total((dn - r) * (dn - r), axis=1)
             better = f1 <= f0
-            x = np.where(better[:, None], x + step, x)
-            lam = np.where(better, lam * 0.1, lam * 10.0)
-            lam = np.clip(lam, 1e-12, 1e12)
-            # Done when every accepted step is at float64's resolution of x.
-            tiny = np.abs(step).max(axis=1) <= 1e-15 * (np.abs(x).max(axis=1) + 1.0)
-            if (tiny | ~np.isfinite(step).all(axis=1)).all():
-                break
+            xn = np.where(better[:, None], xa + step, xa)
+            x[active] = xn
+            lam_all[active] = np.clip(np.where(better, lam * 0.1, lam * 10.0), 1e-12, 1e12)
+            # Done once a step is at float64's resolution of x (or breaks down).
+            tiny = np.abs(step).max(axis=1) <= 1e-15 * (np.abs(xn).max(axis=1) + 1.0)
+            active = active[~(tiny | ~np.isfinite(step).all(axis=1))]
     return x + c
 
 
