@@ -26,6 +26,7 @@ Coplanar stations (det S = 0) are Beck's hard case: the minimizer is on the plan
 
 from __future__ import annotations
 
+import functools
 import math
 from math import isqrt
 
@@ -288,6 +289,21 @@ def squared_case(A: list[Vec], R: list[int], prec: int) -> Answer:
         Beck's hard case off a plane (mirror-symmetric stations): status 0 with the two
         minimizers as upper and lower; UNSOLVED where no exact hard case is found.
     """
+    # The range truth starts from the squared minimizers of the same cases that the squared
+    # truth has just solved (a sweep asks for both): solved once. The answer's vectors are
+    # copied out, so that no caller can change the kept one.
+    status, U, L, den = _squared_kept(tuple(tuple(a) for a in A), tuple(R), prec)
+    return status, list(U), list(L), den
+
+
+@functools.lru_cache(maxsize=4096)
+def _squared_kept(A: tuple[tuple[int, ...], ...], R: tuple[int, ...], prec: int) -> Answer:
+    """:func:`squared_case` of hashable inputs, the last few thousand kept."""
+    return _squared_case([list(a) for a in A], list(R), prec)
+
+
+def _squared_case(A: list[Vec], R: list[int], prec: int) -> Answer:
+    """:func:`squared_case`, computed."""
     n, C, S, v, B = _centred(A, R)
     t2, t3 = minors2(S), det(S)
     if t2 == 0:
