@@ -88,22 +88,15 @@ class ExactSolution:
         """
         if len(self.batch_shape) != 1:
             raise ValueError(f"take needs a one-dimensional batch, not {self.batch_shape}")
-        pick = {
-            name: getattr(self, name)[rows]
-            for name in (
-                "num_upper", "num_lower", "den", "exp", "status", "sign_D3", "sign_D4", "D3", "D4"
-            )
-        }  # fmt: skip
+        names = ("num_upper", "num_lower", "den", "exp", "status", "sign_D3", "sign_D4", "D3", "D4")
         part = dataclasses.replace(
-            self,
-            **pick,
+            self, **{name: getattr(self, name)[rows] for name in names},
             batch_shape=(int(rows.size),),
             intermediates={k: v[rows] for k, v in self.intermediates.items()},
-        )
-        # Each case's float64 pairs depend on that case alone: a part takes what the whole
-        # has computed (converting the rationals was half of a sweep's localization).
-        pairs = self.__dict__.get("_pairs")
-        if pairs is not None:
+        )  # fmt: skip
+        # A case's float64 pairs depend on that case alone: a part keeps what the whole has
+        # computed (converting the rationals again was half of a sweep's localization).
+        if (pairs := self.__dict__.get("_pairs")) is not None:
             part.__dict__["_pairs"] = tuple((hi[rows], lo[rows]) for hi, lo in pairs)
         return part
 
