@@ -316,7 +316,7 @@ def _range_answers(
             best[j] = got
     valley.certify(stations, ranges, cases, failed, best, prec, frac)
     fl = [bool(a[0] & int(Status.COPLANAR_STATIONS)) for a in sq]
-    mirrors = side_test.mirror_minima(
+    mirrors, planes = side_test.mirror_minima(
         stations, ranges, cases, best, certified, sigma, fl, prec, frac
     )
     out = []
@@ -336,7 +336,7 @@ def _range_answers(
             if sigma is not None and (sigma[j] > 0).all():
                 pair = pair or side_test.side_pair(
                     stations[j], ranges[j], cases[j], found_j, certified[j], sigma[j], prec, frac,
-                    mirrors.get(j, []),
+                    mirrors.get(j, []), planes.get(j),
                 )  # fmt: skip
                 flag = int(Status.AMBIGUOUS_SIDE) if pair is not None else 0
             out.append(((flag, *(pair or (X, list(X))), 1 << frac), k))

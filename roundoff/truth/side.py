@@ -118,7 +118,7 @@ def mirror_minima(
     coplanar: list[bool],
     prec: int,
     frac: int,
-) -> dict[int, list[tuple[Vec, int]]]:
+) -> tuple[dict[int, list[tuple[Vec, int]]], dict[int, tuple[Any, Any]]]:
     """:func:`side_pair`'s last resort for every case the side test runs on, a batch at
     once (case by case the float runs were a quarter of the multi-station sweep's time):
     the certified minima reached from each minimizer's mirror image in the stations'
@@ -144,18 +144,21 @@ def mirror_minima(
 
     Returns
     -------
-    dict of int to list of (point, objective)
+    minima : dict of int to list of (point, objective)
         Per case run; not yet sorted by side (the caller keeps those beyond the plane).
+    planes : dict of int to (centroid, normal)
+        The stations' least-squares plane of every case the side test runs on (computed
+        here for the batch; :func:`side_pair` takes it rather than computing it again).
     """
     if sigma is None:
-        return {}
+        return {}, {}
     todo = [
         (j, b)
         for j, b in enumerate(best)
         if b is not None and not coplanar[j] and (np.asarray(sigma[j]) > 0).all()
     ]
     if not todo:
-        return {}
+        return {}, {}
     # Each case's plane once, for the batch (it decides the sides below and in side_pair).
     cs, normals = _plane(stations[[j for j, _ in todo]])
     planes = {j: (c, nv) for (j, _), c, nv in zip(todo, cs, normals, strict=True)}
@@ -165,7 +168,7 @@ def mirror_minima(
 
     have = [(j, b) for j, b in todo if not _beyond(planes[j], scale(j), b, certified[j])]
     if not have:
-        return {}
+        return {}, planes
     idx = [j for j, _ in have]
     starts = np.array([_mirror(b[0], scale(j), *planes[j]) for j, b in have])
     reached = range_ls.float_newton(stations[idx], ranges[idx], starts)
@@ -191,7 +194,7 @@ def mirror_minima(
             far = np.sign(portable.dot(P - c, normal)) == np.sign(portable.dot(s0 - c, normal))
             P = np.where(far[:, None], P, np.nan)
             out[j] = valley.polish(stations[j], ranges[j], cases[j], P, V, prec, frac, FAR_POLISHED)
-    return out
+    return out, planes
 
 
 def side_pair(
@@ -204,6 +207,7 @@ def side_pair(
     prec: int,
     frac: int,
     mirror: list[tuple[Vec, int]] | None = None,
+    plane: tuple[Any, Any] | None = None,
 ) -> tuple[Vec, Vec] | None:
     """Both candidates where the side test fails, else None.
 
@@ -224,6 +228,9 @@ def side_pair(
     mirror : list of (point, objective), optional
         The certified minima reached from the minimizer's mirror image
         (:func:`mirror_minima`, a batch at once); found here if not given and needed.
+    plane : (centroid, normal), optional
+        The stations' least-squares plane (:func:`mirror_minima` computes it for the
+        batch); computed here if not given.
 
     Returns
     -------
@@ -233,14 +240,15 @@ def side_pair(
     A, R, k = case
     if (np.asarray(sigma) <= 0).any():
         return None
-    plane, scale = _plane(stations), 2.0 ** (k - frac)
+    plane, scale = _plane(stations) if plane is None else plane, 2.0 ** (k - frac)
     others = _beyond(plane, scale, best, certified)
     if not others:
         if mirror is None:
             one = [False]
-            mirror = mirror_minima(
+            found, _ = mirror_minima(
                 stations[None], ranges[None], [case], [best], [[]], sigma[None], one, prec, frac
-            ).get(0, [])
+            )
+            mirror = found.get(0, [])
         others = _beyond(plane, scale, best, mirror)
     if not others:
         return None
