@@ -174,12 +174,6 @@ def distinct(a: npt.NDArray[Any]) -> tuple[npt.NDArray[Any], npt.NDArray[np.int6
     return values, codes
 
 
-def _factorized(a: npt.NDArray[Any]) -> tuple[int, npt.NDArray[np.int64]]:
-    """(number of distinct values, each element's code in 0..n−1) of a column."""
-    values, codes = distinct(a)
-    return len(values), codes
-
-
 def first_seen(a: npt.NDArray[Any], sel: npt.NDArray[Any] | None = None) -> list[Any]:
     """A column's distinct values in order of first appearance (``dict.fromkeys(a.tolist())``).
 
@@ -250,8 +244,8 @@ def groups(
         return []
     combined = np.zeros(idx_all.size, dtype=np.int64)
     for k in keys:
-        n_values, codes = _factorized(cols[k])
-        combined = combined * n_values + codes[idx_all]
+        values, codes = distinct(cols[k])
+        combined = combined * values.size + codes[idx_all]
     _, first, inv = np.unique(combined, return_index=True, return_inverse=True)
     inv = inv.ravel()
     # One stable sort splits every group at once, each group's rows in ascending order
