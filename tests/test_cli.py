@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import os
 import re
+import shutil
 import signal
 import subprocess
 import sys
@@ -48,6 +49,10 @@ def test_report_quick_writes_measured_numbers(quick_reports):
     base = quick_reports.here.parent
     args = quick_report_args(base)
     args[args.index("--out") + 1] = str(base / "again")
+    # In a copy of the run: a report rewrites its run's timings, and the other tests
+    # rebuild the first report's tables from that run.
+    shutil.copytree(base / "run", base / "run-again")
+    args[args.index("--run-dir") + 1] = str(base / "run-again")
     # Without figures (drawing is most of a build; they are checked on the first report).
     assert main([*args, "--no-figures"]) == 0
     assert not list((base / "again" / "figures").glob("*.png"))
@@ -55,6 +60,7 @@ def test_report_quick_writes_measured_numbers(quick_reports):
     def measured(t):
         # Everything but the Cost section, whose timings vary by run, and the figures.
         t = re.sub(r"\n## Cost.*?(?=\n## |\Z)", "\n", t, flags=re.S)
+        t = re.sub(r"--from \S+ --only", "--only", t)  # each names its own run folder
         figure = r"!\[[^\n]*\]\(figures/[^)\n]+\)\n\n\*[^\n]*\*\n\n(Reproduce: `[^`\n]*`\n\n?)?"
         return re.sub(figure, "", t).rstrip("\n")
 

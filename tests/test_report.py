@@ -230,12 +230,12 @@ def _check_page(text: str) -> _Page:
 
 
 def test_html_page_has_a_working_table_of_contents_and_scrolling_tables(small_table):
-    sections = report.build(small_table, FAMILIES, "test", figures=False)
+    sections = report.build(small_table, FAMILIES, "test", figures=False, reproduce="rr --only")
     page = _check_page(report.to_html(sections, {"commit": "abc123", "seeds": "generic 1001"}))
     assert "recommendation" in page.ids and "summary-by-family" in page.ids
     html = report.to_html(sections, {"commit": "abc123"})
     assert "<nav>" in html and "text-align:left" in html and "abc123" in html
-    assert "Reproduce:" in html
+    assert "Reproduce: <code>rr --only summary-1</code>" in html
     assert "<i>Where the bits go</i>" not in html or "*Where" not in html
 
 

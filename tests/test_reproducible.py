@@ -99,8 +99,12 @@ def _without_cost(md: str) -> str:
 @pytest.mark.xdist_group("quick_report")
 def test_quick_report_is_identical_with_the_dispatched_simd_features_off(quick_reports) -> None:
     assert quick_reports.other_code == 0, quick_reports.other_log[-2000:]
-    here = (quick_reports.here / "README.md").read_text()
-    other = (quick_reports.other / "README.md").read_text()
+    # Each Reproduce line names its run's folder; the two runs have their own.
+    here, other = (
+        (rep / "README.md").read_text().replace(f"--from {(rep.parent / 'run').as_posix()} ", "")
+        for rep in (quick_reports.here, quick_reports.other)
+    )
+    assert "--only recommendation-1`" in here and "--from" not in here + other
     assert "## Cost" in here and "## Recommendation" in here
     assert "](figures/" in here and "](figures/" not in other
     # The second run draws no figures (tests/conftest.py): without each figure's block

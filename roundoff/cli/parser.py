@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from roundoff.cli import search, single, sweeps
+from roundoff.cli import reporting, search, single, sweeps
 from roundoff.cli.values import instances, positive_float, positive_int
 from roundoff.core.dtypes import PRECISIONS
 
@@ -51,6 +51,7 @@ _VERBS: dict[str, tuple[str, list[str]]] = {
             "roundoff report --quick",
             "roundoff report --quick --method examples.my_solver:solve",
             "roundoff report --out reports",
+            "roundoff report --from runs/default/full --only summary-1",
         ],
     ),
     "recommend": (
@@ -198,6 +199,22 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--found", default="found", help="folder of fuzzing results to replay")
     p.add_argument(
+        "--from",
+        dest="from_dir",
+        default=None,
+        metavar="RUN_DIR",
+        help="rebuild from the run a report stored there (its options, sweeps and timings; "
+        "nothing measured; default: sweep)",
+    )
+    p.add_argument(
+        "--only",
+        action="append",
+        default=None,
+        metavar="ID",
+        help="print this table or figure only (its id is in its Reproduce line; a figure "
+        "is also written to OUT/figures/; repeatable; default: the whole report)",
+    )
+    p.add_argument(
         "--slow-instances",
         type=lambda t: 0 if t.strip() == "0" else positive_int(t),
         default=10,
@@ -209,7 +226,7 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="cases per block of the multi-station families (default each file's; 0 skips)",
     )
-    p.set_defaults(func=sweeps.cmd_report)
+    p.set_defaults(func=reporting.cmd_report)
 
     p = _verb(sub, "recommend", "rank every method on your stations and region")
     p.add_argument(
@@ -252,7 +269,7 @@ def build_parser() -> argparse.ArgumentParser:
         default=200_000,
         help="Monte Carlo samples per point (default 200000)",
     )
-    p.set_defaults(func=sweeps.cmd_errors)
+    p.set_defaults(func=reporting.cmd_errors)
 
     p = _verb(sub, "fuzz", "search for the inputs on which a method loses most bits")
     p.add_argument("--method", required=True, help="method name")

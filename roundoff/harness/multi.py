@@ -330,6 +330,7 @@ def run_multi(
     instances: int | None = None,
     progress: Callable[[int, int], None] | None = None,
     workers: int | None = None,
+    stored_only: bool = False,
 ) -> pa.Table:
     """The sweep over every block, reusing the current ones found in ``out``.
 
@@ -341,13 +342,14 @@ def run_multi(
     methods : sequence of str, optional
         Default every registered solver.
     precisions : sequence of str
-        Precision labels.
     instances : int, optional
         Cases per block (default each family's).
     progress : callable, optional
         ``progress(done, total)`` after each block.
     workers : int, optional
         Processes measuring blocks (default all cores; 1 measures in this process).
+    stored_only : bool
+        Measure nothing: ValueError where a block is not stored for this configuration.
 
     Returns
     -------
@@ -375,8 +377,10 @@ def run_multi(
     keys = [f"{fam.name}-n{n}-{i}-{dt}" for fam, n, i, dt in tasks]
     disk = BlockStore(out, config)
     try:
-        tables = disk.kept_blocks(dict.fromkeys(keys), True, True, None)
+        tables = disk.kept_blocks(dict.fromkeys(keys), True, not stored_only, None)
         pending = [k for k in range(len(tasks)) if keys[k] not in tables]
+        if stored_only and pending:
+            raise ValueError(f"{out}: {len(pending)} of {len(tasks)} blocks are not stored")
         done = len(tasks) - len(pending)
         if progress:
             progress(done, len(tasks))

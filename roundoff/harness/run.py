@@ -133,6 +133,7 @@ def run(
     restart_if_changed: bool = False,
     notice: Callable[[str], None] | None = None,
     results: bool = True,
+    stored_only: bool = False,
 ) -> pa.Table:
     """Measure every method × precision on every case of the families.
 
@@ -165,6 +166,10 @@ def run(
     results : bool
         With ``out``, also write the concatenated ``results.parquet`` (a report's cache
         keeps only the blocks: the concatenation would double its size on disk).
+    stored_only : bool
+        Read the blocks stored in ``out`` and measure nothing: ValueError where one is
+        missing or not of this configuration (implies ``resume``, not
+        ``restart_if_changed``).
 
     Returns
     -------
@@ -175,9 +180,18 @@ def run(
     names = list(method_names(expensive=False) if methods is None else methods)
     tasks = plan(families, names, precisions, instances, localize_errors)
     total = sum(t.cases for t in tasks)
+    if stored_only and out is None:
+        raise ValueError("stored_only needs the folder the blocks are stored in (out)")
     disk = store.SweepStore(Path(out), tasks, names, precisions) if out is not None else None
-    done = disk.kept(tasks, resume, restart_if_changed, notice) if disk is not None else {}
+    restart = restart_if_changed and not stored_only
+    done = disk.kept(tasks, resume or stored_only, restart, notice) if disk is not None else {}
     pending = [t for t in tasks if t.key not in done]
+    if stored_only and pending:
+        disk.close()  # type: ignore[union-attr]  # out is given
+        raise ValueError(
+            f"{out}: {len(pending)} of {len(tasks)} blocks of this sweep are not stored "
+            "(nothing was measured)"
+        )
     finished = sum(t.cases for t in tasks if t.key in done)
     if progress:
         progress(finished, total)

@@ -16,6 +16,7 @@ Pure computation: no I/O.
 
 from __future__ import annotations
 
+import functools
 from typing import Any
 
 import numpy as np
@@ -105,7 +106,13 @@ def operation_count(method: str, dtype: Any = "float64") -> float:
     float
         NaN where the method's arithmetic escapes the counting array.
     """
-    m = get_method(method)
+    return _counted(get_method(method).numpy_form, np.dtype(dtype).name)
+
+
+@functools.lru_cache(maxsize=256)
+def _counted(numpy_form: Any, dtype: str) -> float:
+    # A pure function of the method's numpy form (a report counts each once, and a
+    # report's tables regenerated one by one in a process count none again).
     st, rg = counting_batch(dtype)
     tally = _Tally()
     _current.append(tally)
@@ -121,7 +128,7 @@ def operation_count(method: str, dtype: Any = "float64") -> float:
     portable.det = counted_det  # type: ignore[assignment]
     try:
         with np.errstate(all="ignore"):
-            out = m.numpy_form(st.view(CountingArray), rg.view(CountingArray))
+            out = numpy_form(st.view(CountingArray), rg.view(CountingArray))
     finally:
         portable.det = det
         _current.pop()

@@ -8,21 +8,26 @@ from dataclasses import dataclass, field
 
 @dataclass
 class Table:
-    """A table: header and rows of already formatted cells; ``command`` reproduces it."""
+    """A table: header and rows of already formatted cells; ``id`` names it in the report
+    (``<section builder>-<k>``) and ``command`` regenerates exactly it (both set by
+    :func:`roundoff.report.build`)."""
 
     header: list[str]
     rows: list[list[str]]
     command: str | None = None
+    id: str | None = None
 
 
 @dataclass
 class Figure:
-    """A PNG figure with its caption; ``name`` is its file name, e.g. ``near_plane.png``."""
+    """A PNG figure with its caption; ``name`` is its file name, e.g. ``near_plane.png``;
+    ``id`` (``<section builder>-<file stem>``) and ``command`` as for :class:`Table`."""
 
     name: str
     caption: str
     png: bytes
     command: str | None = None
+    id: str | None = None
 
 
 Block = str | Table | Figure

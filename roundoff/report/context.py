@@ -53,6 +53,24 @@ class Context:
     pending: dict[int, tuple[Figure, Future[Figure | None]]] = field(
         default_factory=dict, repr=False
     )
+    #: The figure files to draw (None: all of them), where one block is asked for.
+    only_figures: frozenset[str] | None = None
+    #: The command that prints one block again given its id (None: not from a stored run).
+    reproduce: str | None = None
+
+    def wants(self, name: str) -> bool:
+        """Whether the figure file ``name`` is to be drawn (figures on, and asked for).
+
+        Parameters
+        ----------
+        name : str
+            Its file name, e.g. ``cost_accuracy.png``.
+
+        Returns
+        -------
+        bool
+        """
+        return self.figures and (self.only_figures is None or name in self.only_figures)
 
     def draw(self, fn: Callable[..., Figure | None], *args: Any) -> Figure | None:
         """``fn(*args)``, a figure: on :attr:`pool` if there is one (a placeholder now,
@@ -267,7 +285,8 @@ def pct(x: float) -> str:
 def drawing(ctx: Context) -> Iterator[None]:
     """Draw the figures :meth:`Context.draw` is given on all cores while the sections
     build (drawing is most of a report's building time, and a figure depends on nothing
-    but its arguments); none when figures are off or there is one core.
+    but its arguments); none when figures are off, for one or two figures, or on one
+    core.
 
     Parameters
     ----------
@@ -282,7 +301,9 @@ def drawing(ctx: Context) -> Iterator[None]:
     from concurrent.futures import ProcessPoolExecutor
 
     workers = os.cpu_count() or 1
-    if not ctx.figures or workers <= 1:
+    # A figure or two (one asked for by id) draw sooner here than the processes start.
+    few = ctx.only_figures is not None and len(ctx.only_figures) <= 2
+    if not ctx.figures or workers <= 1 or few:
         yield
         return
     with ProcessPoolExecutor(max_workers=workers) as pool:

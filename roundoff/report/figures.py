@@ -25,6 +25,40 @@ from roundoff.report.plotting import band, fixed_margins, plt_module, png, share
 FAITHFUL = ("naive", "formula12", "manolakis", "kahan")
 BASELINES = ("frame", "numpy_det", "lsq")
 OURS = ("stable", "compensated", "certified")
+#: The cost–accuracy figure's file.
+COST_ACCURACY = "cost_accuracy.png"
+
+
+def family_figure(family: str, kind: str) -> str:
+    """The file of a family's figure: ``kind`` "sweep" (e_u and ρ along the sweep) or
+    "heatmap" (bits lost over the area).
+
+    Parameters
+    ----------
+    family : str
+    kind : str
+
+    Returns
+    -------
+    str
+    """
+    return f"{family}.png" if kind == "sweep" else f"{family}_{kind}.png"
+
+
+def where_figure_name(precision: str) -> str:
+    """The file of the where-the-bits-go figure of a precision.
+
+    Parameters
+    ----------
+    precision : str
+
+    Returns
+    -------
+    str
+    """
+    return f"where_{precision}.png"
+
+
 _COLOURS = {
     "naive": "#1f4e9c",
     "formula12": "#3a8fd9",
@@ -176,13 +210,12 @@ def sweep_figure(cols: Cols, family: str, parameter: str) -> Figure | None:
             if j == 0 and r in (0, 2):
                 ax.legend(fontsize=8, ncol=2, loc="lower right")
     return Figure(
-        f"{family}.png",
+        family_figure(family, "sweep"),
         f"{family}: e_u and ρ against {parameter} — line median, band to p90, dotted max; "
         "cases without an answer count as infinite and sit in the hatched top band"
         + ("; lsq has its own row" if extra else "")
         + ".",
         png(fig, tight=False),
-        command=f"roundoff sweep --family {family}",
     )
 
 
@@ -252,12 +285,11 @@ def heatmap_figure(
                 ax.set_ylabel("y", fontsize=7)
         fig.colorbar(im, ax=list(axes[i]), shrink=0.85, label=f"bits lost ({precision})")
     return Figure(
-        f"{family}_heatmap.png",
+        family_figure(family, "heatmap"),
         f"{family}: bits lost over the acquisition area (x, y in the family's length unit; "
         "stations ▲); each row's colours span 0 to that precision's largest value among "
         "the answered cases; red: no answer (a total loss).",
         png(fig),
-        command=f"roundoff sweep --family {family}",
     )
 
 
@@ -311,12 +343,11 @@ def cost_accuracy_figure(points: Sequence[tuple[str, str, float, float, bool]]) 
         ax.grid(True, alpha=0.3)
     shared_legend(fig, axes[0], methods, ncol=6)
     return Figure(
-        "cost_accuracy.png",
+        COST_ACCURACY,
         "Cost against accuracy (Herbie-style): each evaluation's p99 bits lost in its worst "
         "regime against its counted operations per solve; the black steps join the Pareto "
         "front (no method is both cheaper and more accurate).",
         png(fig),
-        command="roundoff report",
     )
 
 
@@ -387,12 +418,11 @@ def where_figure(cols: Cols, families: Sequence[str], precision: str = "float64"
             ax.set_xlabel(str(cols["parameter"][sel][0]), fontsize=8)
     axes[0][0].legend(fontsize=8, ncol=2)
     return Figure(
-        f"where_{precision}.png",
+        where_figure_name(precision),
         "Bits lost by each named intermediate (D3, D4, B1, B2 relative to their own exact "
         "values; foot, height and height·normal relative to S) and by the answer (black), "
         f"median over the cases of each sweep point, {precision}; a line hidden under the "
         "black one coincides with it. An intermediate's own loss is not its blame: the "
         "table's 'bits recovered' is.",
         png(fig),
-        command="roundoff sweep --localize --family near_plane --family needle",
     )

@@ -7,7 +7,7 @@ import html
 import re
 from collections.abc import Mapping, Sequence
 
-from roundoff.report.blocks import Figure, Section, Table
+from roundoff.report.blocks import Block, Figure, Section, Table
 
 
 def _unique_anchors(sections: Sequence[Section]) -> list[str]:
@@ -64,21 +64,37 @@ def _markdown(sections: Sequence[Section], figure_dir: str) -> str:
                 out.append("  " * (s.level - 2) + f"- [{s.title.replace('`', '')}](#{a})")
             out.append("")
         for b in sec.blocks:
-            if isinstance(b, Table):
-                out.append("| " + " | ".join(b.header) + " |")
-                out.append("|" + "---|" * len(b.header))
-                out += ["| " + " | ".join(r) + " |" for r in b.rows]
-                if b.command:
-                    out += ["", f"Reproduce: `{b.command}`"]
-            elif isinstance(b, Figure):
-                out.append(f"![{b.caption}]({figure_dir}/{b.name})")
-                out += ["", f"*{b.caption}*"]
-                if b.command:
-                    out += ["", f"Reproduce: `{b.command}`"]
-            else:
-                out.append(b)
+            out += _block_lines(b, figure_dir)
             out.append("")
     return "\n".join(out)
+
+
+def _block_lines(b: Block, figure_dir: str) -> list[str]:
+    if isinstance(b, str):
+        return [b]
+    if isinstance(b, Table):
+        out = ["| " + " | ".join(b.header) + " |", "|" + "---|" * len(b.header)]
+        out += ["| " + " | ".join(r) + " |" for r in b.rows]
+    else:
+        out = [f"![{b.caption}]({figure_dir}/{b.name})", "", f"*{b.caption}*"]
+    return out + (["", f"Reproduce: `{b.command}`"] if b.command else [])
+
+
+def block_markdown(block: Block, figure_dir: str = "figures", docs_root: str = "../docs") -> str:
+    """One block as :func:`to_markdown` writes it in the report (a table with its
+    Reproduce line, say): what ``roundoff report --only`` prints.
+
+    Parameters
+    ----------
+    block : str, Table or Figure
+    figure_dir, docs_root : str
+        As for :func:`to_markdown`.
+
+    Returns
+    -------
+    str
+    """
+    return _docs_links("\n".join(_block_lines(block, figure_dir)), docs_root)
 
 
 def inline(text: str, docs_root: str = "../docs") -> str:

@@ -125,7 +125,6 @@ def kahan_claim(ctx: Context) -> tuple[str, Table]:
             "why: where kahan's bits go",
         ],
         rows,
-        command="roundoff sweep --family near_plane --family needle --method kahan",
     )
     return summary, table
 
@@ -173,7 +172,6 @@ def mixed_claim(ctx: Context) -> tuple[str, Table]:
     table = Table(
         ["method", "worst p99 bits lost (mixed)", "on family", "no answer (all families)", "why"],
         rows,
-        command="roundoff sweep --precision mixed",
     )
     return summary, table
 
@@ -221,7 +219,6 @@ def at_fault(ctx: Context) -> tuple[str, Table]:
     return text, Table(
         ["family", "precision", "method", "p99 ρ (away from the band)", "no answer", "where"],
         rows,
-        command=ctx.command,
     )
 
 

@@ -57,7 +57,6 @@ def build(ctx: Context) -> list[Section]:
                         "ns / solve float64 (this machine)",
                     ],
                     rows,
-                    command="roundoff report",
                 ),
             ],
         )

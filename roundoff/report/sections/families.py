@@ -91,7 +91,6 @@ def family_table(cols: Cols, family: str) -> Table:
             "status wrong outside the band",
         ],
         rows,
-        command=f"roundoff sweep --family {family}",
     )
 
 
@@ -124,7 +123,6 @@ def sweep_table(cols: Cols, family: str, precision: str) -> Table | None:
     return Table(
         [str(c["parameter"][0])] + methods,
         rows,
-        command=f"roundoff sweep --family {family} --precision {precision}",
     )
 
 
@@ -155,10 +153,12 @@ def _figure_jobs(ctx: Context) -> dict[tuple[str, str], tuple[Any, tuple[Any, ..
     jobs: dict[tuple[str, str], tuple[Any, tuple[Any, ...]]] = {}
     heatmaps = ctx.with_role("heatmap")
     for family in ctx.family_names:
-        if family in heatmaps:
+        if family in heatmaps and ctx.wants(figures.family_figure(family, "heatmap")):
             args = _heatmap_job(ctx, family)
             if args is not None:
                 jobs[family, "heatmap"] = (figures.heatmap_figure, args)
+        if not ctx.wants(figures.family_figure(family, "sweep")):
+            continue
         sel = ctx.family_rows(family)
         fcols = {k: cols[k][sel] for k in _FIGURE_COLUMNS}
         if len(set(fcols["value"].tolist())) > 1:

@@ -56,7 +56,6 @@ def build(ctx: Context) -> list[Section]:
                         "file",
                     ],
                     rows,
-                    command="roundoff sweep --cases found",
                 ),
             ],
         )

@@ -102,7 +102,14 @@ def build(ctx: Context) -> list[Section]:
                 "the same on every machine, so only the Cost section's timings"
                 f"{_lapack_clause()} depend on the machine "
                 "([why](docs:reproducibility.md)). What every term means is in the "
-                "project's documentation, [docs/](docs:README.md).",
+                "project's documentation, [docs/](docs:README.md)."
+                + (
+                    " Each table and figure ends with the command that prints exactly it "
+                    f"again from this report's stored run (`{ctx.reproduce} ID`), measuring "
+                    "nothing."
+                    if ctx.reproduce
+                    else ""
+                ),
                 "Metrics ([docs/metrics.md](docs:metrics.md)): e_u = max over both branches of "
                 "‖p̂ − p*‖₂ / (u·S), p* "
                 "the exact solution of the inputs as rounded to the data dtype, u = 2⁻²⁴ "

@@ -17,7 +17,8 @@ from roundoff.report.plotting import png as _png
 from roundoff.report.plotting import shared_legend
 from roundoff.truth.side import SIDE_Z
 
-COMMAND = "roundoff report"
+#: The efficiency figure's file.
+EFFICIENCY_FIGURE = "multi_efficiency.png"
 
 
 def _accuracy_table(acc: list[dict[str, Any]], precision: str, methods: list[str]) -> Table:
@@ -37,7 +38,7 @@ def _accuracy_table(acc: list[dict[str, Any]], precision: str, methods: list[str
                 lost += f" ({100 * other:.1f}% other minimum)"
             row.append(f"{fmt(a['p99_eu'])}{lost}")
         rows.append(row)
-    return Table(["family \\ p99 e_u", *methods], rows, command=COMMAND)
+    return Table(["family \\ p99 e_u", *methods], rows)
 
 
 def _efficiency_table(eff: list[dict[str, Any]], precision: str, methods: list[str]) -> Table:
@@ -65,7 +66,7 @@ def _efficiency_table(eff: list[dict[str, Any]], precision: str, methods: list[s
             short = f" ({100 * e['answered']:.0f}% answered)" if e["answered"] < 0.99 else ""
             row.append(f"{e['ratio']:.2f}{short}")
         rows.append(row)
-    return Table(["n", "σ_r / array", "ambiguous (left out)", *methods], rows, command=COMMAND)
+    return Table(["n", "σ_r / array", "ambiguous (left out)", *methods], rows)
 
 
 def _side_table(acc: list[dict[str, Any]], precision: str, methods: list[str]) -> Table:
@@ -86,7 +87,7 @@ def _side_table(acc: list[dict[str, Any]], precision: str, methods: list[str]) -
                 else f"{100 * a['side_missed']:.1f}% / {100 * a['side_false']:.1f}%"
             )
         rows.append(row)
-    return Table(["family", "ambiguous", *methods], rows, command=COMMAND)
+    return Table(["family", "ambiguous", *methods], rows)
 
 
 def _side_section(acc: list[dict[str, Any]], precisions: list[str], methods: list[str]) -> Section:
@@ -111,7 +112,7 @@ def _where_table(cols: Any, precisions: list[str]) -> Table:
     where = am.sound_where(cols)
     fams = list(dict.fromkeys(f for f, _ in where))
     rows = [[f, *(", ".join(where.get((f, p), [])) or "none" for p in precisions)] for f in fams]
-    return Table(["family", *precisions], rows, command=COMMAND)
+    return Table(["family", *precisions], rows)
 
 
 def _efficiency_figure(eff: list[dict[str, Any]], methods: list[str]) -> Figure:
@@ -142,11 +143,10 @@ def _efficiency_figure(eff: list[dict[str, Any]], methods: list[str]) -> Figure:
     fig.subplots_adjust(bottom=0.32)
     shared_legend(fig, axes, methods, ncol=7)
     return Figure(
-        "multi_efficiency.png",
+        EFFICIENCY_FIGURE,
         f"RMSE over the Cramér–Rao bound against range noise, family {am.NOISE_FAMILY}, "
         "float64 (1 is the bound; RMSE over the answered cases).",
         _png(fig),
-        command=COMMAND,
     )
 
 
@@ -180,7 +180,6 @@ def _ranking(advice: am.MultiAdvice) -> Table:
             "cost class",
         ],
         rows,
-        command=COMMAND,
     )
 
 
@@ -212,7 +211,6 @@ def _coverage_section(cols: Any) -> Section:
             "other no-answer flags",
         ],
         rows,
-        command=COMMAND,
     )
     lead = (
         "Every number below is measured where the truth answers; here is where it does. "
@@ -315,7 +313,7 @@ def build(ctx: Context) -> list[Section]:
         p for p in ("float32", "mixed", "float64") if any(e["precision"] == p for e in eff)
     ]:
         eff_blocks += [f"**{precision}**", _efficiency_table(eff, precision, methods)]
-    if ctx.figures:
+    if ctx.wants(EFFICIENCY_FIGURE):
         fig = ctx.draw(_efficiency_figure, eff, methods)
         if fig:
             eff_blocks.append(fig)

@@ -90,7 +90,6 @@ def build(ctx: Context) -> list[Section]:
             "cases",
         ],
         rows,
-        command=ctx.command,
     )
     blocks: list[Block] = [RULE, table]
     mixed = recommend.mixed_advice(advice)
@@ -98,7 +97,7 @@ def build(ctx: Context) -> list[Section]:
         blocks.append("**" + mixed.split(":", 1)[0] + ":**" + mixed.split(":", 1)[1])
     blocks.append("Evidence, line by line:")
     blocks.append("\n".join(f"- {a.precision}, {a.regime}: {a.sentence()}" for a in advice))
-    if ctx.figures:
+    if ctx.wants(figures.COST_ACCURACY):
         pts = []
         for a in advice:
             if a.regime != "overall (worst regime)":

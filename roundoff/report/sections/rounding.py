@@ -106,8 +106,6 @@ def build(ctx: Context) -> list[Section]:
                 Table(
                     header,
                     rows,
-                    command="roundoff sweep --method stable --method compensated "
-                    "--method certified",
                 ),
             ],
         )

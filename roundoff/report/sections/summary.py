@@ -113,7 +113,7 @@ def build(ctx: Context) -> list[Section]:
                 "P bits and leave out the cases judged by status; 'no answer' is the share of "
                 "those total losses; 'status ≠ truth' counts every disagreement with the exact "
                 "status, and the next column those outside the band (the evaluation's fault).",
-                summary_table(ctx.cols, command=ctx.command),
+                summary_table(ctx.cols),
             ],
         )
     ]

@@ -51,7 +51,6 @@ def table(found: list[where.Culprit], precision: str) -> Table:
             "verdict",
         ],
         rows,
-        command=f"roundoff sweep --localize --precision {precision}",
     )
 
 
@@ -94,7 +93,7 @@ def build(ctx: Context) -> list[Section]:
         "still loses: its basis v1, v2 is nearly parallel); or spread. Groups with fewer than "
         "20 losing cases (or 1%) are left out.",
     ]
-    if ctx.figures:
+    if ctx.wants(figures.where_figure_name("float64")):
         fams = ctx.with_role("where_figure")
         # Only the rows and columns it draws go to the drawing process.
         c = ctx.cols
