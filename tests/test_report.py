@@ -192,6 +192,29 @@ def test_kahan_verdict_is_both_fail_when_both_sides_lose_every_bit():
     assert table.rows[0][8].startswith("holds")
 
 
+def test_the_kahan_tables_no_answer_says_how_much_the_band_holds_its_rho_leaves_out():
+    def cell(band: int) -> tuple[list[str], str]:
+        # 10% of kahan's cases lost (the first 20); the first `band` of them in the band.
+        cols = dict(
+            report.columns(
+                _synthetic({"kahan": 20.0, "naive": 30.0, "formula12": 31.0}, lost={"kahan": 0.1})
+            )
+        )
+        cols["family"] = np.full(cols["family"].size, "needle", dtype=object)
+        kahan = np.flatnonzero(cols["method"] == "kahan")
+        cols["in_band"] = cols["in_band"].copy()
+        cols["in_band"][kahan[:band]] = True
+        table = claims.kahan_claim(Context(cols, FAMILIES, figures=False))[1]
+        return table.header, table.rows[0][3]
+
+    header, half = cell(10)
+    assert header[4] == "kahan p99 ρ (away from the band)"
+    assert header[6] == "its p99 ρ (away from the band)"
+    assert half == "10.0% (5.0% in the band)"
+    assert cell(20)[1] == "10.0% (all in the band)"
+    assert cell(0)[1] == "10.0%"
+
+
 class _Page(HTMLParser):
     def __init__(self) -> None:
         super().__init__()

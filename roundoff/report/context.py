@@ -237,10 +237,29 @@ class Context:
         -------
         float
         """
+        return self.lost_shares(family, precision, method)[0]
+
+    def lost_shares(self, family: str, precision: str, method: str) -> tuple[float, float]:
+        """:meth:`lost_share`, and the share of those cases lost within the band.
+
+        Parameters
+        ----------
+        family, precision, method : str
+            The group.
+
+        Returns
+        -------
+        tuple of float
+            (lost, lost within the band), both fractions of the cases with a real
+            exact solution.
+        """
         c = self.cols
         idx = self.rows(family, precision, method)
         idx = idx[c["truth_status"][idx] == 0]
-        return float(c["lost"][idx].mean()) if idx.size else float("nan")
+        if not idx.size:
+            return float("nan"), float("nan")
+        lost = c["lost"][idx]
+        return float(lost.mean()), float((lost & c["in_band"][idx]).mean())
 
 
 def total_cases(cols: Cols) -> int:

@@ -96,7 +96,7 @@ def kahan_claim(ctx: Context) -> tuple[str, Table]:
                     family,
                     precision,
                     f"{k:.1f}",
-                    pct(ctx.lost_share(family, precision, "kahan")),
+                    _lost_cell(*ctx.lost_shares(family, precision, "kahan")),
                     fmt(rk),
                     f"{base:.1f} ({base_name})",
                     fmt(rb),
@@ -117,9 +117,9 @@ def kahan_claim(ctx: Context) -> tuple[str, Table]:
             "precision",
             "kahan p99 bits lost",
             "kahan no answer",
-            "kahan p99 ρ",
+            "kahan p99 ρ (away from the band)",
             "better of naive / formula12",
-            "its p99 ρ",
+            "its p99 ρ (away from the band)",
             "kahan gain (bits)",
             "verdict",
             "why: where kahan's bits go",
@@ -127,6 +127,15 @@ def kahan_claim(ctx: Context) -> tuple[str, Table]:
         rows,
     )
     return summary, table
+
+
+def _lost_cell(lost: float, in_band: float) -> str:
+    """A no-answer share, with how much of it is within the band (where the ρ columns,
+    away from the band, do not see it)."""
+    if not lost > 0 or not in_band > 0:
+        return pct(lost)
+    where = "all" if in_band == lost else pct(in_band)
+    return f"{pct(lost)} ({where} in the band)"
 
 
 def mixed_claim(ctx: Context) -> tuple[str, Table]:
