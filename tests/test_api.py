@@ -230,6 +230,30 @@ def test_lengths_too_small_for_an_evaluation_are_flagged_underflow():
     assert int(roundoff.trilaterate(st, rg, method="kahan", dtype="float64").status) == Status.OK
 
 
+def test_lsq_linear_starts_at_the_minimum_norm_linearized_point():
+    """lsq_linear starts where numpy.linalg.lstsq on the differenced sphere equations
+    would: the point of their solution line nearest the origin. Off the stations' plane
+    it finds the intersection on the origin's side; with the origin in the plane the
+    start is the foot point, the iteration never leaves the plane, and it says so."""
+    pytest.importorskip("scipy")
+    from roundoff.methods import lsq
+
+    assert roundoff.get_method("lsq_linear").expensive
+    st = np.array([[0.0, 0, 5], [4, 0, 5], [0, 4, 5]])  # the origin 5 below their plane
+    r = np.sqrt([8.0 + 36, 8 + 36, 8 + 36])  # the point (2, 2, -1): 6 below the plane
+    nrm = np.cross(st[1] - st[0], st[2] - st[0])
+    start = lsq._linearized(st, r, nrm, float(nrm @ nrm))
+    # The solution line is x = y = 2; its point nearest the origin is (2, 2, 0).
+    np.testing.assert_allclose(start, [2.0, 2.0, 0.0], atol=1e-12)
+    sol = roundoff.trilaterate(st, r, method="lsq_linear")
+    assert int(sol.status) == Status.OK
+    assert np.allclose(sol.upper, [2, 2, 11], atol=1e-9)
+    assert np.allclose(sol.lower, [2, 2, -1], atol=1e-9)
+    flat = roundoff.trilaterate(st - [0, 0, 5], r, method="lsq_linear")
+    assert int(flat.status) == Status.NOT_CONVERGED  # started in the plane, stays there
+    assert int(roundoff.trilaterate(st - [0, 0, 5], r, method="lsq").status) == Status.OK
+
+
 def test_lsq_baseline_starts_off_the_plane_and_finds_both_branches():
     """lsq starts from the centroid lifted along the plane's normal (from the centroid
     itself, in the base plane, the gradient has no normal component and MINPACK would

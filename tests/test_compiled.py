@@ -34,7 +34,7 @@ def _inputs(family: str, dtype: str, compute: str) -> tuple[np.ndarray, np.ndarr
 
 
 def test_the_compiled_methods_are_every_evaluation_but_numpy_det_and_lsq():
-    assert set(COMPILED) == set(method_names()) - {"numpy_det", "lsq"}
+    assert set(COMPILED) == set(method_names()) - {"numpy_det", "lsq", "lsq_linear"}
 
 
 @pytest.mark.parametrize("method", COMPILED)

@@ -23,7 +23,7 @@ from roundoff.metrics import (
 )
 
 h = float.fromhex
-METHODS = [m for m in roundoff.method_names() if m != "lsq"]
+METHODS = [m for m in roundoff.method_names() if not m.startswith("lsq")]
 OURS = ("stable", "compensated")
 
 # Stations row by row, then ranges, as the issue reported them.

@@ -501,9 +501,9 @@ def test_every_solver_runs_with_blas_and_transcendentals_refused(
     for dt in ("float32", "float64"):
         roundoff.trilaterate(st.astype(dt), rg.astype(dt), method="compensated", dtype=dt)
     wait_for_kernels()
-    _refuse_machine_dependent(monkeypatch)
-
+    # Imported before the refusal: importing scipy.optimize evaluates numpy.log itself.
     scipy_lsq = importlib.import_module("scipy.optimize._lsq.least_squares")
+    _refuse_machine_dependent(monkeypatch)
 
     class _NumpyWithDot:
         def __getattr__(self, name: str) -> Any:
@@ -525,9 +525,12 @@ def test_every_solver_runs_with_blas_and_transcendentals_refused(
                 )
                 answered += int(np.isfinite(sol.upper).all(axis=1).sum())
     assert answered > 100
-    for method in ("lsq", "numpy_det"):
-        sol = roundoff.trilaterate(st, rg, method=method, dtype="float64")
-        assert np.allclose(sol.upper, [1.0, 1.0, 2.0], atol=1e-6), method
+    # lsq_linear starts at the linearized point nearest the origin: off these stations'
+    # plane only once the origin is.
+    up = [0.0, 0.0, -1.0]
+    for method, shift in (("lsq", 0.0), ("lsq_linear", up), ("numpy_det", 0.0)):
+        sol = roundoff.trilaterate(st + shift, rg, method=method, dtype="float64")
+        assert np.allclose(sol.upper - shift, [1.0, 1.0, 2.0], atol=1e-6), method
 
 
 @pytest.mark.parametrize("dtype", [np.float32, np.float64])

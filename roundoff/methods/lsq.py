@@ -1,11 +1,18 @@
-"""``lsq``: ``scipy.optimize.least_squares`` on the sphere residuals (baseline).
+"""``lsq`` and ``lsq_linear``: ``scipy.optimize.least_squares`` on the sphere residuals
+(baselines).
 
 What a Python user writes: minimise Σ (|p - p_i| - r_i)² with scipy's default
-tolerances, the analytic Jacobian, and a start off the stations' plane (the
-centroid lifted along the plane's normal by the mean range, on the upper side);
-the other branch is the answer's mirror image in that plane. From the centroid
-itself (in the plane, where the gradient has no normal component) the iteration
-cannot leave the plane. ``method="lm"`` (MINPACK) rather than the default ``"trf"``:
+tolerances and the analytic Jacobian; the other branch is the answer's mirror image in
+the stations' plane. ``lsq`` starts off that plane (the centroid lifted along the
+plane's normal by the mean range, on the upper side): from the centroid itself (in the
+plane, where the gradient has no normal component) the iteration cannot leave the
+plane. ``lsq_linear`` starts where most code does, at the linearized solution: the two
+differences of the sphere equations, 2(p_i - p_1)·x = |p_i|² - |p_1|² - r_i² + r_1²
+(i = 2, 3), solved for their minimum-norm x (what ``numpy.linalg.lstsq`` returns,
+written here as Aᵀ(AAᵀ)⁻¹b without LAPACK). That point lies on the line through both
+intersection points, at the foot of the origin's perpendicular: off the stations' plane
+on the origin's side, and in the plane (so no intersection is found) when the origin is
+in it. ``method="lm"`` (MINPACK) rather than the default ``"trf"``:
 trf solves its subproblems by LAPACK's SVD, whose last bits follow the machine's BLAS
 kernel, and MINPACK calls no BLAS, so the baseline's rows are the same on every
 machine of one scipy build. Registered only when scipy is installed (the ``report``
@@ -17,6 +24,7 @@ flagged NOT_CONVERGED.
 from __future__ import annotations
 
 from importlib.util import find_spec
+from typing import Any
 
 import numpy as np
 
@@ -70,6 +78,41 @@ def evaluate(stations: FloatArray, ranges: FloatArray) -> MethodOutput:
         (docs/math.md#formula-12-and-the-branch-order) and the
         (N,) flags the evaluation decides itself.
     """
+    return _solved(stations, ranges, _lifted_centroid)
+
+
+def evaluate_linear(stations: FloatArray, ranges: FloatArray) -> MethodOutput:
+    """:func:`evaluate` started from the linearized (minimum-norm) solution.
+
+    Parameters
+    ----------
+    stations : ndarray, shape (N, 3, 3)
+    ranges : ndarray, shape (N, 3)
+
+    Returns
+    -------
+    MethodOutput
+        As :func:`evaluate`'s.
+    """
+    return _solved(stations, ranges, _linearized)
+
+
+def _lifted_centroid(st: np.ndarray, r: np.ndarray, nrm: np.ndarray, nn: float) -> np.ndarray:
+    lift = float(np.abs(r).sum()) / 3 / np.sqrt(nn)
+    return np.asarray((st[0] + st[1] + st[2]) / 3 + lift * nrm)
+
+
+def _linearized(st: np.ndarray, r: np.ndarray, nrm: np.ndarray, nn: float) -> np.ndarray:
+    # Rows 2(p_i - p_1), right side |p_i|² - |p_1|² - r_i² + r_1²; x = Aᵀ(AAᵀ)⁻¹b.
+    a = [2 * (st[i] - st[0]) for i in (1, 2)]
+    b = [_dot(st[i], st[i]) - _dot(st[0], st[0]) - r[i] * r[i] + r[0] * r[0] for i in (1, 2)]
+    g11, g12, g22 = _dot(a[0], a[0]), _dot(a[0], a[1]), _dot(a[1], a[1])
+    det = g11 * g22 - g12 * g12
+    y1, y2 = (g22 * b[0] - g12 * b[1]) / det, (g11 * b[1] - g12 * b[0]) / det
+    return np.asarray(y1 * a[0] + y2 * a[1])
+
+
+def _solved(stations: FloatArray, ranges: FloatArray, start_of: Any) -> MethodOutput:
     n = stations.shape[0]
     st64 = stations.astype(np.float64)
     rg64 = ranges.astype(np.float64)
@@ -85,8 +128,8 @@ def evaluate(stations: FloatArray, ranges: FloatArray) -> MethodOutput:
             status[k] = int(Status.DEGENERATE_STATIONS)
             upper[k] = lower[k] = np.nan
             continue
-        lift = float(np.abs(r).sum()) / 3 / np.sqrt(nn)
-        start = (st[0] + st[1] + st[2]) / 3 + lift * nrm
+        with np.errstate(all="ignore"):
+            start = start_of(st, r, nrm, nn)
         if not np.isfinite(start).all():
             status[k] = int(Status.OVERFLOW)
             upper[k] = lower[k] = np.nan
@@ -119,3 +162,10 @@ if HAVE_SCIPY:
         degree=2,
         expensive=True,
     )(evaluate)
+    register(
+        "lsq_linear",
+        "scipy.optimize.least_squares (MINPACK LM) from the linearized solution — baseline",
+        faithful=False,
+        degree=2,
+        expensive=True,
+    )(evaluate_linear)

@@ -23,7 +23,7 @@ from roundoff.report.blocks import Figure
 from roundoff.report.plotting import band, fixed_margins, plt_module, png, shared_legend
 
 FAITHFUL = ("naive", "formula12", "manolakis", "kahan")
-BASELINES = ("frame", "numpy_det", "lsq")
+BASELINES = ("frame", "numpy_det", "lsq", "lsq_linear")
 OURS = ("stable", "compensated", "certified")
 #: The cost–accuracy figure's file.
 COST_ACCURACY = "cost_accuracy.png"
@@ -67,12 +67,13 @@ _COLOURS = {
     "frame": "#8c5a2b",
     "numpy_det": "#777777",
     "lsq": "#b08d57",
+    "lsq_linear": "#6b4f9e",
     "stable": "#d62728",
     "compensated": "#ff8c1a",
     "certified": "#111111",
 }
 #: Methods drawn in a panel of their own (iterative peers whose errors dwarf the rest).
-OWN_PANEL = ("lsq",)
+OWN_PANEL = ("lsq", "lsq_linear")
 _MARKERS = "osD^vP*Xh<>p"
 
 
@@ -213,7 +214,7 @@ def sweep_figure(cols: Cols, family: str, parameter: str) -> Figure | None:
         family_figure(family, "sweep"),
         f"{family}: e_u and ρ against {parameter} — line median, band to p90, dotted max; "
         "cases without an answer count as infinite and sit in the hatched top band"
-        + ("; lsq has its own row" if extra else "")
+        + (f"; {' and '.join(extra)}: each in a row of its own" if extra else "")
         + ".",
         png(fig, tight=False),
     )
@@ -238,7 +239,9 @@ def heatmap_figure(
     -------
     Figure or None
     """
-    methods = _method_order([m for m in dict.fromkeys(cols["method"].tolist()) if m != "lsq"])
+    methods = _method_order(
+        [m for m in dict.fromkeys(cols["method"].tolist()) if m not in OWN_PANEL]
+    )
     precisions = [p for p in ("float32", "float64") if (cols["precision"] == p).any()]
     n = int(cols["case_id"].max()) + 1
     side = round(np.sqrt(n))
