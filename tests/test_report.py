@@ -215,6 +215,24 @@ def test_the_kahan_tables_no_answer_says_how_much_the_band_holds_its_rho_leaves_
     assert cell(0)[1] == "10.0%"
 
 
+def test_a_p99_from_fewer_than_1000_cases_is_printed_with_its_count():
+    from roundoff.analysis.table import P99_MIN_CASES, with_count
+    from roundoff.report.sections import families
+
+    assert P99_MIN_CASES == 1000
+    assert with_count("2.5", 999) == "2.5 (n = 999)" and with_count("2.5", 1000) == "2.5"
+    for n, marked in ((999, True), (1000, False)):
+        cols = report.columns(_synthetic({"stable": 3.0}, n=n))
+        row = families.family_table(cols, "generic").rows[0]
+        assert row[3].endswith(f" (n = {n})") is marked  # p99 bits lost
+        assert row[5].endswith(f" (n = {n})") is marked  # p99 ρ (none in the band)
+        assert not row[2].endswith(")")  # a median needs no count
+    # The claims mark theirs too: the Kahan table's p99 of 200 cases.
+    ctx = _claims_ctx({"kahan": 20.0, "naive": 30.0, "formula12": 31.0})
+    row = claims.kahan_claim(ctx)[1].rows[0]
+    assert row[2].endswith(" (n = 200)") and row[5].endswith(" (naive) (n = 200)")
+
+
 class _Page(HTMLParser):
     def __init__(self) -> None:
         super().__init__()

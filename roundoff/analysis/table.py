@@ -294,6 +294,30 @@ def fmt(x: float) -> str:
     return f"{x:.2e}"
 
 
+#: A p99 from fewer cases than this is printed with its count: the 99th percentile of
+#: fewer than 1000 cases rests on fewer than ten of them.
+P99_MIN_CASES = 1000
+
+
+def with_count(text: str, n: int) -> str:
+    """A printed p99, marked with the number of cases it comes from where that is below
+    :data:`P99_MIN_CASES`.
+
+    Parameters
+    ----------
+    text : str
+        The formatted value.
+    n : int
+        Its cases.
+
+    Returns
+    -------
+    str
+        ``text``, or ``"text (n = 120)"``.
+    """
+    return text if n >= P99_MIN_CASES else f"{text} (n = {n})"
+
+
 def fmt_beyond(x: float, limit: float, decimals: int | None = None) -> str:
     """A value reported as exceeding ``limit``, printed so that it visibly does.
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from roundoff.analysis.table import equal, fmt, fmt_beyond, groups, quantile
+from roundoff.analysis.table import equal, fmt, fmt_beyond, groups, quantile, with_count
 from roundoff.core.dtypes import PRECISION_BITS
 from roundoff.localize import culprits as where
 from roundoff.report.blocks import Block, Section, Table
@@ -95,10 +95,12 @@ def kahan_claim(ctx: Context) -> tuple[str, Table]:
                 [
                     family,
                     precision,
-                    f"{k:.1f}",
+                    with_count(f"{k:.1f}", ctx.rows(family, precision, "kahan").size),
                     _lost_cell(*ctx.lost_shares(family, precision, "kahan")),
                     fmt(rk),
-                    f"{base:.1f} ({base_name})",
+                    with_count(
+                        f"{base:.1f} ({base_name})", ctx.rows(family, precision, base_name).size
+                    ),
                     fmt(rb),
                     f"{d:+.1f}",
                     v,
@@ -154,18 +156,18 @@ def mixed_claim(ctx: Context) -> tuple[str, Table]:
     cols = ctx.cols
     rows, bad = [], []
     for (method,), idx in ctx.group_rows(["method"], equal(cols["precision"], "mixed")):
-        worst_family, worst = "", -1.0
+        worst_family, worst, worst_n = "", -1.0, 0
         for (family,), fidx in groups(cols, ["family"], idx):
             p = quantile(cols["bits_lost"][fidx], 0.99)
             if np.isfinite(p) and p > worst:
-                worst, worst_family = p, family
+                worst, worst_family, worst_n = p, family, fidx.size
             if np.isfinite(p) and p > 1.0:
                 bad.append((method, family, p))
         lost = cols["lost"][idx][cols["truth_status"][idx] == 0]
         rows.append(
             [
                 str(method),
-                fmt_beyond(worst, 1.0, 1),
+                with_count(fmt_beyond(worst, 1.0, 1), worst_n),
                 worst_family,
                 pct(float(lost.mean()) if lost.size else float("nan")),
                 cite(ctx, worst_family, "mixed", str(method)) if worst > 1 else "—",

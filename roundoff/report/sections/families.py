@@ -6,7 +6,15 @@ from typing import Any
 
 import numpy as np
 
-from roundoff.analysis.table import Cols, fmt, groups, no_answer_share, quantile, select
+from roundoff.analysis.table import (
+    Cols,
+    fmt,
+    groups,
+    no_answer_share,
+    quantile,
+    select,
+    with_count,
+)
 from roundoff.report import figures
 from roundoff.report.blocks import Block, Section, Table
 from roundoff.report.context import Context, pct
@@ -74,9 +82,13 @@ def family_table(cols: Cols, family: str) -> Table:
                 str(precision),
                 str(method),
                 fmt(quantile(cols["bits_lost"][idx], 0.5)),
-                fmt(quantile(cols["bits_lost"][idx], 0.99)),
+                with_count(fmt(quantile(cols["bits_lost"][idx], 0.99)), idx.size),
                 pct(no_answer_share(cols, idx)),
-                fmt(quantile(cols["rho"][idx][away], 0.99)) if away.any() else "—",
+                (
+                    with_count(fmt(quantile(cols["rho"][idx][away], 0.99)), int(away.sum()))
+                    if away.any()
+                    else "—"
+                ),
                 str(int(wrong.sum())),
             ]
         )
