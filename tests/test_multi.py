@@ -356,6 +356,44 @@ def test_a_solver_measured_on_a_subsample_is_never_called_efficient():
     assert adv.scores[0].method == "newton"
 
 
+def test_an_inefficient_verdict_names_the_cell_its_ratio_and_the_limit():
+    """linear is inefficient at n = 6 only (its ratio 1.30 against the limit 1.10 × 1.00
+    there): the verdict names that cell, not the n = 8 one where it is fine; a ratio just
+    above its limit is printed with the digits that show it."""
+    rows = []
+    for m, ratios in (("newton", {6: 1.0, 8: 1.0}), ("linear", {6: 1.3, 8: 1.05})):
+        for n, ratio in ratios.items():
+            for k in range(100):
+                rows.append(
+                    {
+                        "family": "m_noise",
+                        "precision": "float64",
+                        "method": m,
+                        "objective": {"newton": "range", "linear": "linear"}[m],
+                        "e_u": 2.0,
+                        "bits_lost": 1.0,
+                        "answered": True,
+                        "status_ok": True,
+                        "n": n,
+                        "value": 0.001,
+                        "err_true": ratio * 0.1,
+                        "crb": 0.1,
+                        "case": k,
+                    }
+                )
+    adv = am.advise(_cols(rows))[0]
+    lin = next(s for s in adv.scores if s.method == "linear")
+    assert not lin.efficient
+    assert lin.inefficient == "RMSE/CRB 1.300 > 1.100 at n = 6, σ_r = 0.1%"
+    assert next(s for s in adv.scores if s.method == "newton").inefficient == ""
+    assert (
+        am._inefficient(
+            [{"n": 6, "noise": 0.001, "ratio": 1.10001, "answered": 1.0}], {(6, 0.001): 1.0}, False
+        )
+        == "RMSE/CRB 1.10001 > 1.10000 at n = 6, σ_r = 0.1%"
+    )
+
+
 def test_multi_families_load_and_are_reproducible():
     fams = load_multi_families()
     assert {

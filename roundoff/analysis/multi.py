@@ -165,6 +165,8 @@ class MultiScore:
     #: The largest share of wrong side flags in any family, and that family.
     worst_side: float = 0.0
     side_family: str = ""
+    #: Why it is not efficient: the cell furthest beyond its limit ("" when efficient).
+    inefficient: str = ""
 
     def key(self) -> tuple[Any, ...]:
         """The ranking key, smaller first (rule 3 of the module docstring).
@@ -219,11 +221,7 @@ class MultiAdvice:
                 f"up to {100 * MAX_NOISE:.0f}% (its worst RMSE/CRB {best.worst_ratio:.2f})."
             )
         why = []
-        why.append(
-            "efficient"
-            if best.efficient
-            else f"not efficient (worst RMSE/CRB {best.worst_ratio:.2f})"
-        )
+        why.append("efficient" if best.efficient else f"not efficient ({best.inefficient})")
         if not best.sound:
             lost = (
                 f", {100 * best.worst_lost:.0f}% of its cases lost in {best.lost_family}"
@@ -297,15 +295,8 @@ def advise(
             # No noisy cases here (a user's noise-free region): rule 2 is not applied.
             judged = any(e["precision"] == prec for e in eff)
             # Rule 2: an RMSE over a subsample (a per_row solver) proves nothing either.
-            efficient = not judged or (
-                bool(mine_eff)
-                and not get_multi_method(meth).per_row
-                and all(
-                    e["answered"] >= 0.99
-                    and e["ratio"] <= EFFICIENT * floor.get((e["n"], e["noise"]), np.inf)
-                    for e in mine_eff
-                )
-            )
+            why = _inefficient(mine_eff, floor, get_multi_method(meth).per_row) if judged else ""
+            efficient = not why
             scores.append(
                 MultiScore(
                     meth,
@@ -319,12 +310,39 @@ def advise(
                     most_lost["family"],
                     float(sided.get("side_wrong", 0.0)),
                     sided["family"],
+                    why,
                 )
             )
         scores.sort(key=lambda s: (s.key(), s.method))
         tied = [s.method for s in scores if scores and s.key() == scores[0].key()]
         out.append(MultiAdvice(prec, scores, tied))
     return out
+
+
+def _inefficient(mine: list[dict[str, Any]], floor: dict[Any, float], per_row: bool) -> str:
+    """Why rule 2 fails for one solver's efficiency cells ("" where it holds): the cell
+    furthest beyond its limit (EFFICIENT × the best ratio there), with n, σ_r, its ratio
+    and the limit; a cell answered on under 99% of its cases fails first."""
+    if per_row:
+        return "RMSE over a subsample of the cases"
+    if not mine:
+        return "no efficiency measured"
+    worst, text = 1.0, ""
+    for e in sorted(mine, key=lambda e: (e["n"], e["noise"])):
+        where = f"n = {e['n']}, σ_r = {100 * e['noise']:g}%"
+        limit = EFFICIENT * floor.get((e["n"], e["noise"]), np.inf)
+        if e["answered"] < 0.99:
+            beyond, why = np.inf, f"{100 * e['answered']:.0f}% answered at {where}"
+        elif not np.isfinite(e["ratio"]):
+            beyond, why = np.inf, f"RMSE/CRB {e['ratio']} at {where}"
+        else:
+            beyond = e["ratio"] / limit if limit > 0 else np.inf
+            # As many decimals as it takes for the two to read apart.
+            d = next((d for d in range(3, 10) if f"{e['ratio']:.{d}f}" != f"{limit:.{d}f}"), 9)
+            why = f"RMSE/CRB {e['ratio']:.{d}f} > {limit:.{d}f} at {where}"
+        if beyond > worst:
+            worst, text = beyond, why
+    return text
 
 
 def sound_bound(precision: str, best_p99_bits: float) -> float:

@@ -162,7 +162,7 @@ def _ranking(advice: am.MultiAdvice) -> Table:
                 "yes" if s.sound else "no",
                 f"{s.worst_p99_bits:.1f} ({s.worst_family})",
                 f"{100 * s.worst_side:.1f}% ({s.side_family})",
-                "yes" if s.efficient else "no",
+                "yes" if s.efficient else f"no: {s.inefficient}",
                 fmt(s.worst_ratio),
                 ["closed form", "iterative", "per case (Python)"][s.cost_class],
             ]
