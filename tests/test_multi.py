@@ -392,6 +392,16 @@ def test_an_inefficient_verdict_names_the_cell_its_ratio_and_the_limit():
         )
         == "RMSE/CRB 1.10001 > 1.10000 at n = 6, σ_r = 0.1%"
     )
+    # The ranking prints that reason, and its p99s come from 200 cases: marked so.
+    from roundoff.report.sections import multistation as section
+
+    table = section._ranking(adv)
+    row = next(r for r in table.rows if r[1] == "linear")
+    assert row[6] == "no: " + lin.inefficient
+    assert row[4] == "1.0 (m_noise) (n = 200)"
+    acc = am.accuracy(_cols(rows))
+    cell = section._accuracy_table(acc, "float64", ["newton"]).rows[0][1]
+    assert cell.endswith("(n = 200)")
 
 
 def test_multi_families_load_and_are_reproducible():

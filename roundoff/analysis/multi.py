@@ -167,6 +167,8 @@ class MultiScore:
     side_family: str = ""
     #: Why it is not efficient: the cell furthest beyond its limit ("" when efficient).
     inefficient: str = ""
+    #: The cases behind the worst p99.
+    worst_cases: int = 0
 
     def key(self) -> tuple[Any, ...]:
         """The ranking key, smaller first (rule 3 of the module docstring).
@@ -311,6 +313,7 @@ def advise(
                     float(sided.get("side_wrong", 0.0)),
                     sided["family"],
                     why,
+                    int(worst.get("cases", 0)),
                 )
             )
         scores.sort(key=lambda s: (s.key(), s.method))

@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 
 from roundoff.analysis import multi as am
-from roundoff.analysis.table import fmt, groups
+from roundoff.analysis.table import fmt, groups, with_count
 from roundoff.multi import get_multi_method
 from roundoff.report.blocks import Figure, Section, Table
 from roundoff.report.context import Context
@@ -36,7 +36,7 @@ def _accuracy_table(acc: list[dict[str, Any]], precision: str, methods: list[str
             other = a.get("other_minimum", 0.0)
             if other >= 0.0005:
                 lost += f" ({100 * other:.1f}% other minimum)"
-            row.append(f"{fmt(a['p99_eu'])}{lost}")
+            row.append(f"{with_count(fmt(a['p99_eu']), a['cases'])}{lost}")
         rows.append(row)
     return Table(["family \\ p99 e_u", *methods], rows)
 
@@ -160,7 +160,7 @@ def _ranking(advice: am.MultiAdvice) -> Table:
                 s.method,
                 m.objectives[0],
                 "yes" if s.sound else "no",
-                f"{s.worst_p99_bits:.1f} ({s.worst_family})",
+                with_count(f"{s.worst_p99_bits:.1f} ({s.worst_family})", s.worst_cases),
                 f"{100 * s.worst_side:.1f}% ({s.side_family})",
                 "yes" if s.efficient else f"no: {s.inefficient}",
                 fmt(s.worst_ratio),
