@@ -44,6 +44,20 @@ def test_twenty_second_search_finds_ten_bits_and_replays_exactly(tmp_path, capsy
     seconds = float(re.search(r"cases in ([0-9.]+) s", out).group(1))
     assert seconds < 20.0
     assert "or until 10 bits" in (tmp_path / "naive-float32.toml").read_text()
+    # The search, its replay and the report's fuzzing table say the same of the worst
+    # case: its bits, ρ, κ and band.
+    k = int(np.argmax(replayed))
+    rho, kappa = table.column("rho")[k].as_py(), table.column("kappa")[k].as_py()
+    printed = re.search(r"bits lost \(ρ (\S+), κ ([^,;]+)", out)
+    assert float(printed[1]) == pytest.approx(rho, rel=5e-3)
+    assert float(printed[2]) == pytest.approx(kappa, rel=5e-3)
+    (entry,) = harness.fuzz.replay_found(harness.fuzz.read_found(tmp_path))
+    assert entry["replayed"] == replayed[k] and entry["rho"] == rho and entry["kappa"] == kappa
+    from roundoff.report.context import Context
+    from roundoff.report.sections import fuzzing
+
+    row = fuzzing.build(Context({}, {}, found=[entry], figures=False))[0].blocks[1].rows[0]
+    assert row[4] == fuzzing.judged_text(entry) and row[4].startswith(f"ρ {rho:.3g}, κ ")
 
 
 def test_until_bits_stops_at_the_first_round_that_reaches_it_and_never_before():

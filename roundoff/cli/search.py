@@ -11,6 +11,7 @@ from roundoff.cli.sweeps import _families
 from roundoff.cli.values import UsageError
 from roundoff.harness import fuzz
 from roundoff.methods import get_method
+from roundoff.report.sections.fuzzing import judged_text
 
 
 def _fuzz_description(args: argparse.Namespace, families: list[str]) -> str:
@@ -81,8 +82,11 @@ def cmd_fuzz(args: argparse.Namespace) -> int:
     text = fuzz.to_toml(found, name, _fuzz_description(args, list(fams)))
     path = out / file_name
     path.write_text(text, encoding="utf-8")
+    worst = fuzz.judged(found.stations[:1], found.ranges[:1], args.method, args.precision)
     print(
-        f"{found.evaluations} cases in {found.seconds:.1f} s; worst {found.bits[0]:.2f} bits lost"
+        f"{found.evaluations} cases in {found.seconds:.1f} s; worst {found.bits[0]:.2f} bits "
+        f"lost ({judged_text({k: v[0] for k, v in worst.items()})}; ρ ≤ 10: the "
+        "problem's conditioning, not the method)"
     )
     print(fuzz.describe_case(found.stations[0], found.ranges[0]))
     print(

@@ -66,6 +66,28 @@ def measure_bits(
         one); -inf where the exact problem has no real solution (judged by status,
         not searched for).
     """
+    bits = judged(stations, ranges, method, precision)["bits_lost"]
+    return np.where(np.isfinite(bits), bits, -np.inf)
+
+
+def judged(
+    stations: FloatArray, ranges: FloatArray, method: str, precision: str
+) -> dict[str, npt.NDArray[Any]]:
+    """What the harness records of each case: bits lost, ρ, κ and whether it is in the
+    band (where a NO_REAL_SOLUTION is allowed): the numbers ``roundoff fuzz`` prints and
+    the report's fuzzing table shows.
+
+    Parameters
+    ----------
+    stations : ndarray, shape (N, 3, 3)
+    ranges : ndarray, shape (N, 3)
+    method, precision : str
+
+    Returns
+    -------
+    dict of str to ndarray, shape (N,)
+        ``bits_lost``, ``rho`` (NaN where judged by status), ``kappa``, ``in_band``.
+    """
     dtype, compute = PRECISIONS[precision]
     st = stations.astype(dtype)
     rg = ranges.astype(dtype)
@@ -73,8 +95,8 @@ def measure_bits(
     sol = trilaterate(st, rg, method=method, dtype=dtype, compute_dtype=compute)
     kappa = condition_number(st, rg, ref)
     band = near_boundary(ref, kappa, rg, coordinate_scale(st, ref))
-    bits = judge(sol, ref, st, kappa, band).bits_lost
-    return np.where(np.isfinite(bits), bits, -np.inf)
+    j = judge(sol, ref, st, kappa, band)
+    return {"bits_lost": j.bits_lost, "rho": j.rho, "kappa": kappa, "in_band": band.astype(bool)}
 
 
 def _mutate(
@@ -343,5 +365,11 @@ def replay_found(found: list[dict[str, object]]) -> list[dict[str, object]]:
             continue
         t = run([fam], [method], [precision], workers=1)
         bits = t.column("bits_lost").to_numpy()
-        out.append({**f, "replayed": float(np.nanmax(bits)) if np.isfinite(bits).any() else 0.0})
+        if not np.isfinite(bits).any():
+            out.append({**f, "replayed": 0.0})
+            continue
+        # The worst case now, with its ρ, κ and band (the numbers `roundoff fuzz` prints).
+        k = int(np.nanargmax(bits))
+        now = {c: t.column(c)[k].as_py() for c in ("rho", "kappa", "in_band")}
+        out.append({**f, "replayed": float(bits[k]), **now})
     return out

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from typing import Any
+
 from roundoff.analysis.table import fmt
 from roundoff.core.dtypes import PRECISION_BITS
 from roundoff.report.blocks import Section, Table
@@ -32,6 +35,7 @@ def build(ctx: Context) -> list[Section]:
                 str(f["precision"]),
                 fmt(recorded),
                 fmt(float(f.get("replayed", float("nan")))),
+                judged_text(f) if "rho" in f else "—",
                 "`" + str(f["stations"]) + "`",
                 "`" + str(f["ranges"]) + "`",
                 str(f["file"]),
@@ -44,13 +48,17 @@ def build(ctx: Context) -> list[Section]:
                 "`roundoff fuzz` results in `found/`: the worst case per method and "
                 "precision, exact hex floats; bits lost when found (capped at the precision) "
                 "and now, replayed with the current code (an evaluation changed since is "
-                "measured as it is).",
+                "measured as it is), with the replayed worst case's ρ, κ and band as "
+                "`roundoff fuzz` prints them: a case with ρ ≤ 10 loses its bits to the "
+                "problem's conditioning, not to the method. A new search may find other "
+                "cases; each file keeps the one its search found.",
                 Table(
                     [
                         "method",
                         "precision",
                         "bits lost when found",
                         "bits lost now",
+                        "its ρ, κ, band now",
                         "stations",
                         "ranges",
                         "file",
@@ -60,3 +68,21 @@ def build(ctx: Context) -> list[Section]:
             ],
         )
     ]
+
+
+def judged_text(row: Mapping[str, Any]) -> str:
+    """One case's ρ, κ and band, as ``roundoff fuzz`` and the fuzzing table write them.
+
+    Parameters
+    ----------
+    row : dict
+        Scalars ``rho``, ``kappa``, ``in_band`` (one case of
+        :func:`roundoff.harness.fuzz.judged`).
+
+    Returns
+    -------
+    str
+        E.g. "ρ 3.1, κ 2.3e+07, in the band": ρ ≤ 10 is the problem's conditioning.
+    """
+    band = ", in the band" if bool(row["in_band"]) else ""
+    return f"ρ {float(row['rho']):.3g}, κ {float(row['kappa']):.3g}{band}"
