@@ -414,10 +414,12 @@ def test_the_recommendation_prints_the_numbers_that_decide_it(quick_reports):
         bits = [float(m.group(2)) for m in front]
         ops = [int(m.group(3)) for m in front]
         assert ops == sorted(ops) and all(b0 >= b1 for b0, b1 in itertools.pairwise(bits)), row
-        best = float(cells[3])
-        within = [m.group(1) for m in front if float(m.group(2)) - best <= 1.0 + 0.05]
+        best, limit = map(float, re.fullmatch(r"([0-9.]+) \(limit ([0-9.]+)\)", cells[3]).groups())
+        assert limit == pytest.approx(best + 1.0, abs=0.011), row
+        within = [m.group(1) for m in front if float(m.group(2)) <= limit + 0.005]
         use = cells[4].strip("*").split(" or ")
         assert within and within[0] in use, row
+        assert float(cells[5]) <= limit + 0.005, row
         checked += 1
     assert checked >= 10
 

@@ -166,14 +166,14 @@ class Advice:
         head = " or ".join(use) if len(use) > 1 else use[0]
         b = self.score(use[0])
         parts = [
-            f"use {head} ({b.p99_bits:.1f} bits lost at p99, {b.ops:.0f} operations per solve)"
+            f"use {head} ({b.p99_bits:.2f} bits lost at p99, {b.ops:.0f} operations per solve)"
             if np.isfinite(b.ops)
-            else f"use {head} ({b.p99_bits:.1f} bits lost at p99; cost not counted)"
+            else f"use {head} ({b.p99_bits:.2f} bits lost at p99; cost not counted)"
         ]
         if set(acc) != set(use):
             a = self.score(acc[0])
             tie = "any of " + ", ".join(acc) if len(acc) > 1 else acc[0]
-            parts.append(f"most accurate: {tie} ({a.p99_bits:.1f} bits at p99)")
+            parts.append(f"most accurate: {tie} ({a.p99_bits:.2f} bits at p99)")
         elif len(acc) > 1:
             parts.append("a tie on accuracy and cost")
         if b.no_answer > 0:
@@ -347,13 +347,13 @@ def mixed_advice(advice: Sequence[Advice]) -> str | None:
     m = mixed.score(mixed.use[0])
     text = (
         f"Float32 data on float64 hardware (mixed): use {' or '.join(mixed.use)} — "
-        f"{m.p99_bits:.1f} float32 bits lost at p99 in its worst regime, "
+        f"{m.p99_bits:.2f} float32 bits lost at p99 in its worst regime, "
         f"{m.ops:.0f} float64 operations per solve"
     )
     if f32 is not None and f32.answering:
         s = f32.score(f32.use[0])
         text += (
             f"; in float32 throughout the choice would be {' or '.join(f32.use)} "
-            f"({s.p99_bits:.1f} bits at p99, {s.ops:.0f} float32 operations)"
+            f"({s.p99_bits:.2f} bits at p99, {s.ops:.0f} float32 operations)"
         )
     return text + "."

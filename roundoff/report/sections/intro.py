@@ -53,17 +53,17 @@ def findings(ctx: Context) -> list[str]:
             continue
         cheapest = by[a.pareto[0]] if a.pareto else use
         sentence = (
-            f"**{a.precision}**: use **{use.method}** — {use.p99_bits:.1f} bits lost at p99 in "
+            f"**{a.precision}**: use **{use.method}** — {use.p99_bits:.2f} bits lost at p99 in "
             f"its worst regime, {use.ops:.0f} operations per solve, "
             f"{pct(use.no_answer)} without an answer"
         )
         best = [m for m in a.most_accurate if m != use.method]
         if best:
-            sentence += f"; the most accurate, {best[0]}, loses {by[best[0]].p99_bits:.1f}"
+            sentence += f"; the most accurate, {best[0]}, loses {by[best[0]].p99_bits:.2f}"
         if cheapest.method != use.method:
             sentence += (
                 f"; the cheapest on the Pareto front, {cheapest.method} "
-                f"({cheapest.ops:.0f} operations), loses {cheapest.p99_bits:.1f}"
+                f"({cheapest.ops:.0f} operations), loses {cheapest.p99_bits:.2f}"
             )
         out.append(sentence + ".")
     if not out:
