@@ -277,6 +277,12 @@ def test_html_page_has_a_working_table_of_contents_and_scrolling_tables(small_ta
     html = report.to_html(sections, {"commit": "abc123"})
     assert "<nav>" in html and "text-align:left" in html and "abc123" in html
     assert "Reproduce: <code>rr --only summary-1</code>" in html
+    # Every section but the title folds, open; subsections fold inside their section
+    # (the parser above checked the nesting is balanced).
+    assert html.count("<details open><summary>") == len(sections) - 1 == html.count("</details>")
+    fam = html.index("id='families'")
+    first = html.index("id='family-", fam)
+    assert html.rfind("</details>", fam, first) == -1, "a family folds inside Families"
     assert "<i>Where the bits go</i>" not in html or "*Where" not in html
 
 

@@ -141,6 +141,7 @@ _STYLE = (
     "th{background:#eee;position:sticky;top:0}"
     "figure{margin:1em 0}img{max-width:100%;height:auto}"
     "figcaption{font-size:13px;color:#444}"
+    "summary{cursor:pointer}summary>h2,summary>h3,summary>h4{display:inline-block;margin:0.6em 0}"
     ".repro{font-size:12px;color:#555}code{font-size:12px}"
 )
 
@@ -161,8 +162,9 @@ def to_html(
 ) -> str:
     """The report as one static HTML page.
 
-    A header with ``meta``, a table of contents, sections with anchors, scrollable
-    tables, captioned figures and the command that reproduces each table and figure.
+    A header with ``meta``, a table of contents, sections with anchors (each folds, open
+    by default), scrollable tables, captioned figures and the command that reproduces
+    each table and figure.
     The figures are files beside the page (``figure_dir/<name>``, as the Markdown links
     them: the page stays light), or embedded as data URIs with ``figure_dir=None``
     (one self-contained file).
@@ -206,9 +208,19 @@ def to_html(
             items.append(f"<li><a href='#{a}'>{inline(s.title)}</a></li>")
         items += ["</ul>"] * (depth - 2)
         body.append("<nav><b>Contents</b><ul>" + "".join(items) + "</ul></nav>")
+    # Every section below the title folds (a <details> open by default, its heading the
+    # summary): a reader closes what they have read; subsections fold inside theirs.
+    folds: list[int] = []
     for i, (sec, a) in enumerate(zip(sections, anchors, strict=True)):
         if i > 0:
-            body.append(f"<h{sec.level} id='{a}'>{inline(sec.title)}</h{sec.level}>")
+            while folds and folds[-1] >= sec.level:
+                body.append("</details>")
+                folds.pop()
+            folds.append(sec.level)
+            body.append(
+                f"<details open><summary><h{sec.level} id='{a}'>{inline(sec.title)}"
+                f"</h{sec.level}></summary>"
+            )
             body += [f"<p class='lead'>{inline(p, docs_root)}</p>" for p in sec.lead]
         for b in sec.blocks:
             if isinstance(b, Table):
@@ -245,6 +257,7 @@ def to_html(
                 body.append(f"<ul>{lis}</ul>")
             else:
                 body.append(f"<p>{inline(b, docs_root)}</p>")
+    body += ["</details>"] * len(folds)
     title = html.escape(sections[0].title if sections else "report")
     return (
         "<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>"
