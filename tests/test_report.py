@@ -145,6 +145,17 @@ def test_recommendation_ranks_by_bits_and_picks_the_cheapest_within_one_bit():
     assert "most accurate: b" in adv.sentence()
 
 
+def test_a_most_accurate_method_measured_on_a_subsample_shows_its_count():
+    from roundoff.report.sections import recommendation
+
+    # b (1000 cases) and a slow peer s (its subsample of 150) tie on accuracy.
+    t = pa.concat_tables([_synthetic({"b": 3.0}, n=1000), _synthetic({"s": 3.0}, n=150)])
+    ops = {"b": {"float64": 100.0}, "s": {"float64": 400.0}}
+    ctx = Context(report.columns(t), FAMILIES, ops=ops, figures=False)
+    row = recommendation.build(ctx)[0].blocks[1].rows[0]
+    assert row[2] in ("any of b, s (n = 150)", "any of s (n = 150), b")
+
+
 def test_ties_are_reported_as_ties_and_never_decided_by_order():
     t = _synthetic({"a": 5.0, "b": 5.1, "c": 9.0})
     same_cost = {m: {"float64": 100.0} for m in "abc"}

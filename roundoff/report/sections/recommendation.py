@@ -7,6 +7,7 @@ from typing import Any
 import numpy as np
 
 from roundoff.analysis import recommend
+from roundoff.analysis.table import with_count
 from roundoff.report import figures
 from roundoff.report.blocks import Block, Section, Table
 from roundoff.report.context import Context, pct
@@ -24,8 +25,11 @@ RULE = (
 )
 
 
-def _names(names: list[str]) -> str:
-    return "any of " + ", ".join(names) if len(names) > 1 else (names[0] if names else "—")
+def _names(a: Any, names: list[str]) -> str:
+    """Methods by name; one whose p99 comes from fewer than P99_MIN_CASES cases (a slow
+    peer's subsample) with its count."""
+    shown = [with_count(n, a.score(n).cases) for n in names]
+    return "any of " + ", ".join(shown) if len(shown) > 1 else (shown[0] if shown else "—")
 
 
 def _front(a: Any) -> str:
@@ -66,7 +70,7 @@ def build(ctx: Context) -> list[Section]:
             [
                 a.precision,
                 a.regime,
-                _names(a.most_accurate),
+                _names(a, a.most_accurate),
                 f"{a.best_bits:.2f} (limit {a.best_bits + recommend.WITHIN_BITS:.2f})",
                 f"**{' or '.join(a.use)}**",
                 f"{use.p99_bits:.2f}",
