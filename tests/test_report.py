@@ -238,6 +238,11 @@ def test_a_p99_from_fewer_than_1000_cases_is_printed_with_its_count():
         assert row[3].endswith(f" (n = {n})") is marked  # p99 bits lost
         assert row[5].endswith(f" (n = {n})") is marked  # p99 ρ (none in the band)
         assert not row[2].endswith(")")  # a median needs no count
+    # Rows judged by status alone (NaN bits) are not among a p99's cases.
+    cols = dict(report.columns(_synthetic({"stable": 3.0}, n=1000)))
+    cols["bits_lost"] = cols["bits_lost"].copy()
+    cols["bits_lost"][:10] = np.nan
+    assert families.family_table(cols, "generic").rows[0][3].endswith(" (n = 990)")
     # The claims mark theirs too: the Kahan table's p99 of 200 cases.
     ctx = _claims_ctx({"kahan": 20.0, "naive": 30.0, "formula12": 31.0})
     row = claims.kahan_claim(ctx)[1].rows[0]

@@ -90,6 +90,21 @@ def quantile(x: npt.NDArray[Any], q: float) -> float:
     return float(quantiles(x, (q,))[0])
 
 
+def quantile_cases(x: npt.NDArray[Any]) -> int:
+    """How many values :func:`quantile` reads in ``x``: the non-NaN ones (a case judged by
+    status alone has NaN bits and is not among them).
+
+    Parameters
+    ----------
+    x : ndarray
+
+    Returns
+    -------
+    int
+    """
+    return int(np.count_nonzero(~np.isnan(np.asarray(x, dtype=np.float64))))
+
+
 def quantiles(x: npt.NDArray[Any], qs: Sequence[float]) -> npt.NDArray[np.float64]:
     """:func:`quantile` at several q at once (one pass; the same values as one call per q).
 

@@ -4,7 +4,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from roundoff.analysis.table import equal, fmt, fmt_beyond, groups, quantile, with_count
+from roundoff.analysis.table import (
+    equal,
+    fmt,
+    fmt_beyond,
+    groups,
+    quantile,
+    quantile_cases,
+    with_count,
+)
 from roundoff.core.dtypes import PRECISION_BITS
 from roundoff.localize import culprits as where
 from roundoff.report.blocks import Block, Section, Table
@@ -95,11 +103,12 @@ def kahan_claim(ctx: Context) -> tuple[str, Table]:
                 [
                     family,
                     precision,
-                    with_count(f"{k:.1f}", ctx.rows(family, precision, "kahan").size),
+                    with_count(f"{k:.1f}", _bits_cases(ctx, family, precision, "kahan")),
                     _lost_cell(*ctx.lost_shares(family, precision, "kahan")),
                     fmt(rk),
                     with_count(
-                        f"{base:.1f} ({base_name})", ctx.rows(family, precision, base_name).size
+                        f"{base:.1f} ({base_name})",
+                        _bits_cases(ctx, family, precision, base_name),
                     ),
                     fmt(rb),
                     f"{d:+.1f}",
@@ -131,6 +140,11 @@ def kahan_claim(ctx: Context) -> tuple[str, Table]:
     return summary, table
 
 
+def _bits_cases(ctx: Context, family: str, precision: str, method: str) -> int:
+    """The cases :meth:`Context.p99_bits` reads for one group."""
+    return quantile_cases(ctx.cols["bits_lost"][ctx.rows(family, precision, method)])
+
+
 def _lost_cell(lost: float, in_band: float) -> str:
     """A no-answer share, with how much of it is within the band (where the ρ columns,
     away from the band, do not see it)."""
@@ -160,7 +174,7 @@ def mixed_claim(ctx: Context) -> tuple[str, Table]:
         for (family,), fidx in groups(cols, ["family"], idx):
             p = quantile(cols["bits_lost"][fidx], 0.99)
             if np.isfinite(p) and p > worst:
-                worst, worst_family, worst_n = p, family, fidx.size
+                worst, worst_family, worst_n = p, family, quantile_cases(cols["bits_lost"][fidx])
             if np.isfinite(p) and p > 1.0:
                 bad.append((method, family, p))
         lost = cols["lost"][idx][cols["truth_status"][idx] == 0]

@@ -12,6 +12,7 @@ from roundoff.analysis.table import (
     groups,
     no_answer_share,
     quantile,
+    quantile_cases,
     select,
     with_count,
 )
@@ -82,13 +83,9 @@ def family_table(cols: Cols, family: str) -> Table:
                 str(precision),
                 str(method),
                 fmt(quantile(cols["bits_lost"][idx], 0.5)),
-                with_count(fmt(quantile(cols["bits_lost"][idx], 0.99)), idx.size),
+                _p99(cols["bits_lost"][idx]),
                 pct(no_answer_share(cols, idx)),
-                (
-                    with_count(fmt(quantile(cols["rho"][idx][away], 0.99)), int(away.sum()))
-                    if away.any()
-                    else "—"
-                ),
+                _p99(cols["rho"][idx][away]) if away.any() else "—",
                 str(int(wrong.sum())),
             ]
         )
@@ -104,6 +101,11 @@ def family_table(cols: Cols, family: str) -> Table:
         ],
         rows,
     )
+
+
+def _p99(x: Any) -> str:
+    """A printed p99, with its count where it comes from fewer than P99_MIN_CASES values."""
+    return with_count(fmt(quantile(x, 0.99)), quantile_cases(x))
 
 
 def sweep_table(cols: Cols, family: str, precision: str) -> Table | None:
