@@ -232,6 +232,7 @@ def test_a_p99_from_fewer_than_1000_cases_is_printed_with_its_count():
 
     assert P99_MIN_CASES == 1000
     assert with_count("2.5", 999) == "2.5 (n = 999)" and with_count("2.5", 1000) == "2.5"
+    assert with_count("2.5", 1) == "2.5 (n = 1)" and with_count("—", 0) == "—"
     for n, marked in ((999, True), (1000, False)):
         cols = report.columns(_synthetic({"stable": 3.0}, n=n))
         row = families.family_table(cols, "generic").rows[0]

@@ -316,7 +316,7 @@ P99_MIN_CASES = 1000
 
 def with_count(text: str, n: int) -> str:
     """A printed p99, marked with the number of cases it comes from where that is below
-    :data:`P99_MIN_CASES`.
+    :data:`P99_MIN_CASES` (and above 0: from no case there is no p99 to qualify).
 
     Parameters
     ----------
@@ -330,7 +330,7 @@ def with_count(text: str, n: int) -> str:
     str
         ``text``, or ``"text (n = 120)"``.
     """
-    return text if n >= P99_MIN_CASES else f"{text} (n = {n})"
+    return text if n >= P99_MIN_CASES or n == 0 else f"{text} (n = {n})"
 
 
 def fmt_beyond(x: float, limit: float, decimals: int | None = None) -> str:
