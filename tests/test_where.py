@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from roundoff import cases, harness, report
@@ -81,3 +82,55 @@ def test_an_unlocalized_table_gets_no_section():
     table = harness.run(["generic"], ["naive"], ["float64"], instances=4, workers=1)
     titles = [s.title for s in report.build(table, {}, "test", figures=False)]
     assert "Where the bits go" not in titles
+
+
+# -- the rule's constants, each pinned by cases just inside and just outside it --------
+
+
+def _losing(cases, bits=10.0, rho=1.0, fixed=None):
+    """A localized table of one group: ``cases`` cases losing ``bits`` bits at ρ = ``rho``
+    (float64 data and arithmetic), with e_u(fixed) = 2^(bits - recovered) for each
+    intermediate in ``fixed`` (name -> bits recovered) and no value for the others."""
+    n = cases
+    e_u = np.full(n, 2.0**bits)
+    cols = {
+        "family": np.array(["f"] * n, dtype=object),
+        "precision": np.array(["float64"] * n, dtype=object),
+        "method": np.array(["m"] * n, dtype=object),
+        "dtype": np.array(["float64"] * n, dtype=object),
+        "compute_dtype": np.array(["float64"] * n, dtype=object),
+        "e_u": e_u,
+        "bits_lost": np.full(n, bits),
+        "rho": np.full(n, rho),
+        "fixed_CM": np.full(n, np.nan),
+    }
+    for k in where.SINGLE:
+        rec = (fixed or {}).get(k)
+        cols[f"fixed_{k}"] = np.full(n, np.nan) if rec is None else np.full(n, 2.0 ** (bits - rec))
+    return cols
+
+
+def test_within_tie_bits_the_cayley_menger_quantity_is_named_before_the_height():
+    # D4 recovers 0.4 (inside) or 0.6 bit (outside TIE_BITS = 0.5) less than the height.
+    assert where.TIE_BITS == 0.5
+    inside = where.culprits(_losing(20, fixed={"D4": 9.6, "height": 10.0}))
+    outside = where.culprits(_losing(20, fixed={"D4": 9.4, "height": 10.0}))
+    assert inside[0].name == "D4" and inside[0].recovered == pytest.approx(9.6)
+    assert outside[0].name == "height" and outside[0].recovered == pytest.approx(10.0)
+
+
+def test_only_cases_losing_loss_bits_or_more_are_localized():
+    assert where.LOSS_BITS == 4.0
+    at = where.culprits(_losing(20, bits=4.0, fixed={"D4": 4.0}))
+    below = where.culprits(_losing(20, bits=3.9, fixed={"D4": 3.9}))
+    assert len(at) == 1 and at[0].cases == 20 and at[0].median_bits == pytest.approx(4.0)
+    assert below == []
+
+
+def test_a_spread_loss_is_the_problems_conditioning_only_up_to_rho_fault():
+    # Nothing single recovers half the loss (2 of 10 bits): the median ρ decides.
+    assert where.RHO_FAULT == 10.0
+    calm = where.culprits(_losing(20, rho=9.5, fixed={"foot": 2.0, "height": 2.0}))
+    wild = where.culprits(_losing(20, rho=10.5, fixed={"foot": 2.0, "height": 2.0}))
+    assert not calm[0].explained and calm[0].diagnosis.startswith("none: spread")
+    assert wild[0].diagnosis == "spread over foot, height, normal"

@@ -243,7 +243,9 @@ def _intro(cols: Any) -> str:
         "rules are in `roundoff.metrics.multistation` and `roundoff.analysis.multi`, "
         f"written before the results were read. {cases} distinct cases, "
         f"{len(cols['method'])} solver runs; `scipy` (one case at a time in Python) on "
-        "the first 20 cases of each block."
+        "the first 20 cases of each block (in flat valleys its MINPACK reads past its "
+        "Jacobian, so a rerun can differ there in a last digit: "
+        "[docs/reproducibility.md](docs:reproducibility.md#the-evaluations-under-study))."
     )
 
 
