@@ -647,3 +647,42 @@ def test_truth_coverage_counts_each_case_once_and_names_why_it_has_no_answer():
             1,
             1,
         )
+
+
+def test_efficiency_counts_noise_levels_up_to_max_noise_only():
+    """Rule 2 counts 0 < σ_r ≤ MAX_NOISE (1%): linear, 1.5 × the bound at one level and at
+    the bound at σ_r = 0.1%, is inefficient when that level is 1% (inside) and efficient
+    when it is 1.5% (outside); the noise-free level never counts either."""
+    assert am.MAX_NOISE == 0.01
+
+    def rows_with(level):
+        rows = []
+        for m, ratios in (("newton", (1.0, 1.0, 1.0)), ("linear", (1.0, 1.5, 3.0))):
+            for value, ratio in zip((0.001, level, 0.0), ratios, strict=True):
+                for k in range(100):
+                    rows.append(
+                        {
+                            "family": "m_noise",
+                            "precision": "float64",
+                            "method": m,
+                            "objective": {"newton": "range", "linear": "linear"}[m],
+                            "e_u": 2.0,
+                            "bits_lost": 1.0,
+                            "answered": True,
+                            "status_ok": True,
+                            "n": 6,
+                            "value": value,
+                            "err_true": ratio * 0.1,
+                            "crb": 0.1,
+                            "case": k,
+                        }
+                    )
+        return _cols(rows)
+
+    def linear(level):
+        adv = am.advise(rows_with(level))[0]
+        return next(s for s in adv.scores if s.method == "linear")
+
+    assert not linear(0.01).efficient
+    assert linear(0.01).inefficient == "RMSE/CRB 1.500 > 1.100 at n = 6, σ_r = 1%"
+    assert linear(0.015).efficient and linear(0.015).worst_ratio == pytest.approx(1.0)
