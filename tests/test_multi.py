@@ -686,3 +686,36 @@ def test_efficiency_counts_noise_levels_up_to_max_noise_only():
     assert not linear(0.01).efficient
     assert linear(0.01).inefficient == "RMSE/CRB 1.500 > 1.100 at n = 6, σ_r = 1%"
     assert linear(0.015).efficient and linear(0.015).worst_ratio == pytest.approx(1.0)
+
+
+def test_solvers_equal_on_every_criterion_are_a_tie_whatever_their_order():
+    """Rule 3: newton and gauss_newton (one cost class), equal in p99 bits and RMSE/CRB,
+    are both named, as a tie, whichever comes first in the table."""
+
+    def rows(order):
+        out = []
+        for m in order:
+            for k in range(100):
+                out.append(
+                    {
+                        "family": "m_noise",
+                        "precision": "float64",
+                        "method": m,
+                        "objective": "range",
+                        "e_u": 2.0,
+                        "bits_lost": 1.0,
+                        "answered": True,
+                        "status_ok": True,
+                        "n": 6,
+                        "value": 0.001,
+                        "err_true": 0.1,
+                        "crb": 0.1,
+                        "case": k,
+                    }
+                )
+        return _cols(out)
+
+    for order in (("newton", "gauss_newton"), ("gauss_newton", "newton")):
+        adv = am.advise(rows(order))[0]
+        assert adv.tied == ["gauss_newton", "newton"]
+        assert "use gauss_newton and newton (a tie: equal on every criterion)" in adv.sentence()

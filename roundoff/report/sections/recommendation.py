@@ -21,7 +21,8 @@ RULE = (
     f"cheapest method within {recommend.WITHIN_BITS:g} bit of the best p99, cost being "
     "counted floating-point operations per solve (deterministic; timings never decide); "
     "the **Pareto front** lists the methods no other beats on both p99 bits and cost. "
-    "'overall' takes each method's worst regime."
+    "'overall' takes each method's worst regime. Every tie and the order that lists it: "
+    "[docs/verdicts.md](docs:verdicts.md#three-stations-the-recommendation)."
 )
 
 
