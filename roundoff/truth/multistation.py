@@ -25,6 +25,7 @@ both certified minima where the data cannot tell the two sides of the plane apar
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from functools import cached_property
 from typing import Any
@@ -126,10 +127,22 @@ class LeastSquaresTruth:
 
 
 def _integer_case(stations: npt.NDArray[Any], ranges: npt.NDArray[Any]) -> tuple[Any, ...]:
-    n = ranges.shape[0]
-    ints, k = scaled_integers(np.concatenate([stations.ravel(), ranges])[None].astype(np.float64))
+    """One case as integers in its unit 2^k: (stations, ranges, k), fresh lists."""
+    values = np.concatenate([stations.ravel(), ranges]).astype(np.float64)
+    A, R, k = _integers_kept(values.tobytes())
+    return [list(a) for a in A], list(R), k
+
+
+@functools.lru_cache(maxsize=4096)
+def _integers_kept(values: bytes) -> tuple[Any, ...]:
+    """:func:`_integer_case` of a case's float64 values (stations, then ranges): a sweep
+    asks for every objective's truth of the same cases, so the last few thousand are
+    kept."""
+    row64 = np.frombuffer(values, dtype=np.float64)
+    n = row64.size // 4
+    ints, k = scaled_integers(row64[None])
     row = [int(i) for i in ints[0]]
-    return [row[3 * i : 3 * i + 3] for i in range(n)], row[3 * n :], int(k[0])
+    return tuple(tuple(row[3 * i : 3 * i + 3]) for i in range(n)), tuple(row[3 * n :]), int(k[0])
 
 
 def multilaterate(

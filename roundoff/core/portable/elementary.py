@@ -161,7 +161,11 @@ def log2(x: npt.ArrayLike) -> FloatArray:
     """
     a = np.asarray(x, dtype=np.float64)
     ok, e, ln_m = _log_parts(a)
-    return np.where(ok, e + ln_m * _LOG2E, log(a))
+    # Where x is not finite and positive, log's special values (computed here: calling
+    # log would compute every finite entry's series a second time).
+    with np.errstate(divide="ignore", invalid="ignore"):
+        special = np.where(a == 0, -np.inf, np.where(a > 0, a, np.nan))
+    return np.where(ok, e + ln_m * _LOG2E, special)
 
 
 def exp2(y: npt.ArrayLike) -> FloatArray:
