@@ -7,6 +7,7 @@ exponent, exactly.
 
 from __future__ import annotations
 
+import functools
 from typing import Any
 
 import numpy as np
@@ -52,3 +53,34 @@ def scaled_integers(
     shift = np.where(nz, e - k[:, None], 0)
     ints = m.astype(object) << shift.astype(object)
     return ints, k
+
+
+def integer_case(stations: npt.NDArray[Any], ranges: npt.NDArray[Any]) -> tuple[Any, ...]:
+    """One case of n stations as integers in its unit 2^k.
+
+    Parameters
+    ----------
+    stations : ndarray, shape (n, 3)
+    ranges : ndarray, shape (n,)
+
+    Returns
+    -------
+    (A, R, k)
+        The stations (n integer 3-vectors) and ranges (n ints) in units of 2^k, exactly:
+        fresh lists, whatever the caller does with them.
+    """
+    values = np.concatenate([stations.ravel(), ranges]).astype(np.float64)
+    A, R, k = _integers_kept(values.tobytes())
+    return [list(a) for a in A], list(R), k
+
+
+@functools.lru_cache(maxsize=4096)
+def _integers_kept(values: bytes) -> tuple[Any, ...]:
+    """:func:`integer_case` of a case's float64 values (stations, then ranges): a sweep
+    asks for every objective's truth of the same cases, so the last few thousand are
+    kept."""
+    row64 = np.frombuffer(values, dtype=np.float64)
+    n = row64.size // 4
+    ints, k = scaled_integers(row64[None])
+    row = [int(i) for i in ints[0]]
+    return tuple(tuple(row[3 * i : 3 * i + 3]) for i in range(n)), tuple(row[3 * n :]), int(k[0])

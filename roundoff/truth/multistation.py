@@ -25,7 +25,6 @@ both certified minima where the data cannot tell the two sides of the plane apar
 
 from __future__ import annotations
 
-import functools
 from dataclasses import dataclass
 from functools import cached_property
 from typing import Any
@@ -39,7 +38,7 @@ from roundoff.core.inputs import prepare_multi, prepare_sigma
 from roundoff.core.status import MULTI_STATUS_DTYPE, NO_ANSWER, Status
 from roundoff.truth import range_ls, squared, valley
 from roundoff.truth import side as side_test
-from roundoff.truth.dyadic import scaled_integers
+from roundoff.truth.dyadic import integer_case
 from roundoff.truth.solver import DEFAULT_PREC, _to_mpf_u, rational_pairs, round_pair_to_float32
 
 #: The objectives the truth knows, and the solvers are measured against.
@@ -126,25 +125,6 @@ class LeastSquaresTruth:
         )
 
 
-def _integer_case(stations: npt.NDArray[Any], ranges: npt.NDArray[Any]) -> tuple[Any, ...]:
-    """One case as integers in its unit 2^k: (stations, ranges, k), fresh lists."""
-    values = np.concatenate([stations.ravel(), ranges]).astype(np.float64)
-    A, R, k = _integers_kept(values.tobytes())
-    return [list(a) for a in A], list(R), k
-
-
-@functools.lru_cache(maxsize=4096)
-def _integers_kept(values: bytes) -> tuple[Any, ...]:
-    """:func:`_integer_case` of a case's float64 values (stations, then ranges): a sweep
-    asks for every objective's truth of the same cases, so the last few thousand are
-    kept."""
-    row64 = np.frombuffer(values, dtype=np.float64)
-    n = row64.size // 4
-    ints, k = scaled_integers(row64[None])
-    row = [int(i) for i in ints[0]]
-    return tuple(tuple(row[3 * i : 3 * i + 3]) for i in range(n)), tuple(row[3 * n :]), int(k[0])
-
-
 def multilaterate(
     stations: Any,
     ranges: Any,
@@ -195,7 +175,7 @@ def multilaterate(
     den = np.zeros(N, dtype=object)
     exp = np.zeros(N, dtype=object)
     todo = np.flatnonzero(status == 0)
-    cases = [_integer_case(batch.stations[i], batch.ranges[i]) for i in todo]
+    cases = [integer_case(batch.stations[i], batch.ranges[i]) for i in todo]
     extra = None
     if starts is not None:
         extra = np.asarray(starts, dtype=np.float64).reshape(N, -1, 3)
@@ -453,7 +433,7 @@ def nearest_local_minimum(
     for i in range(N):
         if batch.status[i] != 0 or not np.isfinite(pts[i]).all():
             continue
-        A, R, k = _integer_case(batch.stations[i], batch.ranges[i])
+        A, R, k = integer_case(batch.stations[i], batch.ranges[i])
         got = range_ls.refine(
             [range_ls.to_fixed(float(c), k, frac) for c in pts[i]], A, R, frac, prec
         )
