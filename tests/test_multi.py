@@ -297,6 +297,29 @@ def _cols(rows):
     return {k: np.array([r[k] for r in rows]) for k in keys}
 
 
+def _cell(method, objective, n, value, ratio, bits=1.0, family="m_noise"):
+    """100 judged float64 rows of one solver at one (n, σ_r): every case answered with
+    ``bits`` bits lost and an error ``ratio`` times its Cramér–Rao bound (0.1)."""
+    return [
+        {
+            "family": family,
+            "precision": "float64",
+            "method": method,
+            "objective": objective,
+            "e_u": 2.0**bits,
+            "bits_lost": bits,
+            "answered": True,
+            "status_ok": True,
+            "n": n,
+            "value": value,
+            "err_true": ratio * 0.1,
+            "crb": 0.1,
+            "case": k,
+        }
+        for k in range(100)
+    ]
+
+
 def test_the_rule_recommends_sound_and_efficient_of_the_lowest_cost_class():
     rows = []
     for m, bits, ratio in (("eigen", 3.0, 1.05), ("newton", 1.0, 1.0), ("linear", 30.0, 1.5)):
@@ -332,24 +355,7 @@ def test_a_solver_measured_on_a_subsample_is_never_called_efficient():
     the bound itself is not efficient, and newton, 1.05 × the bound, is."""
     rows = []
     for m, ratio in (("scipy", 1.0), ("newton", 1.05)):
-        for k in range(100):
-            rows.append(
-                {
-                    "family": "m_noise",
-                    "precision": "float64",
-                    "method": m,
-                    "objective": "range",
-                    "e_u": 2.0,
-                    "bits_lost": 1.0,
-                    "answered": True,
-                    "status_ok": True,
-                    "n": 6,
-                    "value": 0.001,
-                    "err_true": ratio * 0.1,
-                    "crb": 0.1,
-                    "case": k,
-                }
-            )
+        rows += _cell(m, "range", 6, 0.001, ratio)
     adv = am.advise(_cols(rows))[0]
     eff = {s.method: s.efficient for s in adv.scores}
     assert eff == {"scipy": False, "newton": True}
@@ -363,24 +369,7 @@ def test_an_inefficient_verdict_names_the_cell_its_ratio_and_the_limit():
     rows = []
     for m, ratios in (("newton", {6: 1.0, 8: 1.0}), ("linear", {6: 1.3, 8: 1.05})):
         for n, ratio in ratios.items():
-            for k in range(100):
-                rows.append(
-                    {
-                        "family": "m_noise",
-                        "precision": "float64",
-                        "method": m,
-                        "objective": {"newton": "range", "linear": "linear"}[m],
-                        "e_u": 2.0,
-                        "bits_lost": 1.0,
-                        "answered": True,
-                        "status_ok": True,
-                        "n": n,
-                        "value": 0.001,
-                        "err_true": ratio * 0.1,
-                        "crb": 0.1,
-                        "case": k,
-                    }
-                )
+            rows += _cell(m, {"newton": "range", "linear": "linear"}[m], n, 0.001, ratio)
     adv = am.advise(_cols(rows))[0]
     lin = next(s for s in adv.scores if s.method == "linear")
     assert not lin.efficient
@@ -659,24 +648,7 @@ def test_efficiency_counts_noise_levels_up_to_max_noise_only():
         rows = []
         for m, ratios in (("newton", (1.0, 1.0, 1.0)), ("linear", (1.0, 1.5, 3.0))):
             for value, ratio in zip((0.001, level, 0.0), ratios, strict=True):
-                for k in range(100):
-                    rows.append(
-                        {
-                            "family": "m_noise",
-                            "precision": "float64",
-                            "method": m,
-                            "objective": {"newton": "range", "linear": "linear"}[m],
-                            "e_u": 2.0,
-                            "bits_lost": 1.0,
-                            "answered": True,
-                            "status_ok": True,
-                            "n": 6,
-                            "value": value,
-                            "err_true": ratio * 0.1,
-                            "crb": 0.1,
-                            "case": k,
-                        }
-                    )
+                rows += _cell(m, {"newton": "range", "linear": "linear"}[m], 6, value, ratio)
         return _cols(rows)
 
     def linear(level):
@@ -693,27 +665,7 @@ def test_solvers_equal_on_every_criterion_are_a_tie_whatever_their_order():
     are both named, as a tie, whichever comes first in the table."""
 
     def rows(order):
-        out = []
-        for m in order:
-            for k in range(100):
-                out.append(
-                    {
-                        "family": "m_noise",
-                        "precision": "float64",
-                        "method": m,
-                        "objective": "range",
-                        "e_u": 2.0,
-                        "bits_lost": 1.0,
-                        "answered": True,
-                        "status_ok": True,
-                        "n": 6,
-                        "value": 0.001,
-                        "err_true": 0.1,
-                        "crb": 0.1,
-                        "case": k,
-                    }
-                )
-        return _cols(out)
+        return _cols([r for m in order for r in _cell(m, "range", 6, 0.001, 1.0)])
 
     for order in (("newton", "gauss_newton"), ("gauss_newton", "newton")):
         adv = am.advise(rows(order))[0]
