@@ -8,7 +8,7 @@ import pytest
 
 from roundoff import Status, cases, truth
 from roundoff.truth import exact
-from roundoff.truth.dyadic import scaled_integers
+from roundoff.truth.dyadic import integer_case, scaled_integers
 
 
 def mp_formula12(st: np.ndarray, rg: np.ndarray, prec: int) -> list[mpmath.mpf]:
@@ -236,3 +236,19 @@ def test_range_square_root_is_mpmaths_correct_rounding_bit_for_bit(bits):
         assert got == want or (math.isinf(got) and math.isinf(want)), (d2, k, got, want)
         ties += math.isqrt(d2) ** 2 == d2 and math.isqrt(d2).bit_length() == bits + 1
     assert ties >= 16  # the midpoints were really exercised
+
+
+def test_integer_case_is_exact_and_its_kept_copy_cannot_be_changed_by_a_caller():
+    from fractions import Fraction
+
+    st = np.array([[0.1, -3.0, 2.0**-40], [1e5, 0.5, -0.25], [7.0, 1.0, 3.0], [0, 0, 1e-3]])
+    rg = np.array([1.5, 2.0**-30, 3.25, 1e4], dtype=np.float32)
+    A, R, k = integer_case(st, rg)
+    unit = Fraction(2) ** k
+    assert [[Fraction(a) * unit for a in row] for row in A] == [
+        [Fraction(float(v)) for v in row] for row in st
+    ]
+    assert [Fraction(r) * unit for r in R] == [Fraction(float(r)) for r in rg]
+    A[0][0], R[0] = -1, -1  # a caller's lists are its own
+    again = integer_case(st, rg)
+    assert again[0][0][0] != -1 and again[1][0] != -1
