@@ -87,11 +87,11 @@ def test_an_unlocalized_table_gets_no_section():
 # -- the rule's constants, each pinned by cases just inside and just outside it --------
 
 
-def _losing(cases, bits=10.0, rho=1.0, fixed=None):
-    """A localized table of one group: ``cases`` cases losing ``bits`` bits at ρ = ``rho``
+def _losing(count, bits=10.0, rho=1.0, fixed=None):
+    """A localized table of one group: ``count`` cases losing ``bits`` bits at ρ = ``rho``
     (float64 data and arithmetic), with e_u(fixed) = 2^(bits - recovered) for each
     intermediate in ``fixed`` (name -> bits recovered) and no value for the others."""
-    n = cases
+    n = count
     e_u = np.full(n, 2.0**bits)
     cols = {
         "family": np.array(["f"] * n, dtype=object),
