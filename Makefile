@@ -9,16 +9,21 @@ comma := ,
 .PHONY: test report bench lint clean
 
 # Re-install only when the project's metadata changes. `make report` needs only the
-# `report` extra (12 s to install here, against 24 s with `dev`); `make test` installs
-# both. pip byte-compiles one file at a time (20 of a fresh install's 45 s here);
-# compileall does it on every core and skips the files no run imports (tests shipped
-# inside packages, pip's own). Byte-compiling stays: where PYTHONDONTWRITEBYTECODE is
-# set, every process would compile its imports again (2.5 s each). compileall's status
-# is ignored: a file it cannot compile (a package's Python 2 example) is one no run imports.
+# `report` extra, `make test` both. uv installs the environment in about 3 s where pip
+# takes 24 s here (uv is itself installed by pip, 2 s); it is given pip's own package
+# sources (tools/uv_args.py), so both resolve the same versions, and pip does the install
+# wherever uv cannot. Byte-compiling: compileall on every core, skipping the files no run
+# imports (tests shipped inside packages, pip's own); it stays because where
+# PYTHONDONTWRITEBYTECODE is set every process would compile its imports again (2.5 s
+# each). compileall's status is ignored: a file it cannot compile (a package's Python 2
+# example) is one no run imports.
 NO_PYC := /tests?/|/_vendor/|/(pip|setuptools)/
 define install
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet --no-compile -e ".[$(1)]"
+	{ $(BIN)/python -m pip install --quiet "uv>=0.13,<1" && \
+	  $(BIN)/uv pip install --quiet --python $(BIN)/python $$($(BIN)/python tools/uv_args.py) \
+	    -e ".[$(1)]"; } || \
+	  $(BIN)/python -m pip install --quiet --no-compile -e ".[$(1)]"
 	$(BIN)/python -m compileall -q -j 0 -x '$(NO_PYC)' $(VENV)/lib > /dev/null || true
 endef
 
@@ -31,8 +36,8 @@ $(REPORT_STAMP): pyproject.toml
 	touch $(REPORT_STAMP)
 
 lint: $(STAMP)
-	$(BIN)/ruff check roundoff tests benchmarks examples
-	$(BIN)/ruff format --check roundoff tests benchmarks examples
+	$(BIN)/ruff check roundoff tests benchmarks examples tools
+	$(BIN)/ruff format --check roundoff tests benchmarks examples tools
 	$(BIN)/mypy
 	$(BIN)/lint-imports --no-cache
 
