@@ -28,6 +28,7 @@ MULTI_ONLY = {
     "truth/intmat.py",
     "truth/range_ls.py",
     "truth/valley.py",
+    "truth/cylinder.py",
     "truth/side.py",
     "truth/multistation.py",
     "cases/multistation.py",

@@ -9,12 +9,13 @@ far from the minimizer for the integer certification (:func:`range_ls.refine`, p
 Newton) to converge.
 
 In cylindrical coordinates about the line the valley is straight: x = c + s·e₁ +
-ρ(cos θ·e₂ + sin θ·e₃). A damped Newton iteration in (s, ρ, θ), in mpmath at prec + 128
-bits, takes the start to within 2^-(prec+8) of the stationary point in a few dozen
-steps; the integer Cartesian Newton then certifies it (or not) exactly as any other
-candidate. The coordinates are only a parametrization — any axis near the stations'
-line makes the valley nearly straight — so the axis is taken from floats (the
-principal direction of the stations, one-sided Jacobi) and made orthonormal in mpmath.
+ρ(cos θ·e₂ + sin θ·e₃). A damped Newton iteration in (s, ρ, θ), in fixed-point integers
+at prec + 128 bits (:mod:`roundoff.truth.cylinder`), takes the start to within
+2^-(prec+8) of the stationary point in a few dozen steps; the integer Cartesian Newton
+then certifies it (or not) exactly as any other candidate. The coordinates are only a
+parametrization — any axis near the stations' line makes the valley nearly straight —
+so the axis is taken from floats (the principal direction of the stations, one-sided
+Jacobi) and made orthonormal in mpmath.
 
 No floats decide anything here beyond the choice of coordinates; no I/O.
 """
@@ -28,19 +29,12 @@ import numpy as np
 import numpy.typing as npt
 
 from roundoff.core import portable
-from roundoff.truth import intmat, range_ls
+from roundoff.truth import range_ls
+from roundoff.truth.cylinder import WORK_BITS, minimize
 
-#: Damped Newton steps at most, from a ring-search point (quadratic from there: 3–10).
-MAX_STEPS = 40
-#: Distinct ring-search points per case taken on to mpmath and the certification.
+#: Distinct ring-search points per case taken on to the fixed-point Newton and the
+#: certification.
 POLISHED = 3
-#: Working bits beyond prec: the valley's flat direction amplifies rounding by 1/λ_min
-#: (λ_min/λ_max down to about 2^-64 where these minimizers are still isolated).
-WORK_BITS = 128
-#: Below this distance from the line (relative to the stations' size) the angle is
-#: ill-defined: the cylindrical route is not taken.
-MIN_RADIUS = 1e-6
-
 
 #: Float64 damped-Newton steps of the ring search (it only brings starts close).
 FLOAT_STEPS = 80
@@ -153,154 +147,6 @@ def _float_terms(
     return f, gq, Hq, x
 
 
-def _frame(st: npt.NDArray[np.float64]) -> tuple[Any, list[Any], list[Any], list[Any]]:
-    """Centroid and an orthonormal frame (e₁ along the stations' principal direction),
-    as mpmath vectors at the working precision."""
-    c = portable.total(st, axis=0) / st.shape[0]
-    _, v = portable.singular_values((st - c)[None])
-    axes = [[mpmath.mpf(float(x)) for x in v[0, :, j]] for j in range(3)]
-    ortho: list[list[Any]] = []
-    for a in axes:  # Gram–Schmidt, twice for orthogonality to the working precision
-        for _ in range(2):
-            for b in ortho:
-                d = _dot(a, b)
-                a = [a[i] - d * b[i] for i in range(3)]
-        n = mpmath.sqrt(_dot(a, a))
-        ortho.append([a[i] / n for i in range(3)])
-    return [mpmath.mpf(float(x)) for x in c], ortho[0], ortho[1], ortho[2]
-
-
-def _dot(a: list[Any], b: list[Any]) -> Any:
-    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-
-
-def _terms(
-    q: list[Any], frame: tuple[Any, ...], A: list[list[Any]], R: list[Any]
-) -> tuple[Any, list[Any], list[list[Any]], list[Any]]:
-    """Objective, gradient and Hessian in (s, ρ, θ), and the point x, at q."""
-    c, e1, e2, e3 = frame
-    s, rho, th = q
-    cs, sn = mpmath.cos(th), mpmath.sin(th)
-    b = [cs * e2[i] + sn * e3[i] for i in range(3)]
-    t = [-sn * e2[i] + cs * e3[i] for i in range(3)]
-    x = [c[i] + s * e1[i] + rho * b[i] for i in range(3)]
-    f = mpmath.mpf(0)
-    g = [mpmath.mpf(0)] * 3
-    H = [[mpmath.mpf(0)] * 3 for _ in range(3)]
-    for a, r in zip(A, R, strict=True):
-        d = [x[i] - a[i] for i in range(3)]
-        dist = mpmath.sqrt(_dot(d, d))
-        res = dist - r
-        f += res * res
-        u = [d[i] / dist for i in range(3)]
-        w = r / dist
-        for i in range(3):
-            g[i] += 2 * res * u[i]
-            H[i][i] += 2 * (1 - w)
-            for j in range(3):
-                H[i][j] += 2 * w * u[i] * u[j]
-    J = [e1, b, [rho * t[i] for i in range(3)]]  # columns ∂x/∂s, ∂x/∂ρ, ∂x/∂θ
-    gq = [_dot(g, J[k]) for k in range(3)]
-    HJ = [[_dot(H[i], J[k]) for k in range(3)] for i in range(3)]
-    Hq = [[sum(J[k][i] * HJ[i][m] for i in range(3)) for m in range(3)] for k in range(3)]
-    # The second derivatives of x(q): ∂²x/∂ρ∂θ = t, ∂²x/∂θ² = −ρ b.
-    gt = _dot(g, t)
-    Hq[1][2] += gt
-    Hq[2][1] += gt
-    Hq[2][2] -= rho * _dot(g, b)
-    return f, gq, Hq, x
-
-
-def _solve(H: list[list[Any]], g: list[Any]) -> list[Any] | None:
-    """H⁻¹g for a positive definite 3×3 H (Sylvester), else None."""
-    if not (H[0][0] > 0 and H[0][0] * H[1][1] - H[0][1] * H[1][0] > 0):
-        return None
-    a = intmat.adj(H)  # plain arithmetic: it serves mpmath numbers as well as integers
-    d = H[0][0] * a[0][0] + H[0][1] * a[1][0] + H[0][2] * a[2][0]
-    if not d > 0:
-        return None
-    return [v / d for v in intmat.matvec(a, g)]
-
-
-def minimize(
-    stations: npt.NDArray[np.float64],
-    ranges: npt.NDArray[np.float64],
-    start: npt.NDArray[np.float64],
-    prec: int,
-) -> list[Any] | None:
-    """A stationary point of Σ(‖x − aᵢ‖ − rᵢ)² near ``start``, by damped Newton in
-    cylindrical coordinates about the stations' line.
-
-    Parameters
-    ----------
-    stations : ndarray, shape (n, 3)
-        float64, exact values of the data.
-    ranges : ndarray, shape (n,)
-    start : ndarray, shape (3,)
-    prec : int
-        The point is returned within about 2^-(prec+8) of the stationary point
-        (relative to the stations' size), computed at prec + WORK_BITS bits.
-
-    Returns
-    -------
-    list of 3 mpmath numbers, or None
-        None where the start is on the line, a step breaks down, or the budget ends
-        first (the caller then has no candidate from this start).
-    """
-    st = np.asarray(stations, dtype=np.float64)
-    with mpmath.workprec(prec + WORK_BITS):
-        frame = _frame(st)
-        c, e1, e2, e3 = frame
-        A = [[mpmath.mpf(float(v)) for v in row] for row in st]
-        R = [mpmath.mpf(float(r)) for r in ranges]
-        size = max(mpmath.sqrt(sum((a[i] - c[i]) ** 2 for i in range(3))) for a in A)
-        p = [mpmath.mpf(float(v)) - c[i] for i, v in enumerate(start)]
-        s = _dot(p, e1)
-        y, z = _dot(p, e2), _dot(p, e3)
-        rho = mpmath.sqrt(y * y + z * z)
-        if not rho > MIN_RADIUS * size:
-            return None
-        q = [s, rho, mpmath.atan2(z, y)]
-        f, g, H, x = _terms(q, frame, A, R)
-        tol = size * mpmath.ldexp(1, -(prec + 8))
-        mu = mpmath.mpf(0)
-        floor = mpmath.ldexp(1, -60)
-        slack = mpmath.ldexp(1, -(prec + WORK_BITS - 8))
-        for _ in range(MAX_STEPS):
-            # Stationary: the undamped Newton step (H positive definite) is below the
-            # tolerance. Tested first, and apart from any decrease of f, which rounding
-            # decides once the steps are that small.
-            newton = _solve(H, g)
-            if newton is not None and _moved(newton, q) <= tol:
-                return x
-            step: list[Any] | None = newton
-            if mu != 0 or newton is None:
-                scale = max(abs(H[0][0]), abs(H[1][1]), abs(H[2][2]))
-                mu = max(mu, floor)
-                step = _solve(
-                    [[H[i][j] + (mu * scale if i == j else 0) for j in range(3)] for i in range(3)],
-                    g,
-                )
-            if step is None:
-                mu *= 4
-                continue
-            q_new = [q[k] - step[k] for k in range(3)]
-            f_new, g_new, H_new, x_new = _terms(q_new, frame, A, R)
-            # f's own rounding (a few units of its last bit) must not refuse a step:
-            # near the minimum Newton's decrease is that small.
-            if f_new <= f + slack * (f + size * size):
-                q, f, g, H, x = q_new, f_new, g_new, H_new, x_new
-                mu = mu / 8 if mu > floor else mpmath.mpf(0)
-            else:
-                mu = max(4 * mu, floor)
-    return None
-
-
-def _moved(step: list[Any], q: list[Any]) -> Any:
-    """A step in (s, ρ, θ) as a length: the largest of |δs|, |δρ|, |ρ δθ|."""
-    return max(abs(step[0]), abs(step[1]), abs(q[1] * step[2]))
-
-
 def to_fixed(value: Any, k: int, frac: int) -> int:
     """An mpmath number as a fixed-point integer in a case's unit 2^k (⌊value·2^(frac−k)⌋).
 
@@ -336,8 +182,8 @@ def certify(
     or where such a point lies lower than the certified minimum: a flat valley about a
     nearly straight station set, where Newton in Cartesian coordinates crawls. Newton
     about the stations' line (roundoff.truth.valley) — a float64 ring search from each
-    of them turned about the line, then mpmath — brings the best distinct points close
-    enough to certify. Fills ``best`` in place.
+    of them turned about the line, then the fixed-point Newton — brings the best
+    distinct points close enough to certify. Fills ``best`` in place.
 
     Parameters
     ----------
