@@ -79,6 +79,51 @@ def test_kernel_and_numpy_form_agree_bit_for_bit_and_leave_the_same_cases(
     assert (a.status[decided] == b.status[decided]).all()
 
 
+@pytest.mark.parametrize("family", FAMILIES)
+def test_the_compiled_float64_stage_is_the_numpy_stage_bit_for_bit(family: str) -> None:
+    """Float32 data: the float64 stage inside the kernel's loop (for small batches, where
+    numpy's overhead on the stage outweighed the whole fast path) decides exactly the cases
+    the numpy stage decides, with the same bits, and leaves the same ones."""
+    batch = cases.load_families()[family].generate("float32", instances=8)
+    with np.errstate(all="ignore"):
+        st, rg = batch.stations.astype("float32"), batch.ranges.astype("float32")
+    a, und_a, left_a = numpy_form.staged(st, rg, numpy_form.evaluate_marked)
+    b, und_b, left_b = kernel.staged(st, rg)
+    assert (und_a == und_b).all() and left_a.tolist() == left_b.tolist()
+    assert b.upper.dtype == np.float32 and b.lower.dtype == np.float32
+    done = np.ones(st.shape[0], dtype=bool)
+    done[left_a] = False
+    assert same_bits(a.upper[done], b.upper[done]).all()
+    assert same_bits(a.lower[done], b.lower[done]).all()
+    assert (a.status[done] == b.status[done]).all()
+
+
+def test_the_float64_stage_leaves_float32_midpoints_to_the_exact_evaluation() -> None:
+    """A float64 answer exactly halfway between two float32 numbers is not rounded by the
+    stage (the exact value may lie on either side of the midpoint): the kernel's test of
+    one value, at 1, at the subnormals and at the top of float32's range, against the
+    numpy form's."""
+    from roundoff.methods.compiled.certified import on_float32_midpoint
+
+    one = np.float32(1.0)
+    mid = np.float64(one) + 2.0**-24  # halfway between 1 and its float32 successor
+    assert on_float32_midpoint(mid)
+    assert not on_float32_midpoint(np.nextafter(mid, 2.0))
+    assert not on_float32_midpoint(np.nextafter(mid, 0.0))
+    assert not on_float32_midpoint(np.float64(one))
+    # The smallest subnormal's midpoint, and the midpoint next to the largest float32.
+    tiny = np.float64(np.finfo(np.float32).smallest_subnormal)
+    assert on_float32_midpoint(tiny / 2) and on_float32_midpoint(tiny * 1.5)
+    assert not on_float32_midpoint(tiny)
+    big = np.float64(np.finfo(np.float32).max)
+    below = np.float64(np.nextafter(np.finfo(np.float32).max, np.float32(0)))
+    assert on_float32_midpoint((big + below) / 2)
+    from roundoff.truth.solver import on_float32_midpoint as numpy_midpoint
+
+    probe = np.array([mid, tiny / 2, tiny * 1.5, (big + below) / 2, 1.0, 0.1, -mid, 0.0])
+    assert [bool(on_float32_midpoint(v)) for v in probe] == numpy_midpoint(probe).tolist()
+
+
 def test_the_fast_path_decides_generic_cases_and_leaves_the_boundaries() -> None:
     fams = cases.load_families()
     g = fams["generic"].generate("float64", instances=2000)

@@ -427,12 +427,13 @@ def stage_shares(stations: FloatArray, ranges: FloatArray) -> tuple[float, float
     """
     import importlib
 
+    st, rg = np.ascontiguousarray(stations), np.ascontiguousarray(ranges)
     try:
         # By name, as the registry loads kernels: the compiled module imports this one.
-        marked = importlib.import_module("roundoff.methods.compiled.certified").evaluate_marked
+        compiled = importlib.import_module("roundoff.methods.compiled.certified")
     except ImportError:
-        marked = evaluate_marked
-    st, rg = np.ascontiguousarray(stations), np.ascontiguousarray(ranges)
-    _, undecided, left = staged(st, rg, marked)
+        _, undecided, left = staged(st, rg, evaluate_marked)
+    else:
+        _, undecided, left = compiled.staged(st, rg)
     n = max(st.shape[0], 1)
     return float(undecided.sum()) / n, left.size / n
