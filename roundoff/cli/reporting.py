@@ -4,11 +4,14 @@ a stored run), one of its tables or figures (``--only``), and the error-propagat
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import json
 import os
 import sys
 import time
+from collections.abc import Iterator
+from concurrent.futures import Executor
 from pathlib import Path
 
 import pyarrow as pa
@@ -21,6 +24,7 @@ from roundoff.cli.values import UsageError
 from roundoff.core.dtypes import PRECISIONS
 from roundoff.harness import fuzz
 from roundoff.harness.multi import run_multi
+from roundoff.harness.pool import worker_pool
 from roundoff.harness.store import write_json
 from roundoff.methods import get_method, method_names
 from roundoff.metrics import cost
@@ -107,41 +111,44 @@ def cmd_report(args: argparse.Namespace) -> int:
     run_dir = Path(args.from_dir or args.run_dir or DEFAULT_RUN_DIR / _kind(args))
     t0 = time.perf_counter()
     fams = _families(args)
-    table, all_methods = _three_station(args, fams, run_dir, stored)
-    n_timing = 1 << (12 if args.quick else 17)
-    if stored:
-        timings = json.loads((run_dir / RUN_TIMINGS).read_text(encoding="utf-8"))
-    else:
-        timings = harness.measure_costs(
-            all_methods,
-            n=n_timing,
-            slow_n=1 << (6 if args.quick else 9),
-            progress=ProgressBar(f"timing on {n_timing} cases (information only)", "methods"),
+    with _report_pool(args, stored) as pool:
+        table, all_methods = _three_station(args, fams, run_dir, stored, pool)
+        n_timing = 1 << (12 if args.quick else 17)
+        if stored:
+            timings = json.loads((run_dir / RUN_TIMINGS).read_text(encoding="utf-8"))
+        else:
+            # In this process alone: the pool's workers are idle meanwhile.
+            timings = harness.measure_costs(
+                all_methods,
+                n=n_timing,
+                slow_n=1 << (6 if args.quick else 9),
+                progress=ProgressBar(f"timing on {n_timing} cases (information only)", "methods"),
+            )
+        only = args.only
+        # Rebuilding blocks from a stored run reads (or replays) only what their sections use.
+        needs = {report.parse_id(i)[0] for i in only} if stored and only else set(report.BUILDERS)
+        multi = _multi_sweep(args, run_dir, stored, pool) if "multistation" in needs else None
+        if not stored:
+            write_json(run_dir / RUN_TIMINGS, timings)
+            write_json(run_dir / RUN_OPTIONS, {k: getattr(args, k) for k in _STORED})
+        found = fuzz.replay_found(fuzz.read_found(Path(args.found))) if "fuzzing" in needs else []
+        meta = _report_meta(fams, table, n_timing)
+        sections = report.build(
+            table,
+            fams,
+            "roundoff report" + (" --quick" if args.quick else ""),
+            ops=cost.operation_counts(all_methods),
+            timings=timings,
+            found=found,
+            meta=meta,
+            progress=ProgressBar("building the report", "sections"),
+            multi=multi,
+            figures=not args.no_figures
+            and (only is None or any(isinstance(report.parse_id(i)[1], str) for i in only)),
+            reproduce=f"roundoff report --from {run_dir.as_posix()} --only",
+            only=only,
+            pool=pool,
         )
-    only = args.only
-    # Rebuilding blocks from a stored run reads (or replays) only what their sections use.
-    needs = {report.parse_id(i)[0] for i in only} if stored and only else set(report.BUILDERS)
-    multi = _multi_sweep(args, run_dir, stored) if "multistation" in needs else None
-    if not stored:
-        write_json(run_dir / RUN_TIMINGS, timings)
-        write_json(run_dir / RUN_OPTIONS, {k: getattr(args, k) for k in _STORED})
-    found = fuzz.replay_found(fuzz.read_found(Path(args.found))) if "fuzzing" in needs else []
-    meta = _report_meta(fams, table, n_timing)
-    sections = report.build(
-        table,
-        fams,
-        "roundoff report" + (" --quick" if args.quick else ""),
-        ops=cost.operation_counts(all_methods),
-        timings=timings,
-        found=found,
-        meta=meta,
-        progress=ProgressBar("building the report", "sections"),
-        multi=multi,
-        figures=not args.no_figures
-        and (only is None or any(isinstance(report.parse_id(i)[1], str) for i in only)),
-        reproduce=f"roundoff report --from {run_dir.as_posix()} --only",
-        only=only,
-    )
     out = Path(args.out)
     if only is not None:
         _print_blocks(sections, only, out)
@@ -152,6 +159,22 @@ def cmd_report(args: argparse.Namespace) -> int:
         f"in {time.perf_counter() - t0:.1f} s"
     )
     return 0
+
+
+@contextlib.contextmanager
+def _report_pool(args: argparse.Namespace, stored: bool) -> Iterator[Executor | None]:
+    """The worker processes every part of a measured report runs on — the sweeps, the
+    multi-station sweep and the figures — started and warmed once (None: rebuilt from a
+    stored run, or one worker). One pool instead of one per part: each new pool's workers
+    load the kernels again, and the report waited on them between its parts."""
+    workers = args.workers or os.cpu_count() or 1
+    if stored or workers <= 1:
+        yield None
+        return
+    with worker_pool(workers) as pool:
+        slow = [m for m in method_names() if get_method(m).expensive]
+        harness.warm_pool(pool, [*methods_to_measure(args), *slow], workers)
+        yield pool
 
 
 def _kind(args: argparse.Namespace) -> str:
@@ -173,7 +196,11 @@ def _restored(args: argparse.Namespace) -> argparse.Namespace:
 
 
 def _three_station(
-    args: argparse.Namespace, fams: dict[str, cases.Family], run_dir: Path, stored: bool
+    args: argparse.Namespace,
+    fams: dict[str, cases.Family],
+    run_dir: Path,
+    stored: bool,
+    pool: Executor | None = None,
 ) -> tuple[pa.Table, list[str]]:
     """The three-station sweep (every current block reused; only read with ``stored``),
     with the slow methods' subsample beside it, and the methods measured."""
@@ -188,6 +215,7 @@ def _three_station(
             out=run_dir,
             resume=True,
             workers=args.workers,
+            executor=pool,
             progress=ProgressBar("sweep"),
             localize_errors=True,
             restart_if_changed=True,
@@ -198,7 +226,7 @@ def _three_station(
         measured = methods_to_measure(args)
         slow = [m for m in method_names() if get_method(m).expensive and m not in measured]
         if slow and args.slow_instances > 0:
-            more = _slow_sweep(args, fams, run_dir, slow, stored)
+            more = _slow_sweep(args, fams, run_dir, slow, stored, pool)
             table = pa.concat_tables([table, more])
     except ValueError as exc:
         if not stored:
@@ -232,6 +260,7 @@ def _slow_sweep(
     run_dir: Path,
     slow: list[str],
     stored: bool,
+    pool: Executor | None = None,
 ) -> pa.Table:
     """Iterative peers (lsq) are slow: measured on a stated subsample, beside the others."""
     return harness.run(
@@ -242,6 +271,7 @@ def _slow_sweep(
         out=run_dir / "slow",
         resume=True,
         workers=args.workers,
+        executor=pool,
         progress=ProgressBar("sweep (" + ", ".join(slow) + ")"),
         localize_errors=True,
         restart_if_changed=True,
@@ -250,7 +280,9 @@ def _slow_sweep(
     )
 
 
-def _multi_sweep(args: argparse.Namespace, run_dir: Path, stored: bool) -> pa.Table | None:
+def _multi_sweep(
+    args: argparse.Namespace, run_dir: Path, stored: bool, pool: Executor | None = None
+) -> pa.Table | None:
     """The multi-station sweep of the report (None with ``--multi-instances 0``; only
     read with ``stored``)."""
     if args.multi_instances == 0:
@@ -270,6 +302,7 @@ def _multi_sweep(args: argparse.Namespace, run_dir: Path, stored: bool) -> pa.Ta
         progress=ProgressBar("multi-station sweep", "blocks"),
         workers=args.workers,
         stored_only=stored,
+        executor=pool,
     )
 
 

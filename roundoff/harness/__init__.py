@@ -6,7 +6,7 @@ search and its file format)."""
 from roundoff.core.dtypes import PRECISIONS
 from roundoff.harness.fingerprint import code_fingerprint
 from roundoff.harness.measure import Task, measure_batch, measure_block, measure_costs
-from roundoff.harness.run import plan, run
+from roundoff.harness.run import plan, run, warm_pool
 from roundoff.harness.schema import (
     COLUMNS,
     LOCALIZED_SCHEMA,
@@ -37,4 +37,5 @@ __all__ = [
     "row_values",
     "run",
     "to_table",
+    "warm_pool",
 ]

@@ -11,11 +11,12 @@ block whose configuration and code are unchanged.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import os
 from collections.abc import Callable, Sequence
-from concurrent.futures import as_completed
+from concurrent.futures import Executor, as_completed
 from pathlib import Path
 from typing import Any
 
@@ -331,6 +332,7 @@ def run_multi(
     progress: Callable[[int, int], None] | None = None,
     workers: int | None = None,
     stored_only: bool = False,
+    executor: Executor | None = None,
 ) -> pa.Table:
     """The sweep over every block, reusing the current ones found in ``out``.
 
@@ -351,6 +353,8 @@ def run_multi(
     stored_only : bool
         Measure nothing: ValueError where a block is not stored for this configuration.
 
+    executor : concurrent.futures.Executor, optional
+        Workers to measure on (left running); default a process pool of ``workers``.
     Returns
     -------
     pyarrow.Table
@@ -395,12 +399,13 @@ def run_multi(
 
         jobs = _grouped(tasks, pending, instances, names, tuple(precisions))
         n_workers = min(workers or os.cpu_count() or 1, max(len(jobs), 1))
-        if n_workers == 1:
+        if executor is None and n_workers == 1:
             for ks, job in jobs:
                 for k, table in zip(ks, _measure_task(job), strict=True):
                     keep(k, table)
         else:
-            with worker_pool(n_workers) as pool:
+            with contextlib.ExitStack() as own:
+                pool = executor or own.enter_context(worker_pool(n_workers))
                 futures = {pool.submit(_measure_task, job): ks for ks, job in jobs}
                 for fut in as_completed(futures):
                     for k, table in zip(futures[fut], fut.result(), strict=True):

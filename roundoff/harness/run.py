@@ -313,6 +313,24 @@ def warm_in_processes(parts: int = 2, timeout: float = 600.0) -> None:
         p.wait(timeout=timeout)
 
 
+def warm_pool(pool: Executor, methods: Sequence[str], workers: int) -> None:
+    """Compile (or load) the kernels of ``methods`` and the multi-station ones on a pool:
+    each of ``workers`` tasks a share (:func:`kernel_shares`) into the on-disk cache,
+    which every worker then loads the others' from instead of compiling them all.
+
+    Parameters
+    ----------
+    pool : concurrent.futures.Executor
+    methods : sequence of str
+        Registered method names (the compiled ones are warmed).
+    workers : int
+        The pool's processes.
+    """
+    names = [*methods, MULTI_KERNELS]
+    for job in [pool.submit(warm_kernels, g) for g in kernel_shares(names, workers)]:
+        job.result()
+
+
 def _measure_pending(
     pending: list[Task],
     record: Callable[[Task, dict[str, npt.NDArray[Any]]], None],
@@ -330,12 +348,7 @@ def _measure_pending(
         own = executor is None
         pool = executor or worker_pool(n_workers)
         if own:
-            # Each worker compiles a share of the kernels into the on-disk cache first;
-            # every worker then loads the others' from it instead of compiling them all.
-            names = sorted({m for t in pending for m in t.methods}) + [MULTI_KERNELS]
-            warming = [pool.submit(warm_kernels, g) for g in kernel_shares(names, n_workers)]
-            for job in warming:
-                job.result()
+            warm_pool(pool, sorted({m for t in pending for m in t.methods}), n_workers)
         try:
             futures: dict[Future[dict[str, npt.NDArray[Any]]], Task] = {
                 pool.submit(measure_block, t): t for t in pending

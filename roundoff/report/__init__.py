@@ -11,6 +11,7 @@ passes in); verdicts follow stated rules, never typed in.
 from __future__ import annotations
 
 from collections.abc import Callable, Collection, Mapping, Sequence
+from concurrent.futures import Executor
 from typing import Any
 
 import numpy as np
@@ -145,6 +146,7 @@ def build(
     multi: pa.Table | Mapping[str, Any] | None = None,
     reproduce: str | None = None,
     only: Collection[str] | None = None,
+    pool: Executor | None = None,
 ) -> list[Section]:
     """All sections of the report (or those holding the blocks ``only`` names).
 
@@ -173,6 +175,8 @@ def build(
     only : collection of str, optional
         Block ids (:func:`parse_id`): only their builders run, and of the figures only
         those named are drawn. The ids are the same as in the whole report.
+    pool : concurrent.futures.Executor, optional
+        Workers to draw the figures on (default a pool of all cores of their own).
 
     Returns
     -------
@@ -197,7 +201,7 @@ def build(
     built: list[tuple[str, list[Section]]] = []
     # Log axes over values up to 2^53 and inf (no answer) overflow inside matplotlib's
     # transforms by design; the figures draw them in the top band.
-    with np.errstate(all="ignore"), drawing(ctx):
+    with np.errstate(all="ignore"), drawing(ctx, pool):
         if "families" in keys:
             draw_figures(ctx)  # the most drawing: started before any section builds
         for i, key in enumerate(keys, 1):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from concurrent.futures import Executor, Future
 from contextlib import contextmanager
@@ -301,7 +302,7 @@ def pct(x: float) -> str:
 
 
 @contextmanager
-def drawing(ctx: Context) -> Iterator[None]:
+def drawing(ctx: Context, pool: Executor | None = None) -> Iterator[None]:
     """Draw the figures :meth:`Context.draw` is given on all cores while the sections
     build (drawing is most of a report's building time, and a figure depends on nothing
     but its arguments); none when figures are off, for one or two figures, or on one
@@ -310,6 +311,9 @@ def drawing(ctx: Context) -> Iterator[None]:
     Parameters
     ----------
     ctx : Context
+    pool : concurrent.futures.Executor, optional
+        Workers to draw on (left running: the report's own, whose sweeps ran on them);
+        default a process pool of all cores for the figures alone.
 
     Returns
     -------
@@ -322,11 +326,11 @@ def drawing(ctx: Context) -> Iterator[None]:
     workers = os.cpu_count() or 1
     # A figure or two (one asked for by id) draw sooner here than the processes start.
     few = ctx.only_figures is not None and len(ctx.only_figures) <= 2
-    if not ctx.figures or workers <= 1 or few:
+    if not ctx.figures or (pool is None and workers <= 1) or few:
         yield
         return
-    with ProcessPoolExecutor(max_workers=workers) as pool:
-        ctx.pool = pool
+    with contextlib.ExitStack() as own:
+        ctx.pool = pool or own.enter_context(ProcessPoolExecutor(max_workers=workers))
         try:
             yield
         finally:
