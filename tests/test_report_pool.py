@@ -46,10 +46,22 @@ def test_every_part_of_a_measured_report_runs_on_its_one_pool(
     import concurrent.futures
 
     monkeypatch.setattr(concurrent.futures, "ProcessPoolExecutor", refused)
-    args = ["report", "--quick", "--family", "near_plane", "--method", "naive"]
+    args = ["report", "--quick", "--family", "cap", "--method", "naive"]
     args += ["--slow-instances", "1", "--multi-instances", "1", "--workers", "2"]
     args += ["--out", str(tmp_path / "rep"), "--run-dir", str(tmp_path / "run")]
     assert main(args) == 0
     assert started == [2]
     assert len(given) == 1 and given[0] is not None
-    assert any((tmp_path / "rep" / "figures").glob("near_plane*.png"))
+    assert any((tmp_path / "rep" / "figures").glob("cap*.png"))
+
+
+def test_a_figure_is_drawn_under_the_reports_floating_point_state() -> None:
+    """The pool's workers start before the report sets its floating-point state: each
+    figure sets it itself (matplotlib's log transforms overflow by design on inf, which
+    the cap, far_apex and mixed_magnitudes sweep figures draw)."""
+    import numpy as np
+
+    with np.errstate(all="raise"):
+        with pytest.raises(FloatingPointError):
+            np.exp(np.float64(1000.0))
+        assert context._drawn(np.exp, np.float64(1000.0)) == np.inf

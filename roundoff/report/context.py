@@ -91,7 +91,7 @@ class Context:
         if self.pool is None:
             return fn(*args)
         placeholder = Figure("", "", b"")
-        self.pending[id(placeholder)] = (placeholder, self.pool.submit(fn, *args))
+        self.pending[id(placeholder)] = (placeholder, self.pool.submit(_drawn, fn, *args))
         return placeholder
 
     @cached_property
@@ -299,6 +299,14 @@ def pct(x: float) -> str:
         "—" for NaN.
     """
     return "—" if not np.isfinite(x) else f"{100 * x:.1f}%"
+
+
+def _drawn(fn: Callable[..., Figure | None], *args: Any) -> Figure | None:
+    """``fn(*args)`` in a worker, under the report's floating-point state: log axes over
+    values up to 2^53 and inf (no answer) overflow inside matplotlib's transforms by
+    design (a worker of the report's pool started before :func:`build` set that state)."""
+    with np.errstate(all="ignore"):
+        return fn(*args)
 
 
 @contextmanager
