@@ -301,13 +301,8 @@ def _sides(ref: Any) -> tuple[Any, Any]:
 
 def _slice_solution(sol: Any, lo: int, hi: int) -> Any:
     """Cases lo..hi of a multi-station solution."""
-    return dataclasses.replace(
-        sol,
-        upper=sol.upper[lo:hi],
-        lower=sol.lower[lo:hi],
-        status=sol.status[lo:hi],
-        triple=None if sol.triple is None else sol.triple[lo:hi],
-    )
+    cut = {k: getattr(sol, k)[lo:hi] for k in ("upper", "lower", "status")}
+    return dataclasses.replace(sol, **cut, triple=None if sol.triple is None else sol.triple[lo:hi])
 
 
 def multi_fingerprint() -> str:
@@ -352,9 +347,9 @@ def run_multi(
         Processes measuring blocks (default all cores; 1 measures in this process).
     stored_only : bool
         Measure nothing: ValueError where a block is not stored for this configuration.
-
     executor : concurrent.futures.Executor, optional
         Workers to measure on (left running); default a process pool of ``workers``.
+
     Returns
     -------
     pyarrow.Table
