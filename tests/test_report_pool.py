@@ -65,3 +65,23 @@ def test_a_figure_is_drawn_under_the_reports_floating_point_state() -> None:
         with pytest.raises(FloatingPointError):
             np.exp(np.float64(1000.0))
         assert context._drawn(np.exp, np.float64(1000.0)) == np.inf
+
+
+def test_an_interrupted_report_drops_the_blocks_still_queued() -> None:
+    """Ctrl-C (or an error) inside a report: the pool's queued tasks are cancelled, not
+    run to the end first (every finished block is already on disk)."""
+    import argparse
+    import time
+
+    args = argparse.Namespace(workers=2, method=["naive"])
+    begun = time.perf_counter()
+    with pytest.raises(KeyboardInterrupt):
+        with reporting._report_pool(args, stored=False) as pool:
+            assert pool is not None
+            warmed = time.perf_counter()
+            for _ in range(40):
+                pool.submit(time.sleep, 0.25)  # 10 s of queued work on 2 workers
+            raise KeyboardInterrupt
+    # The two running and the few already handed to the workers' queue finish; the rest
+    # never start.
+    assert time.perf_counter() - warmed < 3.0, time.perf_counter() - begun

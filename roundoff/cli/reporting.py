@@ -171,10 +171,15 @@ def _report_pool(args: argparse.Namespace, stored: bool) -> Iterator[Executor | 
     if stored or workers <= 1:
         yield None
         return
-    with worker_pool(workers) as pool:
+    pool = worker_pool(workers)
+    try:
         slow = [m for m in method_names() if get_method(m).expensive]
         harness.warm_pool(pool, [*methods_to_measure(args), *slow], workers)
         yield pool
+    finally:
+        # Interrupted (Ctrl-C, an error): the blocks queued are dropped, not measured
+        # first; every finished block is already on disk.
+        pool.shutdown(wait=True, cancel_futures=True)
 
 
 def _kind(args: argparse.Namespace) -> str:
