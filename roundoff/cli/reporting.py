@@ -117,11 +117,13 @@ def cmd_report(args: argparse.Namespace) -> int:
         if stored:
             timings = json.loads((run_dir / RUN_TIMINGS).read_text(encoding="utf-8"))
         else:
-            # In this process alone: the pool's workers are idle meanwhile.
+            # In this process alone: the pool's workers are idle meanwhile. The slow
+            # methods (lsq, ~4 ms a solve) on 16 cases in a quick report (64 took 1.06 of
+            # its 1.45 s of timing, all on one core), 512 in a full one.
             timings = harness.measure_costs(
                 all_methods,
                 n=n_timing,
-                slow_n=1 << (6 if args.quick else 9),
+                slow_n=1 << (4 if args.quick else 9),
                 progress=ProgressBar(f"timing on {n_timing} cases (information only)", "methods"),
             )
         only = args.only
