@@ -117,9 +117,8 @@ def cmd_report(args: argparse.Namespace) -> int:
         if stored:
             timings = json.loads((run_dir / RUN_TIMINGS).read_text(encoding="utf-8"))
         else:
-            # In this process alone: the pool's workers are idle meanwhile. The slow
-            # methods (lsq, ~4 ms a solve) on 16 cases in a quick report (64 took 1.06 of
-            # its 1.45 s of timing, all on one core), 512 in a full one.
+            # Alone in this process (the pool idles). The slow methods (lsq, ~4 ms a solve)
+            # on 16 cases when quick: 64 took 1.06 of its 1.45 s of timing.
             timings = harness.measure_costs(
                 all_methods,
                 n=n_timing,
