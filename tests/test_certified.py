@@ -71,7 +71,9 @@ def test_kernel_and_numpy_form_agree_bit_for_bit_and_leave_the_same_cases(
     with np.errstate(all="ignore"):
         st, rg = batch.stations.astype(dtype), batch.ranges.astype(dtype)
     a, left_a = numpy_form.evaluate_marked(st, rg)
-    b, left_b = kernel.evaluate_marked(st, rg)
+    # Float32 data: the compiled fast path runs inside the loop that also holds the
+    # float64 stage (what certified runs); its first-stage cases are compared here.
+    b, left_b = kernel.staged(st, rg)[:2] if dtype == "float32" else kernel.evaluate_marked(st, rg)
     assert (left_a == left_b).all()
     decided = ~left_a
     assert same_bits(a.upper[decided], b.upper[decided]).all()
@@ -130,7 +132,7 @@ def test_the_fast_path_decides_generic_cases_and_leaves_the_boundaries() -> None
     _, left = kernel.evaluate_marked(g.stations, g.ranges)
     assert not left.any()
     g32 = fams["generic"].generate("float32", instances=2000)
-    _, left = kernel.evaluate_marked(g32.stations.astype("float32"), g32.ranges.astype("float32"))
+    _, left, _ = kernel.staged(g32.stations.astype("float32"), g32.ranges.astype("float32"))
     assert left.mean() < 0.01
     # Collinear stations and exact tangency are decided exactly, never by the bound.
     for family in ("collinear", "tangent"):
