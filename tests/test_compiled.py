@@ -148,6 +148,13 @@ def test_degeneracy_filter_compiled_decides_as_in_numpy():
             )
 
 
+#: The kernels of a method's float32 path where that is not its batch loop: certified's
+#: float32 data run through ``loop_float32``, which also holds the float64 stage (float64
+#: arithmetic by design, docs/certified.md#the-float64-stage); its float32 fast path is the
+#: block kernel.
+FLOAT32_PATH = {"certified": ("block",)}
+
+
 def _recorded_float32_ir(method: str) -> str:
     """The LLVM IR of a method's float32 batch loop and, for a block kernel, of
     trilaterate's one pass (screening, finishing), as recorded in the verified cache when
@@ -161,7 +168,7 @@ def _recorded_float32_ir(method: str) -> str:
     entries = cache.entries(jit.CACHE_DIR)
     recorded = cache.recorded_ir(jit.CACHE_DIR)
     ir = ""
-    for name in ("loop", "fused"):
+    for name in FLOAT32_PATH.get(method, ("loop", "fused")):
         if not hasattr(module, name):
             continue
         if name == "fused":
