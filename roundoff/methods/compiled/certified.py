@@ -165,8 +165,10 @@ def loop_float32(
             bad = (U64[j] != 0) | screened(W64, j)
             for k in range(12, 18):
                 v = W64[row(k, j)]
-                # NaN fails the range test too: a proven case has finite branches.
-                bad = bad | (not abs(v) <= FLOAT32_MAX) | on_float32_midpoint(v)
+                # NaN fails the range test too: a proven case has finite branches. Only a
+                # value inside float32's range is converted (the midpoint test narrows it).
+                inside = abs(v) <= FLOAT32_MAX
+                bad = bad or not inside or on_float32_midpoint(v)
             if bad:
                 continue
             i = which[j]
