@@ -292,6 +292,45 @@ def test_crb_is_linear_in_sigma_and_matches_the_fisher_information():
         assert np.isclose(c1[i], np.sqrt(np.trace(np.linalg.inv(J))))
 
 
+def test_crb_with_per_anchor_sigma_is_the_weighted_fisher_information():
+    """Issue 25, per-anchor weights: J = Σ uᵢuᵢᵀ/σᵢ², checked against J inverted in
+    mpmath (50 digits), equal σᵢ against the per-case form, a station of huge σ against
+    the set without it, and a noiseless or unknown σᵢ flagged NaN, not a number."""
+    import mpmath
+
+    st, _, p = random_cases(17, 5, 6, 0.0)
+    rng = np.random.default_rng(25)
+    sig = rng.uniform(0.05, 2.0, size=(5, 6))  # unequal anchors
+    got = crb(st, p, sig)
+    u = (p[:, None] - st) / np.linalg.norm(p[:, None] - st, axis=2, keepdims=True)
+    with mpmath.workdps(50):
+        for i in range(5):
+            J = mpmath.matrix(3, 3)
+            for k in range(6):
+                for a in range(3):
+                    for b in range(3):
+                        J[a, b] += mpmath.mpf(u[i, k, a]) * u[i, k, b] / mpmath.mpf(sig[i, k]) ** 2
+            want = mpmath.sqrt(sum((J**-1)[a, a] for a in range(3)))
+            assert abs(got[i] - float(want)) <= 1e-12 * float(want)
+    # Equal σᵢ: the per-case bound (the report's, bit for bit unchanged) to rounding.
+    np.testing.assert_allclose(
+        crb(st, p, np.full((5, 6), 0.3)), crb(st, p, np.full(5, 0.3)), rtol=1e-14
+    )
+    # A station of huge σ carries no information: the bound of the others alone.
+    far = sig.copy()
+    far[:, 2] = 1e150
+    keep = [0, 1, 3, 4, 5]
+    np.testing.assert_allclose(crb(st, p, far), crb(st[:, keep], p, sig[:, keep]), rtol=1e-12)
+    # A noisier station never lowers the bound.
+    worse = sig.copy()
+    worse[:, 0] *= 3
+    assert (crb(st, p, worse) >= got).all()
+    bad = sig.copy()
+    bad[0, 1], bad[1, 4], bad[2, 0] = 0.0, np.nan, np.inf
+    out = crb(st, p, bad)
+    assert np.isnan(out[:3]).all() and np.isfinite(out[3:]).all()
+
+
 def _cols(rows):
     keys = rows[0].keys()
     return {k: np.array([r[k] for r in rows]) for k in keys}

@@ -164,19 +164,21 @@ def judge_multi(
 
 
 def crb(stations: FloatArray, point: FloatArray, sigma: FloatArray) -> FloatArray:
-    """The Cramér–Rao bound on the position error, √tr(J⁻¹), J = Σ uᵢuᵢᵀ / σ².
+    """The Cramér–Rao bound on the position error, √tr(J⁻¹), J = Σ uᵢuᵢᵀ / σᵢ².
 
-    For independent Gaussian range noise of standard deviation σ (Patwari et al.,
-    "Locating the nodes", IEEE Signal Processing Magazine 22(4), 2005), uᵢ the unit
-    vector from station i to the true point.
+    For independent Gaussian range noise of standard deviation σᵢ at station i (Patwari
+    et al., "Locating the nodes", IEEE Signal Processing Magazine 22(4), 2005), uᵢ the
+    unit vector from station i to the true point: the Fisher information of the ranges
+    in the position is Σ uᵢuᵢᵀ / σᵢ² (per-anchor weights 1/σᵢ²).
 
     Parameters
     ----------
     stations : ndarray, shape (N, n, 3)
     point : ndarray, shape (N, 3)
         The true points.
-    sigma : ndarray, shape (N,)
-        σ_r per case (0 gives 0).
+    sigma : ndarray, shape (N,) or (N, n)
+        σ_r per case (0 gives 0), or per station (every σᵢ > 0; NaN for a case where
+        one is 0 or not finite: a noiseless station makes J infinite along its uᵢ).
 
     Returns
     -------
@@ -185,13 +187,23 @@ def crb(stations: FloatArray, point: FloatArray, sigma: FloatArray) -> FloatArra
         stations, or coplanar stations with the point on their plane).
     """
     d = np.asarray(point, dtype=np.float64)[:, None, :] - np.asarray(stations, dtype=np.float64)
+    s = np.asarray(sigma, dtype=np.float64)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         u = d / portable.norm(d, axis=2)[..., None]
-        # The eigenvalues of Σ uᵢuᵢᵀ are the squared singular values of the rows uᵢ.
-        sv, _ = portable.singular_values(u)
-        ev = sv * sv  # decreasing
-        tr = np.where(ev[:, 2] > 1e-14 * ev[:, 0], portable.total(1.0 / ev, axis=1), np.inf)
-        return np.asarray(sigma, dtype=np.float64) * np.sqrt(tr)
+        if s.ndim == 2:
+            # Rows uᵢ/σᵢ: J is their Gram matrix, and the bound √tr(J⁻¹) itself.
+            bad = ~(np.isfinite(s) & (s > 0)).all(axis=1)
+            return np.where(bad, np.nan, _root_trace_inverse(u / s[..., None]))
+        return s * _root_trace_inverse(u)
+
+
+def _root_trace_inverse(rows: FloatArray) -> FloatArray:
+    """√tr((Σ rᵢrᵢᵀ)⁻¹) over the rows rᵢ (N, n, 3), ∞ where the sum is singular."""
+    # The eigenvalues of Σ rᵢrᵢᵀ are the squared singular values of the rows.
+    sv, _ = portable.singular_values(rows)
+    ev = sv * sv  # decreasing
+    tr = np.where(ev[:, 2] > 1e-14 * ev[:, 0], portable.total(1.0 / ev, axis=1), np.inf)
+    return np.asarray(np.sqrt(tr))
 
 
 def error_to_true(upper: FloatArray, lower: FloatArray, point: FloatArray) -> FloatArray:
