@@ -14,7 +14,6 @@ installed.
 from __future__ import annotations
 
 import os
-import shlex
 import subprocess
 import sys
 
@@ -65,4 +64,6 @@ def uv_args(settings: list[tuple[str, str]]) -> list[str]:
 
 
 if __name__ == "__main__":
-    print(" ".join(shlex.quote(a) for a in uv_args(pip_settings())))
+    # Unquoted: make's $(...) splits the words but never removes quotes (a source with
+    # whitespace in its path is not supported; pip's own list is space-separated too).
+    print(" ".join(uv_args(pip_settings())))
