@@ -42,7 +42,6 @@ def test_every_part_of_a_measured_report_runs_on_its_one_pool(
     monkeypatch.setattr(reporting, "run_multi", multi_sweep)
     monkeypatch.setattr(harness_run, "worker_pool", refused)
     monkeypatch.setattr(harness_multi, "worker_pool", refused)
-    monkeypatch.setattr(context, "ProcessPoolExecutor", refused, raising=False)
     import concurrent.futures
 
     monkeypatch.setattr(concurrent.futures, "ProcessPoolExecutor", refused)

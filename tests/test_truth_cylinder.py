@@ -74,8 +74,8 @@ def test_the_radius_floor_is_relative_to_the_stations_size(monkeypatch) -> None:
 
 
 def test_fixed_keeps_the_sign_and_floors() -> None:
-    assert cylinder._fixed(mpmath.mpf(-1.5), 4) == -24
-    assert cylinder._fixed(mpmath.mpf("-0.3"), 4) == -5  # ⌊−4.8⌋
+    assert cylinder.fixed(mpmath.mpf(-1.5), 4) == -24
+    assert cylinder.fixed(mpmath.mpf("-0.3"), 4) == -5  # ⌊−4.8⌋
     with mpmath.workprec(300):
         wide = mpmath.mpf(2) ** 250 + 1
-    assert cylinder._fixed(wide, 0) == 2**250 + 1
+    assert cylinder.fixed(wide, 0) == 2**250 + 1

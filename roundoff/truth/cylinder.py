@@ -27,7 +27,7 @@ import numpy as np
 import numpy.typing as npt
 
 from roundoff.core import portable
-from roundoff.truth import intmat
+from roundoff.truth import range_ls
 
 #: Damped Newton steps at most, from a ring-search point (quadratic from there: 3–10).
 MAX_STEPS = 40
@@ -64,8 +64,19 @@ def _frame(st: npt.NDArray[np.float64]) -> tuple[list[Any], list[list[Any]]]:
     return [mpmath.mpf(float(x)) for x in c], ortho
 
 
-def _fixed(value: Any, shift: int) -> int:
-    """⌊value·2^shift⌋ of an mpmath number, from its exact mantissa and exponent."""
+def fixed(value: Any, shift: int) -> int:
+    """⌊value·2^shift⌋ of an mpmath number, from its exact mantissa and exponent
+    (mpmath.floor would round a number this wide to 53 bits).
+
+    Parameters
+    ----------
+    value : mpmath.mpf or number
+    shift : int
+
+    Returns
+    -------
+    int
+    """
     # Read as stored: mpmath.mpf(value) would round it to the context's precision.
     sign, man, exp, _ = (value if isinstance(value, mpmath.mpf) else mpmath.mpf(value))._mpf_
     m = -int(man) if sign else int(man)
@@ -81,7 +92,7 @@ def _trig(theta: int, F: int) -> tuple[int, int]:
     """cos θ and sin θ at 2^-F (θ = theta·2^-F radians)."""
     with mpmath.workprec(F + 16):
         th = mpmath.ldexp(mpmath.mpf(theta), -F)
-        return _fixed(mpmath.cos(th), F), _fixed(mpmath.sin(th), F)
+        return fixed(mpmath.cos(th), F), fixed(mpmath.sin(th), F)
 
 
 def _terms(q: Vec, E: list[Vec], A: list[Vec], R: Vec, F: int) -> tuple[int, Vec, Mat, Vec] | None:
@@ -138,11 +149,7 @@ def _solve(H: Mat, g: Vec, F: int) -> Vec | None:
     """H⁻¹g at 2^-F for a positive definite 3×3 H (Sylvester), else None."""
     if not (H[0][0] > 0 and H[0][0] * H[1][1] - H[0][1] * H[1][0] > 0):
         return None
-    a = intmat.adj(H)
-    d = H[0][0] * a[0][0] + H[0][1] * a[1][0] + H[0][2] * a[2][0]
-    if not d > 0:
-        return None
-    return [(v << F) // d for v in intmat.matvec(a, g)]
+    return range_ls.solve3(H, g, F)  # None unless det H > 0
 
 
 def _moved(step: Vec, q: Vec, F: int) -> int:
@@ -184,18 +191,18 @@ def minimize(
         if not size > 0:
             return None
         k = int(mpmath.frexp(size)[1])  # 2^(k-1) ≤ size < 2^k: coordinates in units 2^k
-        E = [[_fixed(v, F) for v in e] for e in frame]
-        A = [[_fixed(v, F - k) for v in a] for a in rel]
-        R = [_fixed(mpmath.mpf(float(r)), F - k) for r in ranges]
-        p = [_fixed(mpmath.mpf(float(v)) - c[i], F - k) for i, v in enumerate(start)]
-        size_f = _fixed(size, F - k)
+        E = [[fixed(v, F) for v in e] for e in frame]
+        A = [[fixed(v, F - k) for v in a] for a in rel]
+        R = [fixed(mpmath.mpf(float(r)), F - k) for r in ranges]
+        p = [fixed(mpmath.mpf(float(v)) - c[i], F - k) for i, v in enumerate(start)]
+        size_f = fixed(size, F - k)
     s = _dot(p, E[0], F)
     y, z = _dot(p, E[1], F), _dot(p, E[2], F)
     rho = isqrt(y * y + z * z)
-    if not rho > _fixed(mpmath.mpf(MIN_RADIUS), F) * size_f >> F:
+    if not rho > fixed(mpmath.mpf(MIN_RADIUS), F) * size_f >> F:
         return None
     with mpmath.workprec(F + 64):
-        theta = _fixed(mpmath.atan2(mpmath.mpf(z), mpmath.mpf(y)), F)
+        theta = fixed(mpmath.atan2(mpmath.mpf(z), mpmath.mpf(y)), F)
     q = [s, rho, theta]
     now = _terms(q, E, A, R, F)
     if now is None:

@@ -112,8 +112,19 @@ def to_fixed(value: float, k: int, frac: int) -> int:
     return mant << shift if shift >= 0 else mant >> -shift
 
 
-def _solve3(H: list[list[int]], g: Vec, frac: int) -> Vec | None:
-    """δ with H δ = g at scale 2^frac (H and g at that scale), or None if det H ≤ 0."""
+def solve3(H: list[list[int]], g: Vec, frac: int) -> Vec | None:
+    """δ with H δ = g at scale 2^frac (H and g at that scale), or None if det H ≤ 0.
+
+    Parameters
+    ----------
+    H : list of 3 lists of 3 ints
+    g : list of 3 ints
+    frac : int
+
+    Returns
+    -------
+    list of 3 ints, or None
+    """
     a = intmat.adj(H)
     det = H[0][0] * a[0][0] + H[0][1] * a[1][0] + H[0][2] * a[2][0]
     if det <= 0:
@@ -194,13 +205,13 @@ def refine(X: Vec, A: list[Vec], R: list[int], frac: int, prec: int) -> tuple[Ve
     try:
         for _ in range(INT_STEPS + 8):
             g, H, value = _newton_terms(X, shifted, frac)
-            step = _solve3(H, g, frac)
+            step = solve3(H, g, frac)
             if step is None:
                 return None
             X = [X[j] - step[j] for j in range(3)]
             if max(abs(s) for s in step) <= 1 << max(frac - prec, 0):
                 # The Newton step from here is below 2^-prec units and the Hessian here
-                # is positive definite (det > 0 in _solve3, and the leading minors):
+                # is positive definite (det > 0 in solve3, and the leading minors):
                 # a strict local minimum within that distance.
                 pd = H[0][0] > 0 and H[0][0] * H[1][1] - H[0][1] ** 2 > 0
                 return (X, value) if pd else None

@@ -30,7 +30,7 @@ import numpy.typing as npt
 
 from roundoff.core import portable
 from roundoff.truth import range_ls
-from roundoff.truth.cylinder import WORK_BITS, minimize
+from roundoff.truth.cylinder import WORK_BITS, fixed, minimize
 
 #: Distinct ring-search points per case taken on to the fixed-point Newton and the
 #: certification.
@@ -159,14 +159,7 @@ def to_fixed(value: Any, k: int, frac: int) -> int:
     -------
     int
     """
-    # From the exact mantissa and exponent: mpmath.floor would round a number this wide
-    # to the default 53 bits.
-    # value = (−1)^sign · man · 2^exp, read as stored (mpmath.mpf(value) would round it
-    # to the current precision).
-    sign, man, exp, _ = (value if isinstance(value, mpmath.mpf) else mpmath.mpf(value))._mpf_
-    m = -int(man) if sign else int(man)
-    shift = int(exp) + frac - k
-    return m << shift if shift >= 0 else m >> -shift
+    return fixed(value, frac - k)
 
 
 def certify(
