@@ -120,10 +120,40 @@ def test_the_float64_stage_leaves_float32_midpoints_to_the_exact_evaluation() ->
     big = np.float64(np.finfo(np.float32).max)
     below = np.float64(np.nextafter(np.finfo(np.float32).max, np.float32(0)))
     assert on_float32_midpoint((big + below) / 2)
-    from roundoff.truth.solver import on_float32_midpoint as numpy_midpoint
+    # Beyond float32's range the one midpoint is the overflow threshold itself.
+    from roundoff.methods.compiled.certified import FLOAT32_OVERFLOW_MIDPOINT
+    from roundoff.truth.float32 import FLOAT32_OVERFLOW_MIDPOINT as threshold
+    from roundoff.truth.float32 import on_float32_midpoint as numpy_midpoint
 
+    assert FLOAT32_OVERFLOW_MIDPOINT == threshold == big + 2.0**103
+    assert on_float32_midpoint(threshold) and on_float32_midpoint(-threshold)
+    assert not on_float32_midpoint(4.6e38) and not on_float32_midpoint(np.inf)
+    assert not on_float32_midpoint(np.nextafter(threshold, 0.0))
     probe = np.array([mid, tiny / 2, tiny * 1.5, (big + below) / 2, 1.0, 0.1, -mid, 0.0])
+    probe = np.concatenate([probe, [threshold, -threshold, 4.6e38, -1e300, np.inf, np.nan]])
     assert [bool(on_float32_midpoint(v)) for v in probe] == numpy_midpoint(probe).tolist()
+
+
+def test_rounding_to_float32_overflows_beyond_the_threshold_whatever_the_remainder() -> None:
+    """A value beyond float32's range rounds to inf: once read as a midpoint (inf = inf),
+    a negative remainder turned it into the largest float32, and the exact evaluation
+    missed OVERFLOW (certified answered NO_REAL_SOLUTION with a foot point at 3.4e38 where
+    the exact foot point is 4.6e38; found by test_the_ends_of_the_range's search)."""
+    from roundoff.truth.float32 import FLOAT32_OVERFLOW_MIDPOINT as threshold
+    from roundoff.truth.float32 import round_pair_to_float32
+
+    big = np.float32(np.finfo(np.float32).max)
+    hi = np.array([4.6e38, -4.6e38, threshold, threshold, threshold, np.nextafter(threshold, 0.0)])
+    lo = np.array([-1e20, 1e20, -1.0, 1.0, 0.0, 1e20])
+    got = round_pair_to_float32(hi, lo)
+    want = np.array([np.inf, -np.inf, big, np.inf, np.inf, big], dtype=np.float32)
+    assert got.dtype == np.float32 and (got == want).all(), got
+    # The case the search found, end to end.
+    st = np.array(
+        [[[2.0**126] * 3, [2.0**127, 2.0**126, 2.0**127], [2.0**126, 2.0**127, 2.0**127]]]
+    )
+    rg = np.array([[3.5 * 2.0**126, 2.0**126, 2.0**126]])
+    assert_correctly_rounded(st, rg, "float32")
 
 
 def test_the_fast_path_decides_generic_cases_and_leaves_the_boundaries() -> None:

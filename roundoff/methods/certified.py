@@ -266,7 +266,7 @@ def through_float64(
     """
     if not rows.size:
         return rows
-    from roundoff.truth.solver import on_float32_midpoint
+    from roundoff.truth.float32 import on_float32_midpoint
 
     wide, left = marked(stations[rows].astype(np.float64), ranges[rows].astype(np.float64))
     branches = np.concatenate([wide.upper, wide.lower], axis=1)

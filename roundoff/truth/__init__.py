@@ -2,6 +2,7 @@
 correctly rounded from exact points (docs/truth.md#ranges-of-a-true-point); least-squares minimizers
 for more than three stations (``multilaterate``)."""
 
+from roundoff.truth.float32 import round_pair_to_float32
 from roundoff.truth.multistation import (
     OBJECTIVES,
     LeastSquaresTruth,
@@ -10,12 +11,7 @@ from roundoff.truth.multistation import (
 )
 from roundoff.truth.ranges import exact_ranges, nudge
 from roundoff.truth.rounded import solve_rounded
-from roundoff.truth.solver import (
-    DEFAULT_PREC,
-    ExactSolution,
-    round_pair_to_float32,
-    solve,
-)
+from roundoff.truth.solver import DEFAULT_PREC, ExactSolution, solve
 
 __all__ = [
     "DEFAULT_PREC",

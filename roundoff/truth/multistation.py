@@ -39,7 +39,8 @@ from roundoff.core.status import MULTI_STATUS_DTYPE, NO_ANSWER, Status
 from roundoff.truth import range_ls, squared, valley
 from roundoff.truth import side as side_test
 from roundoff.truth.dyadic import integer_case
-from roundoff.truth.solver import DEFAULT_PREC, _to_mpf_u, rational_pairs, round_pair_to_float32
+from roundoff.truth.float32 import round_pair_to_float32
+from roundoff.truth.solver import DEFAULT_PREC, _to_mpf_u, rational_pairs
 
 #: The objectives the truth knows, and the solvers are measured against.
 OBJECTIVES = ("squared", "range", "linear", "linear_centred")

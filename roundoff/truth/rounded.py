@@ -16,14 +16,13 @@ from roundoff.core.dtypes import float_dtype
 from roundoff.core.inputs import prepare
 from roundoff.core.status import NO_ANSWER, Status
 from roundoff.truth import exact
+from roundoff.truth.float32 import on_float32_midpoint, round_pair_to_float32
 from roundoff.truth.solver import (
     DEFAULT_PREC,
     _exact_statuses,
     _isqrt_shifted,
     _to_float,
-    on_float32_midpoint,
     rational_pairs,
-    round_pair_to_float32,
 )
 
 

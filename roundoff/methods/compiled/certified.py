@@ -18,6 +18,8 @@ _, block = compile_over(_certified, "certified_loop")
 #: The largest float32, as a float64 (a float64 answer beyond it has no float32 rounding
 #: the fast paths can give).
 FLOAT32_MAX = float(np.finfo(np.float32).max)
+#: :data:`roundoff.truth.float32.FLOAT32_OVERFLOW_MIDPOINT`.
+FLOAT32_OVERFLOW_MIDPOINT = 2.0**128 - 2.0**103
 
 
 @inline_kernel
@@ -80,17 +82,38 @@ def loop(stations: Any, ranges: Any, upper: Any, lower: Any, status: Any, undeci
         to_block(stations, ranges, start, count, W)
         block(W, F, U, count)
         for c in range(count):
-            lost = False
-            for k in range(12, 18):
-                lost = lost | np.isnan(W[row(k, c)])
-            undecided[start + c] = (U[c] != 0) | lost | screened(W, c)
+            undecided[start + c] = unproven(W, U, c)
         from_block(W, F, start, count, upper, lower, status)
+
+
+@inline_kernel
+def unproven(W: Any, U: Any, c: int) -> bool:
+    """Whether the bound leaves case c of a block to a later stage: it could not decide,
+    a branch is NaN, or the input is outside the bound's cover (:func:`screened`).
+
+    Parameters
+    ----------
+    W : ndarray
+        The block after the block kernel ran (answers in rows 12..17).
+    U : ndarray of uint8
+        The block kernel's undecided flags.
+    c : int
+        The case.
+
+    Returns
+    -------
+    bool
+    """
+    lost = False
+    for k in range(12, 18):
+        lost = lost | np.isnan(W[row(k, c)])
+    return (U[c] != 0) | lost | screened(W, c)
 
 
 @kernel
 def on_float32_midpoint(hi: Any) -> bool:
     """Whether a float64 value is exactly halfway between two float32 numbers
-    (:func:`roundoff.truth.solver.on_float32_midpoint`, one value).
+    (:func:`roundoff.truth.float32.on_float32_midpoint`, one value).
 
     Parameters
     ----------
@@ -100,6 +123,10 @@ def on_float32_midpoint(hi: Any) -> bool:
     -------
     bool
     """
+    if not abs(hi) <= FLOAT32_MAX:
+        # Beyond float32's range (not converted: the cast would overflow) the one
+        # midpoint is the overflow threshold.
+        return abs(hi) == FLOAT32_OVERFLOW_MIDPOINT
     r = np.float32(hi)
     diff = hi - np.float64(r)
     toward = np.nextafter(r, np.float32(np.inf) if diff > 0 else np.float32(-np.inf))
@@ -143,10 +170,7 @@ def loop_float32(
         block(W, F, U, count)
         m = 0
         for c in range(count):
-            lost = False
-            for k in range(12, 18):
-                lost = lost | np.isnan(W[row(k, c)])
-            out = (U[c] != 0) | lost | screened(W, c)
+            out = unproven(W, U, c)
             undecided[start + c] = out
             left[start + c] = out
             if out:
@@ -162,11 +186,11 @@ def loop_float32(
             continue
         block(W64, F64, U64, m)
         for j in range(m):
-            bad = (U64[j] != 0) | screened(W64, j)
+            bad = unproven(W64, U64, j)
             for k in range(12, 18):
                 v = W64[row(k, j)]
-                # NaN fails the range test too: a proven case has finite branches. Only a
-                # value inside float32's range is converted (the midpoint test narrows it).
+                # Only a value inside float32's range is converted (the midpoint test
+                # narrows it).
                 inside = abs(v) <= FLOAT32_MAX
                 bad = bad or not inside or on_float32_midpoint(v)
             if bad:
