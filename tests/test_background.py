@@ -100,6 +100,24 @@ def test_compiles_answers_false_until_ready_then_true(monkeypatch):
     assert record.ready("k2", lambda: None, wait=True) is True  # compiled in this thread
 
 
+def test_waiting_for_a_kernel_loading_in_the_background_joins_it(monkeypatch):
+    """The report preloads its timing kernels while it sweeps; the timing's wait then
+    waits for that load, it does not load the kernel a second time in its own thread."""
+    monkeypatch.setattr(background, "BACKGROUND", True)
+    record = Compiles()
+    gate = threading.Event()
+    threads = []
+
+    def prepare() -> None:
+        threads.append(threading.current_thread().name)
+        gate.wait(10)
+
+    assert record.ready("k", prepare) is False
+    threading.Timer(0.2, gate.set).start()
+    assert record.ready("k", prepare, wait=True) is True
+    assert threads == ["roundoff-compile-k"]
+
+
 def test_a_background_failure_is_raised_on_the_next_call(monkeypatch):
     monkeypatch.setattr(background, "BACKGROUND", True)
     record = Compiles()

@@ -27,6 +27,7 @@ from roundoff.harness.multi import run_multi
 from roundoff.harness.pool import worker_pool
 from roundoff.harness.store import write_json
 from roundoff.methods import get_method, method_names
+from roundoff.methods.registry import preload_kernels
 from roundoff.metrics import cost
 from roundoff.report import errors as errors_report
 
@@ -175,7 +176,11 @@ def _report_pool(args: argparse.Namespace, stored: bool) -> Iterator[Executor | 
     pool = worker_pool(workers)
     try:
         slow = [m for m in method_names() if get_method(m).expensive]
-        harness.warm_pool(pool, [*methods_to_measure(args), *slow], workers)
+        names = [*methods_to_measure(args), *slow]
+        harness.warm_pool(pool, names, workers)
+        # The timing runs in this process: its kernels load while the workers sweep
+        # (3.3 s that the report otherwise waited between its sweeps and its timing).
+        preload_kernels([m for m in names if m in method_names()])
         yield pool
     finally:
         # Interrupted (Ctrl-C, an error): the blocks queued are dropped, not measured

@@ -46,6 +46,11 @@ class Compiles:
         """
         if key in self._ready:
             return True
+        if wait and (started := self._started.get(key)) is not None:
+            # Already under way in the background: waited for, not done a second time.
+            started.join()
+            if key in self._ready:
+                return True
         if wait or not BACKGROUND or key in self._failed:
             # A background failure is raised here, where the caller sees it.
             prepare()

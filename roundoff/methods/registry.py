@@ -266,6 +266,23 @@ def wait_for_kernels(names: Any = None, dtypes: Any = ("float32", "float64")) ->
                 kernel_for(name, dt, wait=True)
 
 
+def preload_kernels(names: Any = None, dtypes: Any = ("float32", "float64")) -> None:
+    """Start loading (or compiling) every compiled method's kernels in background threads
+    and return at once; a later :func:`wait_for_kernels` waits for them instead of
+    loading them a second time.
+
+    Parameters
+    ----------
+    names : sequence of str, optional
+        Default every registered compiled method.
+    dtypes : sequence of dtype-like
+    """
+    for name in names if names is not None else list(_REGISTRY):
+        if _REGISTRY[name].reference is not None:
+            for dt in dtypes:
+                kernel_for(name, dt)
+
+
 def load_kernel(name: str) -> Evaluate:
     """Import a method's compiled kernel.
 
