@@ -188,6 +188,7 @@ def test_an_installed_package_sweeps_outside_the_checkout(tmp_path):
     assert pip.returncode == 0, pip.stderr
     assert (site / "roundoff" / "families" / "generic.toml").is_file()
     assert (site / "roundoff" / "families" / "multi" / "gnss.toml").is_file()
+    assert (site / "roundoff" / "families" / "tracks" / "acquire.toml").is_file()
     elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()
     # The installed copy comes first on the path; the checkout is not on it.
@@ -228,7 +229,11 @@ def test_the_package_list_in_pyproject_is_every_package_of_the_tree():
         for p in (ROOT / "roundoff").rglob("__init__.py")
     }
     # The top-level cases/ folder is shipped as the data package roundoff.families.
-    assert listed == tree | {"roundoff.families", "roundoff.families.multi"}
+    assert listed == tree | {
+        "roundoff.families",
+        "roundoff.families.multi",
+        "roundoff.families.tracks",
+    }
 
 
 def test_the_top_level_cases_folder_is_what_roundoff_cases_lists_by_default():
@@ -240,4 +245,7 @@ def test_the_top_level_cases_folder_is_what_roundoff_cases_lists_by_default():
         Path(f.source).name for f in load_families().values()
     }
     assert len(load_multi_families()) == len(list((ROOT / "cases" / "multi").glob("*.toml")))
+    from roundoff.cases.tracks import load_track_families
+
+    assert len(load_track_families()) == len(list((ROOT / "cases" / "tracks").glob("*.toml")))
     assert not (ROOT / "roundoff" / "cases" / "families").exists()

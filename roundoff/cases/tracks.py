@@ -1,0 +1,341 @@
+"""Trajectory families for tracking: anchors, a motion model, range noise, their files.
+
+A trajectory family (``cases/tracks/*.toml``) names an anchor layout, a motion
+(``cv``: constant velocity driven by white acceleration noise; ``turn``: the same with
+the velocity turned by a fixed angle every step), the steps, the sampling interval, the
+process noise intensity q and the range noise σ_r, and sweeps one of them. Each track
+draws its start (position and velocity from the prior N(x₀, P₀) the filters start
+with), its process noise and, every step, the ranges to every anchor: the true
+distances plus N(0, σ_r²), clipped at 0 and rounded to the data dtype.
+
+Everything is drawn through :mod:`roundoff.core.portable` (the same bits on every
+machine). The turn is an exact rotation by the rational half-angle tangent t:
+cos = (1 − t²)/(1 + t²), sin = 2t/(1 + t²), each rounded once (t = half the
+angle, so the turn is 2·atan(angle/2) a step).
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass
+from fractions import Fraction
+from importlib.resources.abc import Traversable
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from roundoff.cases.files import FamilyError, default_cases_dir
+from roundoff.cases.model import NAME_PATTERN
+from roundoff.core import portable
+from roundoff.core.dtypes import float_dtype
+
+FloatArray = npt.NDArray[np.float64]
+
+#: Most tracks one family may ask for per sweep value, and most steps per track.
+MAX_TRACKS = 10_000
+MAX_STEPS = 100_000
+#: The parameters a family may sweep.
+SWEEPABLE = ("noise", "q", "thin", "distance")
+#: The anchor layouts and the motions.
+LAYOUTS = ("ceiling", "room", "line", "far")
+MOTIONS = ("cv", "turn")
+#: The room's size (metres): anchors and tags live in [0, 10] × [0, 8] × [0, 3].
+ROOM = (10.0, 8.0, 3.0)
+
+
+@dataclass(frozen=True)
+class TrackBatch:
+    """Tracks of one (family, sweep value).
+
+    stations (N, n, 3) float64 (rounded to the data dtype); ranges (N, T, n) in the
+    data dtype, the measurements of steps 1..T; states (N, T + 1, 6) float64, the true
+    position and velocity at steps 0..T; x0 (N, 6) the filters' initial estimate and
+    p0 (6,) its prior variances (diagonal P₀); dt (s), q (m²/s³), sigma (m); ids (N,).
+    """
+
+    family: str
+    parameter: str
+    value: float
+    stations: FloatArray
+    ranges: npt.NDArray[np.floating[Any]]
+    states: FloatArray
+    x0: FloatArray
+    p0: FloatArray
+    dt: float
+    q: float
+    sigma: float
+    ids: npt.NDArray[np.int64]
+
+
+@dataclass(frozen=True)
+class TrackFamily:
+    """A trajectory family as its file describes it."""
+
+    name: str
+    description: str
+    layout: str
+    motion: str
+    anchors: int
+    steps: int
+    dt: float
+    q: float
+    noise: float
+    turn: float
+    thin: float
+    distance: float
+    prior: tuple[float, float]
+    parameter: str
+    values: tuple[float, ...]
+    instances: int
+    seed: int
+
+    def generate(
+        self, dtype: Any, index: int = 0, count: int | None = None, steps: int | None = None
+    ) -> TrackBatch:
+        """The tracks of the index-th sweep value.
+
+        Parameters
+        ----------
+        dtype : float32 or float64
+            The data dtype stations and ranges are rounded to.
+        index : int
+            Into :attr:`values`.
+        count : int, optional
+            Tracks (default :attr:`instances`); the first ``count`` of more are the same.
+        steps : int, optional
+            Steps (default :attr:`steps`); a shorter run is the start of the longer one.
+
+        Returns
+        -------
+        TrackBatch
+        """
+        dt_ = float_dtype(dtype, argument="dtype")
+        count = self.instances if count is None else count
+        steps = self.steps if steps is None else steps
+        value = self.values[index]
+        par = {"noise": self.noise, "q": self.q, "thin": self.thin, "distance": self.distance}
+        if self.parameter in par:
+            par[self.parameter] = value
+        rng = np.random.default_rng([self.seed, index])
+        stations = _anchors(self.layout, self.anchors, par["thin"], count)
+        first = _start(self.layout, rng, count, par["distance"], steps * self.dt)
+        p0 = np.array([self.prior[0] ** 2] * 3 + [self.prior[1] ** 2] * 3)
+        x0 = first + np.sqrt(p0) * portable.normal(rng, (count, 6))
+        states = _motion(self.motion, rng, first, steps, self.dt, par["q"], self.turn)
+        st = stations.astype(dt_).astype(np.float64)
+        with np.errstate(over="ignore"):
+            dist = portable.norm(states[:, 1:, None, :3] - st[:, None, :, :], axis=3)
+            noise = par["noise"] * portable.normal(rng, dist.shape)
+            ranges = np.maximum(dist + noise, 0.0).astype(dt_)
+        ids = index * 1_000_000 + np.arange(count)
+        return TrackBatch(
+            self.name, self.parameter, value, st, ranges, states, x0, p0, self.dt,
+            par["q"], par["noise"], ids,
+        )  # fmt: skip
+
+
+def _anchors(layout: str, n: int, thin: float, count: int) -> FloatArray:
+    """(count, n, 3) anchor positions: the same layout for every track of a family."""
+    W, D, H = ROOM
+    if layout == "line":
+        # Along x, each off the line by at most thin (alternating sides), on the ceiling.
+        xs = [1.0 + 8.0 * i / max(n - 1, 1) for i in range(n)]
+        pts = [[x, 4.0 + thin * (1 if i % 2 else -1) * (i + 1) / n, H] for i, x in enumerate(xs)]
+    elif layout == "room":
+        corners = [[0.5, 0.5], [W - 0.5, 0.5], [W - 0.5, D - 0.5], [0.5, D - 0.5]]
+        extra = [[W / 2, 0.5], [W / 2, D - 0.5], [0.5, D / 2], [W - 0.5, D / 2]]
+        xy = (corners + extra)[:n]
+        pts = [[x, y, 0.3 if i % 2 else H - 0.3] for i, (x, y) in enumerate(xy)]
+    else:
+        # On the ceiling: a triangle for n = 3, then the corners and the walls' middles.
+        tri = [[1.0, 1.0], [W - 1.0, 2.0], [W / 2, D - 1.0]]
+        more = [[1.0, D - 1.0], [W - 1.0, D - 1.0], [W / 2, 1.0], [1.0, D / 2], [W - 1, D / 2]]
+        pts = [[x, y, H] for x, y in (tri + more)[:n]]
+    return np.broadcast_to(np.array(pts, dtype=np.float64), (count, n, 3)).copy()
+
+
+def _start(
+    layout: str, rng: np.random.Generator, count: int, distance: float, duration: float
+) -> FloatArray:
+    """The tracks' true starts (count, 6): position and velocity."""
+    W, D, H = ROOM
+    pos = portable.uniform(rng, [2.0, 2.0, 0.5], [W - 2.0, D - 2.0, 2.0], (count, 3))
+    heading = portable.uniform(rng, 0.0, 1.0, count)
+    s, c = portable.sin_cos(2.0 * math.pi * heading)
+    vel = np.stack([c, s, np.zeros(count)], axis=1)
+    if layout == "ceiling":
+        # Up through the anchors' plane and back above it: z from H − 1 to H + 1.
+        pos[:, 2] = H - 1.0
+        vel[:, 2] = 2.0 / duration
+    if layout == "far":
+        pos = pos + np.array([distance * W, 0.0, 0.0])
+    return np.concatenate([pos, vel], axis=1)
+
+
+def _rotation(angle: float) -> tuple[float, float]:
+    """cos and sin of a turn by 2·atan(angle/2) ≈ angle radians: the rational
+    half-angle tangent t = angle/2 gives an exactly orthogonal pair, each rounded once
+    (no libm: the same bits everywhere)."""
+    t = Fraction(angle / 2.0)
+    return float((1 - t * t) / (1 + t * t)), float(2 * t / (1 + t * t))
+
+
+def _motion(
+    motion: str,
+    rng: np.random.Generator,
+    first: FloatArray,
+    steps: int,
+    dt: float,
+    q: float,
+    turn: float,
+) -> FloatArray:
+    """(count, steps + 1, 6) true states: x_{k+1} = F x_k + w_k (and the velocity turned
+    by ``turn`` radians a step for ``turn``), w_k ~ N(0, Q) of the white-acceleration
+    model, drawn through the 2 × 2 Cholesky factor of Q per axis."""
+    count = first.shape[0]
+    l11 = math.sqrt(q * dt**3 / 3.0)
+    l21 = q * dt**2 / 2.0 / l11 if l11 else 0.0
+    l22 = math.sqrt(max(q * dt - l21 * l21, 0.0))
+    eps = portable.normal(rng, (count, steps, 2, 3))
+    c, s = _rotation(turn * dt) if motion == "turn" else (1.0, 0.0)
+    out = np.empty((count, steps + 1, 6))
+    out[:, 0] = first
+    x = first.copy()
+    for k in range(steps):
+        p, v = x[:, :3], x[:, 3:]
+        vt = v.copy()
+        vt[:, 0], vt[:, 1] = c * v[:, 0] - s * v[:, 1], s * v[:, 0] + c * v[:, 1]
+        p_new = p + dt * v + l11 * eps[:, k, 0]
+        v_new = vt + (l21 * eps[:, k, 0] + l22 * eps[:, k, 1])
+        x = np.concatenate([p_new, v_new], axis=1)
+        out[:, k + 1] = x
+    return out
+
+
+def _int_in(data: dict[str, Any], key: str, lo: int, hi: int, source: str, default: Any) -> int:
+    v = data.get(key, default)
+    if not isinstance(v, int) or isinstance(v, bool) or not lo <= v <= hi:
+        raise FamilyError(f"{source}: {key} must be an int in {lo}..{hi}, got {v!r}")
+    return v
+
+
+def _nonneg(data: dict[str, Any], key: str, source: str, default: float) -> float:
+    v = data.get(key, default)
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0 <= v < math.inf:
+        raise FamilyError(f"{source}: {key} must be a finite number ≥ 0, got {v!r}")
+    return float(v)
+
+
+def _positive(data: dict[str, Any], key: str, source: str, default: float) -> float:
+    v = _nonneg(data, key, source, default)
+    if v == 0:
+        raise FamilyError(f"{source}: {key} must be > 0")
+    return v
+
+
+def parse_track_family(data: dict[str, Any], source: str = "<dict>") -> TrackFamily:
+    """A trajectory family from a parsed TOML table.
+
+    Parameters
+    ----------
+    data : dict
+        Keys name, description, layout, motion, anchors, steps, dt (s), q (m²/s³),
+        noise (σ_r, m), turn (rad/s), thin (m), distance (room widths),
+        prior_position (m) and prior_velocity (m/s), the standard deviations of the
+        filters' prior (default 0.5 and 0.2), instances, seed, [sweep] (parameter one
+        of :data:`SWEEPABLE`, values).
+    source : str
+        Where it came from (for error messages).
+
+    Returns
+    -------
+    TrackFamily
+        FamilyError naming the file and the key for any mistake.
+    """
+    known = {"name", "description", "layout", "motion", "anchors", "steps", "dt", "q"}
+    known |= {"noise", "turn", "thin", "distance", "instances", "seed", "sweep"}
+    known |= {"prior_position", "prior_velocity"}
+    if unknown := set(data) - known:
+        raise FamilyError(f"{source}: unknown keys {sorted(unknown)}")
+    name = data.get("name")
+    if not isinstance(name, str) or not NAME_PATTERN.match(name):
+        raise FamilyError(f"{source}: name must be a file-name-safe identifier, got {name!r}")
+    layout, motion = data.get("layout"), data.get("motion", "cv")
+    if layout not in LAYOUTS:
+        raise FamilyError(f"{source}: layout {layout!r} unknown; known: {list(LAYOUTS)}")
+    if motion not in MOTIONS:
+        raise FamilyError(f"{source}: motion {motion!r} unknown; known: {list(MOTIONS)}")
+    dt = _nonneg(data, "dt", source, 0.1)
+    if dt == 0:
+        raise FamilyError(f"{source}: dt must be > 0")
+    sweep = data.get(
+        "sweep", {"parameter": "noise", "values": [_nonneg(data, "noise", source, 0.1)]}
+    )
+    if not isinstance(sweep, dict) or sweep.get("parameter") not in SWEEPABLE:
+        raise FamilyError(f"{source}: sweep.parameter must be one of {list(SWEEPABLE)}")
+    values = sweep.get("values")
+    if not isinstance(values, list) or not values or len(values) > 64:
+        raise FamilyError(f"{source}: sweep.values must be a list of 1..64 numbers")
+    vals = tuple(_nonneg({"v": v}, "v", f"{source}: sweep.values", 0.0) for v in values)
+    return TrackFamily(
+        name,
+        str(data.get("description", "")),
+        str(layout),
+        str(motion),
+        _int_in(data, "anchors", 3, 8, source, 3),
+        _int_in(data, "steps", 1, MAX_STEPS, source, 1000),
+        dt,
+        _nonneg(data, "q", source, 0.01),
+        _nonneg(data, "noise", source, 0.1),
+        _nonneg(data, "turn", source, 0.0),
+        _nonneg(data, "thin", source, 0.0),
+        _nonneg(data, "distance", source, 0.0),
+        (
+            _positive(data, "prior_position", source, 0.5),
+            _positive(data, "prior_velocity", source, 0.2),
+        ),
+        str(sweep["parameter"]),
+        vals,
+        _int_in(data, "instances", 1, MAX_TRACKS, source, 100),
+        _int_in(data, "seed", 0, 2**63 - 1, source, None),
+    )
+
+
+def track_families_dir() -> Traversable:
+    """Where the shipped trajectory family files are: ``cases/tracks``.
+
+    Returns
+    -------
+    Traversable
+    """
+    return default_cases_dir().joinpath("tracks")
+
+
+def load_track_families(directory: Traversable | None = None) -> dict[str, TrackFamily]:
+    """Every ``*.toml`` trajectory family of a folder, by name.
+
+    Parameters
+    ----------
+    directory : Traversable, optional
+        Default :func:`track_families_dir`.
+
+    Returns
+    -------
+    dict of str to TrackFamily
+        Sorted by file name.
+    """
+    folder = track_families_dir() if directory is None else directory
+    out: dict[str, TrackFamily] = {}
+    for entry in sorted(folder.iterdir(), key=lambda e: e.name):
+        if not entry.name.endswith(".toml"):
+            continue
+        try:
+            fam = parse_track_family(tomllib.loads(entry.read_text()), entry.name)
+        except tomllib.TOMLDecodeError as exc:
+            raise FamilyError(f"{entry.name}: not valid TOML ({exc})") from exc
+        if fam.name in out:
+            raise FamilyError(f"{entry.name}: name {fam.name!r} is used by another family")
+        out[fam.name] = fam
+    return out

@@ -1,0 +1,333 @@
+"""Kalman filters over batches of tracks: a registry of couplings, and ``track``.
+
+The state is position and velocity, x = (p, v) ∈ R⁶, with the white-acceleration
+model: F = [[I, dt I], [0, I]], Q = q [[dt³/3 I, dt²/2 I], [dt²/2 I, dt I]].
+
+Couplings:
+
+- ``loose``: each epoch's three-station fix (a registered method, the first three
+  anchors) is the measurement, H = [I 0], with the fix's covariance from Thomas & Ros
+  (2005) Section IV, R = σ_r² J⁻¹ diag(rᵢ²) J⁻ᵀ at the fix
+  (:func:`roundoff.metrics.propagation.range_covariance`); of the two mirror
+  branches the one nearer the prediction is taken, and an epoch whose fix has a status
+  (no answer, no real solution) or no positive definite R is not used.
+- ``loose_debiased``: the same, with the fix's second-order range bias (the paper's
+  formula, :func:`roundoff.metrics.propagation.range_bias`) subtracted first, as the
+  paper asks of a tracking filter.
+- ``ekf``: the ranges themselves, linearized once per epoch at the prediction x⁻
+  (rows hᵢ = (p⁻ − aᵢ)ᵀ/‖p⁻ − aᵢ‖), taken one anchor at a time with the innovation
+  zᵢ − ‖p⁻ − aᵢ‖ − hᵢ (x − x⁻): the same update as the batch EKF in exact arithmetic.
+
+Each runs in any covariance form (:data:`roundoff.tracking.forms.FORMS`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from roundoff.api import trilaterate
+from roundoff.core import portable
+from roundoff.core.dtypes import float_dtype
+from roundoff.metrics.propagation import propagate
+from roundoff.tracking import forms, linalg
+
+FloatArray = npt.NDArray[np.float64]
+Array = npt.NDArray[np.floating[Any]]
+
+#: The couplings, in the order the report shows them.
+COUPLINGS = ("loose", "loose_debiased", "ekf")
+#: Per-step flags of a track's result.
+NO_FIX = 1  # the measurement of this epoch was not used (loose: the fix had a status)
+NOT_PD = 2  # the covariance as the form holds it is not positive definite
+FAILED = 4  # the filter stopped answering (NaN, s ≤ 0) at or before this step
+
+
+@dataclass(frozen=True)
+class TrackInputs:
+    """What a filter's recursion was given, in its compute dtype (the exact recursion
+    replays exactly these numbers): F, Q (6, 6); x0 (N, 6); P0 (N, 6, 6); for loose
+    couplings z (N, T, 3) and R (N, T, 3, 3) with ``used`` (N, T); for the ekf the
+    stations (N, n, 3), ranges (N, T, n) and r = σ_r² (a scalar array)."""
+
+    coupling: str
+    F: Array
+    Q: Array
+    x0: Array
+    P0: Array
+    z: Array | None = None
+    R: Array | None = None
+    used: npt.NDArray[np.bool_] | None = None
+    stations: Array | None = None
+    ranges: Array | None = None
+    r: Array | None = None
+
+
+@dataclass(frozen=True)
+class TrackResult:
+    """A filter's estimates over a batch of tracks: states (N, T + 1, 6) and covariances
+    (N, T + 1, 6, 6) in float64 (read from the form's dtype; NaN once failed), flags
+    (N, T + 1) of :data:`NO_FIX`, :data:`NOT_PD`, :data:`FAILED`, the innovations'
+    normalized squares nis (N, T + 1) (sum over the epoch's scalar updates), and the
+    inputs it ran on."""
+
+    coupling: str
+    form: str
+    dtype: str
+    compute_dtype: str
+    states: FloatArray
+    covariances: FloatArray
+    flags: npt.NDArray[np.uint8]
+    nis: FloatArray
+    inputs: TrackInputs
+
+
+def motion_model(dt: float, q: float, dtype: Any) -> tuple[Array, Array]:
+    """F and Q of the white-acceleration model, each entry rounded once to ``dtype``.
+
+    Parameters
+    ----------
+    dt : float
+        Seconds per step.
+    q : float
+        Acceleration noise intensity (m²/s³).
+    dtype : float32 or float64
+
+    Returns
+    -------
+    F, Q : ndarray, shape (6, 6)
+    """
+    dt_ = float_dtype(dtype, argument="dtype")
+    eye = np.eye(3)
+    F = np.block([[eye, dt * eye], [0 * eye, eye]])
+    Q = q * np.block([[dt**3 / 3 * eye, dt**2 / 2 * eye], [dt**2 / 2 * eye, dt * eye]])
+    return F.astype(dt_), Q.astype(dt_)
+
+
+def _shapes(stations: Any, ranges: Any, x0: Any, p0: Any) -> tuple[Any, ...]:
+    st = np.asarray(stations, dtype=np.float64)
+    rg = np.asarray(ranges)
+    x = np.asarray(x0, dtype=np.float64)
+    if st.ndim != 3 or st.shape[2] != 3 or st.shape[1] < 3:
+        raise ValueError(f"stations must have shape (N, n ≥ 3, 3), got {st.shape}")
+    N, n, _ = st.shape
+    if rg.ndim != 3 or rg.shape[0] != N or rg.shape[2] != n:
+        raise ValueError(f"ranges must have shape (N, T, n) = ({N}, T, {n}), got {rg.shape}")
+    if x.shape != (N, 6):
+        raise ValueError(f"x0 must have shape ({N}, 6), got {x.shape}")
+    P0 = np.asarray(p0, dtype=np.float64)
+    if P0.shape == (6,):
+        P0 = np.broadcast_to(np.diag(P0), (N, 6, 6))
+    if P0.shape != (N, 6, 6):
+        raise ValueError(f"p0 must have shape (6,) or ({N}, 6, 6), got {P0.shape}")
+    return st, rg, x, P0
+
+
+def track(
+    stations: Any,
+    ranges: Any,
+    x0: Any,
+    p0: Any,
+    *,
+    dt: float,
+    q: float,
+    sigma: float,
+    coupling: str = "ekf",
+    form: str = "ud",
+    method: str = "compensated",
+    dtype: Any = "float64",
+    compute_dtype: Any | None = None,
+) -> TrackResult:
+    """Run a Kalman filter over a batch of range tracks.
+
+    Parameters
+    ----------
+    stations : array-like, shape (N, n, 3)
+        Anchors per track (m), fixed along the track.
+    ranges : array-like, shape (N, T, n)
+        Measured ranges at steps 1..T (m).
+    x0 : array-like, shape (N, 6)
+        Initial estimate (m, m/s) at step 0.
+    p0 : array-like, shape (6,) or (N, 6, 6)
+        Its covariance (a diagonal, or full matrices).
+    dt, q, sigma : float
+        Step (s), acceleration noise intensity (m²/s³), range noise σ_r (m).
+    coupling : str
+        One of :data:`COUPLINGS`.
+    form : str
+        One of :data:`roundoff.tracking.forms.FORMS`.
+    method : str
+        The three-station method of the loose couplings.
+    dtype : float32 or float64
+        Data dtype: stations, ranges and x0 are rounded to it.
+    compute_dtype : float32 or float64, optional
+        The filter's arithmetic (default ``dtype``; float32 data in float64 = mixed).
+
+    Returns
+    -------
+    TrackResult
+    """
+    if coupling not in COUPLINGS:
+        raise ValueError(f"coupling must be one of {COUPLINGS}, got {coupling!r}")
+    if form not in forms.FORMS:
+        raise ValueError(f"form must be one of {forms.FORMS}, got {form!r}")
+    if not (sigma > 0 and np.isfinite(sigma)) or not (dt > 0 and q >= 0):
+        raise ValueError(f"need sigma > 0, dt > 0, q ≥ 0; got {sigma}, {dt}, {q}")
+    dt_ = float_dtype(dtype, argument="dtype")
+    cdt = dt_ if compute_dtype is None else float_dtype(compute_dtype, argument="compute_dtype")
+    st, rg, x, P0 = _shapes(stations, ranges, x0, p0)
+    st = st.astype(dt_)
+    rg = rg.astype(dt_)
+    F, Q = motion_model(dt, q, cdt)
+    fs = forms.start(form, x.astype(dt_).astype(cdt), P0.astype(cdt))
+    run = _loose if coupling != "ekf" else _ekf
+    return run(fs, forms.model(F, Q), st, rg, sigma, coupling, method, dt_, cdt)
+
+
+def _record(fs: forms.FormState, k: int, states: FloatArray, covs: FloatArray, flags: Any) -> None:
+    states[:, k] = fs.x.astype(np.float64)
+    covs[:, k] = forms.covariance(fs)
+    flags[:, k] |= np.where(forms.positive_definite(fs), 0, NOT_PD).astype(np.uint8)
+    flags[:, k] |= np.where(fs.failed, FAILED, 0).astype(np.uint8)
+
+
+def _outputs(N: int, T: int) -> tuple[FloatArray, FloatArray, Any, FloatArray]:
+    return (
+        np.empty((N, T + 1, 6)),
+        np.empty((N, T + 1, 6, 6)),
+        np.zeros((N, T + 1), dtype=np.uint8),
+        np.zeros((N, T + 1)),
+    )
+
+
+def _fixes(st: Array, rg: Array, sigma: float, method: str, debias: bool, dt_: Any) -> Any:
+    """Both branches of every epoch's three-station fix (N, T, 2, 3), their covariances
+    (N, T, 2, 3, 3) and whether each is usable (N, T, 2), all float64."""
+    N, T, _ = rg.shape
+    tri = np.broadcast_to(st[:, None, :3], (N, T, 3, 3))
+    sol = trilaterate(tri, rg[..., :3], method=method, dtype=dt_)
+    pts = np.stack([sol.upper, sol.lower], axis=2).astype(np.float64)
+    ok = np.broadcast_to((np.asarray(sol.status) == 0)[..., None], (N, T, 2)).copy()
+    stations64 = np.broadcast_to(tri[:, :, None].astype(np.float64), (N, T, 2, 3, 3))
+    with np.errstate(all="ignore"):
+        prop = propagate(stations64, np.where(ok[..., None], pts, 0.0))
+        R = prop.covariance * sigma**2
+        if debias:
+            pts = pts - prop.bias_per_variance * sigma**2
+    ok &= np.asarray(prop.status) == 0
+    ok &= np.isfinite(R).all(axis=(3, 4)) & np.isfinite(pts).all(axis=3)
+    return pts, R, ok
+
+
+def _loose(
+    fs: forms.FormState,
+    m: forms.Model,
+    st: Array,
+    rg: Array,
+    sigma: float,
+    coupling: str,
+    method: str,
+    dt_: Any,
+    cdt: Any,
+) -> TrackResult:
+    N, T, _ = rg.shape
+    pts, Rs, ok = _fixes(st, rg, sigma, method, coupling == "loose_debiased", dt_)
+    states, covs, flags, nis = _outputs(N, T)
+    x0, P0 = fs.x.copy(), forms.covariance(fs).astype(cdt)
+    z_in = np.zeros((N, T, 3), dtype=cdt)
+    R_in = np.zeros((N, T, 3, 3), dtype=cdt)
+    used = np.zeros((N, T), dtype=bool)
+    _record(fs, 0, states, covs, flags)
+    rows = np.arange(N)
+    for k in range(T):
+        forms.predict(fs, m)
+        # The branch nearer the prediction (in the filter's dtype).
+        pred = fs.x[:, :3].astype(np.float64)
+        d2 = portable.total((pts[:, k] - pred[:, None, :]) ** 2, axis=-1)
+        pick = np.where(ok[:, k, 1] & (~ok[:, k, 0] | (d2[:, 1] < d2[:, 0])), 1, 0)
+        z = pts[rows, k, pick].astype(cdt)
+        R = Rs[rows, k, pick].astype(cdt)
+        L, pd = linalg.cholesky(R)
+        have = ok[rows, k, pick] & pd
+        z_in[:, k], R_in[:, k], used[:, k] = z, R, have
+        # Whitened: z̃ = L⁻¹ z, H̃ = L⁻¹ [I 0], one scalar of unit variance at a time.
+        Linv = _lower_inverse(L)
+        zt = linalg.mv(Linv, z)
+        for i in range(3):
+            h = np.zeros((N, 6), dtype=cdt)
+            h[:, :3] = Linv[:, i]
+            nu = zt[:, i] - portable.total(h * fs.x, axis=-1)
+            s_before = _innovation_variance(fs, h)
+            forms.update(fs, h, nu, np.ones(N, dtype=cdt), have)
+            nis[:, k + 1] += np.where(have, nu.astype(np.float64) ** 2 / s_before, 0.0)
+        flags[:, k + 1] |= np.where(have, 0, NO_FIX).astype(np.uint8)
+        _record(fs, k + 1, states, covs, flags)
+    inputs = TrackInputs(coupling, m.F, m.Q, x0, P0, z=z_in, R=R_in, used=used)
+    return TrackResult(
+        coupling, fs.form, dt_.name, np.dtype(cdt).name, states, covs, flags, nis, inputs
+    )
+
+
+def _lower_inverse(L: Array) -> Array:
+    """L⁻¹ of lower-triangular 3 × 3 factors (N, 3, 3), by forward substitution."""
+    m = L.shape[1]
+    inv = np.zeros_like(L)
+    with np.errstate(all="ignore"):
+        for j in range(m):
+            inv[:, j, j] = 1 / L[:, j, j]
+            for i in range(j + 1, m):
+                s = portable.total(L[:, i, j:i] * inv[:, j:i, j], axis=-1)
+                inv[:, i, j] = -s / L[:, i, i]
+    return inv
+
+
+def _innovation_variance(fs: forms.FormState, h: Array) -> FloatArray:
+    """h P hᵀ + 1 in float64 from the form's covariance (for the NIS only)."""
+    P = forms.covariance(fs)
+    h64 = h.astype(np.float64)
+    return portable.total(h64 * linalg.mv(P, h64), axis=-1) + 1.0
+
+
+def _ekf(
+    fs: forms.FormState,
+    m: forms.Model,
+    st: Array,
+    rg: Array,
+    sigma: float,
+    coupling: str,
+    method: str,
+    dt_: Any,
+    cdt: Any,
+) -> TrackResult:
+    N, T, n = rg.shape
+    states, covs, flags, nis = _outputs(N, T)
+    x0, P0 = fs.x.copy(), forms.covariance(fs).astype(cdt)
+    a = st.astype(cdt)
+    z_all = rg.astype(cdt)
+    r = np.asarray(sigma**2, dtype=np.float64).astype(cdt)
+    rr = np.full(N, r, dtype=cdt)
+    everyone = np.ones(N, dtype=bool)
+    _record(fs, 0, states, covs, flags)
+    with np.errstate(all="ignore"):
+        for k in range(T):
+            forms.predict(fs, m)
+            xp = fs.x.copy()
+            d = xp[:, None, :3] - a
+            rho = portable.norm(d, axis=-1)
+            for i in range(n):
+                h = np.zeros((N, 6), dtype=cdt)
+                h[:, :3] = d[:, i] / rho[:, i, None]
+                nu = z_all[:, k, i] - rho[:, i] - portable.total(h * (fs.x - xp), axis=-1)
+                s_before = _innovation_variance(fs, h) - 1.0 + float(r)
+                forms.update(fs, h, nu, rr, everyone)
+                nis[:, k + 1] += nu.astype(np.float64) ** 2 / s_before
+            _record(fs, k + 1, states, covs, flags)
+    inputs = TrackInputs(
+        "ekf", m.F, m.Q, x0, P0, stations=a, ranges=z_all, r=np.asarray(r, dtype=cdt)
+    )
+    return TrackResult(
+        "ekf", fs.form, dt_.name, np.dtype(cdt).name, states, covs, flags, nis, inputs
+    )

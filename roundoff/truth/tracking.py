@@ -1,0 +1,199 @@
+"""The exact Kalman recursion on a filter's own rounded inputs.
+
+Given what a filter ran on (its F, Q, x₀, P₀ and measurements, each a float of its
+compute dtype and so an exact rational), the same recursion is replayed
+
+- in exact rational arithmetic (``Fraction``) for a linear measurement (the loosely
+  coupled filter: H = [I 0], the fix z and its covariance R): x⁻ = F x,
+  P⁻ = F P Fᵀ + Q, S = P⁻₁₁ + R, K = P⁻ Hᵀ S⁻¹ (S⁻¹ by its adjugate), x = x⁻ + K (z − x⁻₁),
+  P = P⁻ − K H P⁻ — every covariance form's recursion in exact arithmetic;
+- or in binary floating point of ``prec`` bits (mpmath), also for the EKF, whose
+  linearization needs square roots: hᵢ = (p⁻ − aᵢ)ᵀ/ρᵢ, ρᵢ = ‖p⁻ − aᵢ‖, the anchors taken
+  one at a time at that one linearization (the batch EKF's update, exactly).
+
+Exact rationals grow with every step (the bits of P roughly double in a few steps),
+so they serve short tracks and the cross-check; :func:`replay` runs at ``prec`` and at
+2·``prec`` bits and says where the two agree to ``prec`` − 64 bits.
+"""
+
+from __future__ import annotations
+
+from fractions import Fraction
+from typing import Any
+
+import mpmath
+import numpy as np
+import numpy.typing as npt
+
+from roundoff.truth.exact import rational_to_float_pair
+
+Mat = list[list[Any]]
+
+
+def _num(value: float, exact: bool) -> Any:
+    return Fraction(value) if exact else mpmath.mpf(value)
+
+
+def _matrix(a: npt.NDArray[Any], exact: bool) -> Mat:
+    return [[_num(float(v), exact) for v in row] for row in np.asarray(a)]
+
+
+def _mul(A: Mat, B: Mat) -> Mat:
+    cols = list(zip(*B, strict=True))
+    return [
+        [sum((a * b for a, b in zip(row, col, strict=True)), start=0 * row[0]) for col in cols]
+        for row in A
+    ]
+
+
+def _vec(A: Mat, x: list[Any]) -> list[Any]:
+    return [sum((a * b for a, b in zip(row, x, strict=True)), start=0 * x[0]) for row in A]
+
+
+def _t(A: Mat) -> Mat:
+    return [list(c) for c in zip(*A, strict=True)]
+
+
+def _inverse3(S: Mat) -> Mat:
+    (a, b, c), (d, e, f), (g, h, i) = S
+    co = [
+        [e * i - f * h, c * h - b * i, b * f - c * e],
+        [f * g - d * i, a * i - c * g, c * d - a * f],
+        [d * h - e * g, b * g - a * h, a * e - b * d],
+    ]
+    det = a * co[0][0] + b * co[1][0] + c * co[2][0]
+    return [[v / det for v in row] for row in co]
+
+
+def _predict(x: list[Any], P: Mat, F: Mat, Ft: Mat, Q: Mat) -> tuple[list[Any], Mat]:
+    FP = _mul(_mul(F, P), Ft)
+    return _vec(F, x), [[FP[i][j] + Q[i][j] for j in range(6)] for i in range(6)]
+
+
+def _loose_step(x: list[Any], P: Mat, z: list[Any], R: Mat) -> tuple[list[Any], Mat]:
+    S = [[P[i][j] + R[i][j] for j in range(3)] for i in range(3)]
+    Si = _inverse3(S)
+    K = _mul([row[:3] for row in P], Si)  # P Hᵀ S⁻¹, 6 × 3
+    nu = [z[i] - x[i] for i in range(3)]
+    x = [x[i] + sum((K[i][j] * nu[j] for j in range(3)), start=0 * nu[0]) for i in range(6)]
+    HP = P[:3]
+    P = [
+        [P[i][j] - sum((K[i][k] * HP[k][j] for k in range(3)), start=0 * P[0][0]) for j in range(6)]
+        for i in range(6)
+    ]
+    return x, P
+
+
+def _ekf_step(
+    x: list[Any], P: Mat, anchors: list[list[Any]], z: list[Any], r: Any
+) -> tuple[list[Any], Mat]:
+    xp = list(x)
+    for a, zi in zip(anchors, z, strict=True):
+        d = [xp[j] - a[j] for j in range(3)]
+        rho = mpmath.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+        h = [d[j] / rho for j in range(3)]
+        Ph = [sum((P[i][j] * h[j] for j in range(3)), start=0 * rho) for i in range(6)]
+        s = sum((h[j] * Ph[j] for j in range(3)), start=0 * rho) + r
+        nu = zi - rho - sum((h[j] * (x[j] - xp[j]) for j in range(3)), start=0 * rho)
+        K = [v / s for v in Ph]
+        x = [x[i] + K[i] * nu for i in range(6)]
+        P = [[P[i][j] - K[i] * Ph[j] for j in range(6)] for i in range(6)]
+    return x, P
+
+
+def recursion(inputs: Any, track: int, exact: bool = False) -> tuple[list[Any], list[Mat]]:
+    """One track's exact (or ``mpmath.mp.prec``-bit) states and covariances, steps 0..T.
+
+    Parameters
+    ----------
+    inputs : roundoff.tracking.filters.TrackInputs
+        What the filter ran on.
+    track : int
+        Which of its tracks.
+    exact : bool
+        Rational arithmetic (linear measurements only) instead of mpmath's current
+        precision.
+
+    Returns
+    -------
+    states : list of T + 1 lists of 6 numbers
+    covariances : list of T + 1 6 × 6 lists
+    """
+    if exact and inputs.coupling == "ekf":
+        raise ValueError("the EKF's recursion needs square roots: exact=False")
+    F, Q = _matrix(inputs.F, exact), _matrix(inputs.Q, exact)
+    Ft = _t(F)
+    x = [_num(float(v), exact) for v in inputs.x0[track]]
+    P = _matrix(inputs.P0[track], exact)
+    xs, Ps = [x], [P]
+    if inputs.coupling == "ekf":
+        anchors = _matrix(inputs.stations[track], exact)
+        r = _num(float(inputs.r), exact)
+        T = inputs.ranges.shape[1]
+    else:
+        T = inputs.z.shape[1]
+    for k in range(T):
+        x, P = _predict(x, P, F, Ft, Q)
+        if inputs.coupling == "ekf":
+            z = [_num(float(v), exact) for v in inputs.ranges[track, k]]
+            x, P = _ekf_step(x, P, anchors, z, r)
+        elif inputs.used[track, k]:
+            z = [_num(float(v), exact) for v in inputs.z[track, k]]
+            x, P = _loose_step(x, P, z, _matrix(inputs.R[track, k], exact))
+        xs.append(x)
+        Ps.append(P)
+    return xs, Ps
+
+
+def _pairs(values: npt.NDArray[Any]) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    """Object arrays of mpf/Fraction as float64 (hi, lo) pairs, hi + lo within 2⁻¹⁰⁶."""
+    flat = values.ravel()
+    hi = np.empty(flat.size)
+    lo = np.empty(flat.size)
+    for i, v in enumerate(flat):
+        q = v if isinstance(v, Fraction) else Fraction(*mpmath.mpf(v).as_integer_ratio())
+        hi[i], lo[i] = rational_to_float_pair(q.numerator, q.denominator, 0)
+    return hi.reshape(values.shape), lo.reshape(values.shape)
+
+
+def replay(
+    inputs: Any, tracks: Any = None, prec: int = 256
+) -> tuple[tuple[npt.NDArray[np.float64], ...], npt.NDArray[np.bool_]]:
+    """The recursion of ``tracks`` at ``prec`` and 2·``prec`` bits, as float64 pairs.
+
+    Parameters
+    ----------
+    inputs : roundoff.tracking.filters.TrackInputs
+    tracks : sequence of int, optional
+        Default all.
+    prec : int
+        Bits (≥ 200 for the claims of u-level errors).
+
+    Returns
+    -------
+    (x_hi, x_lo, P_hi, P_lo) : tuple of ndarray
+        (M, T + 1, 6) and (M, T + 1, 6, 6): the 2·prec-bit values, hi + lo.
+    agree : ndarray of bool, shape (M, T + 1)
+        Where the two precisions agree to 2^-(prec − 64) of the step's largest entry
+        (state and covariance); elsewhere the truth does not answer.
+    """
+    idx = list(range(inputs.x0.shape[0])) if tracks is None else list(tracks)
+    runs = []
+    for p in (prec, 2 * prec):
+        with mpmath.workprec(p):
+            runs.append([recursion(inputs, t) for t in idx])
+    lo_x = np.array([r[0] for r in runs[0]], dtype=object)
+    hi_x = np.array([r[0] for r in runs[1]], dtype=object)
+    lo_P = np.array([r[1] for r in runs[0]], dtype=object)
+    hi_P = np.array([r[1] for r in runs[1]], dtype=object)
+    agree = np.ones(hi_x.shape[:2], dtype=bool)
+    with mpmath.workprec(2 * prec):
+        for a, b in ((lo_x, hi_x), (lo_P, hi_P)):
+            for i in np.ndindex(*a.shape[:2]):
+                pairs = zip(a[i].ravel(), b[i].ravel(), strict=True)
+                diff = max(abs(mpmath.mpf(p) - mpmath.mpf(q)) for p, q in pairs)
+                size = max(abs(mpmath.mpf(q)) for q in b[i].ravel())
+                agree[i] &= bool(diff <= mpmath.ldexp(size, -(prec - 64)))
+        x_hi, x_lo = _pairs(hi_x)
+        P_hi, P_lo = _pairs(hi_P)
+    return (x_hi, x_lo, P_hi, P_lo), agree
