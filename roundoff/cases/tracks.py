@@ -105,7 +105,7 @@ class TrackFamily:
         count : int, optional
             Tracks (default :attr:`instances`); the first ``count`` of more are the same.
         steps : int, optional
-            Steps (default :attr:`steps`); a shorter run is the start of the longer one.
+            Steps (default :attr:`steps`).
 
         Returns
         -------
@@ -115,20 +115,35 @@ class TrackFamily:
         count = self.instances if count is None else count
         steps = self.steps if steps is None else steps
         value = self.values[index]
+        p0 = np.array([self.prior[0] ** 2] * 3 + [self.prior[1] ** 2] * 3)
         par = {"noise": self.noise, "q": self.q, "thin": self.thin, "distance": self.distance}
         if self.parameter in par:
             par[self.parameter] = value
-        rng = np.random.default_rng([self.seed, index])
         stations = _anchors(self.layout, self.anchors, par["thin"], count)
-        first = _start(self.layout, rng, count, par["distance"], steps * self.dt)
-        p0 = np.array([self.prior[0] ** 2] * 3 + [self.prior[1] ** 2] * 3)
-        x0 = first + np.sqrt(p0) * portable.normal(rng, (count, 6))
-        states = _motion(self.motion, rng, first, steps, self.dt, par["q"], self.turn)
+        n = stations.shape[1]
+        # One generator per track: the first tracks of a larger run are the same tracks.
+        firsts, starts, eps, noise = [], [], [], []
+        for t in range(count):
+            rng = np.random.default_rng([self.seed, index, t])
+            first = _start(self.layout, rng, par["distance"], steps * self.dt)
+            firsts.append(first)
+            starts.append(first + np.sqrt(p0) * portable.normal(rng, 6))
+            eps.append(portable.normal(rng, (steps, 2, 3)))
+            noise.append(portable.normal(rng, (steps, n)))
+        x0 = np.array(starts).reshape(count, 6)
+        states = _motion(
+            self.motion,
+            np.array(firsts).reshape(count, 6),
+            np.array(eps).reshape(count, steps, 2, 3),
+            self.dt,
+            par["q"],
+            self.turn,
+        )
         st = stations.astype(dt_).astype(np.float64)
         with np.errstate(over="ignore"):
             dist = portable.norm(states[:, 1:, None, :3] - st[:, None, :, :], axis=3)
-            noise = par["noise"] * portable.normal(rng, dist.shape)
-            ranges = np.maximum(dist + noise, 0.0).astype(dt_)
+            noisy = dist + par["noise"] * np.array(noise).reshape(dist.shape)
+            ranges = np.maximum(noisy, 0.0).astype(dt_)
         ids = index * 1_000_000 + np.arange(count)
         return TrackBatch(
             self.name, self.parameter, value, st, ranges, states, x0, p0, self.dt,
@@ -156,22 +171,20 @@ def _anchors(layout: str, n: int, thin: float, count: int) -> FloatArray:
     return np.broadcast_to(np.array(pts, dtype=np.float64), (count, n, 3)).copy()
 
 
-def _start(
-    layout: str, rng: np.random.Generator, count: int, distance: float, duration: float
-) -> FloatArray:
-    """The tracks' true starts (count, 6): position and velocity."""
+def _start(layout: str, rng: np.random.Generator, distance: float, duration: float) -> FloatArray:
+    """One track's true start (6,): a position in the room (far: shifted away along x)
+    and a horizontal velocity of 1 m/s (ceiling: rising through the anchors' plane)."""
     W, D, H = ROOM
-    pos = portable.uniform(rng, [2.0, 2.0, 0.5], [W - 2.0, D - 2.0, 2.0], (count, 3))
-    heading = portable.uniform(rng, 0.0, 1.0, count)
-    s, c = portable.sin_cos(2.0 * math.pi * heading)
-    vel = np.stack([c, s, np.zeros(count)], axis=1)
+    pos = portable.uniform(rng, [2.0, 2.0, 0.5], [W - 2.0, D - 2.0, 2.0], 3)
+    s, c = portable.sin_cos(2.0 * math.pi * portable.uniform(rng, 0.0, 1.0, 1))
+    vel = np.array([c[0], s[0], 0.0])
     if layout == "ceiling":
-        # Up through the anchors' plane and back above it: z from H − 1 to H + 1.
-        pos[:, 2] = H - 1.0
-        vel[:, 2] = 2.0 / duration
+        # Up through the anchors' plane and on above it: z from H − 1 to H + 1.
+        pos[2] = H - 1.0
+        vel[2] = 2.0 / duration
     if layout == "far":
         pos = pos + np.array([distance * W, 0.0, 0.0])
-    return np.concatenate([pos, vel], axis=1)
+    return np.concatenate([pos, vel])
 
 
 def _rotation(angle: float) -> tuple[float, float]:
@@ -183,22 +196,16 @@ def _rotation(angle: float) -> tuple[float, float]:
 
 
 def _motion(
-    motion: str,
-    rng: np.random.Generator,
-    first: FloatArray,
-    steps: int,
-    dt: float,
-    q: float,
-    turn: float,
+    motion: str, first: FloatArray, eps: FloatArray, dt: float, q: float, turn: float
 ) -> FloatArray:
     """(count, steps + 1, 6) true states: x_{k+1} = F x_k + w_k (and the velocity turned
-    by ``turn`` radians a step for ``turn``), w_k ~ N(0, Q) of the white-acceleration
-    model, drawn through the 2 × 2 Cholesky factor of Q per axis."""
-    count = first.shape[0]
+    by ``turn`` radians a second for ``turn``), w_k ~ N(0, Q) of the white-acceleration
+    model from the standard normals ``eps`` (count, steps, 2, 3) through the 2 × 2
+    Cholesky factor of Q per axis."""
+    count, steps = eps.shape[:2]
     l11 = math.sqrt(q * dt**3 / 3.0)
     l21 = q * dt**2 / 2.0 / l11 if l11 else 0.0
     l22 = math.sqrt(max(q * dt - l21 * l21, 0.0))
-    eps = portable.normal(rng, (count, steps, 2, 3))
     c, s = _rotation(turn * dt) if motion == "turn" else (1.0, 0.0)
     out = np.empty((count, steps + 1, 6))
     out[:, 0] = first

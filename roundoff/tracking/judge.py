@@ -2,7 +2,7 @@
 statistically (NEES and NIS against their χ² bounds, RMSE over the posterior
 Cramér–Rao bound).
 
-Failure rule (DESIGN §7a): a track that stopped answering (flag FAILED) has an
+Failure rule (docs/tracking.md#failure-rule): a track that stopped answering (flag FAILED) has an
 infinite error at that step and every later one, and counts as inconsistent there;
 a step where the exact recursion's two precisions disagree is not judged and is
 counted (``truth_missing``).
@@ -83,7 +83,7 @@ Z_975 = 1.959963984540054
 def chi2_interval(dof: int) -> tuple[float, float]:
     """The two-sided 95% interval of a χ² variable with ``dof`` degrees of freedom, by
     the Wilson–Hilferty cube-root normal approximation (relative error below 1e-3 for
-    dof ≥ 18; tests/test_tracking.py compares it with scipy's quantiles).
+    dof ≥ 60, 2e-3 at 18; tests/test_tracking.py compares it with scipy's quantiles).
 
     Parameters
     ----------

@@ -1,0 +1,223 @@
+"""Tracking: the filters' forms against their exact recursion, the failure rule, the
+float32 paths, the families, and the statistical yardsticks (χ² band, PCRB)."""
+
+from __future__ import annotations
+
+from fractions import Fraction
+
+import mpmath
+import numpy as np
+import pytest
+
+from roundoff.cases.files import FamilyError
+from roundoff.cases.tracks import load_track_families, parse_track_family
+from roundoff.tracking import COUPLINGS, FAILED, FORMS, NO_FIX, NOT_PD, judge, track
+from roundoff.truth import tracking as exact
+
+FAMILIES = load_track_families()
+
+
+def _run(batch, dtype="float64", **kw):
+    kw.setdefault("coupling", "ekf")
+    kw.setdefault("form", "ud")
+    return track(
+        batch.stations, batch.ranges.astype(dtype), batch.x0, batch.p0,
+        dt=batch.dt, q=batch.q, sigma=batch.sigma, dtype=dtype, **kw,
+    )  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def room():
+    return FAMILIES["t_room6"].generate("float64", 0, count=3, steps=40)
+
+
+def test_the_families_are_the_same_bits_and_the_first_tracks_of_a_larger_run(room):
+    again = FAMILIES["t_room6"].generate("float64", 0, count=5, steps=40)
+    assert np.array_equal(again.states[:3], room.states)
+    assert np.array_equal(again.ranges[:3], room.ranges)
+    assert np.array_equal(again.x0[:3], room.x0)
+    f32 = FAMILIES["t_room6"].generate("float32", 0, count=3, steps=40)
+    assert f32.ranges.dtype == np.float32 and room.ranges.dtype == np.float64
+    # The ranges are the distances plus the stated noise (σ_r = 5 cm here).
+    d = np.linalg.norm(room.states[:, 1:, None, :3] - room.stations[:, None], axis=3)
+    resid = (room.ranges - d) / room.sigma
+    assert 0.8 < resid.std() < 1.2 and abs(resid.mean()) < 0.1
+
+
+def test_a_family_file_mistake_names_the_key():
+    base = {"name": "t_x", "layout": "room", "seed": 1}
+    parse_track_family(base)
+    for bad, key in [
+        ({"layout": "attic"}, "layout"),
+        ({"motion": "jump"}, "motion"),
+        ({"anchors": 2}, "anchors"),
+        ({"dt": 0}, "dt"),
+        ({"noise": -1.0}, "noise"),
+        ({"prior_position": 0}, "prior_position"),
+        ({"sweep": {"parameter": "colour", "values": [1]}}, "sweep"),
+        ({"colour": 1}, "unknown"),
+    ]:
+        with pytest.raises(FamilyError, match=key):
+            parse_track_family({**base, **bad}, "f.toml")
+    with pytest.raises(FamilyError, match="seed"):
+        parse_track_family({"name": "t_x", "layout": "room"})
+
+
+@pytest.mark.parametrize("coupling", ["ekf", "loose"])
+def test_float32_runs_in_float32_and_differs_from_its_float64_twin(room, coupling):
+    r32 = _run(room, "float32", coupling=coupling, form="conventional")
+    r64 = _run(room, "float64", coupling=coupling, form="conventional")
+    mixed = _run(room, "float32", coupling=coupling, form="conventional", compute_dtype="float64")
+    assert r32.inputs.F.dtype == np.float32 and r32.inputs.P0.dtype == np.float32
+    assert r32.inputs.x0.dtype == np.float32 and r32.compute_dtype == "float32"
+    assert mixed.inputs.F.dtype == np.float64 and mixed.dtype == "float32"
+    data = r32.inputs.ranges if coupling == "ekf" else r32.inputs.z
+    assert data.dtype == np.float32
+    diff = np.abs(r32.states - r64.states).max()
+    assert 0 < diff < 1e-3  # float32 rounding shows, and stays at float32's level
+    assert 0 < np.abs(mixed.states - r64.states).max()
+
+
+def test_the_exact_recursions_agree_rational_and_at_two_precisions(room):
+    loose = _run(room, coupling="loose", form="conventional")
+    (x_hi, x_lo, P_hi, P_lo), agree = exact.replay(loose.inputs, tracks=[0], prec=256)
+    assert agree.all()
+    xs, Ps = exact.recursion(loose.inputs, 0, exact=True)
+    for k in (1, 5, 10):
+        for i in range(6):
+            got = Fraction(x_hi[0, k, i]) + Fraction(x_lo[0, k, i])
+            assert abs(got - xs[k][i]) <= abs(xs[k][i]) * Fraction(1, 2**100)
+        for i, j in ((0, 0), (0, 3), (5, 5)):
+            got = Fraction(P_hi[0, k, i, j]) + Fraction(P_lo[0, k, i, j])
+            assert abs(got - Ps[k][i][j]) <= abs(Ps[k][i][j]) * Fraction(1, 2**100)
+    ekf = _run(room, coupling="ekf", form="conventional")
+    (x_hi, x_lo, _, _), agree = exact.replay(ekf.inputs, tracks=[1], prec=256)
+    assert agree.all()
+    with mpmath.workprec(1024):
+        xs, _ = exact.recursion(ekf.inputs, 1)
+        for k in (1, 20, 40):
+            for i in range(6):
+                got = mpmath.mpf(x_hi[0, k, i]) + mpmath.mpf(x_lo[0, k, i])
+                assert abs(got - xs[k][i]) <= abs(xs[k][i]) * mpmath.ldexp(1, -100)
+
+
+@pytest.mark.parametrize("coupling", ["ekf", "loose", "loose_debiased"])
+@pytest.mark.parametrize("dtype", ["float64", "float32"])
+def test_every_form_stays_near_the_exact_recursion_on_a_benign_family(room, coupling, dtype):
+    """Every form's state and covariance within 300 u of the exact recursion of its own
+    inputs at every step (observed: at most ~30 u)."""
+    for form in FORMS:
+        res = _run(room, dtype, coupling=coupling, form=form)
+        truth = exact.replay(res.inputs, tracks=[0, 2], prec=200)
+        num = judge.numerical(res, truth, [0, 2])
+        assert (num.truth_missing == 0).all()
+        assert np.nanmax(num.state_eu) < 300, (form, np.nanmax(num.state_eu))
+        assert np.nanmax(num.cov_eu) < 300, (form, np.nanmax(num.cov_eu))
+        assert (num.failed_at == 41).all() and (num.not_pd_steps == 0).all()
+
+
+def test_conventional_float32_loses_positive_definiteness_where_ud_and_sqrt_do_not():
+    """A vague prior (10 m) met by 1 mm ranges (t_acquire, seed 8007): the conventional
+    update P − K h P cancels catastrophically in float32 and the filter stops; the UD
+    and square-root forms stay positive definite and within 2e4 u of the exact
+    recursion at every step."""
+    b = FAMILIES["t_acquire"].generate("float64", 0, count=20, steps=60)
+    conv = _run(b, "float32", form="conventional")
+    lost = ((conv.flags & NOT_PD) > 0).any(axis=1)
+    failed = ((conv.flags & FAILED) > 0).any(axis=1)
+    assert lost.sum() >= 10 and failed.sum() >= 10
+    for form in ("ud", "sqrt"):
+        good = _run(b, "float32", form=form)
+        assert not (good.flags & (NOT_PD | FAILED)).any(), form
+        num = judge.numerical(good, exact.replay(good.inputs, tracks=[0], prec=200), [0])
+        # The first update of a 10 m prior by 1 mm ranges is ill-conditioned in any
+        # form (observed: ud 2.4e3 u in its state at step 1, then ~100 u; sqrt 4e3 u
+        # over the track); finite and bounded, where the conventional form is lost.
+        assert np.nanmax(num.state_eu) < 2e4 and np.nanmax(num.cov_eu) < 2e4
+    # The conventional form's lost tracks count as infinitely wrong from their failure on.
+    k = int(np.flatnonzero(failed)[0])
+    num = judge.numerical(conv, exact.replay(conv.inputs, tracks=[k], prec=200), [k])
+    first = int(num.failed_at[0])
+    assert first <= 60 and np.isinf(num.state_eu[0, first:]).all()
+    assert np.isnan(conv.states[k, first:]).all()
+
+
+def test_a_bad_track_fails_alone_and_the_others_are_unchanged(room):
+    ranges = room.ranges.copy()
+    ranges[1, 9, 2] = np.nan
+    st = dict(dt=room.dt, q=room.q, sigma=room.sigma)
+    ekf = track(room.stations, ranges, room.x0, room.p0, **st)
+    clean = track(room.stations, room.ranges, room.x0, room.p0, **st)
+    assert (ekf.flags[1, 10:] & FAILED).all() and not (ekf.flags[1, :10] & FAILED).any()
+    assert np.isnan(ekf.states[1, 10:]).all()
+    keep = [0, 2]
+    assert np.array_equal(ekf.states[keep], clean.states[keep])
+    assert np.array_equal(ekf.covariances[keep], clean.covariances[keep])
+    # Loosely coupled: that epoch's fix has no answer; the epoch is skipped, not fatal.
+    loose = track(room.stations, ranges, room.x0, room.p0, coupling="loose", **st)
+    assert loose.flags[1, 10] & NO_FIX and not (loose.flags[1] & FAILED).any()
+    assert np.isfinite(loose.states[1]).all()
+
+
+def test_malformed_arguments_raise_naming_them(room):
+    st = dict(dt=room.dt, q=room.q, sigma=room.sigma)
+    with pytest.raises(ValueError, match="stations"):
+        track(room.stations[:, :2], room.ranges, room.x0, room.p0, **st)
+    with pytest.raises(ValueError, match="ranges"):
+        track(room.stations, room.ranges[:, :, :2], room.x0, room.p0, **st)
+    with pytest.raises(ValueError, match="x0"):
+        track(room.stations, room.ranges, room.x0[:, :3], room.p0, **st)
+    with pytest.raises(ValueError, match="p0"):
+        track(room.stations, room.ranges, room.x0, room.p0[:3], **st)
+    with pytest.raises(ValueError, match="coupling"):
+        track(room.stations, room.ranges, room.x0, room.p0, coupling="tight", **st)
+    with pytest.raises(ValueError, match="form"):
+        track(room.stations, room.ranges, room.x0, room.p0, form="cholesky", **st)
+    with pytest.raises(ValueError, match="sigma"):
+        track(room.stations, room.ranges, room.x0, room.p0, dt=0.1, q=0.01, sigma=0.0)
+    with pytest.raises(ValueError, match="dtype"):
+        track(room.stations, room.ranges, room.x0, room.p0, dtype="float16", **st)
+    assert COUPLINGS == ("loose", "loose_debiased", "ekf")
+
+
+@pytest.mark.parametrize("dof", [60, 600, 6000, 60000])
+def test_the_chi2_band_is_scipys_to_a_thousandth(dof):
+    from scipy.stats import chi2
+
+    low, high = judge.chi2_interval(dof)
+    assert low == pytest.approx(chi2.ppf(0.025, dof), rel=1e-3)
+    assert high == pytest.approx(chi2.ppf(0.975, dof), rel=1e-3)
+    # A 90% band is narrower: the constant is the 95% one.
+    assert high > chi2.ppf(0.95, dof) * (1 + 1e-4)
+
+
+def test_the_pcrb_is_the_information_filter_of_the_true_geometry(room):
+    """For linear dynamics the recursive PCRB is the Kalman covariance with every range
+    linearized at the true point (one track: the expectation is that track's own)."""
+    one = slice(0, 1)
+    inputs = _run(room).inputs
+    F, Q = inputs.F.astype(np.float64), inputs.Q.astype(np.float64)
+    bound = judge.pcrb(room.states[one], room.stations[one], room.sigma, F, Q, np.diag(room.p0))
+    P = np.diag(room.p0)
+    for k in range(1, room.states.shape[1]):
+        P = F @ P @ F.T + Q
+        d = room.states[0, k, :3] - room.stations[0]
+        H = np.zeros((d.shape[0], 6))
+        H[:, :3] = d / np.linalg.norm(d, axis=1)[:, None]
+        S = H @ P @ H.T + room.sigma**2 * np.eye(d.shape[0])
+        P = P - P @ H.T @ np.linalg.solve(S, H @ P)
+        assert bound[k] == pytest.approx(np.sqrt(np.trace(P[:3, :3])), rel=1e-8)
+
+
+def test_the_ekf_is_consistent_and_efficient_on_a_benign_family():
+    """t_precise (4 anchors, 1 mm, q = 0.01): after the start-up transient the EKF's
+    ANEES is inside the 95% band on most steps and its RMSE within 30% of the PCRB."""
+    b = FAMILIES["t_precise"].generate("float64", 0, count=100, steps=200)
+    res = _run(b)
+    s = judge.statistical(res, b.states, b.stations, b.sigma)
+    late = slice(100, None)
+    inside = (s.anees[late] >= s.band[0][late]) & (s.anees[late] <= s.band[1][late])
+    assert inside.mean() >= 0.6
+    ratio = s.rmse[late] / s.pcrb[late]
+    assert 0.8 < np.median(ratio) < 1.3
+    assert (s.pcrb[1:] <= s.pcrb[0]).all()
