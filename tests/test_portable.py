@@ -269,6 +269,7 @@ CONTRACT = [
     *sorted((ROOT / "metrics").rglob("*.py")),
     *sorted((ROOT / "localize").rglob("*.py")),
     *sorted((ROOT / "core" / "portable").rglob("*.py")),
+    *sorted((ROOT / "tracking").rglob("*.py")),
     ROOT / "harness" / "multi.py",
 ]
 #: Not under the contract: hypothesis strategies draw property-test inputs (never a

@@ -115,7 +115,8 @@ class TrackFamily:
         count = self.instances if count is None else count
         steps = self.steps if steps is None else steps
         value = self.values[index]
-        p0 = np.array([self.prior[0] ** 2] * 3 + [self.prior[1] ** 2] * 3)
+        sp, sv = self.prior
+        p0 = np.array([sp * sp] * 3 + [sv * sv] * 3)
         par = {"noise": self.noise, "q": self.q, "thin": self.thin, "distance": self.distance}
         if self.parameter in par:
             par[self.parameter] = value
@@ -203,8 +204,9 @@ def _motion(
     model from the standard normals ``eps`` (count, steps, 2, 3) through the 2 × 2
     Cholesky factor of Q per axis."""
     count, steps = eps.shape[:2]
-    l11 = math.sqrt(q * dt**3 / 3.0)
-    l21 = q * dt**2 / 2.0 / l11 if l11 else 0.0
+    # Products, not **: a float power goes through the C library's pow.
+    l11 = math.sqrt(q * (dt * dt * dt) / 3.0)
+    l21 = q * (dt * dt) / 2.0 / l11 if l11 else 0.0
     l22 = math.sqrt(max(q * dt - l21 * l21, 0.0))
     c, s = _rotation(turn * dt) if motion == "turn" else (1.0, 0.0)
     out = np.empty((count, steps + 1, 6))

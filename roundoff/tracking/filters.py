@@ -103,7 +103,8 @@ def motion_model(dt: float, q: float, dtype: Any) -> tuple[Array, Array]:
     dt_ = float_dtype(dtype, argument="dtype")
     eye = np.eye(3)
     F = np.block([[eye, dt * eye], [0 * eye, eye]])
-    Q = q * np.block([[dt**3 / 3 * eye, dt**2 / 2 * eye], [dt**2 / 2 * eye, dt * eye]])
+    cube, square = dt * dt * dt, dt * dt  # products, not **: no libm pow
+    Q = q * np.block([[cube / 3 * eye, square / 2 * eye], [square / 2 * eye, dt * eye]])
     return F.astype(dt_), Q.astype(dt_)
 
 
@@ -214,9 +215,9 @@ def _fixes(st: Array, rg: Array, sigma: float, method: str, debias: bool, dt_: A
     stations64 = np.broadcast_to(tri[:, :, None].astype(np.float64), (N, T, 2, 3, 3))
     with np.errstate(all="ignore"):
         prop = propagate(stations64, np.where(ok[..., None], pts, 0.0))
-        R = prop.covariance * sigma**2
+        R = prop.covariance * (sigma * sigma)
         if debias:
-            pts = pts - prop.bias_per_variance * sigma**2
+            pts = pts - prop.bias_per_variance * (sigma * sigma)
     ok &= np.asarray(prop.status) == 0
     ok &= np.isfinite(R).all(axis=(3, 4)) & np.isfinite(pts).all(axis=3)
     return pts, R, ok
@@ -307,7 +308,7 @@ def _ekf(
     x0, P0 = fs.x.copy(), forms.covariance(fs).astype(cdt)
     a = st.astype(cdt)
     z_all = rg.astype(cdt)
-    r = np.asarray(sigma**2, dtype=np.float64).astype(cdt)
+    r = np.asarray(sigma * sigma, dtype=np.float64).astype(cdt)
     rr = np.full(N, r, dtype=cdt)
     everyone = np.ones(N, dtype=bool)
     _record(fs, 0, states, covs, flags)

@@ -94,7 +94,8 @@ def chi2_interval(dof: int) -> tuple[float, float]:
     (low, high) : tuple of float
     """
     c = 2.0 / (9.0 * dof)
-    return dof * (1 - c - Z_975 * math.sqrt(c)) ** 3, dof * (1 - c + Z_975 * math.sqrt(c)) ** 3
+    lo, hi = 1 - c - Z_975 * math.sqrt(c), 1 - c + Z_975 * math.sqrt(c)
+    return dof * (lo * lo * lo), dof * (hi * hi * hi)
 
 
 @dataclass(frozen=True)
@@ -179,7 +180,7 @@ def pcrb(
     N, T1, _ = states.shape
     d = states[:, :, None, :3] - stations[:, None, :, :]
     u = d / portable.norm(d, axis=-1)[..., None]
-    info = portable.total(u[..., :, None] * u[..., None, :], axis=2) / sigma**2  # (N, T+1, 3, 3)
+    info = portable.total(u[..., :, None] * u[..., None, :], axis=2) / (sigma * sigma)
     mean_info = portable.total(info, axis=0) / N
     F_, Q_, cov = np.asarray(F), np.asarray(Q), np.array(P0, dtype=np.float64)  # J₀⁻¹ = P₀
     out = np.empty(T1)
