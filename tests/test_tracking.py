@@ -12,6 +12,7 @@ import pytest
 from roundoff.cases.files import FamilyError
 from roundoff.cases.tracks import load_track_families, parse_track_family
 from roundoff.tracking import COUPLINGS, FAILED, FORMS, NO_FIX, NOT_PD, judge, track
+from roundoff.tracking.unscented import UKF_FORMS, downdate
 from roundoff.truth import tracking as exact
 
 FAMILIES = load_track_families()
@@ -101,18 +102,20 @@ def test_the_exact_recursions_agree_rational_and_at_two_precisions(room):
                 assert abs(got - xs[k][i]) <= abs(xs[k][i]) * mpmath.ldexp(1, -100)
 
 
-@pytest.mark.parametrize("coupling", ["ekf", "loose", "loose_debiased"])
+@pytest.mark.parametrize("coupling", ["ekf", "loose", "loose_debiased", "ukf"])
 @pytest.mark.parametrize("dtype", ["float64", "float32"])
 def test_every_form_stays_near_the_exact_recursion_on_a_benign_family(room, coupling, dtype):
     """Every form's state and covariance within 300 u of the exact recursion of its own
-    inputs at every step (observed: at most ~30 u)."""
-    for form in FORMS:
+    inputs at every step (observed: at most ~30 u); 4e3 u for the UKF's covariance
+    (observed up to 3.6e3 u unsymmetrized, 355 u in the square-root UKF)."""
+    for form in UKF_FORMS if coupling == "ukf" else FORMS:
         res = _run(room, dtype, coupling=coupling, form=form)
         truth = exact.replay(res.inputs, tracks=[0, 2], prec=200)
         num = judge.numerical(res, truth, [0, 2])
         assert (num.truth_missing == 0).all()
         assert np.nanmax(num.state_eu) < 300, (form, np.nanmax(num.state_eu))
-        assert np.nanmax(num.cov_eu) < 300, (form, np.nanmax(num.cov_eu))
+        bound = 4e3 if coupling == "ukf" else 300
+        assert np.nanmax(num.cov_eu) < bound, (form, np.nanmax(num.cov_eu))
         assert (num.failed_at == 41).all() and (num.not_pd_steps == 0).all()
 
 
@@ -177,7 +180,7 @@ def test_malformed_arguments_raise_naming_them(room):
         track(room.stations, room.ranges, room.x0, room.p0, dt=0.1, q=0.01, sigma=0.0)
     with pytest.raises(ValueError, match="dtype"):
         track(room.stations, room.ranges, room.x0, room.p0, dtype="float16", **st)
-    assert COUPLINGS == ("loose", "loose_debiased", "ekf")
+    assert COUPLINGS == ("loose", "loose_debiased", "ekf", "ukf")
 
 
 @pytest.mark.parametrize("dof", [60, 600, 6000, 60000])
@@ -221,3 +224,34 @@ def test_the_ekf_is_consistent_and_efficient_on_a_benign_family():
     ratio = s.rmse[late] / s.pcrb[late]
     assert 0.8 < np.median(ratio) < 1.3
     assert (s.pcrb[1:] <= s.pcrb[0]).all()
+
+
+def test_the_ukf_stops_where_its_sigma_points_need_a_cholesky_of_a_lost_p():
+    """FilterPy's "not positive definite" (t_acquire, float32): the UKF's Cholesky of P
+    fails on most tracks, in the square-root UKF a rank-one downdate does; in float64
+    neither, and its exact recursion answers."""
+    b = FAMILIES["t_acquire"].generate("float64", 0, count=20, steps=60)
+    for form, least in (("conventional", 15), ("sqrt", 5)):
+        lost = ((_run(b, "float32", coupling="ukf", form=form).flags & FAILED) > 0).any(axis=1)
+        assert lost.sum() >= least, form
+        r64 = _run(b, "float64", coupling="ukf", form=form)
+        assert not (r64.flags & FAILED).any()
+    _, agree = exact.replay(r64.inputs, tracks=[0], prec=200)
+    assert agree.all()
+    with pytest.raises(ValueError, match="not defined for the ukf"):
+        _run(b, coupling="ukf", form="ud")
+
+
+def test_a_rank_one_downdate_is_exact_where_it_exists_and_fails_where_not():
+    rng = np.random.default_rng(3)
+    A = rng.standard_normal((4, 5, 5))
+    P = A @ np.swapaxes(A, 1, 2) + 5 * np.eye(5)
+    L = np.linalg.cholesky(P)
+    v = 0.5 * rng.standard_normal((4, 5))
+    new, ok = downdate(L, v)
+    assert ok.all()
+    want = P - v[:, :, None] * v[:, None, :]
+    assert np.abs(new @ np.swapaxes(new, 1, 2) - want).max() < 1e-12 * np.abs(P).max()
+    # v = twice the first column of L: P − v vᵀ is indefinite.
+    _, ok = downdate(L, 2 * L[:, :, 0])
+    assert not ok.any()

@@ -17,8 +17,10 @@ Couplings:
 - ``ekf``: the ranges themselves, linearized once per epoch at the prediction x⁻
   (rows hᵢ = (p⁻ − aᵢ)ᵀ/‖p⁻ − aᵢ‖), taken one anchor at a time with the innovation
   zᵢ − ‖p⁻ − aᵢ‖ − hᵢ (x − x⁻): the same update as the batch EKF in exact arithmetic.
+- ``ukf``: the ranges through the unscented transform (:mod:`roundoff.tracking.unscented`),
+  in the forms conventional, symmetrized and sqrt (the square-root UKF).
 
-Each runs in any covariance form (:data:`roundoff.tracking.forms.FORMS`).
+The others run in any covariance form (:data:`roundoff.tracking.forms.FORMS`).
 """
 
 from __future__ import annotations
@@ -33,13 +35,13 @@ from roundoff.api import trilaterate
 from roundoff.core import portable
 from roundoff.core.dtypes import float_dtype
 from roundoff.metrics.propagation import propagate
-from roundoff.tracking import forms, linalg
+from roundoff.tracking import forms, linalg, unscented
 
 FloatArray = npt.NDArray[np.float64]
 Array = npt.NDArray[np.floating[Any]]
 
 #: The couplings, in the order the report shows them.
-COUPLINGS = ("loose", "loose_debiased", "ekf")
+COUPLINGS = ("loose", "loose_debiased", "ekf", "ukf")
 #: Per-step flags of a track's result.
 NO_FIX = 1  # the measurement of this epoch was not used (loose: the fix had a status)
 NOT_PD = 2  # the covariance as the form holds it is not positive definite
@@ -51,7 +53,8 @@ class TrackInputs:
     """What a filter's recursion was given, in its compute dtype (the exact recursion
     replays exactly these numbers): F, Q (6, 6); x0 (N, 6); P0 (N, 6, 6); for loose
     couplings z (N, T, 3) and R (N, T, 3, 3) with ``used`` (N, T); for the ekf the
-    stations (N, n, 3), ranges (N, T, n) and r = σ_r² (a scalar array)."""
+    stations (N, n, 3), ranges (N, T, n) and r = σ_r² (a scalar array), and for the ukf
+    its weights and spread as rounded (:func:`roundoff.tracking.unscented.weights`)."""
 
     coupling: str
     F: Array
@@ -64,6 +67,7 @@ class TrackInputs:
     stations: Array | None = None
     ranges: Array | None = None
     r: Array | None = None
+    ukf_weights: tuple[Array, Array, Any] | None = None
 
 
 @dataclass(frozen=True)
@@ -175,6 +179,8 @@ def track(
         raise ValueError(f"coupling must be one of {COUPLINGS}, got {coupling!r}")
     if form not in forms.FORMS:
         raise ValueError(f"form must be one of {forms.FORMS}, got {form!r}")
+    if coupling == "ukf" and form not in unscented.UKF_FORMS:
+        raise ValueError(f"form {form!r} is not defined for the ukf: {unscented.UKF_FORMS}")
     if not (sigma > 0 and np.isfinite(sigma)) or not (dt > 0 and q >= 0):
         raise ValueError(f"need sigma > 0, dt > 0, q ≥ 0; got {sigma}, {dt}, {q}")
     dt_ = float_dtype(dtype, argument="dtype")
@@ -184,7 +190,7 @@ def track(
     rg = rg.astype(dt_)
     F, Q = motion_model(dt, q, cdt)
     fs = forms.start(form, x.astype(dt_).astype(cdt), P0.astype(cdt))
-    run = _loose if coupling != "ekf" else _ekf
+    run = {"ekf": _ekf, "ukf": _ukf}.get(coupling, _loose)
     return run(fs, forms.model(F, Q), st, rg, sigma, coupling, method, dt_, cdt)
 
 
@@ -331,4 +337,33 @@ def _ekf(
     )
     return TrackResult(
         "ekf", fs.form, dt_.name, np.dtype(cdt).name, states, covs, flags, nis, inputs
+    )
+
+
+def _ukf(
+    fs: forms.FormState,
+    m: forms.Model,
+    st: Array,
+    rg: Array,
+    sigma: float,
+    coupling: str,
+    method: str,
+    dt_: Any,
+    cdt: Any,
+) -> TrackResult:
+    N, T, _ = rg.shape
+    states, covs, flags, nis = _outputs(N, T)
+    x0, P0 = fs.x.copy(), forms.covariance(fs).astype(cdt)
+    a = st.astype(cdt)
+    z_all = rg.astype(cdt)
+    r = np.asarray(sigma * sigma, dtype=np.float64).astype(cdt)
+    _record(fs, 0, states, covs, flags)
+    for k in range(T):
+        forms.predict(fs, m)
+        nis[:, k + 1] = unscented.update(fs, a, z_all[:, k], r[()])
+        _record(fs, k + 1, states, covs, flags)
+    w = unscented.weights(6, cdt)
+    inputs = TrackInputs("ukf", m.F, m.Q, x0, P0, stations=a, ranges=z_all, r=r, ukf_weights=w)
+    return TrackResult(
+        "ukf", fs.form, dt_.name, np.dtype(cdt).name, states, covs, flags, nis, inputs
     )

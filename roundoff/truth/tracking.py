@@ -101,6 +101,77 @@ def _ekf_step(
     return x, P
 
 
+def _cholesky(P: Mat) -> Mat:
+    n = len(P)
+    L = [[0 * P[0][0] for _ in range(n)] for _ in range(n)]
+    for j in range(n):
+        L[j][j] = mpmath.sqrt(P[j][j] - sum((L[j][k] ** 2 for k in range(j)), start=0 * P[0][0]))
+        for i in range(j + 1, n):
+            t = P[i][j] - sum((L[i][k] * L[j][k] for k in range(j)), start=0 * P[0][0])
+            L[i][j] = t / L[j][j]
+    return L
+
+
+def _solve(A: Mat, b: list[Any]) -> list[Any]:
+    """A x = b by Gaussian elimination (A symmetric positive definite: no pivoting)."""
+    n = len(b)
+    M = [list(row) + [b[i]] for i, row in enumerate(A)]
+    for j in range(n):
+        for i in range(j + 1, n):
+            f = M[i][j] / M[j][j]
+            M[i] = [M[i][k] - f * M[j][k] for k in range(n + 1)]
+    x = [0 * b[0]] * n
+    for j in range(n - 1, -1, -1):
+        x[j] = (M[j][n] - sum((M[j][k] * x[k] for k in range(j + 1, n)), start=0 * b[0])) / M[j][j]
+    return x
+
+
+def _ukf_step(
+    x: list[Any], P: Mat, anchors: list[list[Any]], z: list[Any], r: Any, w: tuple[Any, ...]
+) -> tuple[list[Any], Mat]:
+    """The UKF's update at the current precision (the weights and spread as the filter
+    rounded them: its recursion's inputs)."""
+    wm, wc, spread = w
+    n, nz = len(x), len(z)
+    L = _cholesky(P)
+    chi = [list(x)]
+    for sign in (1, -1):
+        for i in range(n):
+            chi.append([x[j] + sign * spread * L[j][i] for j in range(n)])
+    zero = 0 * x[0]
+    Z = [
+        [mpmath.sqrt(sum(((c[k] - a[k]) ** 2 for k in range(3)), start=zero)) for a in anchors]
+        for c in chi
+    ]
+    zhat = [sum((wm[i] * Z[i][j] for i in range(len(chi))), start=zero) for j in range(nz)]
+    dZ = [[Z[i][j] - zhat[j] for j in range(nz)] for i in range(len(chi))]
+    dX = [[chi[i][j] - x[j] for j in range(n)] for i in range(len(chi))]
+    Pzz = [
+        [
+            sum((wc[i] * dZ[i][a] * dZ[i][b] for i in range(len(chi))), start=zero)
+            + (r if a == b else zero)
+            for b in range(nz)
+        ]
+        for a in range(nz)
+    ]
+    Pxz = [
+        [sum((wc[i] * dX[i][a] * dZ[i][b] for i in range(len(chi))), start=zero) for b in range(nz)]
+        for a in range(n)
+    ]
+    Kt = [_solve(Pzz, [Pxz[i][b] for b in range(nz)]) for i in range(n)]  # rows of K
+    nu = [z[j] - zhat[j] for j in range(nz)]
+    x = [x[i] + sum((Kt[i][j] * nu[j] for j in range(nz)), start=zero) for i in range(n)]
+    KP = [
+        [sum((Kt[i][a] * Pzz[a][b] for a in range(nz)), start=zero) for b in range(nz)]
+        for i in range(n)
+    ]
+    P = [
+        [P[i][j] - sum((KP[i][b] * Kt[j][b] for b in range(nz)), start=zero) for j in range(n)]
+        for i in range(n)
+    ]
+    return x, P
+
+
 def recursion(inputs: Any, track: int, exact: bool = False) -> tuple[list[Any], list[Mat]]:
     """One track's exact (or ``mpmath.mp.prec``-bit) states and covariances, steps 0..T.
 
@@ -119,14 +190,14 @@ def recursion(inputs: Any, track: int, exact: bool = False) -> tuple[list[Any], 
     states : list of T + 1 lists of 6 numbers
     covariances : list of T + 1 6 × 6 lists
     """
-    if exact and inputs.coupling == "ekf":
-        raise ValueError("the EKF's recursion needs square roots: exact=False")
+    if exact and inputs.coupling in ("ekf", "ukf"):
+        raise ValueError(f"the {inputs.coupling}'s recursion needs square roots: exact=False")
     F, Q = _matrix(inputs.F, exact), _matrix(inputs.Q, exact)
     Ft = _t(F)
     x = [_num(float(v), exact) for v in inputs.x0[track]]
     P = _matrix(inputs.P0[track], exact)
     xs, Ps = [x], [P]
-    if inputs.coupling == "ekf":
+    if inputs.coupling in ("ekf", "ukf"):
         anchors = _matrix(inputs.stations[track], exact)
         r = _num(float(inputs.r), exact)
         T = inputs.ranges.shape[1]
@@ -134,15 +205,29 @@ def recursion(inputs: Any, track: int, exact: bool = False) -> tuple[list[Any], 
         T = inputs.z.shape[1]
     for k in range(T):
         x, P = _predict(x, P, F, Ft, Q)
-        if inputs.coupling == "ekf":
+        if inputs.coupling in ("ekf", "ukf"):
             z = [_num(float(v), exact) for v in inputs.ranges[track, k]]
-            x, P = _ekf_step(x, P, anchors, z, r)
+            if inputs.coupling == "ekf":
+                x, P = _ekf_step(x, P, anchors, z, r)
+            else:
+                x, P = _ukf_step(x, P, anchors, z, r, _weights(inputs))
         elif inputs.used[track, k]:
             z = [_num(float(v), exact) for v in inputs.z[track, k]]
             x, P = _loose_step(x, P, z, _matrix(inputs.R[track, k], exact))
         xs.append(x)
         Ps.append(P)
     return xs, Ps
+
+
+def _weights(inputs: Any) -> tuple[list[Any], list[Any], Any]:
+    """The UKF's weights and spread exactly as the filter's dtype holds them (given with
+    the inputs: a filter rounds them once, the recursion replays those values)."""
+    wm, wc, spread = inputs.ukf_weights
+    return (
+        [mpmath.mpf(float(v)) for v in wm],
+        [mpmath.mpf(float(v)) for v in wc],
+        mpmath.mpf(float(spread)),
+    )
 
 
 def _pairs(values: npt.NDArray[Any]) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
