@@ -273,8 +273,9 @@ CONTRACT = [
     ROOT / "harness" / "multi.py",
 ]
 #: Not under the contract: hypothesis strategies draw property-test inputs (never a
-#: report's).
-EXEMPT = {ROOT / "cases" / "strategies"}
+#: report's); the tracking peers drive FilterPy, whose own arithmetic is BLAS's (they
+#: are measured, like any method, and their rows say so).
+EXEMPT = {ROOT / "cases" / "strategies", ROOT / "tracking" / "peers.py"}
 
 FORBIDDEN_CALLS = {
     "dot", "vdot", "inner", "outer", "matmul", "tensordot", "einsum", "kron", "cov",

@@ -255,3 +255,33 @@ def test_a_rank_one_downdate_is_exact_where_it_exists_and_fails_where_not():
     # v = twice the first column of L: P − v vᵀ is indefinite.
     _, ok = downdate(L, 2 * L[:, :, 0])
     assert not ok.any()
+
+
+def test_filterpy_on_the_same_inputs_meets_the_same_exact_recursion():
+    """FilterPy's KalmanFilter, SquareRootKalmanFilter and ExtendedKalmanFilter, fed what
+    our loose and EKF filters ran on, stay within tens of u of our exact recursion on a
+    benign family; on t_acquire its EKF (the conventional update) is 1e8 u off, as our
+    conventional form is, where our UD form is 1e4 u off at most: an independent implementation of
+    the same formulation shows the same error."""
+    pytest.importorskip("filterpy")
+    from roundoff.tracking.peers import PEERS, run_peer
+
+    b = FAMILIES["t_room6"].generate("float64", 0, count=2, steps=30)
+    base = {c: _run(b, coupling=c, form="conventional") for c in ("loose", "ekf", "ukf")}
+    for peer, coupling in PEERS.items():
+        res = run_peer(peer, base[coupling].inputs)
+        assert not (res.flags & FAILED).any(), peer
+        if peer == "filterpy_ukf":
+            continue  # its recursion is not ours (module docstring): failures only
+        num = judge.numerical(res, exact.replay(res.inputs, tracks=[0], prec=200), [0])
+        assert np.nanmax(num.state_eu) < 100 and np.nanmax(num.cov_eu) < 100, peer
+    acq = FAMILIES["t_acquire"].generate("float64", 0, count=1, steps=40)
+    ours = {f: _run(acq, form=f) for f in ("conventional", "ud")}
+    peer = run_peer("filterpy_ekf", ours["conventional"].inputs)
+    truth = exact.replay(peer.inputs, tracks=[0], prec=200)
+    fp = np.nanmax(judge.numerical(peer, truth, [0]).state_eu)
+    conv = np.nanmax(judge.numerical(ours["conventional"], truth, [0]).state_eu)
+    ud = np.nanmax(judge.numerical(ours["ud"], truth, [0]).state_eu)
+    assert fp > 1e6 and conv > 1e6 and ud < 1e5  # observed 3.9e8, 1.4e9, 8.7e3
+    with pytest.raises(ValueError, match="inputs"):
+        run_peer("filterpy_kf", base["ekf"].inputs)
