@@ -69,7 +69,7 @@ def test_report_quick_writes_measured_numbers(quick_reports):
     assert measured(again) == measured(text)
 
 
-_VERBS = ["cases", "methods", "sweep", "report", "recommend", "errors", "fuzz", "solve"]
+_VERBS = ["cases", "methods", "sweep", "report", "recommend", "errors", "fuzz", "solve", "track"]
 
 
 @pytest.mark.parametrize("verb", _VERBS)

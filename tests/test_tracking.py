@@ -285,3 +285,40 @@ def test_filterpy_on_the_same_inputs_meets_the_same_exact_recursion():
     assert fp > 1e6 and conv > 1e6 and ud < 1e5  # observed 3.9e8, 1.4e9, 8.7e3
     with pytest.raises(ValueError, match="inputs"):
         run_peer("filterpy_kf", base["ekf"].inputs)
+
+
+def test_roundoff_track_writes_its_table_and_resumes_without_measuring_again(
+    tmp_path, capsys, monkeypatch
+):
+    from roundoff.cli import main
+    from roundoff.harness import tracking as harness_tracking
+
+    argv = ["track", "--family", "t_acquire", "--values", "first", "--tracks", "6"]
+    argv += ["--steps", "30", "--truth-tracks", "1", "--precision", "float32"]
+    argv += ["--coupling", "ekf", "--form", "conventional", "--form", "ud", "--peers"]
+    argv += ["--workers", "1", "--out", str(tmp_path / "run")]
+    assert main(argv) == 0
+    first = capsys.readouterr().out
+    lines = [line for line in first.splitlines() if line.startswith("| t_acquire")]
+    assert len(lines) == 3  # ekf conventional, FilterPy's EKF beside it, ekf ud
+    by_form = {line.split(" | ")[5]: line.split(" | ") for line in lines}
+    assert by_form["conventional"][6] == "inf" and int(by_form["conventional"][10]) > 0
+    assert float(by_form["ud"][6]) < 1e4 and by_form["ud"][10] == "0"
+    assert by_form["filterpy"][3] == "float64"  # FilterPy computes in float64
+    assert (tmp_path / "run" / "tracking.parquet").is_file()
+
+    def never(*a, **k):
+        raise AssertionError("a stored block was measured again")
+
+    monkeypatch.setattr(harness_tracking, "measure_block", never)
+    assert main(argv) == 0
+    assert capsys.readouterr().out == first
+
+
+def test_roundoff_track_is_the_tracking_entry_point():
+    import roundoff
+    import roundoff.tracking
+
+    assert roundoff.track is roundoff.tracking.track
+    with pytest.raises(AttributeError, match="no attribute"):
+        roundoff.no_such_thing  # noqa: B018

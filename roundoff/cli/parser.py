@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from roundoff.cli import reporting, search, single, sweeps
+from roundoff.cli import reporting, search, single, sweeps, tracking
 from roundoff.cli.values import instances, positive_float, positive_int
 from roundoff.core.dtypes import PRECISIONS
 
@@ -71,6 +71,14 @@ _VERBS: dict[str, tuple[str, list[str]]] = {
         [
             "roundoff fuzz --method stable --precision float32 --seconds 10",
             "roundoff fuzz --method naive --precision float32 --seconds 20 --until-bits 10",
+        ],
+    ),
+    "track": (
+        "Kalman filters over range tracks, judged against their exact recursion and the "
+        "PCRB; resumable.",
+        [
+            "roundoff track --family t_acquire --precision float32 --values first",
+            "roundoff track --coupling ekf --form ud --form conventional --tracks 20 --peers",
         ],
     ),
     "solve": (
@@ -291,6 +299,48 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="found", help="folder for the replayable family file")
     p.add_argument("--cases", default=None, help="folder of family files (default: cases/)")
     p.set_defaults(func=search.cmd_fuzz)
+
+    p = _verb(sub, "track", "Kalman filters over range tracks against their exact recursion")
+    p.add_argument("--family", action="append", help="trajectory family (repeatable; default all)")
+    p.add_argument(
+        "--coupling",
+        action="append",
+        choices=["loose", "loose_debiased", "ekf", "ukf"],
+        help="coupling (repeatable; default all four)",
+    )
+    p.add_argument(
+        "--form",
+        action="append",
+        choices=["conventional", "symmetrized", "joseph", "sqrt", "ud"],
+        help="covariance form (repeatable; default every form of each coupling)",
+    )
+    p.add_argument(
+        "--precision",
+        action="append",
+        choices=["float32", "float64", "mixed"],
+        help="precision (repeatable; default all three)",
+    )
+    p.add_argument(
+        "--tracks", type=positive_int, default=None, help="tracks (default: the family's)"
+    )
+    p.add_argument("--steps", type=positive_int, default=None, help="steps (default: the family's)")
+    p.add_argument(
+        "--truth-tracks",
+        type=positive_int,
+        default=2,
+        help="tracks judged against the exact recursion",
+    )
+    p.add_argument(
+        "--values", choices=["all", "first"], default="all", help="sweep values of each family"
+    )
+    p.add_argument(
+        "--peers", action="store_true", help="FilterPy's filters beside (the peers extra)"
+    )
+    p.add_argument("--out", default="runs/track", help="run folder (blocks are kept and reused)")
+    p.add_argument(
+        "--workers", type=positive_int, default=None, help="processes (default: all cores)"
+    )
+    p.set_defaults(func=tracking.cmd_track)
 
     p = _verb(sub, "solve", "one case: every method's solutions, status and error")
     p.add_argument("--stations", required=True, help="x1,y1,z1,x2,y2,z2,x3,y3,z3")

@@ -36,6 +36,14 @@ MULTI_ONLY = {
     "metrics/multistation.py",
     "harness/multi.py",
 }
+#: Modules only the tracking measurement uses (roundoff.harness.tracking has its own
+#: fingerprint): a change there leaves both sweeps current.
+TRACKING_ONLY = {
+    "tracking",
+    "truth/tracking.py",
+    "cases/tracks.py",
+    "harness/tracking.py",
+}
 
 
 def code_fingerprint(skip: frozenset[str] | set[str] | None = None) -> str:
@@ -48,14 +56,15 @@ def code_fingerprint(skip: frozenset[str] | set[str] | None = None) -> str:
     ----------
     skip : set of str, optional
         Module paths (or folders) relative to the package left out; default the
-        non-measuring ones and :data:`MULTI_ONLY` (the trilateration sweep's hash).
+        non-measuring ones, :data:`MULTI_ONLY` and :data:`TRACKING_ONLY` (the
+        trilateration sweep's hash).
 
     Returns
     -------
     str
         16 hex digits.
     """
-    skip = NOT_MEASURING | MULTI_ONLY if skip is None else skip
+    skip = NOT_MEASURING | MULTI_ONLY | TRACKING_ONLY if skip is None else skip
     import hashlib
 
     root = Path(__file__).resolve().parent.parent

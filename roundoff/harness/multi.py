@@ -28,7 +28,7 @@ from roundoff.cases.multistation import MultiCaseBatch, MultiFamily
 from roundoff.core import portable
 from roundoff.core.dtypes import PRECISION_BITS, PRECISIONS
 from roundoff.core.status import Status
-from roundoff.harness.fingerprint import NOT_MEASURING, code_fingerprint
+from roundoff.harness.fingerprint import NOT_MEASURING, TRACKING_ONLY, code_fingerprint
 from roundoff.harness.pool import worker_pool
 from roundoff.harness.store import BlockStore
 from roundoff.metrics.multistation import crb, error_to_true, judge_multi
@@ -314,7 +314,7 @@ def multi_fingerprint() -> str:
         16 hex digits over every measuring module (trilateration ones included: the
         ``best_triple`` solver runs through them).
     """
-    return code_fingerprint(set(NOT_MEASURING))
+    return code_fingerprint(NOT_MEASURING | TRACKING_ONLY)
 
 
 def run_multi(

@@ -153,17 +153,23 @@ def update(st: FormState, a: Array, z: Array, r: Any) -> Array:
             if st.form == "symmetrized":
                 P_new = (P_new + linalg.transpose(P_new)) / 2
             new = {"P": P_new}
-        go = ok & ~st.failed
-        st.x = np.where(go[:, None], x_new, st.x)
-        for name, value in new.items():
-            setattr(st, name, np.where(go[:, None, None], value, getattr(st, name)))
-        st.failed |= ~ok
-        finite = np.isfinite(st.x).all(axis=1)
-        for value in new.values():
-            finite &= np.isfinite(value.reshape(N, -1)).all(axis=1)
-        st.failed |= ~finite
-        st.x = np.where(st.failed[:, None], np.nan, st.x)
+        _commit(st, ok, x_new, new)
     return np.where(st.failed, np.nan, nis)
+
+
+def _commit(st: FormState, ok: npt.NDArray[np.bool_], x_new: Array, new: dict[str, Array]) -> None:
+    """Take the update where it succeeded; a failed or non-finite track stops (NaN)."""
+    N = st.x.shape[0]
+    go = ok & ~st.failed
+    st.x = np.where(go[:, None], x_new, st.x)
+    for name, value in new.items():
+        setattr(st, name, np.where(go[:, None, None], value, getattr(st, name)))
+    st.failed |= ~ok
+    finite = np.isfinite(st.x).all(axis=1)
+    for value in new.values():
+        finite &= np.isfinite(value.reshape(N, -1)).all(axis=1)
+    st.failed |= ~finite
+    st.x = np.where(st.failed[:, None], np.nan, st.x)
 
 
 def downdate(L: Array, v: Array) -> tuple[Array, npt.NDArray[np.bool_]]:
