@@ -322,3 +322,22 @@ def test_roundoff_track_is_the_tracking_entry_point():
     assert roundoff.track is roundoff.tracking.track
     with pytest.raises(AttributeError, match="no attribute"):
         roundoff.no_such_thing  # noqa: B018
+
+
+@pytest.mark.parametrize("form", ["ud", "sqrt"])
+@pytest.mark.parametrize("dtype", ["float32", "float64"])
+def test_the_compiled_ekf_is_the_numpy_form_bit_for_bit(dtype, form):
+    """Every family's first value, a track made to fail (a NaN range), float32 and float64:
+    the same states, covariances, flags and NIS, to the bit."""
+    for name in ("t_room6", "t_acquire", "t_far", "t_cross"):
+        b = FAMILIES[name].generate("float64", 0, count=4, steps=25)
+        ranges = b.ranges.astype(dtype)
+        ranges[2, 7, 1] = np.nan
+        kw = dict(dt=b.dt, q=b.q, sigma=b.sigma, form=form, dtype=dtype)
+        fast = track(b.stations, ranges, b.x0, b.p0, engine="compiled", **kw)
+        slow = track(b.stations, ranges, b.x0, b.p0, **kw)
+        for key in ("states", "covariances", "flags", "nis"):
+            assert np.array_equal(getattr(fast, key), getattr(slow, key), equal_nan=True), key
+        assert (fast.flags[2, 8:] & FAILED).all() and fast.inputs.F.dtype == np.dtype(dtype)
+    with pytest.raises(ValueError, match="compiled"):
+        _run(b, form="joseph", engine="compiled")

@@ -145,6 +145,7 @@ def track(
     method: str = "compensated",
     dtype: Any = "float64",
     compute_dtype: Any | None = None,
+    engine: str = "numpy",
 ) -> TrackResult:
     """Run a Kalman filter over a batch of range tracks.
 
@@ -170,6 +171,9 @@ def track(
         Data dtype: stations, ranges and x0 are rounded to it.
     compute_dtype : float32 or float64, optional
         The filter's arithmetic (default ``dtype``; float32 data in float64 = mixed).
+    engine : str
+        "numpy" (vectorised over the tracks), or "compiled" for the ekf in the ud and
+        sqrt forms (:mod:`roundoff.kernels.kalman`: the same bits, one track at a time).
 
     Returns
     -------
@@ -179,6 +183,10 @@ def track(
         raise ValueError(f"coupling must be one of {COUPLINGS}, got {coupling!r}")
     if form not in forms.FORMS:
         raise ValueError(f"form must be one of {forms.FORMS}, got {form!r}")
+    if engine not in ("numpy", "compiled"):
+        raise ValueError(f"engine must be 'numpy' or 'compiled', got {engine!r}")
+    if engine == "compiled" and (coupling != "ekf" or form not in ("ud", "sqrt")):
+        raise ValueError("engine='compiled' runs the ekf in the ud and sqrt forms only")
     if coupling == "ukf" and form not in unscented.UKF_FORMS:
         raise ValueError(f"form {form!r} is not defined for the ukf: {unscented.UKF_FORMS}")
     if not (sigma > 0 and np.isfinite(sigma)) or not (dt > 0 and q >= 0):
@@ -190,7 +198,9 @@ def track(
     rg = rg.astype(dt_)
     F, Q = motion_model(dt, q, cdt)
     fs = forms.start(form, x.astype(dt_).astype(cdt), P0.astype(cdt))
-    run = {"ekf": _ekf, "ukf": _ukf}.get(coupling, _loose)
+    run = {"ekf": _ekf_compiled if engine == "compiled" else _ekf, "ukf": _ukf}.get(
+        coupling, _loose
+    )
     return run(fs, forms.model(F, Q), st, rg, sigma, coupling, method, dt_, cdt)
 
 
@@ -267,9 +277,8 @@ def _loose(
             h = np.zeros((N, 6), dtype=cdt)
             h[:, :3] = Linv[:, i]
             nu = zt[:, i] - portable.total(h * fs.x, axis=-1)
-            s_before = _innovation_variance(fs, h)
-            forms.update(fs, h, nu, np.ones(N, dtype=cdt), have)
-            nis[:, k + 1] += np.where(have, nu.astype(np.float64) ** 2 / s_before, 0.0)
+            s = forms.update(fs, h, nu, np.ones(N, dtype=cdt), have).astype(np.float64)
+            nis[:, k + 1] += np.where(have, nu.astype(np.float64) ** 2 / s, 0.0)
         flags[:, k + 1] |= np.where(have, 0, NO_FIX).astype(np.uint8)
         _record(fs, k + 1, states, covs, flags)
     inputs = TrackInputs(coupling, m.F, m.Q, x0, P0, z=z_in, R=R_in, used=used)
@@ -289,13 +298,6 @@ def _lower_inverse(L: Array) -> Array:
                 s = portable.total(L[:, i, j:i] * inv[:, j:i, j], axis=-1)
                 inv[:, i, j] = -s / L[:, i, i]
     return inv
-
-
-def _innovation_variance(fs: forms.FormState, h: Array) -> FloatArray:
-    """h P hᵀ + 1 in float64 from the form's covariance (for the NIS only)."""
-    P = forms.covariance(fs)
-    h64 = h.astype(np.float64)
-    return portable.total(h64 * linalg.mv(P, h64), axis=-1) + 1.0
 
 
 def _ekf(
@@ -328,9 +330,8 @@ def _ekf(
                 h = np.zeros((N, 6), dtype=cdt)
                 h[:, :3] = d[:, i] / rho[:, i, None]
                 nu = z_all[:, k, i] - rho[:, i] - portable.total(h * (fs.x - xp), axis=-1)
-                s_before = _innovation_variance(fs, h) - 1.0 + float(r)
-                forms.update(fs, h, nu, rr, everyone)
-                nis[:, k + 1] += nu.astype(np.float64) ** 2 / s_before
+                s = forms.update(fs, h, nu, rr, everyone).astype(np.float64)
+                nis[:, k + 1] += nu.astype(np.float64) ** 2 / s
             _record(fs, k + 1, states, covs, flags)
     inputs = TrackInputs(
         "ekf", m.F, m.Q, x0, P0, stations=a, ranges=z_all, r=np.asarray(r, dtype=cdt)
@@ -366,4 +367,39 @@ def _ukf(
     inputs = TrackInputs("ukf", m.F, m.Q, x0, P0, stations=a, ranges=z_all, r=r, ukf_weights=w)
     return TrackResult(
         "ukf", fs.form, dt_.name, np.dtype(cdt).name, states, covs, flags, nis, inputs
+    )
+
+
+def _ekf_compiled(
+    fs: forms.FormState,
+    m: forms.Model,
+    st: Array,
+    rg: Array,
+    sigma: float,
+    coupling: str,
+    method: str,
+    dt_: Any,
+    cdt: Any,
+) -> TrackResult:
+    from roundoff.kernels import kalman
+
+    N, T, _ = rg.shape
+    states, covs, flags, nis = _outputs(N, T)
+    x0, P0 = fs.x.copy(), forms.covariance(fs).astype(cdt)
+    if fs.form == "ud":
+        assert fs.U is not None and fs.D is not None
+        form, QA, QD, A0, D0 = kalman.UD, m.Q_U, m.Q_D, fs.U, fs.D
+    else:
+        assert fs.S is not None
+        form, QA, QD, A0, D0 = kalman.SQRT, m.Q_half, m.Q_D, fs.S, np.zeros_like(fs.x)
+    a = np.ascontiguousarray(st.astype(cdt))
+    z_all = np.ascontiguousarray(rg.astype(cdt))
+    r = np.asarray(sigma * sigma, dtype=np.float64).astype(cdt)
+    kalman.ekf(
+        form, m.F, QA, QD, a, z_all, r.reshape(1), np.ascontiguousarray(fs.x),
+        np.ascontiguousarray(A0), np.ascontiguousarray(D0), states, covs, flags, nis,
+    )  # fmt: skip
+    inputs = TrackInputs("ekf", m.F, m.Q, x0, P0, stations=a, ranges=z_all, r=r)
+    return TrackResult(
+        "ekf", fs.form, dt_.name, np.dtype(cdt).name, states, covs, flags, nis, inputs
     )

@@ -133,8 +133,9 @@ def predict(st: FormState, m: Model) -> None:
     _check(st, N)
 
 
-def update(st: FormState, h: Array, nu: Array, r: Array, active: npt.NDArray[np.bool_]) -> None:
-    """One scalar measurement update, in place, for the tracks ``active``.
+def update(st: FormState, h: Array, nu: Array, r: Array, active: npt.NDArray[np.bool_]) -> Array:
+    """One scalar measurement update, in place, for the tracks ``active``; returns the
+    innovation variance s = h P hᵀ + r as the form computed it.
 
     Parameters
     ----------
@@ -147,6 +148,11 @@ def update(st: FormState, h: Array, nu: Array, r: Array, active: npt.NDArray[np.
         The measurement variance (> 0).
     active : ndarray of bool, shape (N,)
         Tracks with a measurement now (the others are left as they are).
+
+    Returns
+    -------
+    ndarray, shape (N,)
+        s in the form's dtype (NaN or ≤ 0 where the update failed).
     """
     N = st.x.shape[0]
     with np.errstate(all="ignore"):
@@ -165,6 +171,7 @@ def update(st: FormState, h: Array, nu: Array, r: Array, active: npt.NDArray[np.
             setattr(st, name, np.where(mask, value, old))
         st.failed |= bad
     _check(st, N)
+    return s
 
 
 def _full_update(st: FormState, h: Array, r: Array) -> tuple[Array, Array, dict[str, Array]]:
