@@ -258,12 +258,14 @@ def test_a_rank_one_downdate_is_exact_where_it_exists_and_fails_where_not():
 
 
 def test_filterpy_on_the_same_inputs_meets_the_same_exact_recursion():
-    """FilterPy's KalmanFilter, SquareRootKalmanFilter and ExtendedKalmanFilter, fed what
+    """FilterPy's KalmanFilter, SquareRootKalmanFilter and ExtendedKalmanFilter, and
+    pykalman's KalmanFilter, fed what
     our loose and EKF filters ran on, stay within tens of u of our exact recursion on a
     benign family; on t_acquire its EKF (the conventional update) is 1e8 u off, as our
     conventional form is, where our UD form is 1e4 u off at most: an independent implementation of
     the same formulation shows the same error."""
     pytest.importorskip("filterpy")
+    pytest.importorskip("pykalman")
     from roundoff.tracking.peers import PEERS, run_peer
 
     b = FAMILIES["t_room6"].generate("float64", 0, count=2, steps=30)

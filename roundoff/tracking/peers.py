@@ -1,4 +1,4 @@
-"""FilterPy's filters on the same tracks, for comparison (the optional ``peers`` extra).
+"""FilterPy's and pykalman's filters on the same tracks (the optional ``peers`` extra).
 
 Each track runs through one FilterPy object, a Python loop over its steps, on the
 inputs a roundoff filter recorded (:class:`roundoff.tracking.filters.TrackInputs`), so
@@ -12,9 +12,11 @@ formulation too:
 - ``filterpy_ukf``: ``UnscentedKalmanFilter`` with ``MerweScaledSigmaPoints(6, 1, 2, 0)``
   (our weights) — but FilterPy propagates the posterior's sigma points through the
   motion and reuses them for the update instead of drawing them from P⁻ = F P Fᵀ + Q,
-  so its recursion differs from ours: its failures are counted, its errors are not.
+  so its recursion differs from ours: its failures are counted, its errors are not;
+- ``pykalman_kf``: pykalman's ``KalmanFilter.filter_update`` on the loose inputs
+  (predict, then P − K H P with its gain through a pseudo-inverse of S).
 
-FilterPy computes in float64 (its own identity matrices and temporaries are float64
+FilterPy and pykalman compute in float64 (its own identity matrices and temporaries are float64
 whatever the inputs): its rows are float32 data computed in float64 where the inputs
 were float32. A ``LinAlgError`` (the Cholesky factorization of the sigma points, an
 inverse) or a non-finite state stops that track: FAILED from that step on.
@@ -34,6 +36,7 @@ PEERS = {
     "filterpy_srkf": "loose",
     "filterpy_ekf": "ekf",
     "filterpy_ukf": "ukf",
+    "pykalman_kf": "loose",
 }
 
 
@@ -47,11 +50,45 @@ def _filterpy() -> Any:
     return kalman
 
 
+class _PyKalman:
+    """pykalman's streaming update behind FilterPy's predict/update interface."""
+
+    def __init__(self, inputs: TrackInputs, t: int) -> None:
+        try:
+            from pykalman import KalmanFilter  # type: ignore[import-untyped]
+        except ImportError as exc:  # pragma: no cover - the extra is installed for tests
+            raise ImportError("pykalman_kf needs pykalman: pip install 'roundoff[peers]'") from exc
+        self.F = inputs.F.astype(np.float64)
+        self.kf = KalmanFilter(
+            transition_matrices=self.F,
+            observation_matrices=np.hstack([np.eye(3), np.zeros((3, 3))]),
+            transition_covariance=inputs.Q.astype(np.float64),
+        )
+        self.x = inputs.x0[t].astype(np.float64)
+        self.P = inputs.P0[t].astype(np.float64)
+        self.pending = True
+
+    def predict(self) -> None:
+        self.pending = True  # pykalman predicts and corrects in one call
+
+    def update(self, z: Any, R: Any) -> None:
+        self.x, self.P = self.kf.filter_update(
+            self.x, self.P, observation=z.ravel(), observation_covariance=R
+        )
+        self.pending = False
+
+    def skip(self) -> None:
+        self.x, self.P = self.kf.filter_update(self.x, self.P, observation=None)
+        self.pending = False
+
+
 def _make(name: str, inputs: TrackInputs, t: int, kalman: Any) -> Any:
     F = inputs.F.astype(np.float64)
     Q = inputs.Q.astype(np.float64)
     x0 = inputs.x0[t].astype(np.float64)
     P0 = inputs.P0[t].astype(np.float64)
+    if name == "pykalman_kf":
+        return _PyKalman(inputs, t)
     if name == "filterpy_srkf":
         f = kalman.SquareRootKalmanFilter(6, 3)
         f.x, f.F, f.Q, f.P = x0.reshape(6, 1).copy(), F, Q, P0
@@ -87,9 +124,11 @@ def _make(name: str, inputs: TrackInputs, t: int, kalman: Any) -> Any:
 def _step(name: str, f: Any, inputs: TrackInputs, t: int, k: int) -> bool:
     """One predict and update; whether the epoch's measurement was used."""
     f.predict()
-    if name in ("filterpy_kf", "filterpy_srkf"):
+    if name in ("filterpy_kf", "filterpy_srkf", "pykalman_kf"):
         assert inputs.used is not None and inputs.z is not None and inputs.R is not None
         if not inputs.used[t, k]:
+            if name == "pykalman_kf":
+                f.skip()
             return False
         z = inputs.z[t, k].astype(np.float64).reshape(3, 1)
         R = inputs.R[t, k].astype(np.float64)
