@@ -343,3 +343,56 @@ def test_the_compiled_ekf_is_the_numpy_form_bit_for_bit(dtype, form):
         assert (fast.flags[2, 8:] & FAILED).all() and fast.inputs.F.dtype == np.dtype(dtype)
     with pytest.raises(ValueError, match="compiled"):
         _run(b, form="joseph", engine="compiled")
+
+
+def test_the_bias_rule_decides_at_two_standard_errors_and_not_before():
+    from roundoff.tracking.verdicts import Z_BIAS, paired_verdict
+
+    base = np.array([-1.0, 1.0] * 50)  # mean 0, se = sd/√n
+    se = base.std(ddof=1) / np.sqrt(base.size)
+    for shift, want in ((-1.05, "matters"), (-0.95, "cannot tell"), (1.05, "harms")):
+        verdict, _mean, got_se = paired_verdict(base + shift * Z_BIAS * se)
+        assert verdict == want and got_se == pytest.approx(se)
+    assert Z_BIAS == 2.0
+
+
+def test_the_ranking_rule_drops_any_formulation_that_lost_a_track():
+    from roundoff.tracking.verdicts import EU_TIE, rank_formulations
+
+    def row(coupling, form, eu, nees, failed=0, notpd=0, speed=1.0):
+        return dict(precision="float32", coupling=coupling, form=form, state_eu_max=eu,
+                    nees_in_band=nees, failed_tracks=failed, not_pd_steps=notpd,
+                    steps_per_second=speed, rmse_over_pcrb=1.0)  # fmt: skip
+
+    rows = [
+        row("ekf", "conventional", 1.0, 0.9, failed=1),  # the most accurate, but lost one
+        row("ekf", "ud", 10.0, 0.5),
+        row("ekf", "sqrt", 10.0 * EU_TIE * 0.99, 0.8),  # within the tie: NEES decides
+        row("loose", "ud", 10.0 * EU_TIE * 1.01, 0.95),  # just outside it
+    ]
+    order = [(e["coupling"], e["form"]) for e in rank_formulations(rows, "float32")]
+    assert order == [("ekf", "sqrt"), ("ekf", "ud"), ("loose", "ud"), ("ekf", "conventional")]
+
+
+def test_the_tracking_report_writes_its_sections(tmp_path):
+    from roundoff.report.tracking import build
+
+    fams = {k: FAMILIES[k] for k in ("t_acquire",)}
+    rows = [
+        dict(family="t_acquire", value=1e-10, precision="float32", arithmetic="float32",
+             coupling="ekf", form=form, state_eu_end=eu, cov_eu_end=eu, state_eu_max=eu,
+             not_pd_steps=0 if eu < 1e9 else 9, failed_tracks=0 if eu < 1e9 else 3,
+             nees_in_band=0.5, rmse_over_pcrb=1.2, truth_missing=0, steps_per_second=1e5)
+        for form, eu in (("ud", 100.0), ("conventional", float("inf")))
+    ]  # fmt: skip
+    sections = build(rows, fams, "roundoff track --family t_acquire")
+    titles = [s.title for s in sections]
+    assert titles[:3] == [
+        "Tracking: Kalman filters over range tracks",
+        "Recommendation",
+        "Anticipating the bias",
+    ]
+    text = " ".join(b for s in sections for b in s.blocks if isinstance(b, str))
+    assert "**float32**: use `ekf` in the `ud` form" in text
+    assert any(b.name == "tracking_min_eigenvalue.png" for s in sections for b in s.blocks
+               if hasattr(b, "png"))  # fmt: skip

@@ -79,6 +79,7 @@ _VERBS: dict[str, tuple[str, list[str]]] = {
         [
             "roundoff track --family t_acquire --precision float32 --values first",
             "roundoff track --coupling ekf --form ud --form conventional --tracks 20 --peers",
+            "roundoff track --values first --peers --report reports/tracking",
         ],
     ),
     "solve": (
@@ -337,6 +338,11 @@ def build_parser() -> argparse.ArgumentParser:
         "--peers", action="store_true", help="FilterPy's filters beside (the peers extra)"
     )
     p.add_argument("--out", default="runs/track", help="run folder (blocks are kept and reused)")
+    p.add_argument(
+        "--report",
+        default=None,
+        help="also write the tracking report (README.md, index.html, figures/) here",
+    )
     p.add_argument(
         "--workers", type=positive_int, default=None, help="processes (default: all cores)"
     )

@@ -14,9 +14,11 @@ import pyarrow.parquet as pq
 
 from roundoff.cases.tracks import load_track_families
 from roundoff.cli.progress import ProgressBar
+from roundoff.cli.reporting import _write_sections
 from roundoff.cli.values import UsageError
 from roundoff.harness.pool import worker_pool
 from roundoff.harness.tracking import plan_tracking, run_tracking
+from roundoff.report import tracking as tracking_report
 
 #: The table's columns, as printed.
 COLUMNS = (
@@ -63,6 +65,20 @@ def _pool(workers: int) -> Iterator[Executor | None]:
         pool.shutdown(wait=True, cancel_futures=True)
 
 
+def _command(args: argparse.Namespace) -> str:
+    """The ``roundoff track`` command that measures what ``args`` asked for."""
+    parts = ["roundoff track"]
+    for flag, values in (("--family", args.family), ("--coupling", args.coupling),
+                         ("--form", args.form), ("--precision", args.precision)):  # fmt: skip
+        parts += [f"{flag} {v}" for v in values or []]
+    for flag, value in (("--tracks", args.tracks), ("--steps", args.steps)):
+        if value is not None:
+            parts.append(f"{flag} {value}")
+    parts.append(f"--truth-tracks {args.truth_tracks} --values {args.values}")
+    parts += ["--peers"] if args.peers else []
+    return " ".join(parts + [f"--out {args.out}"])
+
+
 def cmd_track(args: argparse.Namespace) -> int:
     """Run (or resume) the tracking sweep and print its table.
 
@@ -103,4 +119,8 @@ def cmd_track(args: argparse.Namespace) -> int:
     text = markdown(table)
     (out / "tracking.md").write_text(text, encoding="utf-8")
     print(text, end="")
+    if args.report:
+        sections = tracking_report.build(table.to_pylist(), fams, _command(args))
+        _write_sections(sections, Path(args.report))
+        print(f"wrote {Path(args.report) / 'README.md'}")
     return 0

@@ -1,0 +1,200 @@
+"""The tracking report: the sweep's table, FilterPy's and pykalman's failures, the bias
+verdict per family, the recommendation per precision, and two figures (pure: returns
+sections for :mod:`roundoff.report`'s renderers)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from roundoff.cases.tracks import TrackFamily
+from roundoff.core import portable
+from roundoff.report.blocks import Figure, Section, Table
+from roundoff.report.plotting import plt_module, png
+from roundoff.tracking import FORMS, judge, track
+from roundoff.tracking.verdicts import EU_TIE, Z_BIAS, bias_verdict, rank_formulations
+
+_COLUMNS = [
+    ("family", "family"), ("value", "value"), ("precision", "precision"),
+    ("arithmetic", "arithmetic"), ("coupling", "coupling"), ("form", "form"),
+    ("state_eu_end", "e_u x (end)"), ("cov_eu_end", "e_u P (end)"),
+    ("state_eu_max", "e_u x (max)"), ("not_pd_steps", "not-PD steps"),
+    ("failed_tracks", "failed tracks"), ("nees_in_band", "NEES in band"),
+    ("rmse_over_pcrb", "RMSE/PCRB (end)"), ("truth_missing", "truth missing"),
+]  # fmt: skip
+
+
+def _cell(v: Any) -> str:
+    return f"{v:.3g}" if isinstance(v, float) else str(v)
+
+
+def _table(rows: list[dict[str, Any]]) -> Table:
+    return Table([t for _, t in _COLUMNS], [[_cell(r[k]) for k, _ in _COLUMNS] for r in rows])
+
+
+def _recommendations(rows: list[dict[str, Any]]) -> list[Any]:
+    blocks: list[Any] = [
+        "Rule: a formulation is eligible at a precision if none of its tracks failed or "
+        "lost positive definiteness on any family; eligible ones rank by their worst "
+        f"state e_u against the exact recursion, those within {EU_TIE:g}x of the best "
+        "tying and ranking by the mean share of steps with the NEES in its 95% band, "
+        "then by speed (roundoff.tracking.verdicts)."
+    ]
+    for precision in dict.fromkeys(r["precision"] for r in rows):
+        ranked = rank_formulations(rows, precision)
+        if not ranked:
+            continue
+        top = ranked[0]
+        tight = next((e for e in ranked if e["coupling"] in ("ekf", "ukf")), None)
+        loose = next((e for e in ranked if e["coupling"].startswith("loose")), None)
+        say = (
+            f"**{precision}**: use `{top['coupling']}` in the `{top['form']}` form"
+            if top["eligible"]
+            else f"**{precision}**: no formulation kept every track; least bad "
+            f"`{top['coupling']}`/`{top['form']}`"
+        )
+        if tight and loose:
+            say += (
+                f" (best tightly coupled: `{tight['coupling']}`/`{tight['form']}`, worst "
+                f"e_u {tight['worst_eu']:.3g}; best loosely coupled: "
+                f"`{loose['coupling']}`/`{loose['form']}`, {loose['worst_eu']:.3g})."
+            )
+        blocks.append(say)
+        header = ["coupling", "form", "eligible", "worst e_u x", "NEES in band"]
+        header += ["median RMSE/PCRB", "steps/s"]
+        cells = []
+        for e in ranked:
+            cells.append([e["coupling"], e["form"], "yes" if e["eligible"] else "no"])
+            cells[-1] += [_cell(e["worst_eu"]), f"{e['nees_in_band']:.2f}"]
+            cells[-1] += [_cell(e["rmse_over_pcrb"]), f"{e['steps_per_second']:.3g}"]
+        blocks.append(Table(header, cells))
+    return blocks
+
+
+def _bias_section(families: dict[str, TrackFamily], tracks: int, steps: int) -> Section:
+    rows = []
+    for name, fam in families.items():
+        v = bias_verdict(fam.generate("float64", 0, count=tracks, steps=steps))
+        rows.append(
+            [name, _cell(v["rmse_plain"]), _cell(v["rmse_debiased"]),
+             f"{v['mean_difference']:.3g} ± {v['standard_error']:.2g}", v["verdict"],
+             f"{v['tracks']} ({v['left_out']} left out)"]
+        )  # fmt: skip
+    text = (
+        "Thomas & Ros (2005) ask that a tracking filter anticipate the fix's range bias. "
+        "Rule: loose vs loose_debiased (UD form, float64), track by track, d = mean "
+        "squared position error over the last quarter of the steps, debiased minus plain; "
+        f"subtracting the bias matters where mean(d) + {Z_BIAS:g}·se < 0, harms where "
+        f"mean(d) − {Z_BIAS:g}·se > 0, and the data cannot tell otherwise."
+    )
+    header = [
+        "family",
+        "RMSE plain (m)",
+        "RMSE debiased (m)",
+        "mean d ± se (m²)",
+        "verdict",
+        "tracks",
+    ]
+    return Section("Anticipating the bias", [text, Table(header, rows)])
+
+
+def _min_eigen_figure(fam: TrackFamily, tracks: int, steps: int) -> Figure:
+    """λ_min of P over the steps, per form, float32 EKF, on one family's first track."""
+    b = fam.generate("float32", 0, count=tracks, steps=steps)
+    plt = plt_module()
+    fig, ax = plt.subplots(figsize=(6.4, 3.6))
+    for form in FORMS:
+        res = track(b.stations, b.ranges, b.x0, b.p0, dt=b.dt, q=b.q, sigma=b.sigma,
+                    form=form, dtype="float32")  # fmt: skip
+        P = res.covariances[0]
+        ok = np.isfinite(P).all(axis=(1, 2))
+        lam = np.full(P.shape[0], np.nan)
+        if ok.any():
+            lam[ok] = portable.symmetric_eigen(P[ok])[0].min(axis=-1)
+        ax.plot(np.arange(lam.size), lam, label=form, lw=1)
+    ax.set_yscale("symlog", linthresh=1e-12)
+    ax.set_xlabel("step")
+    ax.set_ylabel("smallest eigenvalue of P")
+    ax.legend(fontsize=7)
+    caption = (
+        f"{fam.name}, float32, EKF, the first track: the smallest eigenvalue of the "
+        "covariance each form holds (read in float64), step by step; a line ends where "
+        "the filter stopped."
+    )
+    return Figure("tracking_min_eigenvalue.png", caption, png(fig))
+
+
+def _rmse_figure(fam: TrackFamily, tracks: int, steps: int) -> Figure:
+    """Position RMSE over the steps against the PCRB, float64, three formulations."""
+    b = fam.generate("float64", 0, count=tracks, steps=steps)
+    plt = plt_module()
+    fig, ax = plt.subplots(figsize=(6.4, 3.6))
+    bound = None
+    for coupling, form in (("ekf", "ud"), ("ukf", "sqrt"), ("loose", "ud")):
+        res = track(b.stations, b.ranges, b.x0, b.p0, dt=b.dt, q=b.q, sigma=b.sigma,
+                    coupling=coupling, form=form)  # fmt: skip
+        st = b.stations if coupling != "loose" else b.stations[:, :3]
+        s = judge.statistical(res, b.states, st, b.sigma)
+        ax.plot(s.rmse, label=f"{coupling}/{form}", lw=1)
+        bound = s.pcrb if coupling == "ekf" else bound
+    if bound is not None:
+        ax.plot(bound, "k--", lw=1, label="PCRB (all anchors)")
+    ax.set_yscale("log")
+    ax.set_xlabel("step")
+    ax.set_ylabel("position RMSE (m)")
+    ax.legend(fontsize=7)
+    caption = (
+        f"{fam.name}, float64, {tracks} tracks: position RMSE against the posterior "
+        "Cramér–Rao bound of the ranges of all anchors (loose uses the first three)."
+    )
+    return Figure("tracking_rmse.png", caption, png(fig))
+
+
+def build(
+    rows: list[dict[str, Any]], families: dict[str, TrackFamily], command: str
+) -> list[Section]:
+    """The tracking report's sections.
+
+    Parameters
+    ----------
+    rows : list of dict
+        The tracking sweep's rows.
+    families : dict of str to TrackFamily
+        The families swept (the bias verdict and the figures rerun some of them).
+    command : str
+        The command that made the rows.
+
+    Returns
+    -------
+    list of Section
+    """
+    ours = [r for r in rows if r["form"] != "filterpy"]
+    peers = [r for r in rows if r["form"] == "filterpy"]
+    title = Section(
+        "Tracking: Kalman filters over range tracks",
+        [
+            f"Made by `{command}`. Every filter is judged against the exact recursion of "
+            "its own rounded inputs (200 bits, checked against 400) and statistically "
+            "against the true motion; what each column means: docs/tracking.md."
+        ],
+        level=1,
+    )
+    sections = [title, Section("Recommendation", _recommendations(ours))]
+    sections.append(_bias_section(families, 50, 200))
+    figs: list[Any] = []
+    if "t_acquire" in families:
+        figs.append(_min_eigen_figure(families["t_acquire"], 4, 60))
+    if "t_precise" in families:
+        figs.append(_rmse_figure(families["t_precise"], 50, 300))
+    if figs:
+        sections.append(Section("Figures", figs))
+    sections.append(Section("Every block", [_table(ours)]))
+    if peers:
+        text = (
+            "FilterPy and pykalman on the inputs our filters ran on (they compute in "
+            "float64); FilterPy's UKF draws its sigma points differently, so only its "
+            "failures count."
+        )
+        sections.append(Section("Peers", [text, _table(peers)]))
+    return sections

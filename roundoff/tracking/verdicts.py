@@ -1,0 +1,153 @@
+"""The tracking conclusions, each by a stated rule: whether the fix's bias must be
+anticipated, and which formulation to use per precision.
+
+Bias (Thomas & Ros 2005, Section VI: the bias "must not be ignored" and should be
+anticipated in a tracking filter): on a family, the loosely coupled filter with the
+bias subtracted is compared with the one without, track by track: d = the mean squared
+position error over the last quarter of the steps, debiased minus plain. Subtracting
+the bias **matters** where the mean of d is below zero by more than
+:data:`Z_BIAS` standard errors, **harms** where it is above zero by more, and the data
+**cannot tell** otherwise. A track that failed in either filter is left out and counted.
+
+Formulation, per precision: a formulation (coupling and form) is **eligible** if on no
+family any of its tracks failed or lost positive definiteness; the eligible ones are
+ranked by their worst state error against the exact recursion over the families
+(e_u, lower first); those within a factor :data:`EU_TIE` of the best tie, and are
+ranked by the mean share of steps with the NEES in its band, then by steps per second.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from roundoff.core import portable
+from roundoff.tracking.filters import FAILED, track
+
+#: Standard errors the mean paired difference must clear to decide (about 95%).
+Z_BIAS = 2.0
+#: Worst-case e_u within this factor of each other rank as equal.
+EU_TIE = 2.0
+
+
+def paired_verdict(d: Any) -> tuple[str, float, float]:
+    """The bias rule on paired differences d (debiased minus plain).
+
+    Parameters
+    ----------
+    d : array-like, shape (N,)
+
+    Returns
+    -------
+    (verdict, mean, standard error) : tuple
+        verdict "matters", "harms" or "cannot tell".
+    """
+    x = np.asarray(d, dtype=np.float64)
+    n = x.size
+    if n < 2:
+        return "cannot tell", float("nan"), float("nan")
+    mean = float(portable.total(x, axis=0)) / n
+    dev = x - mean
+    se = math.sqrt(float(portable.total(dev * dev, axis=0)) / (n - 1) / n)
+    if mean + Z_BIAS * se < 0:
+        return "matters", mean, se
+    if mean - Z_BIAS * se > 0:
+        return "harms", mean, se
+    return "cannot tell", mean, se
+
+
+def bias_verdict(batch: Any, form: str = "ud", dtype: str = "float64") -> dict[str, Any]:
+    """The bias rule on one family's tracks.
+
+    Parameters
+    ----------
+    batch : roundoff.cases.tracks.TrackBatch
+    form : str
+        The covariance form both filters use.
+    dtype : str
+        Data and arithmetic.
+
+    Returns
+    -------
+    dict
+        rmse_plain, rmse_debiased (m, over the last quarter), mean and se of d (m²),
+        verdict, tracks judged, tracks left out.
+    """
+    b = batch
+    kw = dict(dt=b.dt, q=b.q, sigma=b.sigma, form=form, dtype=dtype)
+    runs = [
+        track(b.stations, b.ranges, b.x0, b.p0, coupling=c, **kw)
+        for c in ("loose", "loose_debiased")
+    ]
+    T1 = b.states.shape[1]
+    late = slice(T1 - max(T1 // 4, 1), T1)
+    mse = []
+    for r in runs:
+        e = r.states[:, late, :3] - b.states[:, late, :3]
+        mse.append(portable.total(portable.total(e * e, axis=-1), axis=-1) / e.shape[1])
+    ok = np.ones(b.states.shape[0], dtype=bool)
+    for r in runs:
+        ok &= ~((r.flags & FAILED) > 0).any(axis=1) & np.isfinite(mse[0]) & np.isfinite(mse[1])
+    verdict, mean, se = paired_verdict(mse[1][ok] - mse[0][ok])
+    return {
+        "rmse_plain": math.sqrt(float(np.mean(mse[0][ok]))) if ok.any() else float("nan"),
+        "rmse_debiased": math.sqrt(float(np.mean(mse[1][ok]))) if ok.any() else float("nan"),
+        "mean_difference": mean,
+        "standard_error": se,
+        "verdict": verdict,
+        "tracks": int(ok.sum()),
+        "left_out": int((~ok).sum()),
+    }
+
+
+def rank_formulations(rows: list[dict[str, Any]], precision: str) -> list[dict[str, Any]]:
+    """Our formulations at one precision, eligible ones first in the rule's order.
+
+    Parameters
+    ----------
+    rows : list of dict
+        The tracking sweep's rows (:func:`roundoff.harness.tracking.run_tracking`).
+    precision : str
+
+    Returns
+    -------
+    list of dict
+        coupling, form, eligible, worst_eu, nees_in_band (mean), rmse_over_pcrb and
+        steps_per_second (medians), families.
+    """
+    mine = [r for r in rows if r["precision"] == precision and r["form"] != "filterpy"]
+    keys = sorted({(r["coupling"], r["form"]) for r in mine})
+    out = []
+    for coupling, form in keys:
+        rs = [r for r in mine if (r["coupling"], r["form"]) == (coupling, form)]
+        eligible = all(r["failed_tracks"] == 0 and r["not_pd_steps"] == 0 for r in rs)
+        worst = max(r["state_eu_max"] for r in rs)
+        out.append(
+            {
+                "coupling": coupling,
+                "form": form,
+                "eligible": eligible,
+                "worst_eu": worst,
+                "nees_in_band": float(np.mean([r["nees_in_band"] for r in rs])),
+                "rmse_over_pcrb": float(np.median([r["rmse_over_pcrb"] for r in rs])),
+                "steps_per_second": float(np.median([r["steps_per_second"] for r in rs])),
+                "families": len(rs),
+            }
+        )
+    return sorted(out, key=_order_key(out))
+
+
+def _order_key(entries: list[dict[str, Any]]) -> Any:
+    """Eligible first; among them those within EU_TIE of the best worst-case e_u tie and
+    go by NEES share, then speed; the rest by e_u."""
+    eligible = [e["worst_eu"] for e in entries if e["eligible"]]
+    best = min(eligible) if eligible else math.inf
+
+    def key(e: dict[str, Any]) -> tuple[Any, ...]:
+        tied = e["eligible"] and e["worst_eu"] <= EU_TIE * best
+        return (not e["eligible"], 0.0 if tied else e["worst_eu"], -e["nees_in_band"],
+                -e["steps_per_second"])  # fmt: skip
+
+    return key
