@@ -25,7 +25,7 @@ UD, SQRT = 0, 1
 
 
 @kernel
-def triangularize(M: Any, m: int, out: Any) -> None:
+def _triangularize(M: Any, m: int, out: Any) -> None:
     """Lower L (m × m, positive diagonal) with L Lᵀ = M Mᵀ for M (m × k), overwriting M:
     :func:`roundoff.tracking.linalg.triangularize`'s reflections, operation for
     operation."""
@@ -90,7 +90,7 @@ def _predict_sqrt(F: Any, Qh: Any, x: Any, S: Any, W: Any) -> None:
                 s = s + F[i, k] * S[k, j]
             W[i, j] = s
             W[i, m + j] = Qh[i, j]
-    triangularize(W, m, S)
+    _triangularize(W, m, S)
 
 
 @kernel
@@ -107,7 +107,7 @@ def _sqrt_update(S: Any, h: Any, r: Any, A: Any, L: Any, K: Any) -> Any:
         A[0, 1 + j] = t
         for i in range(m):
             A[1 + i, 1 + j] = S[i, j]
-    triangularize(A, m + 1, L)
+    _triangularize(A, m + 1, L)
     root = L[0, 0]
     for i in range(m):
         K[i] = L[1 + i, 0] / root
@@ -235,6 +235,9 @@ def ekf(
 ) -> None:
     """Every track's EKF run in the form :data:`UD` or :data:`SQRT`, into the outputs.
 
+    It is long because one loop holds both forms' steps and the epoch's linearization
+    in the numpy forms' order, where a test compares the two bit for bit.
+
     Parameters
     ----------
     form : int
@@ -244,7 +247,11 @@ def ekf(
     QA, QD : ndarray, shapes (m, m), (m,)
         Q's factors: U_q and D_q (ud), or Q^½ and unused (sqrt).
     a : ndarray, shape (N, n, 3)
-        Anchors; z (N, T, n) the ranges; r (1,) the range variance.
+        Anchors.
+    z : ndarray, shape (N, T, n)
+        The ranges.
+    r : ndarray, shape (1,)
+        The range variance.
     x0, A0, D0 : ndarray, shapes (N, m), (N, m, m), (N, m)
         The start: U and D (ud), or S and unused (sqrt).
     states, covs, flags, nis : ndarray
