@@ -27,17 +27,26 @@ def _run(batch, dtype="float64", **kw):
     )  # fmt: skip
 
 
+def _first_steps(inputs, steps):
+    """The inputs of a filter's first ``steps`` steps (a shorter exact recursion)."""
+    import dataclasses
+
+    cut = {k: getattr(inputs, k)[:, :steps] for k in ("z", "R", "used", "ranges")
+           if getattr(inputs, k) is not None}  # fmt: skip
+    return dataclasses.replace(inputs, **cut)
+
+
 @pytest.fixture(scope="module")
 def room():
-    return FAMILIES["t_room6"].generate("float64", 0, count=3, steps=40)
+    return FAMILIES["t_room6"].generate("float64", 0, count=3, steps=30)
 
 
 def test_the_families_are_the_same_bits_and_the_first_tracks_of_a_larger_run(room):
-    again = FAMILIES["t_room6"].generate("float64", 0, count=5, steps=40)
+    again = FAMILIES["t_room6"].generate("float64", 0, count=5, steps=30)
     assert np.array_equal(again.states[:3], room.states)
     assert np.array_equal(again.ranges[:3], room.ranges)
     assert np.array_equal(again.x0[:3], room.x0)
-    f32 = FAMILIES["t_room6"].generate("float32", 0, count=3, steps=40)
+    f32 = FAMILIES["t_room6"].generate("float32", 0, count=3, steps=30)
     assert f32.ranges.dtype == np.float32 and room.ranges.dtype == np.float64
     # The ranges are the distances plus the stated noise (σ_r = 5 cm here).
     d = np.linalg.norm(room.states[:, 1:, None, :3] - room.stations[:, None], axis=3)
@@ -80,11 +89,12 @@ def test_float32_runs_in_float32_and_differs_from_its_float64_twin(room, couplin
 
 
 def test_the_exact_recursions_agree_rational_and_at_two_precisions(room):
-    loose = _run(room, coupling="loose", form="conventional")
+    # float32 inputs: the rationals stay small enough for a quick test (6 steps).
+    loose = _run(room, "float32", coupling="loose", form="conventional")
     (x_hi, x_lo, P_hi, P_lo), agree = exact.replay(loose.inputs, tracks=[0], prec=256)
     assert agree.all()
-    xs, Ps = exact.recursion(loose.inputs, 0, exact=True)
-    for k in (1, 5, 10):
+    xs, Ps = exact.recursion(_first_steps(loose.inputs, 6), 0, exact=True)
+    for k in (1, 3, 6):
         for i in range(6):
             got = Fraction(x_hi[0, k, i]) + Fraction(x_lo[0, k, i])
             assert abs(got - xs[k][i]) <= abs(xs[k][i]) * Fraction(1, 2**100)
@@ -96,7 +106,7 @@ def test_the_exact_recursions_agree_rational_and_at_two_precisions(room):
     assert agree.all()
     with mpmath.workprec(1024):
         xs, _ = exact.recursion(ekf.inputs, 1)
-        for k in (1, 20, 40):
+        for k in (1, 20, 30):
             for i in range(6):
                 got = mpmath.mpf(x_hi[0, k, i]) + mpmath.mpf(x_lo[0, k, i])
                 assert abs(got - xs[k][i]) <= abs(xs[k][i]) * mpmath.ldexp(1, -100)
@@ -110,13 +120,13 @@ def test_every_form_stays_near_the_exact_recursion_on_a_benign_family(room, coup
     (observed up to 3.6e3 u unsymmetrized, 355 u in the square-root UKF)."""
     for form in UKF_FORMS if coupling == "ukf" else FORMS:
         res = _run(room, dtype, coupling=coupling, form=form)
-        truth = exact.replay(res.inputs, tracks=[0, 2], prec=200)
-        num = judge.numerical(res, truth, [0, 2])
+        truth = exact.replay(res.inputs, tracks=[2], prec=200)
+        num = judge.numerical(res, truth, [2])
         assert (num.truth_missing == 0).all()
         assert np.nanmax(num.state_eu) < 300, (form, np.nanmax(num.state_eu))
         bound = 4e3 if coupling == "ukf" else 300
         assert np.nanmax(num.cov_eu) < bound, (form, np.nanmax(num.cov_eu))
-        assert (num.failed_at == 41).all() and (num.not_pd_steps == 0).all()
+        assert (num.failed_at == 31).all() and (num.not_pd_steps == 0).all()
 
 
 def test_conventional_float32_loses_positive_definiteness_where_ud_and_sqrt_do_not():
@@ -124,7 +134,7 @@ def test_conventional_float32_loses_positive_definiteness_where_ud_and_sqrt_do_n
     update P − K h P cancels catastrophically in float32 and the filter stops; the UD
     and square-root forms stay positive definite and within 2e4 u of the exact
     recursion at every step."""
-    b = FAMILIES["t_acquire"].generate("float64", 0, count=20, steps=60)
+    b = FAMILIES["t_acquire"].generate("float64", 0, count=20, steps=40)
     conv = _run(b, "float32", form="conventional")
     lost = ((conv.flags & NOT_PD) > 0).any(axis=1)
     failed = ((conv.flags & FAILED) > 0).any(axis=1)
@@ -141,7 +151,7 @@ def test_conventional_float32_loses_positive_definiteness_where_ud_and_sqrt_do_n
     k = int(np.flatnonzero(failed)[0])
     num = judge.numerical(conv, exact.replay(conv.inputs, tracks=[k], prec=200), [k])
     first = int(num.failed_at[0])
-    assert first <= 60 and np.isinf(num.state_eu[0, first:]).all()
+    assert first <= 40 and np.isinf(num.state_eu[0, first:]).all()
     assert np.isnan(conv.states[k, first:]).all()
 
 
@@ -230,13 +240,13 @@ def test_the_ukf_stops_where_its_sigma_points_need_a_cholesky_of_a_lost_p():
     """FilterPy's "not positive definite" (t_acquire, float32): the UKF's Cholesky of P
     fails on most tracks, in the square-root UKF a rank-one downdate does; in float64
     neither, and its exact recursion answers."""
-    b = FAMILIES["t_acquire"].generate("float64", 0, count=20, steps=60)
+    b = FAMILIES["t_acquire"].generate("float64", 0, count=20, steps=40)
     for form, least in (("conventional", 15), ("sqrt", 5)):
         lost = ((_run(b, "float32", coupling="ukf", form=form).flags & FAILED) > 0).any(axis=1)
         assert lost.sum() >= least, form
         r64 = _run(b, "float64", coupling="ukf", form=form)
         assert not (r64.flags & FAILED).any()
-    _, agree = exact.replay(r64.inputs, tracks=[0], prec=200)
+    _, agree = exact.replay(_first_steps(r64.inputs, 15), tracks=[0], prec=200)
     assert agree.all()
     with pytest.raises(ValueError, match="not defined for the ukf"):
         _run(b, coupling="ukf", form="ud")

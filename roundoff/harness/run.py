@@ -224,6 +224,8 @@ def run(
 #: The multi-station solvers' kernels, as a name :func:`kernel_shares` and
 #: :func:`warm_kernels` take beside the methods'.
 MULTI_KERNELS = "multi-station kernels"
+#: The tracking filters' compiled EKF, likewise.
+TRACKING_KERNELS = "tracking kernels"
 
 # Seconds of compiling (one core, empty cache, numba 0.68, LLVM inlining the arithmetic):
 # weights for splitting the warm-up between processes, from `python -m
@@ -236,6 +238,7 @@ _COMPILE_SECONDS = {
     "formula12": 6,
     "naive": 5,
     MULTI_KERNELS: 32,
+    TRACKING_KERNELS: 14,
     "frame": 3,
     "manolakis": 2,
 }
@@ -258,7 +261,7 @@ def kernel_shares(methods: Sequence[str], parts: int) -> list[list[str]]:
     """
     known = set(method_names())
     compiled = [m for m in methods if m in known and get_method(m).reference is not None]
-    compiled += [MULTI_KERNELS] if MULTI_KERNELS in methods else []
+    compiled += [k for k in (MULTI_KERNELS, TRACKING_KERNELS) if k in methods]
     groups: list[list[str]] = [[] for _ in range(max(parts, 1))]
     load = [0.0] * len(groups)
     for m in sorted(compiled, key=lambda m: (-_COMPILE_SECONDS.get(m, 5), m)):
@@ -279,7 +282,11 @@ def warm_kernels(methods: Sequence[str]) -> None:
     """
     if MULTI_KERNELS in methods:
         compile_multi_kernels()
-    methods = [m for m in methods if m != MULTI_KERNELS]
+    if TRACKING_KERNELS in methods:
+        from roundoff.tracking.filters import compile_kernels as compile_tracking_kernels
+
+        compile_tracking_kernels()
+    methods = [m for m in methods if m not in (MULTI_KERNELS, TRACKING_KERNELS)]
     wait_for_kernels([m for m in methods if get_method(m).reference is not None])
     batch = load_families()["generic"].generate("float64", instances=8)
     for m in methods:
@@ -307,7 +314,7 @@ def warm_in_processes(parts: int = 2, timeout: float = 600.0) -> None:
     code = "import sys; from roundoff.harness.run import warm_kernels; warm_kernels(sys.argv[1:])"
     procs = [
         subprocess.Popen([sys.executable, "-c", code, *group])
-        for group in kernel_shares([*method_names(), MULTI_KERNELS], parts)
+        for group in kernel_shares([*method_names(), MULTI_KERNELS, TRACKING_KERNELS], parts)
     ]
     for p in procs:
         p.wait(timeout=timeout)

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from roundoff.kernels.jit import kernel, like
+from roundoff.kernels.jit import inline_kernel, kernel, like
 
 #: The flags of a step (the values of roundoff.tracking.filters' NOT_PD and FAILED).
 NOT_PD = 2
@@ -24,7 +24,7 @@ FAILED = 4
 UD, SQRT = 0, 1
 
 
-@kernel
+@inline_kernel
 def _triangularize(M: Any, m: int, out: Any) -> None:
     """Lower L (m × m, positive diagonal) with L Lᵀ = M Mᵀ for M (m × k), overwriting M:
     :func:`roundoff.tracking.linalg.triangularize`'s reflections, operation for
@@ -66,7 +66,7 @@ def _triangularize(M: Any, m: int, out: Any) -> None:
                 out[i, j] = out[i, j] * -one
 
 
-@kernel
+@inline_kernel
 def _predict_state(F: Any, x: Any) -> None:
     m = x.shape[0]
     xn = np.empty_like(x)
@@ -78,7 +78,7 @@ def _predict_state(F: Any, x: Any) -> None:
     x[:] = xn
 
 
-@kernel
+@inline_kernel
 def _predict_sqrt(F: Any, Qh: Any, x: Any, S: Any, W: Any) -> None:
     """x ← F x; S ← the triangularized [F S, Q^½], in place."""
     m = x.shape[0]
@@ -93,7 +93,7 @@ def _predict_sqrt(F: Any, Qh: Any, x: Any, S: Any, W: Any) -> None:
     _triangularize(W, m, S)
 
 
-@kernel
+@inline_kernel
 def _sqrt_update(S: Any, h: Any, r: Any, A: Any, L: Any, K: Any) -> Any:
     """The array update [[√r, h S], [0, S]] → [[√s, 0], [K √s, S⁺]]: S⁺ into L[1:, 1:],
     K into K; returns s."""
@@ -114,7 +114,7 @@ def _sqrt_update(S: Any, h: Any, r: Any, A: Any, L: Any, K: Any) -> Any:
     return root * root
 
 
-@kernel
+@inline_kernel
 def _predict(F: Any, QU: Any, QD: Any, x: Any, U: Any, D: Any, W: Any, Dw: Any) -> None:
     """x ← F x; U, D ← Thornton's MWGS of W = [F U, U_q], Dw = [D, D_q], in place."""
     m = x.shape[0]
@@ -147,7 +147,7 @@ def _predict(F: Any, QU: Any, QD: Any, x: Any, U: Any, D: Any, W: Any, Dw: Any) 
                 W[j, q] = W[j, q] - u * W[k, q]
 
 
-@kernel
+@inline_kernel
 def _bierman(U: Any, D: Any, h: Any, r: Any, b: Any, f: Any) -> Any:
     """Bierman's scalar update of U, D in place; the unnormalized gain in b; returns
     (γ = 1/α, α = h P hᵀ + r)."""
@@ -174,7 +174,7 @@ def _bierman(U: Any, D: Any, h: Any, r: Any, b: Any, f: Any) -> Any:
     return gamma, alpha
 
 
-@kernel
+@inline_kernel
 def _finite(x: Any, U: Any, D: Any) -> bool:
     m = x.shape[0]
     for i in range(m):
@@ -186,7 +186,7 @@ def _finite(x: Any, U: Any, D: Any) -> bool:
     return True
 
 
-@kernel
+@inline_kernel
 def _record(
     form: int, x: Any, U: Any, D: Any, failed: bool, states: Any, covs: Any, flags: Any
 ) -> None:

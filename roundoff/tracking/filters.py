@@ -403,3 +403,12 @@ def _ekf_compiled(
     return TrackResult(
         "ekf", fs.form, dt_.name, np.dtype(cdt).name, states, covs, flags, nis, inputs
     )
+
+
+def compile_kernels() -> None:
+    """Compile (or load from the cache) the compiled EKF for float32 and float64."""
+    st = np.array([[[0.0, 0.0, 3.0], [4.0, 0.0, 3.0], [0.0, 4.0, 3.0]]])
+    x0 = np.array([[1.0, 1.0, 1.0, 0.0, 0.0, 0.0]])
+    rg = np.sqrt(((x0[:, None, :3] - st) ** 2).sum(axis=2))[:, None, :]
+    for dtype in ("float32", "float64"):
+        track(st, rg, x0, np.ones(6), dt=0.1, q=0.01, sigma=0.1, dtype=dtype, engine="compiled")
