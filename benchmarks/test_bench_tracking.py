@@ -38,7 +38,9 @@ def python_loop(tracks):
     return best_rate(lambda: run_peer("filterpy_ekf", inputs), few * STEPS, rounds=2)
 
 
-@pytest.mark.parametrize("form, engine", [("ud", "compiled"), ("ud", "numpy"), ("sqrt", "numpy")])
+@pytest.mark.parametrize(
+    "form, engine", [("ud", "compiled"), ("sqrt", "compiled"), ("ud", "numpy"), ("sqrt", "numpy")]
+)
 def test_bench_tracking(benchmark, tracks, python_loop, form, engine):
     b = tracks
     kw = dict(dt=b.dt, q=b.q, sigma=b.sigma, coupling="ekf", form=form, engine=engine)

@@ -115,8 +115,9 @@ def _sqrt_update(S: Any, h: Any, r: Any, A: Any, L: Any, K: Any) -> Any:
 
 
 @inline_kernel
-def _predict(F: Any, QU: Any, QD: Any, x: Any, U: Any, D: Any, W: Any, Dw: Any) -> None:
-    """x ← F x; U, D ← Thornton's MWGS of W = [F U, U_q], Dw = [D, D_q], in place."""
+def _predict(F: Any, QU: Any, QD: Any, x: Any, U: Any, D: Any, W: Any, Dw: Any, c: Any) -> None:
+    """x ← F x; U, D ← Thornton's MWGS of W = [F U, U_q], Dw = [D, D_q], in place (c a
+    buffer of 2m)."""
     m = x.shape[0]
     _predict_state(F, x)
     for i in range(m):
@@ -131,17 +132,20 @@ def _predict(F: Any, QU: Any, QD: Any, x: Any, U: Any, D: Any, W: Any, Dw: Any) 
         Dw[m + j] = QD[j]
     U[:, :] = 0
     for k in range(m - 1, -1, -1):
-        c0 = W[k, 0] * Dw[0]
-        s = W[k, 0] * c0
+        for q in range(2 * m):
+            c[q] = W[k, q] * Dw[q]
+        s = W[k, 0] * c[0]
         for q in range(1, 2 * m):
-            s = s + W[k, q] * (W[k, q] * Dw[q])
+            s = s + W[k, q] * c[q]
         D[k] = s
         dk = s if s > 0 else like(s, np.nan)
+        for q in range(2 * m):
+            c[q] = c[q] / dk
         U[k, k] = 1
         for j in range(k):
-            u = W[j, 0] * ((W[k, 0] * Dw[0]) / dk)
+            u = W[j, 0] * c[0]
             for q in range(1, 2 * m):
-                u = u + W[j, q] * ((W[k, q] * Dw[q]) / dk)
+                u = u + W[j, q] * c[q]
             U[j, k] = u
             for q in range(2 * m):
                 W[j, q] = W[j, q] - u * W[k, q]
@@ -268,6 +272,9 @@ def ekf(
     f = np.empty(m, dtype=x0.dtype)
     d = np.empty(3, dtype=x0.dtype)
     Arr = np.empty((m + 1, m + 1), dtype=x0.dtype)
+    c = np.empty(2 * m, dtype=x0.dtype)
+    Un = np.empty((m, m), dtype=x0.dtype)
+    Dn = np.empty(m, dtype=x0.dtype)
     L = np.empty((m + 1, m + 1), dtype=x0.dtype)
     one = like(rr, 1.0)
     for t in range(N):
@@ -280,7 +287,7 @@ def ekf(
         for k in range(T):
             if not failed:
                 if form == UD:
-                    _predict(F, QA, QD, x, U, D, W, Dw)
+                    _predict(F, QA, QD, x, U, D, W, Dw, c)
                 else:
                     _predict_sqrt(F, QA, x, U, W)
                 failed = not _finite(x, U, D)
@@ -299,8 +306,8 @@ def ekf(
                     corr = corr + h[j] * (x[j] - xp[j])
                 nu = z[t, k, i] - rho - corr
                 if form == UD:
-                    Un = U.copy()
-                    Dn = D.copy()
+                    Un[:, :] = U
+                    Dn[:] = D
                     gamma, s = _bierman(Un, Dn, h, rr, b, f)
                 else:
                     s = _sqrt_update(U, h, rr, Arr, L, b)
