@@ -79,17 +79,24 @@ def _predict_state(F: Any, x: Any) -> None:
 
 
 @inline_kernel
+def _times_beside(F: Any, A: Any, B: Any, W: Any) -> None:
+    """W = [F A, B] (each product a left-to-right sum)."""
+    m = A.shape[0]
+    for i in range(m):
+        for j in range(m):
+            s = F[i, 0] * A[0, j]
+            for k in range(1, m):
+                s = s + F[i, k] * A[k, j]
+            W[i, j] = s
+            W[i, m + j] = B[i, j]
+
+
+@inline_kernel
 def _predict_sqrt(F: Any, Qh: Any, x: Any, S: Any, W: Any) -> None:
     """x ← F x; S ← the triangularized [F S, Q^½], in place."""
     m = x.shape[0]
     _predict_state(F, x)
-    for i in range(m):
-        for j in range(m):
-            s = F[i, 0] * S[0, j]
-            for k in range(1, m):
-                s = s + F[i, k] * S[k, j]
-            W[i, j] = s
-            W[i, m + j] = Qh[i, j]
+    _times_beside(F, S, Qh, W)
     _triangularize(W, m, S)
 
 
@@ -120,13 +127,7 @@ def _predict(F: Any, QU: Any, QD: Any, x: Any, U: Any, D: Any, W: Any, Dw: Any, 
     buffer of 2m)."""
     m = x.shape[0]
     _predict_state(F, x)
-    for i in range(m):
-        for j in range(m):
-            s = F[i, 0] * U[0, j]
-            for k in range(1, m):
-                s = s + F[i, k] * U[k, j]
-            W[i, j] = s
-            W[i, m + j] = QU[i, j]
+    _times_beside(F, U, QU, W)
     for j in range(m):
         Dw[j] = D[j]
         Dw[m + j] = QD[j]

@@ -260,10 +260,8 @@ def wait_for_kernels(names: Any = None, dtypes: Any = ("float32", "float64")) ->
         Default every registered compiled method.
     dtypes : sequence of dtype-like
     """
-    for name in names if names is not None else list(_REGISTRY):
-        if _REGISTRY[name].reference is not None:
-            for dt in dtypes:
-                kernel_for(name, dt, wait=True)
+    for name, dt in _compiled_pairs(names, dtypes):
+        kernel_for(name, dt, wait=True)
 
 
 def preload_kernels(names: Any = None, dtypes: Any = ("float32", "float64")) -> None:
@@ -277,10 +275,14 @@ def preload_kernels(names: Any = None, dtypes: Any = ("float32", "float64")) -> 
         Default every registered compiled method.
     dtypes : sequence of dtype-like
     """
-    for name in names if names is not None else list(_REGISTRY):
-        if _REGISTRY[name].reference is not None:
-            for dt in dtypes:
-                kernel_for(name, dt)
+    for name, dt in _compiled_pairs(names, dtypes):
+        kernel_for(name, dt)
+
+
+def _compiled_pairs(names: Any, dtypes: Any) -> list[tuple[str, Any]]:
+    """(method, dtype) of every compiled method among ``names`` (default all)."""
+    chosen = names if names is not None else list(_REGISTRY)
+    return [(n, dt) for n in chosen if _REGISTRY[n].reference is not None for dt in dtypes]
 
 
 def load_kernel(name: str) -> Evaluate:

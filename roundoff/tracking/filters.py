@@ -300,6 +300,16 @@ def _lower_inverse(L: Array) -> Array:
     return inv
 
 
+def _range_inputs(fs: forms.FormState, st: Array, rg: Array, sigma: float, cdt: Any) -> Any:
+    """The start (x₀, P₀), anchors, ranges and σ_r² as the range filters take them, in
+    the compute dtype."""
+    x0, P0 = fs.x.copy(), forms.covariance(fs).astype(cdt)
+    a = np.ascontiguousarray(st.astype(cdt))
+    z_all = np.ascontiguousarray(rg.astype(cdt))
+    r = np.asarray(sigma * sigma, dtype=np.float64).astype(cdt)
+    return x0, P0, a, z_all, r
+
+
 def _ekf(
     fs: forms.FormState,
     m: forms.Model,
@@ -313,10 +323,7 @@ def _ekf(
 ) -> TrackResult:
     N, T, n = rg.shape
     states, covs, flags, nis = _outputs(N, T)
-    x0, P0 = fs.x.copy(), forms.covariance(fs).astype(cdt)
-    a = st.astype(cdt)
-    z_all = rg.astype(cdt)
-    r = np.asarray(sigma * sigma, dtype=np.float64).astype(cdt)
+    x0, P0, a, z_all, r = _range_inputs(fs, st, rg, sigma, cdt)
     rr = np.full(N, r, dtype=cdt)
     everyone = np.ones(N, dtype=bool)
     _record(fs, 0, states, covs, flags)
@@ -354,10 +361,7 @@ def _ukf(
 ) -> TrackResult:
     N, T, _ = rg.shape
     states, covs, flags, nis = _outputs(N, T)
-    x0, P0 = fs.x.copy(), forms.covariance(fs).astype(cdt)
-    a = st.astype(cdt)
-    z_all = rg.astype(cdt)
-    r = np.asarray(sigma * sigma, dtype=np.float64).astype(cdt)
+    x0, P0, a, z_all, r = _range_inputs(fs, st, rg, sigma, cdt)
     _record(fs, 0, states, covs, flags)
     for k in range(T):
         forms.predict(fs, m)
@@ -385,16 +389,13 @@ def _ekf_compiled(
 
     N, T, _ = rg.shape
     states, covs, flags, nis = _outputs(N, T)
-    x0, P0 = fs.x.copy(), forms.covariance(fs).astype(cdt)
+    x0, P0, a, z_all, r = _range_inputs(fs, st, rg, sigma, cdt)
     if fs.form == "ud":
         assert fs.U is not None and fs.D is not None
         form, QA, QD, A0, D0 = kalman.UD, m.Q_U, m.Q_D, fs.U, fs.D
     else:
         assert fs.S is not None
         form, QA, QD, A0, D0 = kalman.SQRT, m.Q_half, m.Q_D, fs.S, np.zeros_like(fs.x)
-    a = np.ascontiguousarray(st.astype(cdt))
-    z_all = np.ascontiguousarray(rg.astype(cdt))
-    r = np.asarray(sigma * sigma, dtype=np.float64).astype(cdt)
     kalman.ekf(
         form, m.F, QA, QD, a, z_all, r.reshape(1), np.ascontiguousarray(fs.x),
         np.ascontiguousarray(A0), np.ascontiguousarray(D0), states, covs, flags, nis,
