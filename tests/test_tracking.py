@@ -367,21 +367,21 @@ def test_the_bias_rule_decides_at_two_standard_errors_and_not_before():
 
 
 def test_the_ranking_rule_drops_any_formulation_that_lost_a_track():
-    from roundoff.tracking.verdicts import EU_TIE, rank_formulations
+    from roundoff.tracking.verdicts import RMSE_TIE, rank_formulations
 
-    def row(coupling, form, eu, nees, failed=0, notpd=0, speed=1.0):
+    def row(coupling, form, ratio, eu, failed=0, notpd=0, speed=1.0):
         return dict(precision="float32", coupling=coupling, form=form, state_eu_max=eu,
-                    nees_in_band=nees, failed_tracks=failed, not_pd_steps=notpd,
-                    steps_per_second=speed, rmse_over_pcrb=1.0)  # fmt: skip
+                    nees_in_band=0.5, failed_tracks=failed, not_pd_steps=notpd,
+                    steps_per_second=speed, rmse_over_pcrb=ratio)  # fmt: skip
 
     rows = [
-        row("ekf", "conventional", 1.0, 0.9, failed=1),  # the most accurate, but lost one
-        row("ekf", "ud", 10.0, 0.5),
-        row("ekf", "sqrt", 10.0 * EU_TIE * 0.99, 0.8),  # within the tie: NEES decides
-        row("loose", "ud", 10.0 * EU_TIE * 1.01, 0.95),  # just outside it
+        row("ukf", "conventional", 1.0, 10.0, failed=1),  # the most efficient, but lost one
+        row("ekf", "ud", 2.0, 50.0),
+        row("ekf", "sqrt", 2.0 * RMSE_TIE * 0.99, 10.0),  # within the tie: e_u decides
+        row("loose", "ud", 2.0 * RMSE_TIE * 1.01, 1.0),  # just outside it
     ]
     order = [(e["coupling"], e["form"]) for e in rank_formulations(rows, "float32")]
-    assert order == [("ekf", "sqrt"), ("ekf", "ud"), ("loose", "ud"), ("ekf", "conventional")]
+    assert order == [("ekf", "sqrt"), ("ekf", "ud"), ("loose", "ud"), ("ukf", "conventional")]
 
 
 def test_the_tracking_report_writes_its_sections(tmp_path):

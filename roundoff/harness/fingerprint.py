@@ -19,6 +19,7 @@ NOT_MEASURING = {
     "localize/culprits.py",
     "metrics/cost.py",
     "metrics/propagation.py",
+    "tracking/verdicts.py",
 }
 #: Modules only the multi-station measurement uses (roundoff.harness.multi has its own
 #: fingerprint over them): a change there leaves the trilateration sweep current.

@@ -194,7 +194,9 @@ def tracking_fingerprint() -> str:
     str
         16 hex digits.
     """
-    return code_fingerprint(set(NOT_MEASURING))
+    # The loose filters' R and bias come from the propagation formulas, which the
+    # trilateration sweep does not measure with (so its NOT_MEASURING lists them).
+    return code_fingerprint(set(NOT_MEASURING) - {"metrics/propagation.py"})
 
 
 def run_tracking(

@@ -13,7 +13,7 @@ from roundoff.core import portable
 from roundoff.report.blocks import Figure, Section, Table
 from roundoff.report.plotting import plt_module, png
 from roundoff.tracking import FORMS, judge, track
-from roundoff.tracking.verdicts import EU_TIE, Z_BIAS, bias_verdict, rank_formulations
+from roundoff.tracking.verdicts import RMSE_TIE, Z_BIAS, bias_verdict, rank_formulations
 
 _COLUMNS = [
     ("family", "family"), ("value", "value"), ("precision", "precision"),
@@ -35,11 +35,12 @@ def _table(rows: list[dict[str, Any]]) -> Table:
 
 def _recommendations(rows: list[dict[str, Any]]) -> list[Any]:
     blocks: list[Any] = [
-        "Rule: a formulation is eligible at a precision if none of its tracks failed or "
-        "lost positive definiteness on any family; eligible ones rank by their worst "
-        f"state e_u against the exact recursion, those within {EU_TIE:g}x of the best "
-        "tying and ranking by the mean share of steps with the NEES in its 95% band, "
-        "then by speed (roundoff.tracking.verdicts)."
+        "Rule: round-off is the gate, statistics the rank. A formulation is eligible at a "
+        "precision if none of its tracks failed or lost positive definiteness on any "
+        "family; eligible ones rank by the median over the families of the position "
+        f"RMSE over the PCRB at the track's end, those within {RMSE_TIE:g}x of the best "
+        "tying and ranking by their worst state e_u against the exact recursion, then by "
+        "speed (roundoff.tracking.verdicts)."
     ]
     for precision in dict.fromkeys(r["precision"] for r in rows):
         ranked = rank_formulations(rows, precision)
@@ -56,18 +57,19 @@ def _recommendations(rows: list[dict[str, Any]]) -> list[Any]:
         )
         if tight and loose:
             say += (
-                f" (best tightly coupled: `{tight['coupling']}`/`{tight['form']}`, worst "
-                f"e_u {tight['worst_eu']:.3g}; best loosely coupled: "
-                f"`{loose['coupling']}`/`{loose['form']}`, {loose['worst_eu']:.3g})."
+                f" (best tightly coupled: `{tight['coupling']}`/`{tight['form']}`, median "
+                f"RMSE/PCRB {tight['rmse_over_pcrb']:.3g}, worst e_u {tight['worst_eu']:.3g}; "
+                f"best loosely coupled: `{loose['coupling']}`/`{loose['form']}`, "
+                f"{loose['rmse_over_pcrb']:.3g} and {loose['worst_eu']:.3g})."
             )
         blocks.append(say)
-        header = ["coupling", "form", "eligible", "worst e_u x", "NEES in band"]
-        header += ["median RMSE/PCRB", "steps/s"]
+        header = ["coupling", "form", "eligible", "median RMSE/PCRB", "worst e_u x"]
+        header += ["NEES in band", "steps/s"]
         cells = []
         for e in ranked:
             cells.append([e["coupling"], e["form"], "yes" if e["eligible"] else "no"])
-            cells[-1] += [_cell(e["worst_eu"]), f"{e['nees_in_band']:.2f}"]
-            cells[-1] += [_cell(e["rmse_over_pcrb"]), f"{e['steps_per_second']:.3g}"]
+            cells[-1] += [_cell(e["rmse_over_pcrb"]), _cell(e["worst_eu"])]
+            cells[-1] += [f"{e['nees_in_band']:.2f}", f"{e['steps_per_second']:.3g}"]
         blocks.append(Table(header, cells))
     return blocks
 

@@ -9,11 +9,13 @@ the bias **matters** where the mean of d is below zero by more than
 :data:`Z_BIAS` standard errors, **harms** where it is above zero by more, and the data
 **cannot tell** otherwise. A track that failed in either filter is left out and counted.
 
-Formulation, per precision: a formulation (coupling and form) is **eligible** if on no
-family any of its tracks failed or lost positive definiteness; the eligible ones are
-ranked by their worst state error against the exact recursion over the families
-(e_u, lower first); those within a factor :data:`EU_TIE` of the best tie, and are
-ranked by the mean share of steps with the NEES in its band, then by steps per second.
+Formulation, per precision: round-off is the gate, statistics the rank. A formulation
+(coupling and form) is **eligible** if on no family any of its tracks failed or lost
+positive definiteness. The eligible ones rank by their statistical efficiency, the
+median over the families of the position RMSE at the track's end over the posterior
+Cramér–Rao bound (lower first); those within a factor :data:`RMSE_TIE` of the best tie
+and rank by their worst state error against the exact recursion (e_u, lower first),
+then by steps per second.
 """
 
 from __future__ import annotations
@@ -28,8 +30,8 @@ from roundoff.tracking.filters import FAILED, track
 
 #: Standard errors the mean paired difference must clear to decide (about 95%).
 Z_BIAS = 2.0
-#: Worst-case e_u within this factor of each other rank as equal.
-EU_TIE = 2.0
+#: Median RMSE/PCRB within this factor of the best eligible one ranks as equal.
+RMSE_TIE = 1.1
 
 
 def paired_verdict(d: Any) -> tuple[str, float, float]:
@@ -140,14 +142,15 @@ def rank_formulations(rows: list[dict[str, Any]], precision: str) -> list[dict[s
 
 
 def _order_key(entries: list[dict[str, Any]]) -> Any:
-    """Eligible first; among them those within EU_TIE of the best worst-case e_u tie and
-    go by NEES share, then speed; the rest by e_u."""
-    eligible = [e["worst_eu"] for e in entries if e["eligible"]]
+    """Eligible first; among them those within RMSE_TIE of the best median RMSE/PCRB
+    tie and go by worst e_u, then speed; the rest by RMSE/PCRB."""
+    eligible = [e["rmse_over_pcrb"] for e in entries if e["eligible"]]
     best = min(eligible) if eligible else math.inf
 
     def key(e: dict[str, Any]) -> tuple[Any, ...]:
-        tied = e["eligible"] and e["worst_eu"] <= EU_TIE * best
-        return (not e["eligible"], 0.0 if tied else e["worst_eu"], -e["nees_in_band"],
+        tied = e["eligible"] and e["rmse_over_pcrb"] <= RMSE_TIE * best
+        ratio = e["rmse_over_pcrb"] if math.isfinite(e["rmse_over_pcrb"]) else math.inf
+        return (not e["eligible"], 0.0 if tied else ratio, e["worst_eu"],
                 -e["steps_per_second"])  # fmt: skip
 
     return key
