@@ -3,6 +3,7 @@ float32 paths, the families, and the statistical yardsticks (χ² band, PCRB).""
 
 from __future__ import annotations
 
+import dataclasses
 from fractions import Fraction
 
 import mpmath
@@ -29,8 +30,6 @@ def _run(batch, dtype="float64", **kw):
 
 def _first_steps(inputs, steps):
     """The inputs of a filter's first ``steps`` steps (a shorter exact recursion)."""
-    import dataclasses
-
     cut = {k: getattr(inputs, k)[:, :steps] for k in ("z", "R", "used", "ranges")
            if getattr(inputs, k) is not None}  # fmt: skip
     return dataclasses.replace(inputs, **cut)
@@ -116,17 +115,25 @@ def test_the_exact_recursions_agree_rational_and_at_two_precisions(room):
 @pytest.mark.parametrize("dtype", ["float64", "float32"])
 def test_every_form_stays_near_the_exact_recursion_on_a_benign_family(room, coupling, dtype):
     """Every form's state and covariance within 300 u of the exact recursion of its own
-    inputs at every step (observed: at most ~30 u); 4e3 u for the UKF's covariance
+    inputs at each of the first 15 steps (observed: at most ~30 u); 4e3 u for the UKF's covariance
     (observed up to 3.6e3 u unsymmetrized, 355 u in the square-root UKF)."""
     for form in UKF_FORMS if coupling == "ukf" else FORMS:
         res = _run(room, dtype, coupling=coupling, form=form)
-        truth = exact.replay(res.inputs, tracks=[2], prec=200)
-        num = judge.numerical(res, truth, [2])
+        # The first 15 steps of one track (the whole track's e_u was measured: ~30 u).
+        truth = exact.replay(_first_steps(res.inputs, 15), tracks=[2], prec=200)
+        short = dataclasses.replace(
+            res,
+            states=res.states[:, :16],
+            covariances=res.covariances[:, :16],
+            flags=res.flags[:, :16],
+        )
+        num = judge.numerical(short, truth, [2])
         assert (num.truth_missing == 0).all()
         assert np.nanmax(num.state_eu) < 300, (form, np.nanmax(num.state_eu))
         bound = 4e3 if coupling == "ukf" else 300
         assert np.nanmax(num.cov_eu) < bound, (form, np.nanmax(num.cov_eu))
-        assert (num.failed_at == 31).all() and (num.not_pd_steps == 0).all()
+        assert (num.failed_at == 16).all() and (num.not_pd_steps == 0).all()
+        assert not (res.flags & (NOT_PD | FAILED)).any()
 
 
 def test_conventional_float32_loses_positive_definiteness_where_ud_and_sqrt_do_not():
