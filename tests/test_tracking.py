@@ -413,3 +413,23 @@ def test_the_tracking_report_writes_its_sections(tmp_path):
     assert "**float32**: use `ekf` in the `ud` form" in text
     assert any(b.name == "tracking_min_eigenvalue.png" for s in sections for b in s.blocks
                if hasattr(b, "png"))  # fmt: skip
+
+
+def test_the_replay_agreement_threshold_is_prec_minus_64_bits(room, monkeypatch):
+    """Two precisions that differ by 0.9 of 2^-(prec - 64) of a step's largest entry
+    agree there, by 1.1 of it do not (and the other steps are untouched)."""
+    res = _run(room, coupling="ekf", form="conventional")
+    real = exact.recursion
+    for delta, want in ((0.9, True), (1.1, False)):
+
+        def fake(inputs, track, exact_arithmetic=False, delta=delta):
+            xs, Ps = real(inputs, track)
+            if mpmath.mp.prec == 200:
+                size = max(abs(v) for v in xs[5])
+                xs[5] = [xs[5][0] + delta * mpmath.ldexp(size, -(200 - 64))] + xs[5][1:]
+            return xs, Ps
+
+        monkeypatch.setattr(exact, "recursion", fake)
+        _, agree = exact.replay(_first_steps(res.inputs, 8), tracks=[0], prec=200)
+        assert bool(agree[0, 5]) is want
+        assert agree[0, :5].all() and agree[0, 6:].all()
