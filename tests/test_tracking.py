@@ -115,8 +115,8 @@ def test_the_exact_recursions_agree_rational_and_at_two_precisions(room):
 @pytest.mark.parametrize("dtype", ["float64", "float32"])
 def test_every_form_stays_near_the_exact_recursion_on_a_benign_family(room, coupling, dtype):
     """Every form's state and covariance within 300 u of the exact recursion of its own
-    inputs at each of the first 15 steps (observed: at most ~30 u); 4e3 u for the UKF's covariance
-    (observed up to 3.6e3 u unsymmetrized, 355 u in the square-root UKF)."""
+    inputs at each of the first 15 steps (observed: at most ~30 u); 1e3 u for the UKF's
+    covariance (observed at most 345 u over these steps, float32 square-root UKF)."""
     for form in UKF_FORMS if coupling == "ukf" else FORMS:
         res = _run(room, dtype, coupling=coupling, form=form)
         # The first 15 steps of one track (the whole track's e_u was measured: ~30 u).
@@ -130,7 +130,7 @@ def test_every_form_stays_near_the_exact_recursion_on_a_benign_family(room, coup
         num = judge.numerical(short, truth, [2])
         assert (num.truth_missing == 0).all()
         assert np.nanmax(num.state_eu) < 300, (form, np.nanmax(num.state_eu))
-        bound = 4e3 if coupling == "ukf" else 300
+        bound = 1e3 if coupling == "ukf" else 300
         assert np.nanmax(num.cov_eu) < bound, (form, np.nanmax(num.cov_eu))
         assert (num.failed_at == 16).all() and (num.not_pd_steps == 0).all()
         assert not (res.flags & (NOT_PD | FAILED)).any()

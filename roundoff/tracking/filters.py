@@ -340,9 +340,7 @@ def _ekf(
                 s = forms.update(fs, h, nu, rr, everyone).astype(np.float64)
                 nis[:, k + 1] += nu.astype(np.float64) ** 2 / s
             _record(fs, k + 1, states, covs, flags)
-    inputs = TrackInputs(
-        "ekf", m.F, m.Q, x0, P0, stations=a, ranges=z_all, r=np.asarray(r, dtype=cdt)
-    )
+    inputs = TrackInputs("ekf", m.F, m.Q, x0, P0, stations=a, ranges=z_all, r=r)
     return TrackResult(
         "ekf", fs.form, dt_.name, np.dtype(cdt).name, states, covs, flags, nis, inputs
     )

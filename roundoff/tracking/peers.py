@@ -58,28 +58,24 @@ class _PyKalman:
             from pykalman import KalmanFilter  # type: ignore[import-untyped]
         except ImportError as exc:  # pragma: no cover - the extra is installed for tests
             raise ImportError("pykalman_kf needs pykalman: pip install 'roundoff[peers]'") from exc
-        self.F = inputs.F.astype(np.float64)
         self.kf = KalmanFilter(
-            transition_matrices=self.F,
+            transition_matrices=inputs.F.astype(np.float64),
             observation_matrices=np.hstack([np.eye(3), np.zeros((3, 3))]),
             transition_covariance=inputs.Q.astype(np.float64),
         )
         self.x = inputs.x0[t].astype(np.float64)
         self.P = inputs.P0[t].astype(np.float64)
-        self.pending = True
 
     def predict(self) -> None:
-        self.pending = True  # pykalman predicts and corrects in one call
+        """Nothing: pykalman predicts and corrects in one call (update or skip)."""
 
     def update(self, z: Any, R: Any) -> None:
         self.x, self.P = self.kf.filter_update(
             self.x, self.P, observation=z.ravel(), observation_covariance=R
         )
-        self.pending = False
 
     def skip(self) -> None:
         self.x, self.P = self.kf.filter_update(self.x, self.P, observation=None)
-        self.pending = False
 
 
 def _make(name: str, inputs: TrackInputs, t: int, kalman: Any) -> Any:
