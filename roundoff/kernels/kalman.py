@@ -3,10 +3,10 @@
 The same operations in the same order as the numpy forms (:mod:`roundoff.tracking.forms`
 ``ud`` and ``sqrt`` with :func:`roundoff.tracking.filters.track`'s ``ekf`` coupling):
 every sum left to right; Thornton's weighted Gram–Schmidt and Bierman's scalar update
-(ud), or Householder triangularization of the arrays [F S, Q^½] and [[√r, h S], [0, S]]
-(sqrt); each anchor at the epoch's one linearization. So its states, covariances, flags
-and normalized innovations are the numpy form's bit for bit (tests/test_tracking.py),
-at the speed of compiled scalar code.
+(ud), or Householder triangularization of the array [F S, Q^½] and Givens rotations
+of [[√r, h S], [0, S]] (sqrt); each anchor at the epoch's one linearization. So its
+states, covariances, flags and normalized innovations are the numpy form's bit for bit
+(tests/test_tracking.py), at the speed of compiled scalar code.
 """
 
 from __future__ import annotations
@@ -25,34 +25,36 @@ UD, SQRT = 0, 1
 
 
 @inline_kernel
-def _triangularize(M: Any, m: int, out: Any) -> None:
+def _triangularize(M: Any, m: int, out: Any, v: Any, w: Any) -> None:
     """Lower L (m × m, positive diagonal) with L Lᵀ = M Mᵀ for M (m × k), overwriting M:
     :func:`roundoff.tracking.linalg.triangularize`'s reflections, operation for
-    operation."""
+    operation (v, w buffers of at least k and m)."""
     k = M.shape[1]
     one = like(M[0, 0], 1.0)
     zero = like(M[0, 0], 0.0)
-    v = np.empty(k, dtype=M.dtype)
-    w = np.empty(m, dtype=M.dtype)
     for j in range(m):
-        ss = M[j, j] * M[j, j]
-        for q in range(j + 1, k):
-            ss = ss + M[j, q] * M[j, q]
-        norm = np.sqrt(ss)
-        sign = -one if M[j, j] < 0 else one
+        tail = zero
+        if j + 1 < k:
+            tail = M[j, j + 1] * M[j, j + 1]
+            for q in range(j + 2, k):
+                tail = tail + M[j, q] * M[j, q]
+        x0 = M[j, j]
+        norm = np.sqrt(x0 * x0 + tail)
+        sign = -one if x0 < 0 else one
         alpha = -sign * norm
-        for q in range(j, k):
-            v[q] = M[j, q]
-        v[j] = M[j, j] - alpha
-        vv = v[j] * v[j]
         for q in range(j + 1, k):
-            vv = vv + v[q] * v[q]
+            v[q] = M[j, q]
+        v0 = x0 - alpha
+        v[j] = v0
+        vv = v0 * v0 + tail
         scale = (one + one) / vv if vv > 0 else zero
         for i in range(j, m):
-            t = M[i, j] * v[j]
-            for q in range(j + 1, k):
-                t = t + M[i, q] * v[q]
-            w[i] = t
+            t = zero
+            if j + 1 < k:
+                t = M[i, j + 1] * v[j + 1]
+                for q in range(j + 2, k):
+                    t = t + M[i, q] * v[q]
+            w[i] = t + M[i, j] * v0
         for i in range(j, m):
             sw = scale * w[i]
             for q in range(j, k):
@@ -67,15 +69,15 @@ def _triangularize(M: Any, m: int, out: Any) -> None:
 
 
 @inline_kernel
-def _predict_state(F: Any, x: Any) -> None:
+def _predict_state(F: Any, x: Any, xn: Any) -> None:
     m = x.shape[0]
-    xn = np.empty_like(x)
     for i in range(m):
         s = F[i, 0] * x[0]
         for k in range(1, m):
             s = s + F[i, k] * x[k]
         xn[i] = s
-    x[:] = xn
+    for i in range(m):
+        x[i] = xn[i]
 
 
 @inline_kernel
@@ -92,33 +94,43 @@ def _times_beside(F: Any, A: Any, B: Any, W: Any) -> None:
 
 
 @inline_kernel
-def _predict_sqrt(F: Any, Qh: Any, x: Any, S: Any, W: Any) -> None:
-    """x ← F x; S ← the triangularized [F S, Q^½], in place."""
+def _predict_sqrt(F: Any, Qh: Any, x: Any, S: Any, W: Any, v: Any, w: Any) -> None:
+    """x ← F x; S ← the triangularized [F S, Q^½], in place (v, w buffers of 2m)."""
     m = x.shape[0]
-    _predict_state(F, x)
+    _predict_state(F, x, w)
     _times_beside(F, S, Qh, W)
-    _triangularize(W, m, S)
+    _triangularize(W, m, S, v, w)
 
 
 @inline_kernel
-def _sqrt_update(S: Any, h: Any, r: Any, A: Any, L: Any, K: Any) -> Any:
-    """The array update [[√r, h S], [0, S]] → [[√s, 0], [K √s, S⁺]]: S⁺ into L[1:, 1:],
-    K into K; returns s."""
+def _sqrt_update(S: Any, h: Any, r: Any, g: Any, f: Any) -> Any:
+    """:func:`roundoff.tracking.linalg.givens_update` of S in place, with f = h S: K √s
+    into g; returns √s."""
     m = S.shape[0]
-    A[:, :] = 0
-    A[0, 0] = np.sqrt(r)
+    one = like(r, 1.0)
     for j in range(m):
         t = h[0] * S[0, j]
         for i in range(1, m):
             t = t + h[i] * S[i, j]
-        A[0, 1 + j] = t
-        for i in range(m):
-            A[1 + i, 1 + j] = S[i, j]
-    _triangularize(A, m + 1, L)
-    root = L[0, 0]
-    for i in range(m):
-        K[i] = L[1 + i, 0] / root
-    return root * root
+        f[j] = t
+        g[j] = 0
+    a = np.sqrt(r)
+    for j in range(m - 1, -1, -1):
+        b = f[j]
+        rho = np.sqrt(a * a + b * b)
+        c = a / rho
+        s = b / rho
+        for i in range(j, m):
+            gi = g[i]
+            si = S[i, j]
+            g[i] = c * gi + s * si
+            S[i, j] = c * si - s * gi
+        a = rho
+    for j in range(m):
+        if S[j, j] < 0:
+            for i in range(m):
+                S[i, j] = S[i, j] * -one
+    return a
 
 
 @inline_kernel
@@ -126,7 +138,7 @@ def _predict(F: Any, QU: Any, QD: Any, x: Any, U: Any, D: Any, W: Any, Dw: Any, 
     """x ← F x; U, D ← Thornton's MWGS of W = [F U, U_q], Dw = [D, D_q], in place (c a
     buffer of 2m)."""
     m = x.shape[0]
-    _predict_state(F, x)
+    _predict_state(F, x, c)
     _times_beside(F, U, QU, W)
     for j in range(m):
         Dw[j] = D[j]
@@ -272,16 +284,22 @@ def ekf(
     b = np.empty(m, dtype=x0.dtype)
     f = np.empty(m, dtype=x0.dtype)
     d = np.empty(3, dtype=x0.dtype)
-    Arr = np.empty((m + 1, m + 1), dtype=x0.dtype)
     c = np.empty(2 * m, dtype=x0.dtype)
     Un = np.empty((m, m), dtype=x0.dtype)
     Dn = np.empty(m, dtype=x0.dtype)
-    L = np.empty((m + 1, m + 1), dtype=x0.dtype)
+    hv = np.empty(2 * m + 1, dtype=x0.dtype)
+    hw = np.empty(2 * m + 1, dtype=x0.dtype)
+    # Every buffer once, outside the loops: an allocation a step cost a quarter of the
+    # square-root form's time.
+    x = np.empty(m, dtype=x0.dtype)
+    xp = np.empty(m, dtype=x0.dtype)
+    U = np.empty((m, m), dtype=x0.dtype)
+    D = np.empty(m, dtype=x0.dtype)
     one = like(rr, 1.0)
     for t in range(N):
-        x = x0[t].copy()
-        U = A0[t].copy()
-        D = D0[t].copy()
+        x[:] = x0[t]
+        U[:, :] = A0[t]
+        D[:] = D0[t]
         # As the numpy form: a start that is not finite fails at the first time update.
         failed = False
         _record(form, x, U, D, failed, states[t, 0], covs[t, 0], flags[t, 0:1])
@@ -290,9 +308,9 @@ def ekf(
                 if form == UD:
                     _predict(F, QA, QD, x, U, D, W, Dw, c)
                 else:
-                    _predict_sqrt(F, QA, x, U, W)
+                    _predict_sqrt(F, QA, x, U, W, hv, hw)
                 failed = not _finite(x, U, D)
-            xp = x.copy()
+            xp[:] = x
             for i in range(n):
                 if failed:
                     nis[t, k + 1] = np.nan
@@ -306,12 +324,15 @@ def ekf(
                 for j in range(1, m):
                     corr = corr + h[j] * (x[j] - xp[j])
                 nu = z[t, k, i] - rho - corr
+                Un[:, :] = U
                 if form == UD:
-                    Un[:, :] = U
                     Dn[:] = D
                     gamma, s = _bierman(Un, Dn, h, rr, b, f)
                 else:
-                    s = _sqrt_update(U, h, rr, Arr, L, b)
+                    root = _sqrt_update(Un, h, rr, hv, f)
+                    for j in range(m):
+                        b[j] = hv[j] / root
+                    s = root * root
                     gamma = one
                 nu64 = np.float64(nu)
                 nis[t, k + 1] += nu64 * nu64 / np.float64(s)
@@ -320,11 +341,9 @@ def ekf(
                     continue
                 for j in range(m):
                     x[j] = x[j] + b[j] * gamma * nu
+                U[:, :] = Un
                 if form == UD:
-                    U[:, :] = Un
                     D[:] = Dn
-                else:
-                    U[:, :] = L[1:, 1:]
                 failed = not _finite(x, U, D)
             _record(
                 form, x, U, D, failed, states[t, k + 1], covs[t, k + 1], flags[t, k + 1 : k + 2]

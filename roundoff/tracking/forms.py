@@ -9,8 +9,9 @@ round (Verhaegen & Van Dooren, IEEE TAC 31(10), 1986; Bierman 1977):
 - ``conventional``: P, and P⁺ = P − K (h P);
 - ``symmetrized``: the same, then P ← (P + Pᵀ)/2 after every update;
 - ``joseph``: P⁺ = (I − K h) P (I − K h)ᵀ + r K Kᵀ;
-- ``sqrt``: a lower-triangular S with P = S Sᵀ, both updates by Householder
-  triangularization of the array [F S, Q^½] and [[√r, h S], [0, S]];
+- ``sqrt``: a lower-triangular S with P = S Sᵀ, the time update by Householder
+  triangularization of the array [F S, Q^½], the measurement update by Givens
+  rotations of the array [[√r, h S], [0, S]] (:func:`linalg.givens_update`);
 - ``ud``: P = U D Uᵀ, Bierman's scalar update and Thornton's time update.
 
 A vector measurement with covariance R is whitened first (R = L Lᵀ, z̃ = L⁻¹ z,
@@ -195,15 +196,9 @@ def _full_update(st: FormState, h: Array, r: Array) -> tuple[Array, Array, dict[
 def _sqrt_update(st: FormState, h: Array, r: Array) -> tuple[Array, Array, dict[str, Array]]:
     S = st.S
     assert S is not None
-    N, m, _ = S.shape
-    A = np.zeros((N, m + 1, m + 1), dtype=S.dtype)
-    A[:, 0, 0] = np.sqrt(r)
-    A[:, 0, 1:] = portable.total(h[:, :, None] * S, axis=1)  # h S
-    A[:, 1:, 1:] = S
-    L = linalg.triangularize(A)
-    root = L[:, 0, 0]
-    K = L[:, 1:, 0] / root[:, None]
-    return K, root * root, {"S": L[:, 1:, 1:]}
+    f = portable.total(h[:, :, None] * S, axis=1)  # h S
+    root, g, new = linalg.givens_update(S, f, np.sqrt(r))
+    return g / root[:, None], root * root, {"S": new}
 
 
 def _ud_update(st: FormState, h: Array, r: Array) -> tuple[Array, Array, dict[str, Array]]:

@@ -4,9 +4,10 @@ every machine, and float32 kept float32.
 Every product is a left-to-right sum of elementwise products
 (:func:`roundoff.core.portable.total`), every factorization a loop over the (≤ 13)
 columns with the batch in the vectorised axis. The factorizations are the textbook
-ones the filter forms need: Householder triangularization (the square-root array
-form), the U D Uᵀ decomposition and the modified weighted Gram–Schmidt of Thornton's
-time update (Bierman 1977, ch. V–VI; Grewal & Andrews, "Kalman Filtering", ch. 6).
+ones the filter forms need: Householder triangularization and Givens rotations (the
+square-root array form's time and measurement updates), the U D Uᵀ decomposition and
+the modified weighted Gram–Schmidt of Thornton's time update (Bierman 1977, ch. V–VI;
+Grewal & Andrews, "Kalman Filtering", ch. 6).
 """
 
 from __future__ import annotations
@@ -85,20 +86,71 @@ def triangularize(a: Array) -> Array:
     with np.errstate(all="ignore"):
         for j in range(m):
             x = M[:, j, j:]
-            norm = portable.norm(x, axis=-1)
+            # The sum of squares past the pivot first, shared by the norm and by v·v, and
+            # the pivot's term of M v last: only the last operations wait for the
+            # reflection's square root (the compiled form's latency, kernels/kalman.py).
+            tail = portable.total(x[:, 1:] * x[:, 1:], axis=-1)
+            norm = np.sqrt(x[:, 0] * x[:, 0] + tail)
             sign = np.where(x[:, 0] < 0, -one, one)
             alpha = -sign * norm
             v = x.copy()
             v[:, 0] = x[:, 0] - alpha
-            vv = portable.total(v * v, axis=-1)
+            vv = v[:, 0] * v[:, 0] + tail
             safe = vv > 0
             scale = np.where(safe, (one + one) / np.where(safe, vv, one), 0)
-            w = portable.total(M[:, j:, j:] * v[:, None, :], axis=-1)
-            M[:, j:, j:] = M[:, j:, j:] - (scale[:, None] * w)[:, :, None] * v[:, None, :]
+            rows = M[:, j:, j:]
+            w = portable.total(rows[:, :, 1:] * v[:, None, 1:], axis=-1)
+            w = w + rows[:, :, 0] * v[:, None, 0]
+            M[:, j:, j:] = rows - (scale[:, None] * w)[:, :, None] * v[:, None, :]
     L = M[:, :, :m]
     L = np.tril(L)
     flip = np.where(np.diagonal(L, axis1=1, axis2=2) < 0, -one, one)
     return L * flip[:, None, :]
+
+
+def givens_update(S: Array, f: Array, root_r: Array) -> tuple[Array, Array, Array]:
+    """The square-root array update of one scalar measurement by Givens rotations:
+    the pre-array [[√r, f], [0, S]] (f = h S) taken to [[√s, 0], [g, S⁺]], lower S⁺
+    with a positive diagonal, s = r + f fᵀ, the gain K = g / √s and S⁺ S⁺ᵀ = S Sᵀ − K s Kᵀ.
+
+    The entries of f are rotated into the first column from the last to the first;
+    column j then gains entries only in rows ≥ j, so S⁺ stays lower triangular at
+    O(m²) work (Kailath, Sayed & Hassibi 2000, ch. 12).
+
+    Parameters
+    ----------
+    S : ndarray, shape (N, m, m)
+        Lower triangular.
+    f : ndarray, shape (N, m)
+        h S.
+    root_r : ndarray, shape (N,)
+        √r.
+
+    Returns
+    -------
+    root_s : ndarray, shape (N,)
+        √s.
+    g : ndarray, shape (N, m)
+        K √s.
+    S_new : ndarray, shape (N, m, m)
+    """
+    S = np.array(S, copy=True)
+    N, m, _ = S.shape
+    one = S.dtype.type(1)
+    g = np.zeros((N, m), dtype=S.dtype)
+    a = np.array(root_r, dtype=S.dtype, copy=True)
+    with np.errstate(all="ignore"):
+        for j in range(m - 1, -1, -1):
+            b = f[:, j]
+            rho = np.sqrt(a * a + b * b)
+            c = (a / rho)[:, None]
+            s = (b / rho)[:, None]
+            gj, Sj = g[:, j:].copy(), S[:, j:, j].copy()
+            g[:, j:] = c * gj + s * Sj
+            S[:, j:, j] = c * Sj - s * gj
+            a = rho
+        flip = np.where(np.diagonal(S, axis1=1, axis2=2) < 0, -one, one)
+    return a, g, S * flip[:, None, :]
 
 
 def cholesky(a: Array) -> tuple[Array, npt.NDArray[np.bool_]]:
