@@ -90,6 +90,11 @@ class TrackFamily:
     values: tuple[float, ...]
     instances: int
     seed: int
+    #: The ``user`` layout (:func:`user_track_family`): its anchors (n, 3), the box its
+    #: tracks start in (xmin, xmax, ymin, ymax, zmin, zmax) and their speed (m/s).
+    positions: tuple[tuple[float, float, float], ...] = ()
+    region: tuple[float, ...] = ()
+    speed: float = 1.0
 
     def generate(
         self, dtype: Any, index: int = 0, count: int | None = None, steps: int | None = None
@@ -120,13 +125,13 @@ class TrackFamily:
         par = {"noise": self.noise, "q": self.q, "thin": self.thin, "distance": self.distance}
         if self.parameter in par:
             par[self.parameter] = value
-        stations = _anchors(self.layout, self.anchors, par["thin"], count)
+        stations = _anchors(self, par["thin"], count)
         n = stations.shape[1]
         # One generator per track: the first tracks of a larger run are the same tracks.
         firsts, starts, eps, noise = [], [], [], []
         for t in range(count):
             rng = np.random.default_rng([self.seed, index, t])
-            first = _start(self.layout, rng, par["distance"], steps * self.dt)
+            first = _start(self, rng, par["distance"], steps * self.dt)
             firsts.append(first)
             starts.append(first + np.sqrt(p0) * portable.normal(rng, 6))
             eps.append(portable.normal(rng, (steps, 2, 3)))
@@ -152,10 +157,13 @@ class TrackFamily:
         )  # fmt: skip
 
 
-def _anchors(layout: str, n: int, thin: float, count: int) -> FloatArray:
+def _anchors(fam: TrackFamily, thin: float, count: int) -> FloatArray:
     """(count, n, 3) anchor positions: the same layout for every track of a family."""
     W, D, H = ROOM
-    if layout == "line":
+    layout, n = fam.layout, fam.anchors
+    if layout == "user":
+        pts = [list(p) for p in fam.positions]
+    elif layout == "line":
         # Along x, each off the line by at most thin (alternating sides), on the ceiling.
         xs = [1.0 + 8.0 * i / max(n - 1, 1) for i in range(n)]
         pts = [[x, 4.0 + thin * (1 if i % 2 else -1) * (i + 1) / n, H] for i, x in enumerate(xs)]
@@ -172,13 +180,22 @@ def _anchors(layout: str, n: int, thin: float, count: int) -> FloatArray:
     return np.broadcast_to(np.array(pts, dtype=np.float64), (count, n, 3)).copy()
 
 
-def _start(layout: str, rng: np.random.Generator, distance: float, duration: float) -> FloatArray:
-    """One track's true start (6,): a position in the room (far: shifted away along x)
-    and a horizontal velocity of 1 m/s (ceiling: rising through the anchors' plane)."""
+def _start(
+    fam: TrackFamily, rng: np.random.Generator, distance: float, duration: float
+) -> FloatArray:
+    """One track's true start (6,): a position in the room (far: shifted away along x;
+    user: in its region) and a horizontal velocity of 1 m/s (ceiling: rising through the
+    anchors' plane; user: of its speed)."""
     W, D, H = ROOM
-    pos = portable.uniform(rng, [2.0, 2.0, 0.5], [W - 2.0, D - 2.0, 2.0], 3)
+    layout = fam.layout
+    lo, hi = ([2.0, 2.0, 0.5], [W - 2.0, D - 2.0, 2.0])
+    if layout == "user":
+        lo, hi = list(fam.region[0::2]), list(fam.region[1::2])
+    pos = portable.uniform(rng, lo, hi, 3)
     s, c = portable.sin_cos(2.0 * math.pi * portable.uniform(rng, 0.0, 1.0, 1))
     vel = np.array([c[0], s[0], 0.0])
+    if layout == "user":
+        vel = fam.speed * vel
     if layout == "ceiling":
         # Up through the anchors' plane and on above it: z from H − 1 to H + 1.
         pos[2] = H - 1.0
@@ -310,6 +327,71 @@ def parse_track_family(data: dict[str, Any], source: str = "<dict>") -> TrackFam
         _int_in(data, "instances", 1, MAX_TRACKS, source, 100),
         _int_in(data, "seed", 0, 2**63 - 1, source, None),
     )
+
+
+def user_track_family(
+    stations: npt.ArrayLike,
+    region: npt.ArrayLike,
+    *,
+    motion: str = "cv",
+    steps: int = 200,
+    dt: float = 0.1,
+    q: float = 0.01,
+    sigma: float = 0.05,
+    turn: float = 0.0,
+    speed: float = 1.0,
+    prior: tuple[float, float] = (0.5, 0.2),
+    tracks: int = 20,
+    seed: int = 0,
+) -> TrackFamily:
+    """A trajectory family on a user's anchors: tracks starting in ``region`` at
+    ``speed`` (m/s, horizontal, a random heading), the motion model and the noise given.
+
+    Parameters
+    ----------
+    stations : array-like, shape (n, 3)
+        The anchors (3 ≤ n ≤ 8, finite), in metres.
+    region : array-like, shape (6,)
+        xmin, xmax, ymin, ymax, zmin, zmax of the start positions.
+    motion : str
+        "cv" or "turn" (at ``turn`` rad/s).
+    steps, dt, q, sigma : int, float, float, float
+        Steps a track, the interval (s), the process noise intensity (m²/s³) and the
+        range noise σ_r (m).
+    turn, speed : float
+    prior : (float, float)
+        Standard deviations of the filters' prior position (m) and velocity (m/s).
+    tracks, seed : int
+
+    Returns
+    -------
+    TrackFamily
+        Named ``your_tracks``; ValueError naming the argument for any mistake.
+    """
+    st = np.asarray(stations, dtype=np.float64)
+    box = np.asarray(region, dtype=np.float64)
+    if st.ndim != 2 or st.shape[1] != 3 or not 3 <= st.shape[0] <= 8:
+        raise ValueError(f"stations: need (n, 3) with 3 ≤ n ≤ 8, got shape {st.shape}")
+    if box.shape != (6,) or not (box[0::2] <= box[1::2]).all():
+        raise ValueError(f"region: need xmin ≤ xmax, ymin ≤ ymax, zmin ≤ zmax, got {box}")
+    if not (np.isfinite(st).all() and np.isfinite(box).all()):
+        raise ValueError("stations and region must be finite")
+    if motion not in MOTIONS:
+        raise ValueError(f"motion: {motion!r} unknown; known: {list(MOTIONS)}")
+    for name, v in (("dt", dt), ("sigma", sigma), ("speed", speed), ("prior", min(prior))):
+        if not (math.isfinite(v) and v > 0):
+            raise ValueError(f"{name}: must be a finite number > 0, got {v}")
+    for name, v in (("q", q), ("turn", turn)):
+        if not (math.isfinite(v) and v >= 0):
+            raise ValueError(f"{name}: must be a finite number ≥ 0, got {v}")
+    if not (1 <= tracks <= MAX_TRACKS and 1 <= steps <= MAX_STEPS):
+        raise ValueError(f"tracks, steps: need 1..{MAX_TRACKS} and 1..{MAX_STEPS}")
+    positions = tuple((float(a), float(b), float(c)) for a, b, c in st)
+    return TrackFamily(
+        "your_tracks", "your anchors and motion model", "user", motion, len(positions),
+        steps, dt, q, sigma, turn, 0.0, 0.0, (float(prior[0]), float(prior[1])), "noise",
+        (sigma,), tracks, seed, positions, tuple(float(v) for v in box), speed,
+    )  # fmt: skip
 
 
 def track_families_dir() -> Traversable:

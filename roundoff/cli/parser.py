@@ -6,7 +6,7 @@ import argparse
 from typing import Any
 
 from roundoff.cli import reporting, search, single, sweeps, tracking
-from roundoff.cli.values import instances, positive_float, positive_int
+from roundoff.cli.values import instances, nonneg_float, positive_float, positive_int
 from roundoff.core.dtypes import PRECISIONS
 
 
@@ -55,10 +55,13 @@ _VERBS: dict[str, tuple[str, list[str]]] = {
         ],
     ),
     "recommend": (
-        "Rank every method on your stations and region, with advice.",
+        "Rank every method on your stations and region (with --motion: every tracking filter), "
+        "with advice.",
         [
             "roundoff recommend --stations 0,0,0,4,0,0,0,4,0 --region -5,5,-5,5,1,3",
             "roundoff recommend --stations 0,0,0,10,0,0,0,10,0,10,10,0.5 --sigma 0.01",
+            "roundoff recommend --stations 1,1,3,9,2,3,5,7,3,1,7,3 --motion cv --sigma 0.05 "
+            "--region 2,8,2,6,0.5,2",
         ],
     ),
     "errors": (
@@ -237,7 +240,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.set_defaults(func=reporting.cmd_report)
 
-    p = _verb(sub, "recommend", "rank every method on your stations and region")
+    p = _verb(sub, "recommend", "rank every method (or tracking filter) on your geometry")
     p.add_argument(
         "--stations",
         required=True,
@@ -265,6 +268,28 @@ def build_parser() -> argparse.ArgumentParser:
         action="append",
         help="method name or package.module:function (repeatable; default all)",
     )
+    t = p.add_argument_group(
+        "tracking (with --motion: every filter formulation on tracks over your anchors, "
+        "3 to 8 of them; --sigma is then the range noise, --region the box the tracks "
+        "start in, --dtype the filters' data)"
+    )
+    t.add_argument("--motion", choices=["cv", "turn"], default=None,
+                   help="the motion model: constant velocity, or turning at --turn rad/s "
+                   "(default: no tracking)")  # fmt: skip
+    t.add_argument("--dt", type=positive_float, default=0.1, help="step (s; default 0.1)")
+    t.add_argument("--q", type=nonneg_float, default=0.01,
+                   help="process noise intensity (m²/s³; default 0.01)")  # fmt: skip
+    t.add_argument("--turn", type=nonneg_float, default=0.1,
+                   help="turn rate with --motion turn (rad/s; default 0.1)")  # fmt: skip
+    t.add_argument("--speed", type=positive_float, default=1.0,
+                   help="the tracks' speed (m/s; default 1)")  # fmt: skip
+    t.add_argument("--prior", default="0.5,0.2",
+                   help="the filters' prior standard deviations: position (m), velocity "
+                   "(m/s) (default 0.5,0.2)")  # fmt: skip
+    t.add_argument("--coupling", action="append", choices=tracking.COUPLINGS,
+                   help="rank only these couplings (repeatable; default all four)")  # fmt: skip
+    t.add_argument("--tracks", type=positive_int, default=20, help="tracks (default 20)")
+    t.add_argument("--steps", type=positive_int, default=200, help="steps a track (default 200)")
     p.set_defaults(func=single.cmd_recommend)
 
     p = _verb(sub, "errors", "error propagation: the paper's Figs. 4 and 5 with Monte Carlo")

@@ -89,6 +89,11 @@ def cmd_recommend(args: argparse.Namespace) -> int:
     if count > 3 * MAX_STATIONS:
         raise UsageError(f"--stations: at most {MAX_STATIONS} stations, got {count // 3}")
     flat = np.array(floats(args.stations, count, "--stations"))
+    if args.motion:
+        from roundoff.cli.tracking import cmd_recommend_tracking
+
+        _check_recommend(args, flat)
+        return cmd_recommend_tracking(args, flat)
     _check_recommend(args, flat)
     if count > 9:
         return _recommend_multi(args, flat)

@@ -1,24 +1,29 @@
-"""``roundoff track``: the tracking sweep, resumable, and its table."""
+"""``roundoff track``: the tracking sweep, resumable, and its table; ``roundoff recommend
+--motion``: every formulation ranked on a user's anchors and motion model."""
 
 from __future__ import annotations
 
 import argparse
 import contextlib
 import os
+import tempfile
 from collections.abc import Iterator
 from concurrent.futures import Executor
 from pathlib import Path
+from typing import Any
 
+import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from roundoff.cases.tracks import load_track_families
+from roundoff.cases.tracks import MAX_TRACKS, load_track_families, user_track_family
 from roundoff.cli.progress import ProgressBar
 from roundoff.cli.reporting import _write_sections
-from roundoff.cli.values import UsageError
+from roundoff.cli.values import UsageError, floats
 from roundoff.harness.pool import worker_pool
 from roundoff.harness.tracking import plan_tracking, run_tracking
 from roundoff.report import tracking as tracking_report
+from roundoff.tracking.verdicts import advice_sentence, rank_formulations
 
 #: The table's columns, as printed.
 COLUMNS = (
@@ -123,4 +128,117 @@ def cmd_track(args: argparse.Namespace) -> int:
         sections = tracking_report.build(table.to_pylist(), fams, _command(args))
         _write_sections(sections, Path(args.report))
         print(f"wrote {Path(args.report) / 'README.md'}")
+    return 0
+
+
+#: ``recommend --motion``'s bounds: steps a track (its exact replay takes ≈ 3 ms a
+#: step) and track-steps a block (the states and covariances kept, 336 bytes each).
+MAX_RECOMMEND_STEPS = 2_000
+MAX_RECOMMEND_TRACK_STEPS = 200_000
+#: Track-steps of all blocks together under which ``recommend --motion`` measures in
+#: its own process (≈ 3 s of work on this machine).
+SMALL_TRACK_STEPS = 20_000
+#: Every coupling ``recommend --motion`` ranks.
+COUPLINGS = ("loose", "loose_debiased", "ekf", "ukf")
+
+
+def _start_region(args: argparse.Namespace, st: np.ndarray[Any, Any]) -> list[float]:
+    """``--region``, or the anchors' bounding box with its z range grown by a quarter of
+    its largest side each way (tags below and above a flat set of anchors)."""
+    if args.region:
+        box = floats(args.region, 6, "--region")
+        if not (np.isfinite(box).all() and all(box[i] <= box[i + 1] for i in (0, 2, 4))):
+            raise UsageError(
+                "--region: each of x, y, z needs min ≤ max (xmin,xmax,ymin,ymax,zmin,zmax)"
+            )
+        return box
+    lo, hi = st.min(axis=0), st.max(axis=0)
+    with np.errstate(over="ignore", invalid="ignore"):
+        grow = float((hi - lo).max()) / 4
+        box = [lo[0], hi[0], lo[1], hi[1], lo[2] - grow, hi[2] + grow]
+    if not np.isfinite(box).all():
+        raise UsageError("--stations (the default region): the box's sides overflow")
+    return [float(v) for v in box]
+
+
+def _check_tracking(args: argparse.Namespace, n: int) -> tuple[float, float]:
+    """``recommend --motion``'s own arguments checked before any work, each in one line;
+    returns the prior."""
+    if args.points:
+        raise UsageError("--points: not with --motion (the tracks start in --region)")
+    if not 3 <= n <= 8:
+        raise UsageError(f"--stations: tracking takes 3 to 8 anchors, got {n}")
+    if not (np.isfinite(args.sigma) and args.sigma > 0):
+        raise UsageError(f"--sigma: tracking needs the range noise, a number > 0; got {args.sigma}")
+    prior = floats(args.prior, 2, "--prior")
+    if not all(np.isfinite(v) and v > 0 for v in prior):
+        raise UsageError(f"--prior: both standard deviations must be numbers > 0, got {prior}")
+    if args.steps > MAX_RECOMMEND_STEPS:
+        raise UsageError(f"--steps: at most {MAX_RECOMMEND_STEPS} with recommend, got {args.steps}")
+    if args.tracks > MAX_TRACKS:
+        raise UsageError(f"--tracks: at most {MAX_TRACKS}, got {args.tracks}")
+    if args.tracks * args.steps > MAX_RECOMMEND_TRACK_STEPS:
+        raise UsageError(
+            f"--tracks × --steps: at most {MAX_RECOMMEND_TRACK_STEPS} track-steps, got "
+            f"{args.tracks * args.steps}"
+        )
+    return prior[0], prior[1]
+
+
+def cmd_recommend_tracking(args: argparse.Namespace, flat: np.ndarray[Any, Any]) -> int:
+    """``recommend --motion``: every filter formulation on tracks over the user's anchors
+    with the user's motion model, ranked by the tracking report's rule
+    (:func:`roundoff.tracking.verdicts.rank_formulations`).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed options of ``roundoff recommend``.
+    flat : ndarray, shape (3n,)
+        The anchors' coordinates, checked finite.
+
+    Returns
+    -------
+    int
+        The exit status (0).
+    """
+    st = flat.reshape(-1, 3)
+    prior = _check_tracking(args, st.shape[0])
+    try:
+        fam = user_track_family(
+            st, _start_region(args, st), motion=args.motion, steps=args.steps, dt=args.dt,
+            q=args.q, sigma=args.sigma, turn=args.turn if args.motion == "turn" else 0.0,
+            speed=args.speed, prior=prior, tracks=args.tracks, seed=args.seed,
+        )  # fmt: skip
+    except ValueError as exc:
+        raise UsageError(str(exc)) from exc
+    precisions = [args.dtype] + (["mixed"] if args.dtype == "float32" else [])
+    couplings = args.coupling or COUPLINGS
+    blocks = plan_tracking([fam], couplings, None, precisions, args.tracks, args.steps, 1, "first")
+    # A pool's start (its processes import and load the kernels, ≈ 3 s) pays only when
+    # the blocks are longer than that together.
+    small = len(blocks) * args.tracks * args.steps < SMALL_TRACK_STEPS
+    with tempfile.TemporaryDirectory() as tmp, _pool(1 if small else os.cpu_count() or 1) as pool:
+        table = run_tracking(
+            blocks, Path(tmp), executor=pool, progress=ProgressBar("recommend", "blocks")
+        )
+    rows = table.to_pylist()
+    print(
+        f"{args.tracks} tracks of {args.steps} steps ({args.motion}, dt {args.dt:g} s, "
+        f"q {args.q:g} m²/s³), {st.shape[0]} anchors, range noise sigma = {args.sigma:g} m"
+    )
+    for precision in precisions:
+        ranked = rank_formulations(rows, precision)
+        print(f"\n{precision}:")
+        print(
+            f"{'rank':<5}{'coupling':<16}{'form':<14}{'eligible':>9}{'RMSE/PCRB':>11}"
+            f"{'worst e_u':>11}{'NEES in band':>14}{'steps/s':>10}"
+        )
+        for i, e in enumerate(ranked, 1):
+            print(
+                f"{i:<5}{e['coupling']:<16}{e['form']:<14}{'yes' if e['eligible'] else 'no':>9}"
+                f"{e['rmse_over_pcrb']:>11.3g}{e['worst_eu']:>11.3g}{e['nees_in_band']:>14.2f}"
+                f"{e['steps_per_second']:>10.3g}"
+            )
+        print(f"advice: {advice_sentence(ranked, precision).replace('**', '')}")
     return 0

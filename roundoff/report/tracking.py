@@ -13,7 +13,13 @@ from roundoff.core import portable
 from roundoff.report.blocks import Figure, Section, Table
 from roundoff.report.plotting import plt_module, png
 from roundoff.tracking import FORMS, judge, track
-from roundoff.tracking.verdicts import RMSE_TIE, Z_BIAS, bias_verdict, rank_formulations
+from roundoff.tracking.verdicts import (
+    RMSE_TIE,
+    Z_BIAS,
+    advice_sentence,
+    bias_verdict,
+    rank_formulations,
+)
 
 _COLUMNS = [
     ("family", "family"), ("value", "value"), ("precision", "precision"),
@@ -46,23 +52,7 @@ def _recommendations(rows: list[dict[str, Any]]) -> list[Any]:
         ranked = rank_formulations(rows, precision)
         if not ranked:
             continue
-        top = ranked[0]
-        tight = next((e for e in ranked if e["coupling"] in ("ekf", "ukf")), None)
-        loose = next((e for e in ranked if e["coupling"].startswith("loose")), None)
-        say = (
-            f"**{precision}**: use `{top['coupling']}` in the `{top['form']}` form"
-            if top["eligible"]
-            else f"**{precision}**: no formulation kept every track; least bad "
-            f"`{top['coupling']}`/`{top['form']}`"
-        )
-        if tight and loose:
-            say += (
-                f" (best tightly coupled: `{tight['coupling']}`/`{tight['form']}`, median "
-                f"RMSE/PCRB {tight['rmse_over_pcrb']:.3g}, worst e_u {tight['worst_eu']:.3g}; "
-                f"best loosely coupled: `{loose['coupling']}`/`{loose['form']}`, "
-                f"{loose['rmse_over_pcrb']:.3g} and {loose['worst_eu']:.3g})."
-            )
-        blocks.append(say)
+        blocks.append(advice_sentence(ranked, precision))
         header = ["coupling", "form", "eligible", "median RMSE/PCRB", "worst e_u x"]
         header += ["NEES in band", "steps/s"]
         cells = []

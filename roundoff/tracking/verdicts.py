@@ -141,6 +141,42 @@ def rank_formulations(rows: list[dict[str, Any]], precision: str) -> list[dict[s
     return sorted(out, key=_order_key(out))
 
 
+def advice_sentence(ranked: list[dict[str, Any]], precision: str) -> str:
+    """The recommendation :func:`rank_formulations`' order gives, in one sentence (with
+    the best tightly and loosely coupled formulations and the numbers that ranked them).
+
+    Parameters
+    ----------
+    ranked : list of dict
+        From :func:`rank_formulations`.
+    precision : str
+
+    Returns
+    -------
+    str
+        Markdown (formulations in backticks).
+    """
+    if not ranked:
+        return f"**{precision}**: nothing was measured"
+    top = ranked[0]
+    tight = next((e for e in ranked if e["coupling"] in ("ekf", "ukf")), None)
+    loose = next((e for e in ranked if e["coupling"].startswith("loose")), None)
+    say = (
+        f"**{precision}**: use `{top['coupling']}` in the `{top['form']}` form"
+        if top["eligible"]
+        else f"**{precision}**: no formulation kept every track; least bad "
+        f"`{top['coupling']}`/`{top['form']}`"
+    )
+    if tight and loose:
+        say += (
+            f" (best tightly coupled: `{tight['coupling']}`/`{tight['form']}`, median "
+            f"RMSE/PCRB {tight['rmse_over_pcrb']:.3g}, worst e_u {tight['worst_eu']:.3g}; "
+            f"best loosely coupled: `{loose['coupling']}`/`{loose['form']}`, "
+            f"{loose['rmse_over_pcrb']:.3g} and {loose['worst_eu']:.3g})."
+        )
+    return say
+
+
 def _order_key(entries: list[dict[str, Any]]) -> Any:
     """Eligible first; among them those within RMSE_TIE of the best median RMSE/PCRB
     tie and go by worst e_u, then speed; the rest by RMSE/PCRB."""
