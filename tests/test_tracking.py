@@ -276,11 +276,11 @@ def test_a_rank_one_downdate_is_exact_where_it_exists_and_fails_where_not():
 
 def test_filterpy_on_the_same_inputs_meets_the_same_exact_recursion():
     """FilterPy's KalmanFilter, SquareRootKalmanFilter and ExtendedKalmanFilter, and
-    pykalman's KalmanFilter, fed what
-    our loose and EKF filters ran on, stay within tens of u of our exact recursion on a
-    benign family; on t_acquire its EKF (the conventional update) is 1e8 u off, as our
-    conventional form is, where our UD form is 1e4 u off at most: an independent implementation of
-    the same formulation shows the same error."""
+    pykalman's KalmanFilter, fed what our loose and EKF filters ran on, stay within tens
+    of u of our exact recursion on a benign family, and FilterPy's UKF within 1e4 u of the
+    exact recursion of its own; on t_acquire its EKF (the conventional update) is 1e8 u
+    off, as our conventional form is, where our UD form is 1e4 u off at most: an
+    independent implementation of the same formulation shows the same error."""
     pytest.importorskip("filterpy")
     pytest.importorskip("pykalman")
     from roundoff.tracking.peers import PEERS, run_peer
@@ -290,10 +290,17 @@ def test_filterpy_on_the_same_inputs_meets_the_same_exact_recursion():
     for peer, coupling in PEERS.items():
         res = run_peer(peer, base[coupling].inputs)
         assert not (res.flags & FAILED).any(), peer
-        if peer == "filterpy_ukf":
-            continue  # its recursion is not ours (module docstring): failures only
         num = judge.numerical(res, exact.replay(res.inputs, tracks=[0], prec=200), [0])
-        assert np.nanmax(num.state_eu) < 100 and np.nanmax(num.cov_eu) < 100, peer
+        # FilterPy's UKF predicts by the unscented transform (its own recursion, replayed
+        # as such): observed 933 u and 8.1e3 u, where our UKF is 18 u and 572 u.
+        bound = (1e4, 1e5) if peer == "filterpy_ukf" else (100, 100)
+        assert np.nanmax(num.state_eu) < bound[0] and np.nanmax(num.cov_eu) < bound[1], peer
+    # Its recursion is not ours: in exact arithmetic they part by its weights' rounding.
+    fp_ukf = run_peer("filterpy_ukf", base["ukf"].inputs).inputs
+    (fx, _, _, _), _ = exact.replay(fp_ukf, tracks=[0], prec=200)
+    (ox, _, _, _), _ = exact.replay(base["ukf"].inputs, tracks=[0], prec=200)
+    assert fp_ukf.ukf_predict == "unscented" and base["ukf"].inputs.ukf_predict == "linear"
+    assert 1e-30 < np.abs(fx - ox).max() / np.abs(ox).max() < 1e-12
     acq = FAMILIES["t_acquire"].generate("float64", 0, count=1, steps=40)
     ours = {f: _run(acq, form=f) for f in ("conventional", "ud")}
     peer = run_peer("filterpy_ekf", ours["conventional"].inputs)

@@ -147,11 +147,8 @@ def _row(
     block: Block, res: Any, b: Any, seconds: float, coupling: str, form: str
 ) -> dict[str, Any]:
     idx = list(range(block.truth_tracks))
+    # A peer's result carries the inputs of its own formulation (roundoff.tracking.peers).
     num = judge.numerical(res, replay(res.inputs, tracks=idx, prec=TRUTH_BITS), idx)
-    if coupling == "filterpy_ukf":
-        # Its recursion is not ours (roundoff.tracking.peers): no error against it.
-        for a in (num.state_eu, num.cov_eu):
-            a[np.isfinite(a)] = np.nan
     stations = b.stations if res.inputs.coupling in ("ekf", "ukf") else b.stations[:, :3]
     stat = judge.statistical(res, b.states, stations, b.sigma)
     failed = ((res.flags & FAILED) > 0).any(axis=1)

@@ -185,8 +185,9 @@ def build(
     if peers:
         text = (
             "FilterPy and pykalman on the inputs our filters ran on (they compute in "
-            "float64); FilterPy's UKF draws its sigma points differently, so only its "
-            "failures count."
+            "float64); FilterPy's UKF predicts by the unscented transform of the "
+            "propagated sigma points, and is judged against the exact recursion of that "
+            "formulation (docs/tracking.md#peers)."
         )
         sections.append(Section("Peers", [text, _table(peers)]))
     return sections

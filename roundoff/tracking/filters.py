@@ -54,7 +54,10 @@ class TrackInputs:
     replays exactly these numbers): F, Q (6, 6); x0 (N, 6); P0 (N, 6, 6); for loose
     couplings z (N, T, 3) and R (N, T, 3, 3) with ``used`` (N, T); for the ekf the
     stations (N, n, 3), ranges (N, T, n) and r = σ_r² (a scalar array), and for the ukf
-    its weights and spread as rounded (:func:`roundoff.tracking.unscented.weights`)."""
+    its weights and spread as rounded (:func:`roundoff.tracking.unscented.weights`) and
+    its time update: "linear" (F x, F P Fᵀ + Q: ours) or "unscented" (the transform of
+    the posterior's sigma points through the motion: FilterPy's; the spread then holds
+    n + λ)."""
 
     coupling: str
     F: Array
@@ -68,6 +71,7 @@ class TrackInputs:
     ranges: Array | None = None
     r: Array | None = None
     ukf_weights: tuple[Array, Array, Any] | None = None
+    ukf_predict: str = "linear"
 
 
 @dataclass(frozen=True)

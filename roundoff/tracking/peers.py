@@ -10,9 +10,11 @@ formulation too:
 - ``filterpy_srkf``: ``SquareRootKalmanFilter`` on the same (QR-based, R's Cholesky factor);
 - ``filterpy_ekf``: ``ExtendedKalmanFilter`` on the ranges (the batch EKF);
 - ``filterpy_ukf``: ``UnscentedKalmanFilter`` with ``MerweScaledSigmaPoints(6, 1, 2, 0)``
-  (our weights) — but FilterPy propagates the posterior's sigma points through the
-  motion and reuses them for the update instead of drawing them from P⁻ = F P Fᵀ + Q,
-  so its recursion differs from ours: its failures are counted, its errors are not;
+  (our weights); its time update is the unscented transform of the posterior's sigma
+  points through the motion (plus Q) where ours is F x and F P Fᵀ + Q, and its update
+  draws the sigma points again from that prediction, as ours does. Its result carries
+  the inputs with ``ukf_predict`` "unscented" and FilterPy's own float64 weights, and the
+  exact recursion replays that formulation (:func:`roundoff.truth.tracking.recursion`);
 - ``pykalman_kf``: pykalman's ``KalmanFilter.filter_update`` on the loose inputs
   (predict, then P − K H P with its gain through a pseudo-inverse of S).
 
@@ -24,6 +26,7 @@ inverse) or a non-finite state stops that track: FAILED from that step on.
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -202,6 +205,8 @@ def run_peer(name: str, inputs: TrackInputs) -> TrackResult:
                 break
             states[t, k + 1], covs[t, k + 1] = x, P
             flags[t, k + 1] |= 0 if used else NO_FIX
+    if name == "filterpy_ukf":
+        inputs = _filterpy_ukf_inputs(inputs, kalman)
     return TrackResult(
         name,
         "filterpy",
@@ -213,3 +218,12 @@ def run_peer(name: str, inputs: TrackInputs) -> TrackResult:
         np.full((N, T + 1), np.nan),
         inputs,
     )
+
+
+def _filterpy_ukf_inputs(inputs: TrackInputs, kalman: Any) -> TrackInputs:
+    """The inputs of FilterPy's UKF recursion: its points' float64 weights, n + λ as it
+    scales P before factoring, and its unscented time update."""
+    pts = kalman.MerweScaledSigmaPoints(6, alpha=1.0, beta=2.0, kappa=0.0)
+    scale = pts.n + (pts.alpha * pts.alpha * (pts.n + pts.kappa) - pts.n)
+    weights = (np.asarray(pts.Wm, dtype=np.float64), np.asarray(pts.Wc, dtype=np.float64))
+    return replace(inputs, ukf_predict="unscented", ukf_weights=(*weights, np.float64(scale)))

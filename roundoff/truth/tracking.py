@@ -126,18 +126,54 @@ def _solve(A: Mat, b: list[Any]) -> list[Any]:
     return x
 
 
-def _ukf_step(
-    x: list[Any], P: Mat, anchors: list[list[Any]], z: list[Any], r: Any, w: tuple[Any, ...]
-) -> tuple[list[Any], Mat]:
-    """The UKF's update at the current precision (the weights and spread as the filter
-    rounded them: its recursion's inputs)."""
-    wm, wc, spread = w
-    n, nz = len(x), len(z)
+def _sigma_points(x: list[Any], P: Mat, spread: Any) -> list[list[Any]]:
+    """x, then x + spread·(column i of P's Cholesky factor), then the minus ones."""
+    n = len(x)
     L = _cholesky(P)
     chi = [list(x)]
     for sign in (1, -1):
         for i in range(n):
             chi.append([x[j] + sign * spread * L[j][i] for j in range(n)])
+    return chi
+
+
+def _ukf_step(
+    x: list[Any], P: Mat, anchors: list[list[Any]], z: list[Any], r: Any, w: tuple[Any, ...]
+) -> tuple[list[Any], Mat]:
+    """The UKF's update at the current precision (the weights and spread as the filter
+    rounded them: its recursion's inputs), its sigma points drawn from the prediction."""
+    wm, wc, spread = w
+    chi = _sigma_points(x, P, spread)
+    dX = [[c[j] - x[j] for j in range(len(x))] for c in chi]
+    return _ukf_update(chi, x, P, dX, anchors, z, r, wm, wc)
+
+
+def _unscented_predict_step(
+    x: list[Any], P: Mat, F: Mat, Q: Mat, anchors: list[list[Any]], z: list[Any], r: Any,
+    w: tuple[Any, ...],
+) -> tuple[list[Any], Mat]:  # fmt: skip
+    """FilterPy's UKF step: the prediction is the unscented transform of the posterior's
+    sigma points through the motion (their weighted mean and spread, plus Q), and the
+    update's sigma points are drawn again from it."""
+    wm, wc, spread = w
+    n, zero = len(x), 0 * x[0]
+    chi = [_vec(F, c) for c in _sigma_points(x, P, spread)]
+    xm = [sum((wm[i] * chi[i][j] for i in range(len(chi))), start=zero) for j in range(n)]
+    dX = [[c[j] - xm[j] for j in range(n)] for c in chi]
+    Pm = [
+        [sum((wc[i] * dX[i][a] * dX[i][b] for i in range(len(chi))), start=zero) + Q[a][b]
+         for b in range(n)]
+        for a in range(n)
+    ]  # fmt: skip
+    return _ukf_step(xm, Pm, anchors, z, r, w)
+
+
+def _ukf_update(
+    chi: list[list[Any]], x: list[Any], P: Mat, dX: list[list[Any]], anchors: list[list[Any]],
+    z: list[Any], r: Any, wm: list[Any], wc: list[Any],
+) -> tuple[list[Any], Mat]:  # fmt: skip
+    """The unscented update of (x, P) from sigma points chi (their deviations dX)."""
+    n, nz = len(x), len(z)
     zero = 0 * x[0]
     Z = [
         [mpmath.sqrt(sum(((c[k] - a[k]) ** 2 for k in range(3)), start=zero)) for a in anchors]
@@ -145,7 +181,6 @@ def _ukf_step(
     ]
     zhat = [sum((wm[i] * Z[i][j] for i in range(len(chi))), start=zero) for j in range(nz)]
     dZ = [[Z[i][j] - zhat[j] for j in range(nz)] for i in range(len(chi))]
-    dX = [[chi[i][j] - x[j] for j in range(n)] for i in range(len(chi))]
     Pzz = [
         [
             sum((wc[i] * dZ[i][a] * dZ[i][b] for i in range(len(chi))), start=zero)
@@ -203,15 +238,21 @@ def recursion(inputs: Any, track: int, exact: bool = False) -> tuple[list[Any], 
         T = inputs.ranges.shape[1]
     else:
         T = inputs.z.shape[1]
+    unscented = inputs.coupling == "ukf" and inputs.ukf_predict == "unscented"
     for k in range(T):
-        x, P = _predict(x, P, F, Ft, Q)
-        if inputs.coupling in ("ekf", "ukf"):
+        if unscented:
+            z = [_num(float(v), exact) for v in inputs.ranges[track, k]]
+            x, P = _unscented_predict_step(x, P, F, Q, anchors, z, r, _weights(inputs))
+        elif inputs.coupling in ("ekf", "ukf"):
+            x, P = _predict(x, P, F, Ft, Q)
             z = [_num(float(v), exact) for v in inputs.ranges[track, k]]
             if inputs.coupling == "ekf":
                 x, P = _ekf_step(x, P, anchors, z, r)
             else:
                 x, P = _ukf_step(x, P, anchors, z, r, _weights(inputs))
-        elif inputs.used[track, k]:
+        else:
+            x, P = _predict(x, P, F, Ft, Q)
+        if inputs.coupling not in ("ekf", "ukf") and inputs.used[track, k]:
             z = [_num(float(v), exact) for v in inputs.z[track, k]]
             x, P = _loose_step(x, P, z, _matrix(inputs.R[track, k], exact))
         xs.append(x)
@@ -221,12 +262,15 @@ def recursion(inputs: Any, track: int, exact: bool = False) -> tuple[list[Any], 
 
 def _weights(inputs: Any) -> tuple[list[Any], list[Any], Any]:
     """The UKF's weights and spread exactly as the filter's dtype holds them (given with
-    the inputs: a filter rounds them once, the recursion replays those values)."""
+    the inputs: a filter rounds them once, the recursion replays those values). FilterPy's
+    (``ukf_predict`` "unscented") give n + λ instead of its root: it factors (n + λ) P,
+    whose exact factor is √(n + λ) times P's."""
     wm, wc, spread = inputs.ukf_weights
+    root = mpmath.mpf(float(spread))
     return (
         [mpmath.mpf(float(v)) for v in wm],
         [mpmath.mpf(float(v)) for v in wc],
-        mpmath.mpf(float(spread)),
+        mpmath.sqrt(root) if inputs.ukf_predict == "unscented" else root,
     )
 
 
