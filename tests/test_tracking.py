@@ -418,8 +418,8 @@ def test_the_tracking_report_writes_its_sections(tmp_path):
     ]
     text = " ".join(b for s in sections for b in s.blocks if isinstance(b, str))
     assert "**float32**: use `ekf` in the `ud` form" in text
-    assert any(b.name == "tracking_min_eigenvalue.png" for s in sections for b in s.blocks
-               if hasattr(b, "png"))  # fmt: skip
+    names = {b.name for s in sections for b in s.blocks if hasattr(b, "png")}
+    assert {"tracking_min_eigenvalue.png", "tracking_error.png", "tracking_nees.png"} <= names
 
 
 def test_the_replay_agreement_threshold_is_prec_minus_64_bits(room, monkeypatch):

@@ -30,7 +30,7 @@ from roundoff.harness.store import write_json
 from roundoff.tracking import FAILED, NOT_PD, judge, track
 from roundoff.tracking.forms import FORMS
 from roundoff.tracking.unscented import UKF_FORMS
-from roundoff.truth.tracking import replay
+from roundoff.truth.tracking import TRUTH_BITS, replay
 
 #: Precisions: the data dtype and the filter's arithmetic.
 TRACK_PRECISIONS = {
@@ -38,8 +38,6 @@ TRACK_PRECISIONS = {
     "float64": ("float64", "float64"),
     "mixed": ("float32", "float64"),
 }
-#: The bits of the exact recursion (checked against twice as many).
-TRUTH_BITS = 200
 
 
 @dataclass(frozen=True)

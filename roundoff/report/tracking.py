@@ -1,5 +1,5 @@
 """The tracking report: the sweep's table, FilterPy's and pykalman's failures, the bias
-verdict per family, the recommendation per precision, and two figures (pure: returns
+verdict per family, the recommendation per precision, and four figures (pure: returns
 sections for :mod:`roundoff.report`'s renderers)."""
 
 from __future__ import annotations
@@ -20,6 +20,7 @@ from roundoff.tracking.verdicts import (
     bias_verdict,
     rank_formulations,
 )
+from roundoff.truth.tracking import TRUTH_BITS, replay
 
 _COLUMNS = [
     ("family", "family"), ("value", "value"), ("precision", "precision"),
@@ -143,6 +144,60 @@ def _rmse_figure(fam: TrackFamily, tracks: int, steps: int) -> Figure:
     return Figure("tracking_rmse.png", caption, png(fig))
 
 
+def _error_figure(fam: TrackFamily, steps: int) -> Figure:
+    """e_u of the state over the steps, float32 EKF, every form, the first track, against
+    the one exact recursion their shared inputs have."""
+    b = fam.generate("float64", 0, count=1, steps=steps)
+    plt = plt_module()
+    fig, ax = plt.subplots(figsize=(6.4, 3.6))
+    truth = None
+    for form in FORMS:
+        res = track(b.stations, b.ranges, b.x0, b.p0, dt=b.dt, q=b.q, sigma=b.sigma,
+                    form=form, dtype="float32")  # fmt: skip
+        # Every form records the same inputs (F, Q, the start, the ranges): one replay.
+        truth = truth or replay(res.inputs, tracks=[0], prec=TRUTH_BITS)
+        eu = judge.numerical(res, truth, [0]).state_eu[0]
+        ax.plot(np.arange(eu.size), np.where(np.isfinite(eu), eu, np.nan), label=form, lw=1)
+    ax.set_yscale("log")
+    ax.set_xlabel("step")
+    ax.set_ylabel("e_u of the state (units of u)")
+    ax.legend(fontsize=7)
+    caption = (
+        f"{fam.name}, float32, EKF, the first track: each form's state error against the "
+        f"exact recursion ({TRUTH_BITS} bits) in units of float32's u, step by step; a line "
+        "ends where the filter stopped."
+    )
+    return Figure("tracking_error.png", caption, png(fig))
+
+
+def _nees_figure(families: dict[str, TrackFamily], tracks: int, steps: int) -> Figure:
+    """The average NEES over the steps, float64 EKF in the UD form, one line a family,
+    with the 95% band of that many tracks."""
+    plt = plt_module()
+    fig, ax = plt.subplots(figsize=(6.4, 3.6))
+    band = None
+    for name, fam in families.items():
+        b = fam.generate("float64", 0, count=tracks, steps=min(steps, fam.steps))
+        res = track(b.stations, b.ranges, b.x0, b.p0, dt=b.dt, q=b.q, sigma=b.sigma,
+                    form="ud", engine="compiled")  # fmt: skip
+        stat = judge.statistical(res, b.states, b.stations, b.sigma)
+        ax.plot(np.arange(stat.anees.size), stat.anees, label=name, lw=1)
+        band = band or stat.band
+    if band is not None:
+        lo, hi = (float(np.nanmin(v)) for v in band)
+        ax.axhspan(lo, hi, color="0.85", zorder=0, label="95% band")
+    ax.set_yscale("log")
+    ax.set_xlabel("step")
+    ax.set_ylabel("average NEES (6 states)")
+    ax.legend(fontsize=7, ncol=2)
+    caption = (
+        f"Every family's first value, float64, EKF in the UD form, {tracks} tracks: the "
+        "average NEES step by step against the two-sided 95% χ² band of that many tracks "
+        "(shaded); above it the filter is overconfident, below it too cautious."
+    )
+    return Figure("tracking_nees.png", caption, png(fig))
+
+
 def build(
     rows: list[dict[str, Any]], families: dict[str, TrackFamily], command: str
 ) -> list[Section]:
@@ -177,8 +232,12 @@ def build(
     figs: list[Any] = []
     if "t_acquire" in families:
         figs.append(_min_eigen_figure(families["t_acquire"], 4, 60))
+    if "t_acquire" in families:
+        figs.append(_error_figure(families["t_acquire"], 60))
     if "t_precise" in families:
         figs.append(_rmse_figure(families["t_precise"], 50, 300))
+    if families:
+        figs.append(_nees_figure(families, 20, 200))
     if figs:
         sections.append(Section("Figures", figs))
     sections.append(Section("Every block", [_table(ours)]))

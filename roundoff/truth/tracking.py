@@ -30,6 +30,10 @@ from roundoff.truth.exact import rational_to_float_pair
 Mat = list[list[Any]]
 
 
+#: The bits the sweeps and the report replay at (checked against twice as many).
+TRUTH_BITS = 200
+
+
 def _num(value: float, exact: bool) -> Any:
     return Fraction(value) if exact else mpmath.mpf(value)
 
