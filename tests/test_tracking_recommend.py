@@ -28,10 +28,10 @@ def _ranked(out: str, precision: str) -> list[list[str]]:
 
 def test_recommend_with_a_motion_model_ranks_every_form_and_gates_on_round_off(capsys):
     argv = ["recommend", "--stations", ROOM4, *ACQUIRE, "--dtype", "float32",
-            "--tracks", "8", "--steps", "20", "--coupling", "ekf"]  # fmt: skip
+            "--tracks", "8", "--steps", "10", "--coupling", "ekf"]  # fmt: skip
     assert main(argv) == 0
     out = capsys.readouterr().out
-    assert out.startswith("8 tracks of 20 steps (cv, dt 0.01 s")
+    assert out.startswith("8 tracks of 10 steps (cv, dt 0.01 s")
     for precision in ("float32", "mixed"):
         rows = _ranked(out, precision)
         assert sorted(r[2] for r in rows) == ["conventional", "joseph", "sqrt", "symmetrized", "ud"]

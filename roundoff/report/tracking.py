@@ -157,7 +157,9 @@ def _error_figure(fam: TrackFamily, steps: int) -> Figure:
         # Every form records the same inputs (F, Q, the start, the ranges): one replay.
         truth = truth or replay(res.inputs, tracks=[0], prec=TRUTH_BITS)
         eu = judge.numerical(res, truth, [0]).state_eu[0]
-        ax.plot(np.arange(eu.size), np.where(np.isfinite(eu), eu, np.nan), label=form, lw=1)
+        lost = np.flatnonzero(np.isinf(eu))
+        label = form + (f" (stopped at step {lost[0]})" if lost.size else "")
+        ax.plot(np.arange(eu.size), np.where(np.isfinite(eu), eu, np.nan), label=label, lw=1)
     ax.set_yscale("log")
     ax.set_xlabel("step")
     ax.set_ylabel("e_u of the state (units of u)")
