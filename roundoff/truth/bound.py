@@ -1,0 +1,253 @@
+"""A rigorous lower bound on the range objective's global minimum, by interval
+branch and bound: the check that the range truth's certified minimum is the global one.
+
+For f(x) = Σᵢ (‖x − aᵢ‖ − rᵢ)² and an upper bound U on its minimum (f at the truth's
+point, evaluated with outward rounding), every x with f(x) ≤ U has
+|‖x − aᵢ‖ − rᵢ| ≤ √U for each i, so it lies in the box aᵢ ± (rᵢ + √U) of every
+station. That box is split in halves along its widest side, level by level; a box is
+dropped once a lower bound of f over it exceeds U − gap. The lower bound of a box X is
+the larger of
+
+- the natural interval extension of f over X, and
+- the mean-value form f(c) − Σₖ hₖ · max |∂ₖf(X)| (c the centre, hₖ the half-width,
+  ∂ₖf(X) = 2 Σᵢ ρᵢ(X) uᵢₖ(X) enclosed with uᵢ = (x − aᵢ)/‖x − aᵢ‖ ∈ [−1, 1]³), which
+  is tight to O(h²) at a minimizer, where the natural extension is O(h) loose.
+
+Interval arithmetic is float64 with outward rounding: every +, −, ×, ÷ and √ is
+correctly rounded (IEEE 754) and its lower end moved one ulp down, its upper end one ulp
+up (``np.nextafter``), so each interval contains the exact value on every machine.
+
+No box left: min f ≥ U − gap over all of space, and the truth's minimum (≤ U) is the
+global one to within gap — **confirmed**. Boxes left when the budget is spent (a flat
+valley, where f varies less than gap over a long region; or a second minimum within gap
+of the first, as on the two sides of nearly coplanar stations): not confirmed, and the
+least lower bound of the boxes left is still a valid lower bound.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+FloatArray = npt.NDArray[np.float64]
+Interval = tuple[FloatArray, FloatArray]
+
+#: The gap a confirmation allows: min f ≥ U − gap with gap = GAP_REL · U + GAP_ABS · s²
+#: (s the stations' and ranges' largest magnitude: ranges noise-free to rounding have
+#: U ≈ 0, where f ≥ 0 confirms at once).
+GAP_REL = 1e-8
+GAP_ABS = 2.0**-80
+#: The budget: halvings at most, and boxes alive at once.
+MAX_LEVELS = 240
+MAX_BOXES = 40_000
+
+_INF = np.inf
+
+
+def _down(x: Any) -> Any:
+    return np.nextafter(x, -_INF)
+
+
+def _up(x: Any) -> Any:
+    return np.nextafter(x, _INF)
+
+
+def _sub_point(x: Interval, a: Any) -> Interval:
+    return _down(x[0] - a), _up(x[1] - a)
+
+
+def _add(x: Interval, y: Interval) -> Interval:
+    return _down(x[0] + y[0]), _up(x[1] + y[1])
+
+
+def _sqr(x: Interval) -> Interval:
+    lo, hi = x
+    a, b = np.abs(lo), np.abs(hi)
+    big = _up(np.maximum(a, b) * np.maximum(a, b))
+    small = np.minimum(a, b)
+    low = np.where((lo > 0) | (hi < 0), _down(small * small), 0.0)
+    return np.maximum(low, 0.0), big
+
+
+def _sqrt(x: Interval) -> Interval:
+    return np.maximum(_down(np.sqrt(np.maximum(x[0], 0.0))), 0.0), _up(np.sqrt(x[1]))
+
+
+def _mul(x: Interval, y: Interval) -> Interval:
+    p = [x[0] * y[0], x[0] * y[1], x[1] * y[0], x[1] * y[1]]
+    return _down(np.minimum.reduce(p)), _up(np.maximum.reduce(p))
+
+
+def _div_positive(x: Interval, y: Interval) -> Interval:
+    """x / y for y > 0 (its lower end)."""
+    p = [x[0] / y[0], x[0] / y[1], x[1] / y[0], x[1] / y[1]]
+    return _down(np.minimum.reduce(p)), _up(np.maximum.reduce(p))
+
+
+def _terms(lo: FloatArray, hi: FloatArray, a: FloatArray, r: FloatArray) -> Any:
+    """Over boxes (B, 3): the residuals ρᵢ = ‖x − aᵢ‖ − rᵢ (B, n), the distances and the
+    coordinate differences as intervals."""
+    X = (lo[:, None, :], hi[:, None, :])
+    D = _sub_point(X, a[None, :, :])
+    sq = _sqr(D)
+    s = (sq[0][..., 0], sq[1][..., 0])
+    for k in (1, 2):
+        s = _add(s, (sq[0][..., k], sq[1][..., k]))
+    d = _sqrt(s)
+    rho = _sub_point(d, r[None, :])
+    return rho, d, D
+
+
+def _sum_sq(rho: Interval) -> Interval:
+    sq = _sqr(rho)
+    f = (sq[0][:, 0], sq[1][:, 0])
+    for i in range(1, sq[0].shape[1]):
+        f = _add(f, (sq[0][:, i], sq[1][:, i]))
+    return f
+
+
+def objective_bounds(lo: FloatArray, hi: FloatArray, a: FloatArray, r: FloatArray) -> Interval:
+    """The natural interval extension of f over boxes.
+
+    Parameters
+    ----------
+    lo, hi : ndarray, shape (B, 3)
+        The boxes' corners (a point where lo = hi).
+    a : ndarray, shape (n, 3)
+        Stations.
+    r : ndarray, shape (n,)
+        Ranges.
+
+    Returns
+    -------
+    (ndarray, ndarray), shapes (B,)
+        Enclosures [f_lo, f_hi] of f over each box.
+    """
+    return _sum_sq(_terms(lo, hi, a, r)[0])
+
+
+def lower_bounds(lo: FloatArray, hi: FloatArray, a: FloatArray, r: FloatArray) -> FloatArray:
+    """A lower bound of f over each box: the natural extension or the mean-value form,
+    whichever is higher (module docstring).
+
+    Parameters
+    ----------
+    lo, hi : ndarray, shape (B, 3)
+    a : ndarray, shape (n, 3)
+    r : ndarray, shape (n,)
+
+    Returns
+    -------
+    ndarray, shape (B,)
+    """
+    rho, d, D = _terms(lo, hi, a, r)
+    natural = _sum_sq(rho)[0]
+    c = 0.5 * lo + 0.5 * hi
+    c = np.minimum(np.maximum(c, lo), hi)
+    fc = objective_bounds(c, c, a, r)[0]
+    h = _up(np.maximum(c - lo, hi - c))
+    slope = np.zeros(lo.shape[0])
+    positive = d[0] > 0
+    safe = (np.where(positive, d[0], 1.0), np.where(positive, d[1], 1.0))
+    for k in range(3):
+        u = _div_positive((D[0][..., k], D[1][..., k]), safe)
+        u = (np.where(positive, np.maximum(u[0], -1.0), -1.0),
+             np.where(positive, np.minimum(u[1], 1.0), 1.0))  # fmt: skip
+        g = _mul(rho, u)
+        gk = (g[0][:, 0], g[1][:, 0])
+        for i in range(1, g[0].shape[1]):
+            gk = _add(gk, (g[0][:, i], g[1][:, i]))
+        top = _up(2.0 * np.maximum(np.abs(gk[0]), np.abs(gk[1])))
+        slope = _up(slope + _up(h[:, k] * top))
+    mean_value = _down(fc - slope)
+    return np.maximum(natural, mean_value)
+
+
+@dataclass(frozen=True)
+class LowerBound:
+    """The outcome for one case: ``lower`` ≤ min f over all of space (rigorous), the
+    upper bound ``upper`` it was compared with, ``confirmed`` (no box left: min f ≥
+    upper − gap), the ``levels`` of halving and the most ``boxes`` alive at once."""
+
+    lower: float
+    upper: float
+    confirmed: bool
+    levels: int
+    boxes: int
+
+
+def range_lower_bound(
+    stations: npt.ArrayLike,
+    ranges: npt.ArrayLike,
+    point: npt.ArrayLike,
+    *,
+    max_levels: int = MAX_LEVELS,
+    max_boxes: int = MAX_BOXES,
+) -> LowerBound:
+    """Confirm (or not) that f(point) is within the gap of f's global minimum.
+
+    Parameters
+    ----------
+    stations : array-like, shape (n, 3)
+        The data as the solvers saw it (float32 data exactly in float64).
+    ranges : array-like, shape (n,)
+    point : array-like, shape (3,)
+        A candidate minimizer (the range truth's, rounded to float64).
+    max_levels, max_boxes : int
+        The budget (module docstring).
+
+    Returns
+    -------
+    LowerBound
+    """
+    a = np.asarray(stations, dtype=np.float64)
+    r = np.asarray(ranges, dtype=np.float64)
+    p = np.asarray(point, dtype=np.float64).reshape(1, 3)
+    if a.ndim != 2 or a.shape[1] != 3 or r.shape != (a.shape[0],):
+        raise ValueError(f"stations (n, 3) and ranges (n,) needed, got {a.shape}, {r.shape}")
+    if not (np.isfinite(a).all() and np.isfinite(r).all() and np.isfinite(p).all()):
+        return LowerBound(float("nan"), float("nan"), False, 0, 0)
+    with np.errstate(over="ignore", invalid="ignore"):
+        U = float(objective_bounds(p, p, a, r)[1][0])
+        s = max(float(np.abs(a).max()), float(np.abs(r).max()), 1e-300)
+        gap = GAP_REL * U + GAP_ABS * s * s
+        reach = _up(r + _up(np.sqrt(U)))
+        lo = _down(a - reach[:, None]).max(axis=0, keepdims=True)
+        hi = _up(a + reach[:, None]).min(axis=0, keepdims=True)
+        if not (np.isfinite(lo).all() and np.isfinite(hi).all()):
+            return LowerBound(0.0, U, False, 0, 0)
+        return _branch_and_bound(lo, hi, a, r, U, gap, max_levels, max_boxes)
+
+
+def _branch_and_bound(
+    lo: FloatArray, hi: FloatArray, a: FloatArray, r: FloatArray, U: float, gap: float,
+    max_levels: int, max_boxes: int,
+) -> LowerBound:  # fmt: skip
+    """Halve every box left along its widest side until none is left or the budget is
+    spent; the least lower bound of the boxes left (U − gap if none)."""
+    most = 1
+    threshold = U - gap
+    if (lo > hi).any():
+        # The stations' boxes do not meet: no x has f(x) ≤ U, not even the point (its
+        # own f was enclosed above U): only outward rounding can do that.
+        return LowerBound(threshold, U, True, 0, 0)
+    for level in range(max_levels + 1):
+        lb = lower_bounds(lo, hi, a, r)
+        keep = ~(lb > threshold)
+        lo, hi, lb = lo[keep], hi[keep], lb[keep]
+        if lo.shape[0] == 0:
+            return LowerBound(max(threshold, 0.0), U, True, level, most)
+        if level == max_levels or 2 * lo.shape[0] > max_boxes:
+            return LowerBound(max(float(lb.min()), 0.0), U, False, level, most)
+        k = np.argmax(hi - lo, axis=1)
+        rows = np.arange(lo.shape[0])
+        mid = 0.5 * lo[rows, k] + 0.5 * hi[rows, k]
+        lo2, hi2 = lo.copy(), hi.copy()
+        hi[rows, k] = mid
+        lo2[rows, k] = mid
+        lo, hi = np.concatenate([lo, lo2]), np.concatenate([hi, hi2])
+        most = max(most, lo.shape[0])
+    raise AssertionError("unreachable")  # pragma: no cover
