@@ -56,6 +56,7 @@ def test_recommend_with_a_motion_model_ranks_every_form_and_gates_on_round_off(c
         (["--steps", "2001"], "--steps"),
         (["--tracks", "201", "--steps", "1000"], "--tracks × --steps"),
         (["--region", "5,1,0,1,0,1"], "--region"),
+        (["--region=-1e308,1e308,0,1,0,1"], "--region"),
         (["--points", "pts.csv"], "--points"),
     ],
 )
@@ -64,6 +65,16 @@ def test_recommend_with_a_motion_model_refuses_a_bad_argument_in_one_line(capsys
     assert main(argv) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and says in err[0], err
+
+
+def test_recommend_with_anchors_whose_ranges_overflow_answers_that_every_filter_failed(capsys):
+    far = "0,0,3e200,1e200,0,3e200,5e200,8e200,3e200"
+    argv = ["recommend", "--stations", far, "--motion", "cv", "--sigma", "0.05",
+            "--tracks", "2", "--steps", "3", "--coupling", "ekf"]  # fmt: skip
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert "float64: no formulation kept every track" in out
+    assert all(r[3] == "no" for r in _ranked(out, "float64"))
 
 
 def test_recommend_with_a_motion_model_takes_three_to_eight_anchors(capsys):

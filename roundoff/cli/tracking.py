@@ -151,13 +151,17 @@ def _start_region(args: argparse.Namespace, st: np.ndarray[Any, Any]) -> list[fl
             raise UsageError(
                 "--region: each of x, y, z needs min ≤ max (xmin,xmax,ymin,ymax,zmin,zmax)"
             )
-        return box
-    lo, hi = st.min(axis=0), st.max(axis=0)
+        what = "--region"
+    else:
+        lo, hi = st.min(axis=0), st.max(axis=0)
+        with np.errstate(over="ignore", invalid="ignore"):
+            grow = float((hi - lo).max()) / 4
+            box = [lo[0], hi[0], lo[1], hi[1], lo[2] - grow, hi[2] + grow]
+        what = "--stations (the default region)"
     with np.errstate(over="ignore", invalid="ignore"):
-        grow = float((hi - lo).max()) / 4
-        box = [lo[0], hi[0], lo[1], hi[1], lo[2] - grow, hi[2] + grow]
-    if not np.isfinite(box).all():
-        raise UsageError("--stations (the default region): the box's sides overflow")
+        sides = np.array(box[1::2]) - np.array(box[0::2])
+    if not (np.isfinite(box).all() and np.isfinite(sides).all()):
+        raise UsageError(f"{what}: the box's sides overflow (max − min is not a finite number)")
     return [float(v) for v in box]
 
 

@@ -151,7 +151,9 @@ def statistical(result: TrackResult, states: Any, stations: Any, sigma: float) -
     F = result.inputs.F.astype(np.float64)
     Q = result.inputs.Q.astype(np.float64)
     P0 = result.inputs.P0.astype(np.float64)[0]
-    bound = pcrb(x_true, np.asarray(stations, dtype=np.float64), sigma, F, Q, P0)
+    with np.errstate(over="ignore", invalid="ignore"):
+        # Anchors so far that their squared distances overflow: no finite bound there.
+        bound = pcrb(x_true, np.asarray(stations, dtype=np.float64), sigma, F, Q, P0)
     return Statistical(anees, (low, high), float(inside[1:].mean()), anis, rmse, bound)
 
 

@@ -284,6 +284,10 @@ def _pairs(values: npt.NDArray[Any]) -> tuple[npt.NDArray[np.float64], npt.NDArr
     hi = np.empty(flat.size)
     lo = np.empty(flat.size)
     for i, v in enumerate(flat):
+        if not isinstance(v, Fraction) and not mpmath.isfinite(v):
+            # An overflowed input's recursion: no truth there (counted as missing).
+            hi[i] = lo[i] = np.nan
+            continue
         q = v if isinstance(v, Fraction) else Fraction(*mpmath.mpf(v).as_integer_ratio())
         hi[i], lo[i] = rational_to_float_pair(q.numerator, q.denominator, 0)
     return hi.reshape(values.shape), lo.reshape(values.shape)
