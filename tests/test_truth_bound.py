@@ -12,6 +12,7 @@ from roundoff.cases.multistation import load_multi_families
 from roundoff.truth import multistation as truth
 from roundoff.truth.bound import (
     GAP_REL,
+    confirmation_gap,
     lower_bounds,
     objective_bounds,
     range_lower_bound,
@@ -87,16 +88,36 @@ def _point_above(a: np.ndarray, r: np.ndarray, x: np.ndarray, excess: float) -> 
     return x + [lo, 0.0, 0.0]
 
 
-def test_a_point_confirms_within_the_gap_and_not_at_twice_it():
-    """GAP_REL pinned: f(point) = f*(1 + GAP_REL/2) is confirmed, f*(1 + 2 GAP_REL) is
-    not (doubling the gap would confirm it)."""
+def test_a_point_confirms_within_the_gap_and_not_beyond_it():
+    """GAP_REL = 1e-8 pinned: f(point) = f*(1 + 7e-9) is confirmed (halving the gap
+    would not), f*(1 + 1.5e-8) is not (doubling it would)."""
+    assert GAP_REL == 1e-8
     b = FAMILIES["m_noise"].generate("float64", 6, 3, count=1)
     a, r = b.stations[0], b.ranges[0]
     x = truth.multilaterate(b.stations, b.ranges, objective="range").to_float64()[0][0]
-    inside = range_lower_bound(a, r, _point_above(a, r, x, 0.5 * GAP_REL))
-    outside = range_lower_bound(a, r, _point_above(a, r, x, 2.0 * GAP_REL))
+    inside = range_lower_bound(a, r, _point_above(a, r, x, 7e-9))
+    outside = range_lower_bound(a, r, _point_above(a, r, x, 1.5e-8))
     assert inside.confirmed and not outside.confirmed
     assert outside.lower <= _exact(a, r, x)
+
+
+def test_float32_data_without_noise_confirm_at_float64_intervals_resolution():
+    """Ranges rounded to float32 leave residuals of 1e-7 of the ranges, which float64
+    intervals resolve only to a few u·s: GAP_FLOOR pinned — at 16 the truth's minimum is
+    confirmed (at 8 it is not) and a point 1.1 gaps above it is not (at 32 it is)."""
+    b = FAMILIES["m_noise"].generate("float32", 12, 0, count=1)
+    a, r = b.stations[0], b.ranges[0].astype(np.float64)
+    x = truth.multilaterate(b.stations, b.ranges, objective="range", dtype="float32")
+    x = x.to_float64()[0][0]
+    f_star = _exact(a, r, x)
+    size = float(max(np.abs(a).max(), r.max()))
+    # The gap at GAP_FLOOR = 16, written out: the floor, not the relative part, decides.
+    floor = 16 * 2.0**-53 * size * np.sqrt(a.shape[0] * float(f_star))
+    gap = 1e-8 * float(f_star) + floor + 2.0**-80 * size * size
+    assert floor > 2e-8 * f_star
+    assert confirmation_gap(float(f_star), size, a.shape[0]) == pytest.approx(gap, rel=1e-12)
+    assert range_lower_bound(a, r, x).confirmed
+    assert not range_lower_bound(a, r, _point_above(a, r, x, 1.1 * gap / f_star)).confirmed
 
 
 def test_noise_free_ranges_confirm_at_once_and_bad_input_is_answered():

@@ -35,10 +35,15 @@ import numpy.typing as npt
 FloatArray = npt.NDArray[np.float64]
 Interval = tuple[FloatArray, FloatArray]
 
-#: The gap a confirmation allows: min f ≥ U − gap with gap = GAP_REL · U + GAP_ABS · s²
-#: (s the stations' and ranges' largest magnitude: ranges noise-free to rounding have
-#: U ≈ 0, where f ≥ 0 confirms at once).
+#: The gap a confirmation allows: min f ≥ U − gap with
+#: gap = GAP_REL·U + GAP_FLOOR·u·s·√(n U) + GAP_ABS·s² (:func:`confirmation_gap`; s the
+#: stations' and ranges' largest magnitude, u float64's unit roundoff). The second term is
+#: what float64 intervals resolve: each residual ρᵢ = ‖x − aᵢ‖ − rᵢ is enclosed to a few
+#: ulps of s, so f near its minimum to about 2·Σ|ρᵢ|·(a few u·s) — residuals of 1e-7 of
+#: the ranges (float32 data without noise) are that close. The third lets ranges exact
+#: to rounding (U ≈ 0) confirm at once, f being ≥ 0.
 GAP_REL = 1e-8
+GAP_FLOOR = 16.0
 GAP_ABS = 2.0**-80
 #: The budget: halvings at most, and boxes alive at once.
 MAX_LEVELS = 240
@@ -166,6 +171,27 @@ def lower_bounds(lo: FloatArray, hi: FloatArray, a: FloatArray, r: FloatArray) -
     return np.maximum(natural, mean_value)
 
 
+def confirmation_gap(upper: float, size: float, n: int) -> float:
+    """How far below ``upper`` a confirmation bounds the minimum (the constants above).
+
+    Parameters
+    ----------
+    upper : float
+        U, the upper bound on the candidate's objective.
+    size : float
+        s, the stations' and ranges' largest magnitude.
+    n : int
+        Stations.
+
+    Returns
+    -------
+    float
+    """
+    u = float(np.finfo(np.float64).eps) / 2
+    floor = GAP_FLOOR * u * size * float(np.sqrt(n * max(upper, 0.0)))
+    return GAP_REL * upper + floor + GAP_ABS * size * size
+
+
 @dataclass(frozen=True)
 class LowerBound:
     """The outcome for one case: ``lower`` ≤ min f over all of space (rigorous), the
@@ -213,7 +239,7 @@ def range_lower_bound(
     with np.errstate(over="ignore", invalid="ignore"):
         U = float(objective_bounds(p, p, a, r)[1][0])
         s = max(float(np.abs(a).max()), float(np.abs(r).max()), 1e-300)
-        gap = GAP_REL * U + GAP_ABS * s * s
+        gap = confirmation_gap(U, s, a.shape[0])
         reach = _up(r + _up(np.sqrt(U)))
         lo = _down(a - reach[:, None]).max(axis=0, keepdims=True)
         hi = _up(a + reach[:, None]).min(axis=0, keepdims=True)
