@@ -130,3 +130,15 @@ def test_noise_free_ranges_confirm_at_once_and_bad_input_is_answered():
     assert not range_lower_bound(b.stations[0], bad, x).confirmed
     with pytest.raises(ValueError, match="stations"):
         range_lower_bound(b.stations[0][:, :2], b.ranges[0], x)
+
+
+def test_the_reports_sample_confirms_where_it_can_and_says_where_it_cannot():
+    """The coverage table's sample: noisy and noise-free rooms confirm; at thin = 1e-9
+    (a flat valley metres long) the near-collinear family's minima do not."""
+    from roundoff.report.bounds import bound_sample
+
+    room = bound_sample("m_noise", "float64")
+    assert room == {"family": "m_noise", "data": "float64", "tried": 4, "answered": 4,
+                    "confirmed": 4}  # fmt: skip
+    line = bound_sample("m_near_collinear", "float64")
+    assert line["answered"] == 4 and line["confirmed"] == 2  # thin = 1e-9 at 4 and 12 stations

@@ -94,6 +94,27 @@ class Context:
         self.pending[id(placeholder)] = (placeholder, self.pool.submit(_drawn, fn, *args))
         return placeholder
 
+    def compute(self, fn: Callable[..., Any], *args: Any) -> Callable[[], Any]:
+        """``fn(*args)`` on :attr:`pool` if there is one (started now, beside the
+        figures), else here; the result when the returned function is called.
+
+        Parameters
+        ----------
+        fn : callable
+            A module-level function (sent to another process with its arguments).
+        *args
+            Its arguments.
+
+        Returns
+        -------
+        callable
+            No arguments; returns ``fn(*args)``.
+        """
+        if self.pool is None:
+            value = fn(*args)
+            return lambda: value
+        return self.pool.submit(fn, *args).result
+
     @cached_property
     def family_names(self) -> list[str]:
         return [str(f) for f in first_seen(self.cols["family"])]

@@ -47,7 +47,7 @@ GAP_FLOOR = 16.0
 GAP_ABS = 2.0**-80
 #: The budget: halvings at most, and boxes alive at once.
 MAX_LEVELS = 240
-MAX_BOXES = 40_000
+MAX_BOXES = 16_000
 
 _INF = np.inf
 
@@ -87,22 +87,23 @@ def _mul(x: Interval, y: Interval) -> Interval:
 
 
 def _div_positive(x: Interval, y: Interval) -> Interval:
-    """x / y for y > 0 (its lower end)."""
-    p = [x[0] / y[0], x[0] / y[1], x[1] / y[0], x[1] / y[1]]
-    return _down(np.minimum.reduce(p)), _up(np.maximum.reduce(p))
+    """x / y for y > 0 (its lower end): the quotients at the ends that bound it."""
+    lo = np.where(x[0] >= 0, x[0] / y[1], x[0] / y[0])
+    hi = np.where(x[1] >= 0, x[1] / y[0], x[1] / y[1])
+    return _down(lo), _up(hi)
 
 
 def _terms(lo: FloatArray, hi: FloatArray, a: FloatArray, r: FloatArray) -> Any:
     """Over boxes (B, 3): the residuals ρᵢ = ‖x − aᵢ‖ − rᵢ (B, n), the distances and the
     coordinate differences as intervals."""
     X = (lo[:, None, :], hi[:, None, :])
-    D = _sub_point(X, a[None, :, :])
+    D = _sub_point(X, a if a.ndim == 3 else a[None, :, :])
     sq = _sqr(D)
     s = (sq[0][..., 0], sq[1][..., 0])
     for k in (1, 2):
         s = _add(s, (sq[0][..., k], sq[1][..., k]))
     d = _sqrt(s)
-    rho = _sub_point(d, r[None, :])
+    rho = _sub_point(d, r if r.ndim == 2 else r[None, :])
     return rho, d, D
 
 
@@ -121,9 +122,9 @@ def objective_bounds(lo: FloatArray, hi: FloatArray, a: FloatArray, r: FloatArra
     ----------
     lo, hi : ndarray, shape (B, 3)
         The boxes' corners (a point where lo = hi).
-    a : ndarray, shape (n, 3)
-        Stations.
-    r : ndarray, shape (n,)
+    a : ndarray, shape (n, 3) or (B, n, 3)
+        Stations (of every box, or of each).
+    r : ndarray, shape (n,) or (B, n)
         Ranges.
 
     Returns
@@ -134,15 +135,20 @@ def objective_bounds(lo: FloatArray, hi: FloatArray, a: FloatArray, r: FloatArra
     return _sum_sq(_terms(lo, hi, a, r)[0])
 
 
-def lower_bounds(lo: FloatArray, hi: FloatArray, a: FloatArray, r: FloatArray) -> FloatArray:
+def lower_bounds(
+    lo: FloatArray, hi: FloatArray, a: FloatArray, r: FloatArray, threshold: Any = None
+) -> FloatArray:
     """A lower bound of f over each box: the natural extension or the mean-value form,
     whichever is higher (module docstring).
 
     Parameters
     ----------
     lo, hi : ndarray, shape (B, 3)
-    a : ndarray, shape (n, 3)
-    r : ndarray, shape (n,)
+    a : ndarray, shape (n, 3) or (B, n, 3)
+    r : ndarray, shape (n,) or (B, n)
+    threshold : float or ndarray, shape (B,), optional
+        Where the natural extension already exceeds it, the mean-value form is not
+        computed (the box is dropped either way).
 
     Returns
     -------
@@ -150,6 +156,18 @@ def lower_bounds(lo: FloatArray, hi: FloatArray, a: FloatArray, r: FloatArray) -
     """
     rho, d, D = _terms(lo, hi, a, r)
     natural = _sum_sq(rho)[0]
+    if threshold is None:
+        sel = np.arange(lo.shape[0])
+    else:
+        sel = np.flatnonzero(~(natural > threshold))
+    if sel.size == 0:
+        return natural
+    lo, hi = lo[sel], hi[sel]
+    a = a[sel] if a.ndim == 3 else a
+    r = r[sel] if r.ndim == 2 else r
+    rho = (rho[0][sel], rho[1][sel])
+    d = (d[0][sel], d[1][sel])
+    D = (D[0][sel], D[1][sel])
     c = 0.5 * lo + 0.5 * hi
     c = np.minimum(np.maximum(c, lo), hi)
     fc = objective_bounds(c, c, a, r)[0]
@@ -167,8 +185,9 @@ def lower_bounds(lo: FloatArray, hi: FloatArray, a: FloatArray, r: FloatArray) -
             gk = _add(gk, (g[0][:, i], g[1][:, i]))
         top = _up(2.0 * np.maximum(np.abs(gk[0]), np.abs(gk[1])))
         slope = _up(slope + _up(h[:, k] * top))
-    mean_value = _down(fc - slope)
-    return np.maximum(natural, mean_value)
+    out = natural.copy()
+    out[sel] = np.maximum(natural[sel], _down(fc - slope))
+    return out
 
 
 def confirmation_gap(upper: float, size: float, n: int) -> float:
@@ -231,43 +250,112 @@ def range_lower_bound(
     """
     a = np.asarray(stations, dtype=np.float64)
     r = np.asarray(ranges, dtype=np.float64)
-    p = np.asarray(point, dtype=np.float64).reshape(1, 3)
     if a.ndim != 2 or a.shape[1] != 3 or r.shape != (a.shape[0],):
         raise ValueError(f"stations (n, 3) and ranges (n,) needed, got {a.shape}, {r.shape}")
-    if not (np.isfinite(a).all() and np.isfinite(r).all() and np.isfinite(p).all()):
-        return LowerBound(float("nan"), float("nan"), False, 0, 0)
+    p = np.asarray(point, dtype=np.float64).reshape(1, 3)
+    return range_lower_bounds(a[None], r[None], p, max_levels=max_levels, max_boxes=max_boxes)[0]
+
+
+def range_lower_bounds(
+    stations: npt.ArrayLike,
+    ranges: npt.ArrayLike,
+    points: npt.ArrayLike,
+    *,
+    max_levels: int = MAX_LEVELS,
+    max_boxes: int = MAX_BOXES,
+) -> list[LowerBound]:
+    """:func:`range_lower_bound` for a batch of cases at once (their boxes in one array:
+    the same outcome per case, in a fraction of the time).
+
+    Parameters
+    ----------
+    stations : array-like, shape (N, n, 3)
+    ranges : array-like, shape (N, n)
+    points : array-like, shape (N, 3)
+    max_levels, max_boxes : int
+        The budget, per case.
+
+    Returns
+    -------
+    list of LowerBound
+        One per case; NaN bounds, not confirmed, for a case with a non-finite input.
+    """
+    a = np.asarray(stations, dtype=np.float64)
+    r = np.asarray(ranges, dtype=np.float64)
+    p = np.asarray(points, dtype=np.float64)
+    if a.ndim != 3 or a.shape[2] != 3 or r.shape != a.shape[:2] or p.shape != (a.shape[0], 3):
+        raise ValueError(
+            f"stations (N, n, 3), ranges (N, n), points (N, 3) needed, got {a.shape}, "
+            f"{r.shape}, {p.shape}"
+        )
+    N = a.shape[0]
+    out: list[LowerBound | None] = [None] * N
+    finite: npt.NDArray[np.bool_] = np.asarray(
+        np.isfinite(a).all(axis=(1, 2)) & np.isfinite(r).all(axis=1) & np.isfinite(p).all(1)
+    )
+    U = np.full(N, np.nan)
+    thr = np.full(N, np.nan)
+    lo = np.full((N, 3), np.nan)
+    hi = np.full((N, 3), np.nan)
     with np.errstate(over="ignore", invalid="ignore"):
-        U = float(objective_bounds(p, p, a, r)[1][0])
-        s = max(float(np.abs(a).max()), float(np.abs(r).max()), 1e-300)
-        gap = confirmation_gap(U, s, a.shape[0])
-        reach = _up(r + _up(np.sqrt(U)))
-        lo = _down(a - reach[:, None]).max(axis=0, keepdims=True)
-        hi = _up(a + reach[:, None]).min(axis=0, keepdims=True)
-        if not (np.isfinite(lo).all() and np.isfinite(hi).all()):
-            return LowerBound(0.0, U, False, 0, 0)
-        return _branch_and_bound(lo, hi, a, r, U, gap, max_levels, max_boxes)
+        for c in np.flatnonzero(finite).tolist():
+            U[c] = float(objective_bounds(p[c : c + 1], p[c : c + 1], a[c], r[c])[1][0])
+            size = max(float(np.abs(a[c]).max()), float(np.abs(r[c]).max()), 1e-300)
+            thr[c] = U[c] - confirmation_gap(U[c], size, a.shape[1])
+            reach = _up(r[c] + _up(np.sqrt(U[c])))
+            lo[c] = _down(a[c] - reach[:, None]).max(axis=0)
+            hi[c] = _up(a[c] + reach[:, None]).min(axis=0)
+    for c in range(N):
+        if not finite[c]:
+            out[c] = LowerBound(float("nan"), float("nan"), False, 0, 0)
+        elif not (np.isfinite(lo[c]).all() and np.isfinite(hi[c]).all()):
+            out[c] = LowerBound(0.0, float(U[c]), False, 0, 0)
+        elif (lo[c] > hi[c]).any():
+            # The stations' boxes do not meet: no x has f(x) ≤ U (only outward rounding
+            # can put the point's own f above U).
+            out[c] = LowerBound(float(thr[c]), float(U[c]), True, 0, 0)
+    todo = np.array([c for c in range(N) if out[c] is None], dtype=np.int64)
+    with np.errstate(over="ignore", invalid="ignore"):
+        for c, res in _branch_and_bound(
+            lo[todo], hi[todo], todo, a, r, U, thr, max_levels, max_boxes
+        ):
+            out[c] = res
+    return [o for o in out if o is not None]
 
 
 def _branch_and_bound(
-    lo: FloatArray, hi: FloatArray, a: FloatArray, r: FloatArray, U: float, gap: float,
-    max_levels: int, max_boxes: int,
-) -> LowerBound:  # fmt: skip
-    """Halve every box left along its widest side until none is left or the budget is
-    spent; the least lower bound of the boxes left (U − gap if none)."""
-    most = 1
-    threshold = U - gap
-    if (lo > hi).any():
-        # The stations' boxes do not meet: no x has f(x) ≤ U, not even the point (its
-        # own f was enclosed above U): only outward rounding can do that.
-        return LowerBound(threshold, U, True, 0, 0)
+    lo: FloatArray, hi: FloatArray, case: npt.NDArray[np.int64], a: FloatArray, r: FloatArray,
+    U: FloatArray, thr: FloatArray, max_levels: int, max_boxes: int,
+) -> list[tuple[int, LowerBound]]:  # fmt: skip
+    """Halve every box left along its widest side until a case has none left or its
+    budget is spent; per case the least lower bound of its boxes left (U − gap if none)."""
+    done: list[tuple[int, LowerBound]] = []
+    active = set(case.tolist())
+    most = dict.fromkeys(active, 1)
     for level in range(max_levels + 1):
-        lb = lower_bounds(lo, hi, a, r)
-        keep = ~(lb > threshold)
-        lo, hi, lb = lo[keep], hi[keep], lb[keep]
-        if lo.shape[0] == 0:
-            return LowerBound(max(threshold, 0.0), U, True, level, most)
-        if level == max_levels or 2 * lo.shape[0] > max_boxes:
-            return LowerBound(max(float(lb.min()), 0.0), U, False, level, most)
+        if not active:
+            break
+        lb = lower_bounds(lo, hi, a[case], r[case], thr[case])
+        keep = ~(lb > thr[case])
+        lo, hi, lb, case = lo[keep], hi[keep], lb[keep], case[keep]
+        count = np.bincount(case, minlength=a.shape[0])
+        stop = set()
+        for c in list(active):
+            if count[c] == 0:
+                done.append(
+                    (c, LowerBound(max(float(thr[c]), 0.0), float(U[c]), True, level, most[c]))
+                )
+                stop.add(c)
+            elif level == max_levels or 2 * count[c] > max_boxes:
+                least = max(float(lb[case == c].min()), 0.0)
+                done.append((c, LowerBound(least, float(U[c]), False, level, most[c])))
+                stop.add(c)
+        active -= stop
+        if stop:
+            alive = np.isin(case, np.fromiter(active, dtype=np.int64, count=len(active)))
+            lo, hi, case = lo[alive], hi[alive], case[alive]
+        if not active:
+            break
         k = np.argmax(hi - lo, axis=1)
         rows = np.arange(lo.shape[0])
         mid = 0.5 * lo[rows, k] + 0.5 * hi[rows, k]
@@ -275,5 +363,7 @@ def _branch_and_bound(
         hi[rows, k] = mid
         lo2[rows, k] = mid
         lo, hi = np.concatenate([lo, lo2]), np.concatenate([hi, hi2])
-        most = max(most, lo.shape[0])
-    raise AssertionError("unreachable")  # pragma: no cover
+        case = np.concatenate([case, case])
+        for c in active:
+            most[c] = max(most[c], 2 * int(count[c]))
+    return done

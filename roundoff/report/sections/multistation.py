@@ -9,8 +9,10 @@ import numpy as np
 
 from roundoff.analysis import multi as am
 from roundoff.analysis.table import fmt, groups, with_count
+from roundoff.cases.multistation import load_multi_families
 from roundoff.multi import get_multi_method
 from roundoff.report.blocks import Figure, Section, Table
+from roundoff.report.bounds import SAMPLE, bound_sample
 from roundoff.report.context import Context
 from roundoff.report.plotting import plt_module as _plt
 from roundoff.report.plotting import png as _png
@@ -183,9 +185,19 @@ def _ranking(advice: am.MultiAdvice) -> Table:
     )
 
 
-def _coverage_section(cols: Any) -> Section:
+def _confirmed(c: dict[str, Any], bounds: dict[tuple[str, str], dict[str, Any]]) -> str:
+    b = bounds.get((c["family"], c["data"]))
+    if c["objective"] == "squared":
+        return "global by construction"
+    if c["objective"] != "range" or b is None:
+        return "—"
+    return f"{b['confirmed']} of {b['answered']}"
+
+
+def _coverage_section(cols: Any, bounds: dict[tuple[str, str], dict[str, Any]]) -> Section:
     """The truth's coverage: per family, data dtype and objective, how many cases the
-    exact truth answered, and why the others have no answer."""
+    exact truth answered, why the others have no answer, and on how many of a sample the
+    lower bound confirms the range truth global."""
     rows = [
         [
             c["family"],
@@ -196,6 +208,7 @@ def _coverage_section(cols: Any) -> Section:
             str(c["not_converged"]),
             str(c["no_unique"]),
             str(c["other"]),
+            _confirmed(c, bounds),
         ]
         for c in am.truth_coverage(cols)
     ]
@@ -209,6 +222,7 @@ def _coverage_section(cols: Any) -> Section:
             "no certified minimizer (NOT_CONVERGED)",
             "no unique minimizer (collinear; coplanar for the linear systems)",
             "other no-answer flags",
+            "minimum confirmed global (lower bound, sample)",
         ],
         rows,
     )
@@ -217,9 +231,11 @@ def _coverage_section(cols: Any) -> Section:
         "A case without an answer is judged by status only and never enters a p99 or an "
         "RMSE. NOT_CONVERGED counts the cases where no start, the solvers' answers "
         "included, reached a certified minimizer "
-        "([the range truth](docs:multistation.md#the-range-truth)); no rigorous lower "
-        "bound confirms the range minima yet (0% of the cases): their global claim is "
-        "over the starts tried."
+        "([the range truth](docs:multistation.md#the-range-truth)). The range truth's "
+        "global claim is over the starts tried; the rigorous lower bound (interval "
+        "branch and bound, same page) was run on "
+        f"{SAMPLE}: the last column counts the answered ones whose minimum it confirms "
+        "as the global one, to within 1e-8 of its value."
     )
     return Section("Where the truth answers", [lead, table], level=3)
 
@@ -271,7 +287,11 @@ def build(ctx: Context) -> list[Section]:
     precisions = list(dict.fromkeys(cols["precision"].tolist()))
     blocks: list[Any] = [_intro(cols), *(f"**{a.sentence()}**" for a in advice)]
     out = [Section("More than three stations (least squares)", blocks)]
-    out.append(_coverage_section(cols))
+    # The lower bounds run on the report's workers while the other sections build.
+    data = np.where(cols["precision"] == "float64", "float64", "float32")
+    keys = sorted({(str(f), str(d)) for f, d in zip(cols["family"], data, strict=True)})
+    known = set(load_multi_families())
+    jobs = {k: ctx.compute(bound_sample, *k) for k in keys if k[0] in known}
     for a in advice:
         out.append(Section(f"Ranking for n ≥ 4, {a.precision}", [_ranking(a)], level=3))
     for p in precisions:
@@ -320,6 +340,8 @@ def build(ctx: Context) -> list[Section]:
         if fig:
             eff_blocks.append(fig)
     out.append(Section("Statistical efficiency (RMSE / Cramér–Rao bound)", eff_blocks, level=3))
+    bounds = {k: job() for k, job in jobs.items()}
+    out.insert(1, _coverage_section(cols, bounds))
     return out
 
 
