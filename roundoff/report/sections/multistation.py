@@ -265,6 +265,32 @@ def _intro(cols: Any) -> str:
     )
 
 
+def _accuracy_section(acc: list[dict[str, Any]], precision: str, methods: list[str]) -> Section:
+    return Section(
+        f"Accuracy against the exact minimizer, {precision}",
+        [
+            "p99 of e_u = err / (u·S) over all n and sweep values of each family "
+            "(total losses count as ∞; the share lost in parentheses). Range least "
+            "squares has local minima: a solver that ended at a certified local "
+            "minimum other than the truth's global one is measured against that "
+            "minimum, and the share is given as 'other minimum' (a global failure, "
+            "which the efficiency table sees; the truth's global claim is over the starts "
+            "it tries, every solver's answers among them).",
+            _accuracy_table(acc, precision, methods),
+        ],
+        level=3,
+    )
+
+
+def _bound_jobs(ctx: Context, cols: Any) -> dict[tuple[str, str], Any]:
+    """The lower bound's sample of every (shipped family, data dtype) of the sweep,
+    started on the report's workers (they run while the other sections build)."""
+    data = np.where(cols["precision"] == "float64", "float64", "float32")
+    keys = sorted({(str(f), str(d)) for f, d in zip(cols["family"], data, strict=True)})
+    known = set(load_multi_families())
+    return {k: ctx.compute(bound_sample, *k) for k in keys if k[0] in known}
+
+
 def build(ctx: Context) -> list[Section]:
     """The multi-station section (empty when no multi-station sweep was run).
 
@@ -287,30 +313,10 @@ def build(ctx: Context) -> list[Section]:
     precisions = list(dict.fromkeys(cols["precision"].tolist()))
     blocks: list[Any] = [_intro(cols), *(f"**{a.sentence()}**" for a in advice)]
     out = [Section("More than three stations (least squares)", blocks)]
-    # The lower bounds run on the report's workers while the other sections build.
-    data = np.where(cols["precision"] == "float64", "float64", "float32")
-    keys = sorted({(str(f), str(d)) for f, d in zip(cols["family"], data, strict=True)})
-    known = set(load_multi_families())
-    jobs = {k: ctx.compute(bound_sample, *k) for k in keys if k[0] in known}
+    jobs = _bound_jobs(ctx, cols)
     for a in advice:
         out.append(Section(f"Ranking for n ≥ 4, {a.precision}", [_ranking(a)], level=3))
-    for p in precisions:
-        out.append(
-            Section(
-                f"Accuracy against the exact minimizer, {p}",
-                [
-                    "p99 of e_u = err / (u·S) over all n and sweep values of each family "
-                    "(total losses count as ∞; the share lost in parentheses). Range least "
-                    "squares has local minima: a solver that ended at a certified local "
-                    "minimum other than the truth's global one is measured against that "
-                    "minimum, and the share is given as 'other minimum' (a global failure, "
-                    "which the efficiency table sees; the truth's global claim is over the starts "
-                    "it tries, every solver's answers among them).",
-                    _accuracy_table(acc, p, methods),
-                ],
-                level=3,
-            )
-        )
+    out += [_accuracy_section(acc, p, methods) for p in precisions]
     out.append(_side_section(acc, precisions, methods))
     out.append(
         Section(
