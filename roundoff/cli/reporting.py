@@ -150,6 +150,8 @@ def cmd_report(args: argparse.Namespace) -> int:
             reproduce=f"roundoff report --from {run_dir.as_posix()} --only",
             only=only,
             pool=pool,
+            # The quick report is a smoke test: the lower bound's sample (9 CPU-s) is not.
+            bounds=not args.quick,
         )
     out = Path(args.out)
     if only is not None:

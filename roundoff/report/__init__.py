@@ -147,6 +147,7 @@ def build(
     reproduce: str | None = None,
     only: Collection[str] | None = None,
     pool: Executor | None = None,
+    bounds: bool = True,
 ) -> list[Section]:
     """All sections of the report (or those holding the blocks ``only`` names).
 
@@ -177,6 +178,9 @@ def build(
         those named are drawn. The ids are the same as in the whole report.
     pool : concurrent.futures.Executor, optional
         Workers to draw the figures on (default a pool of all cores of their own).
+    bounds : bool
+        Run the range truth's lower bound on its sample for the coverage table
+        (:mod:`roundoff.report.bounds`; the quick report does not).
 
     Returns
     -------
@@ -196,6 +200,7 @@ def build(
         None if multi is None else multi_columns(multi),
     )
     ctx.reproduce = reproduce
+    ctx.bounds = bounds
     if wanted is not None:
         ctx.only_figures = frozenset(f"{stem}.png" for _, stem in wanted if isinstance(stem, str))
     built: list[tuple[str, list[Section]]] = []

@@ -58,6 +58,8 @@ class Context:
     only_figures: frozenset[str] | None = None
     #: The command that prints one block again given its id (None: not from a stored run).
     reproduce: str | None = None
+    #: Run the range truth's lower bound on its sample (roundoff.report.bounds).
+    bounds: bool = True
 
     def wants(self, name: str) -> bool:
         """Whether the figure file ``name`` is to be drawn (figures on, and asked for).

@@ -235,7 +235,8 @@ def _coverage_section(cols: Any, bounds: dict[tuple[str, str], dict[str, Any]]) 
         "global claim is over the starts tried; the rigorous lower bound (interval "
         "branch and bound, same page) was run on "
         f"{SAMPLE}: the last column counts the answered ones whose minimum it confirms "
-        "as the global one, to within 1e-8 of its value."
+        "as the global one, to within 1e-8 of its value (— where it was not run: the "
+        "quick report, or a family of a user's folder)."
     )
     return Section("Where the truth answers", [lead, table], level=3)
 
@@ -287,7 +288,7 @@ def _bound_jobs(ctx: Context, cols: Any) -> dict[tuple[str, str], Any]:
     started on the report's workers (they run while the other sections build)."""
     data = np.where(cols["precision"] == "float64", "float64", "float32")
     keys = sorted({(str(f), str(d)) for f, d in zip(cols["family"], data, strict=True)})
-    known = set(load_multi_families())
+    known = set(load_multi_families()) if ctx.bounds else set()
     return {k: ctx.compute(bound_sample, *k) for k in keys if k[0] in known}
 
 
