@@ -86,6 +86,15 @@ _STORED = (
 )
 
 
+def _check_only(ids: list[str] | None) -> None:
+    """Every ``--only`` id parsed before any work (UsageError naming the option)."""
+    for block_id in ids or []:
+        try:
+            report.parse_id(block_id)
+        except ValueError as exc:
+            raise UsageError(f"--only: {exc}") from exc
+
+
 def cmd_report(args: argparse.Namespace) -> int:
     """Sweep (reusing every current block), time the methods and write the report; with
     ``--from``, rebuild it from a stored run (nothing measured); with ``--only``, print
@@ -101,11 +110,7 @@ def cmd_report(args: argparse.Namespace) -> int:
     int
         The exit status (0).
     """
-    for block_id in args.only or []:
-        try:
-            report.parse_id(block_id)
-        except ValueError as exc:
-            raise UsageError(f"--only: {exc}") from exc
+    _check_only(args.only)
     stored = args.from_dir is not None
     if stored:
         args = _restored(args)
