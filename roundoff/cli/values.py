@@ -4,6 +4,7 @@ counts, comma-separated vectors and CSV point files; mistakes are :class:`UsageE
 from __future__ import annotations
 
 import argparse
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -71,6 +72,17 @@ def instances(text: str) -> int:
     return value
 
 
+def _float_arg(text: str, ok: Callable[[float], bool], want: str) -> float:
+    """``text`` as a finite number for which ``ok`` holds (ArgumentTypeError otherwise)."""
+    try:
+        value = number(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from exc
+    if not (np.isfinite(value) and ok(value)):
+        raise argparse.ArgumentTypeError(f"must be {want}, got {text}")
+    return value
+
+
 def positive_float(text: str) -> float:
     """An argparse type: a finite number > 0 (hex floats too).
 
@@ -82,13 +94,7 @@ def positive_float(text: str) -> float:
     -------
     float
     """
-    try:
-        value = number(text)
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from exc
-    if not value > 0 or not np.isfinite(value):
-        raise argparse.ArgumentTypeError(f"must be a positive number, got {text}")
-    return value
+    return _float_arg(text, lambda v: v > 0, "a positive number")
 
 
 def nonneg_float(text: str) -> float:
@@ -102,13 +108,7 @@ def nonneg_float(text: str) -> float:
     -------
     float
     """
-    try:
-        value = number(text)
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from exc
-    if not value >= 0 or not np.isfinite(value):
-        raise argparse.ArgumentTypeError(f"must be a number ≥ 0, got {text}")
-    return value
+    return _float_arg(text, lambda v: v >= 0, "a number ≥ 0")
 
 
 def floats(text: str, count: int, what: str) -> list[float]:

@@ -264,8 +264,8 @@ def range_lower_bounds(
     max_levels: int = MAX_LEVELS,
     max_boxes: int = MAX_BOXES,
 ) -> list[LowerBound]:
-    """:func:`range_lower_bound` for a batch of cases at once (their boxes in one array:
-    the same outcome per case, in a fraction of the time).
+    """:func:`range_lower_bound` for a batch of cases at once (their boxes in one array;
+    the same outcome per case as one at a time).
 
     Parameters
     ----------
