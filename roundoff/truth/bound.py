@@ -313,7 +313,7 @@ def range_lower_bounds(
         elif (lo[c] > hi[c]).any():
             # The stations' boxes do not meet: no x has f(x) ≤ U (only outward rounding
             # can put the point's own f above U).
-            out[c] = LowerBound(float(thr[c]), float(U[c]), True, 0, 0)
+            out[c] = LowerBound(max(float(thr[c]), 0.0), float(U[c]), True, 0, 0)
     todo = np.array([c for c in range(N) if out[c] is None], dtype=np.int64)
     with np.errstate(over="ignore", invalid="ignore"):
         for c, res in _branch_and_bound(
