@@ -14,8 +14,9 @@ the larger of
   is tight to O(h²) at a minimizer, where the natural extension is O(h) loose.
 
 Interval arithmetic is float64 with outward rounding: every +, −, ×, ÷ and √ is
-correctly rounded (IEEE 754) and its lower end moved one ulp down, its upper end one ulp
-up (``np.nextafter``), so each interval contains the exact value on every machine.
+correctly rounded (IEEE 754) and its lower end moved down, its upper end up, by at least
+one ulp (:data:`FAST`, over the boxes) or by exactly one (:data:`ONE_ULP`, ``np.nextafter``,
+at points), so each interval contains the exact value on every machine.
 
 No box left: min f ≥ U − gap over all of space, and the truth's minimum (≤ U) is the
 global one to within gap — **confirmed**. Boxes left when the budget is spent (a flat
@@ -26,6 +27,7 @@ least lower bound of the boxes left is still a valid lower bound.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -52,66 +54,89 @@ MAX_BOXES = 16_000
 _INF = np.inf
 
 
-def _down(x: Any) -> Any:
+def _next_down(x: Any) -> Any:
     return np.nextafter(x, -_INF)
 
 
-def _up(x: Any) -> Any:
+def _next_up(x: Any) -> Any:
     return np.nextafter(x, _INF)
 
 
-def _sub_point(x: Interval, a: Any) -> Interval:
-    return _down(x[0] - a), _up(x[1] - a)
+#: The cheap outward move of a rounded result y: by |y|·2^-52 + 2^-1074, at least one
+#: ulp of y (|y|·2^-52 ≥ ulp(y) for a normal y; subnormals are multiples of 2^-1074), and
+#: the move itself rounds to a float at least that far, so the exact value, within half
+#: an ulp of y, stays inside. Ten times cheaper than ``np.nextafter`` but up to two ulps
+#: wide: the boxes' enclosures use it, the centre's value (where the last ulps decide
+#: whether a box near the minimum drops) the exact one-ulp move.
+_REL = 2.0**-52
+_TINY = 2.0**-1074
 
 
-def _add(x: Interval, y: Interval) -> Interval:
-    return _down(x[0] + y[0]), _up(x[1] + y[1])
+def _fast_down(x: Any) -> Any:
+    return x - (np.abs(x) * _REL + _TINY)
 
 
-def _sqr(x: Interval) -> Interval:
+def _fast_up(x: Any) -> Any:
+    return x + (np.abs(x) * _REL + _TINY)
+
+
+Outward = tuple[Callable[[Any], Any], Callable[[Any], Any]]
+ONE_ULP: Outward = (_next_down, _next_up)
+FAST: Outward = (_fast_down, _fast_up)
+
+
+def _sub_point(x: Interval, a: Any, w: Outward) -> Interval:
+    return w[0](x[0] - a), w[1](x[1] - a)
+
+
+def _add(x: Interval, y: Interval, w: Outward) -> Interval:
+    return w[0](x[0] + y[0]), w[1](x[1] + y[1])
+
+
+def _sqr(x: Interval, w: Outward) -> Interval:
     lo, hi = x
     a, b = np.abs(lo), np.abs(hi)
-    big = _up(np.maximum(a, b) * np.maximum(a, b))
+    big = w[1](np.maximum(a, b) * np.maximum(a, b))
     small = np.minimum(a, b)
-    low = np.where((lo > 0) | (hi < 0), _down(small * small), 0.0)
+    low = np.where((lo > 0) | (hi < 0), w[0](small * small), 0.0)
     return np.maximum(low, 0.0), big
 
 
-def _sqrt(x: Interval) -> Interval:
-    return np.maximum(_down(np.sqrt(np.maximum(x[0], 0.0))), 0.0), _up(np.sqrt(x[1]))
+def _sqrt(x: Interval, w: Outward) -> Interval:
+    return np.maximum(w[0](np.sqrt(np.maximum(x[0], 0.0))), 0.0), w[1](np.sqrt(x[1]))
 
 
-def _mul(x: Interval, y: Interval) -> Interval:
+def _mul(x: Interval, y: Interval, w: Outward) -> Interval:
     p = [x[0] * y[0], x[0] * y[1], x[1] * y[0], x[1] * y[1]]
-    return _down(np.minimum.reduce(p)), _up(np.maximum.reduce(p))
+    return w[0](np.minimum.reduce(p)), w[1](np.maximum.reduce(p))
 
 
-def _div_positive(x: Interval, y: Interval) -> Interval:
+def _div_positive(x: Interval, y: Interval, w: Outward) -> Interval:
     """x / y for y > 0 (its lower end): the quotients at the ends that bound it."""
     lo = np.where(x[0] >= 0, x[0] / y[1], x[0] / y[0])
     hi = np.where(x[1] >= 0, x[1] / y[0], x[1] / y[1])
-    return _down(lo), _up(hi)
+    return w[0](lo), w[1](hi)
 
 
-def _terms(lo: FloatArray, hi: FloatArray, a: FloatArray, r: FloatArray) -> Any:
+def _terms(lo: FloatArray, hi: FloatArray, a: FloatArray, r: FloatArray, w: Outward) -> Any:
     """Over boxes (B, 3): the residuals ρᵢ = ‖x − aᵢ‖ − rᵢ (B, n), the distances and the
     coordinate differences as intervals."""
     X = (lo[:, None, :], hi[:, None, :])
-    D = _sub_point(X, a if a.ndim == 3 else a[None, :, :])
-    sq = _sqr(D)
+    D = _sub_point(X, a if a.ndim == 3 else a[None, :, :], w)
+    sq = _sqr(D, w)
     s = (sq[0][..., 0], sq[1][..., 0])
     for k in (1, 2):
-        s = _add(s, (sq[0][..., k], sq[1][..., k]))
-    d = _sqrt(s)
-    rho = _sub_point(d, r if r.ndim == 2 else r[None, :])
+        s = _add(s, (sq[0][..., k], sq[1][..., k]), w)
+    d = _sqrt(s, w)
+    rho = _sub_point(d, r if r.ndim == 2 else r[None, :], w)
     return rho, d, D
 
 
-def _sum_sq(rho: Interval) -> Interval:
-    sq = _sqr(rho)
+def _sum_sq(rho: Interval, w: Outward) -> Interval:
+    sq = _sqr(rho, w)
     f = (sq[0][:, 0], sq[1][:, 0])
     for i in range(1, sq[0].shape[1]):
-        f = _add(f, (sq[0][:, i], sq[1][:, i]))
+        f = _add(f, (sq[0][:, i], sq[1][:, i]), w)
     return f
 
 
@@ -132,7 +157,7 @@ def objective_bounds(lo: FloatArray, hi: FloatArray, a: FloatArray, r: FloatArra
     (ndarray, ndarray), shapes (B,)
         Enclosures [f_lo, f_hi] of f over each box.
     """
-    return _sum_sq(_terms(lo, hi, a, r)[0])
+    return _sum_sq(_terms(lo, hi, a, r, ONE_ULP)[0], ONE_ULP)
 
 
 def lower_bounds(
@@ -154,8 +179,8 @@ def lower_bounds(
     -------
     ndarray, shape (B,)
     """
-    rho, d, D = _terms(lo, hi, a, r)
-    natural = _sum_sq(rho)[0]
+    rho, d, D = _terms(lo, hi, a, r, FAST)
+    natural = _sum_sq(rho, FAST)[0]
     if threshold is None:
         sel = np.arange(lo.shape[0])
     else:
@@ -171,22 +196,22 @@ def lower_bounds(
     c = 0.5 * lo + 0.5 * hi
     c = np.minimum(np.maximum(c, lo), hi)
     fc = objective_bounds(c, c, a, r)[0]
-    h = _up(np.maximum(c - lo, hi - c))
+    h = _fast_up(np.maximum(c - lo, hi - c))
     slope = np.zeros(lo.shape[0])
     positive = d[0] > 0
     safe = (np.where(positive, d[0], 1.0), np.where(positive, d[1], 1.0))
     for k in range(3):
-        u = _div_positive((D[0][..., k], D[1][..., k]), safe)
+        u = _div_positive((D[0][..., k], D[1][..., k]), safe, FAST)
         u = (np.where(positive, np.maximum(u[0], -1.0), -1.0),
              np.where(positive, np.minimum(u[1], 1.0), 1.0))  # fmt: skip
-        g = _mul(rho, u)
+        g = _mul(rho, u, FAST)
         gk = (g[0][:, 0], g[1][:, 0])
         for i in range(1, g[0].shape[1]):
-            gk = _add(gk, (g[0][:, i], g[1][:, i]))
-        top = _up(2.0 * np.maximum(np.abs(gk[0]), np.abs(gk[1])))
-        slope = _up(slope + _up(h[:, k] * top))
+            gk = _add(gk, (g[0][:, i], g[1][:, i]), FAST)
+        top = _fast_up(2.0 * np.maximum(np.abs(gk[0]), np.abs(gk[1])))
+        slope = _fast_up(slope + _fast_up(h[:, k] * top))
     out = natural.copy()
-    out[sel] = np.maximum(natural[sel], _down(fc - slope))
+    out[sel] = np.maximum(natural[sel], _next_down(fc - slope))
     return out
 
 
@@ -302,9 +327,9 @@ def range_lower_bounds(
             U[c] = float(objective_bounds(p[c : c + 1], p[c : c + 1], a[c], r[c])[1][0])
             size = max(float(np.abs(a[c]).max()), float(np.abs(r[c]).max()), 1e-300)
             thr[c] = U[c] - confirmation_gap(U[c], size, a.shape[1])
-            reach = _up(r[c] + _up(np.sqrt(U[c])))
-            lo[c] = _down(a[c] - reach[:, None]).max(axis=0)
-            hi[c] = _up(a[c] + reach[:, None]).min(axis=0)
+            reach = _next_up(r[c] + _next_up(np.sqrt(U[c])))
+            lo[c] = _next_down(a[c] - reach[:, None]).max(axis=0)
+            hi[c] = _next_up(a[c] + reach[:, None]).min(axis=0)
     for c in range(N):
         if not finite[c]:
             out[c] = LowerBound(float("nan"), float("nan"), False, 0, 0)
