@@ -16,6 +16,7 @@ from roundoff.truth.bound import (
     lower_bounds,
     objective_bounds,
     range_lower_bound,
+    range_lower_bounds,
 )
 
 FAMILIES = load_multi_families()
@@ -130,6 +131,9 @@ def test_noise_free_ranges_confirm_at_once_and_bad_input_is_answered():
     assert not range_lower_bound(b.stations[0], bad, x).confirmed
     with pytest.raises(ValueError, match="stations"):
         range_lower_bound(b.stations[0][:, :2], b.ranges[0], x)
+    with pytest.raises(ValueError, match="stations"):
+        range_lower_bound(np.zeros((0, 3)), np.zeros(0), x)
+    assert range_lower_bounds(np.zeros((0, 4, 3)), np.zeros((0, 4)), np.zeros((0, 3))) == []
 
 
 def test_the_reports_sample_confirms_where_it_can_and_says_where_it_cannot():

@@ -275,7 +275,7 @@ def range_lower_bound(
     """
     a = np.asarray(stations, dtype=np.float64)
     r = np.asarray(ranges, dtype=np.float64)
-    if a.ndim != 2 or a.shape[1] != 3 or r.shape != (a.shape[0],):
+    if a.ndim != 2 or a.shape[1] != 3 or a.shape[0] == 0 or r.shape != (a.shape[0],):
         raise ValueError(f"stations (n, 3) and ranges (n,) needed, got {a.shape}, {r.shape}")
     p = np.asarray(point, dtype=np.float64).reshape(1, 3)
     return range_lower_bounds(a[None], r[None], p, max_levels=max_levels, max_boxes=max_boxes)[0]
@@ -308,7 +308,8 @@ def range_lower_bounds(
     a = np.asarray(stations, dtype=np.float64)
     r = np.asarray(ranges, dtype=np.float64)
     p = np.asarray(points, dtype=np.float64)
-    if a.ndim != 3 or a.shape[2] != 3 or r.shape != a.shape[:2] or p.shape != (a.shape[0], 3):
+    bad = a.ndim != 3 or a.shape[2] != 3 or a.shape[1] == 0
+    if bad or r.shape != a.shape[:2] or p.shape != (a.shape[0], 3):
         raise ValueError(
             f"stations (N, n, 3), ranges (N, n), points (N, 3) needed, got {a.shape}, "
             f"{r.shape}, {p.shape}"
