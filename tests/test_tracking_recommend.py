@@ -44,6 +44,20 @@ def test_recommend_with_a_motion_model_ranks_every_form_and_gates_on_round_off(c
     f32 = {r[2]: r[3] for r in _ranked(out, "float32")}
     assert f32["conventional"] == "no" and f32["ud"] == f32["sqrt"] == "yes"
     assert all(r[3] == "yes" for r in _ranked(out, "mixed"))
+    assert "anticipating" not in out  # the bias verdict needs both loose couplings
+
+
+def test_recommend_with_both_loose_couplings_gives_the_bias_verdict_by_its_rule(capsys):
+    argv = ["recommend", "--stations", ROOM4, "--motion", "cv", "--sigma", "0.05",
+            "--tracks", "6", "--steps", "12", "--coupling", "loose",
+            "--coupling", "loose_debiased"]  # fmt: skip
+    assert main(argv) == 0
+    line = capsys.readouterr().out.split("anticipating the fix's range bias", 1)[1]
+    verdict = line.split("): ", 1)[1].split(" (", 1)[0]
+    assert verdict in ("matters", "harms", "cannot tell") and "6 tracks" in line
+    mean, se = (float(x) for x in line.split("error ", 1)[1].split(" m²")[0].split(" ± "))
+    expected = "matters" if mean + 2 * se < 0 else "harms" if mean - 2 * se > 0 else "cannot tell"
+    assert verdict == expected
 
 
 @pytest.mark.parametrize(

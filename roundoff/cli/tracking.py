@@ -23,7 +23,7 @@ from roundoff.cli.values import UsageError, floats
 from roundoff.harness.pool import worker_pool
 from roundoff.harness.tracking import plan_tracking, run_tracking
 from roundoff.report import tracking as tracking_report
-from roundoff.tracking.verdicts import advice_sentence, rank_formulations
+from roundoff.tracking.verdicts import Z_BIAS, advice_sentence, bias_verdict, rank_formulations
 
 #: The table's columns, as printed.
 COLUMNS = (
@@ -226,11 +226,24 @@ def cmd_recommend_tracking(args: argparse.Namespace, flat: np.ndarray[Any, Any])
         table = run_tracking(
             blocks, Path(tmp), executor=pool, progress=ProgressBar("recommend", "blocks")
         )
-    rows = table.to_pylist()
     print(
         f"{args.tracks} tracks of {args.steps} steps ({args.motion}, dt {args.dt:g} s, "
         f"q {args.q:g} m²/s³), {st.shape[0]} anchors, range noise sigma = {args.sigma:g} m"
     )
+    _print_rankings(table.to_pylist(), precisions)
+    if {"loose", "loose_debiased"} <= set(couplings):
+        v = bias_verdict(fam.generate("float64", 0, count=args.tracks, steps=args.steps))
+        print(
+            f"\nanticipating the fix's range bias (loose vs loose_debiased, UD, float64, "
+            f"{v['tracks']} tracks, {v['left_out']} left out): {v['verdict']} (mean paired "
+            f"difference of the late mean squared error {v['mean_difference']:.3g} ± "
+            f"{v['standard_error']:.2g} m², decided at {Z_BIAS:g} standard errors)"
+        )
+    return 0
+
+
+def _print_rankings(rows: list[dict[str, Any]], precisions: list[str]) -> None:
+    """Each precision's formulations in the rule's order, and the advice."""
     for precision in precisions:
         ranked = rank_formulations(rows, precision)
         print(f"\n{precision}:")
@@ -245,4 +258,3 @@ def cmd_recommend_tracking(args: argparse.Namespace, flat: np.ndarray[Any, Any])
                 f"{e['steps_per_second']:>10.3g}"
             )
         print(f"advice: {advice_sentence(ranked, precision).replace('**', '')}")
-    return 0
