@@ -72,6 +72,7 @@ def test_recommend_with_both_loose_couplings_gives_the_bias_verdict_by_its_rule(
         (["--region", "5,1,0,1,0,1"], "--region"),
         (["--region=-1e308,1e308,0,1,0,1"], "--region"),
         (["--points", "pts.csv"], "--points"),
+        (["--method", "kahan"], "--method"),
     ],
 )
 def test_recommend_with_a_motion_model_refuses_a_bad_argument_in_one_line(capsys, extra, says):

@@ -170,6 +170,8 @@ def _check_tracking(args: argparse.Namespace, n: int) -> tuple[float, float]:
     returns the prior."""
     if args.points:
         raise UsageError("--points: not with --motion (the tracks start in --region)")
+    if args.method:
+        raise UsageError("--method: not with --motion (the filters are ranked: --coupling)")
     if not 3 <= n <= 8:
         raise UsageError(f"--stations: tracking takes 3 to 8 anchors, got {n}")
     if not (np.isfinite(args.sigma) and args.sigma > 0):
