@@ -8,6 +8,8 @@ from fractions import Fraction
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from roundoff.tracking import linalg
 
@@ -65,3 +67,32 @@ def test_the_givens_update_is_the_orthogonal_image_of_the_pre_array(dtype):
         want = _gram(pre)
         scale = max(want[j][j] for j in range(m + 1))
         assert _worst(_gram(post), want, scale) < 4 * (m + 1) * u
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    exponent=st.integers(-30, 30),
+    dtype=st.sampled_from(["float32", "float64"]),
+)
+def test_givens_update_stays_orthogonal_at_any_scale(seed, exponent, dtype):
+    """The same block identity for random pre-arrays scaled by 2^exponent (the rotations
+    are scale-free: c and s are ratios), and r from a thousandth to a thousand times hS."""
+    rng = np.random.default_rng(seed)
+    u = np.finfo(dtype).eps / 2
+    m = int(rng.integers(2, 8))
+    scale = np.ldexp(1.0, exponent)
+    S = np.tril(rng.standard_normal((1, m, m))) * scale
+    S[0, np.arange(m), np.arange(m)] = np.abs(S[0, np.arange(m), np.arange(m)]) + 0.1 * scale
+    S = S.astype(dtype)
+    f = (rng.standard_normal((1, m)) * scale).astype(dtype)
+    root_r = np.array([scale * 10.0 ** rng.uniform(-3, 3)], dtype=dtype)
+    root_s, g, new = linalg.givens_update(S, f, root_r)
+    assert np.triu(new[0], 1).max(initial=0) == 0 and (np.diagonal(new[0]) > 0).all()
+    pre = np.zeros((m + 1, m + 1), dtype=dtype)
+    pre[0, 0], pre[0, 1:], pre[1:, 1:] = root_r[0], f[0], S[0]
+    post = np.zeros_like(pre)
+    post[0, 0], post[1:, 0], post[1:, 1:] = root_s[0], g[0], new[0]
+    want = _gram(pre)
+    top = max(want[j][j] for j in range(m + 1))
+    assert _worst(_gram(post), want, top) < 4 * (m + 1) * u
