@@ -12,7 +12,7 @@ from roundoff import cases, harness, metrics, report, truth
 from roundoff.analysis import recommend
 from roundoff.api import trilaterate
 from roundoff.cli.sweeps import methods_to_measure
-from roundoff.cli.values import UsageError, floats, read_points
+from roundoff.cli.values import UsageError, floats, read_points, region_box
 from roundoff.core.inputs import prepare
 from roundoff.core.status import describe
 from roundoff.localize import trace as tr
@@ -24,25 +24,8 @@ from roundoff.multi import multi_method_names
 def _points(args: argparse.Namespace, stations: np.ndarray[Any, Any]) -> np.ndarray[Any, Any]:
     if args.points:
         return read_points(args.points)
-    if args.region:
-        lo_hi = np.array(floats(args.region, 6, "--region")).reshape(3, 2)
-        if not (np.isfinite(lo_hi).all() and (lo_hi[:, 1] >= lo_hi[:, 0]).all()):
-            raise UsageError(
-                "--region: each of x, y, z needs min ≤ max (xmin,xmax,ymin,ymax,zmin,zmax)"
-            )
-    else:
-        # Default: the stations' bounding box grown by its size on every side.
-        lo, hi = stations.min(axis=0), stations.max(axis=0)
-        with np.errstate(over="ignore", invalid="ignore"):  # refused just below
-            size = float((hi - lo).max())
-            lo_hi = np.stack([lo - size, hi + size], axis=1)
-    with np.errstate(over="ignore", invalid="ignore"):
-        finite = np.isfinite(lo_hi[:, 1] - lo_hi[:, 0]).all()
-    if not finite:
-        raise UsageError(
-            ("--region" if args.region else "--stations (the default region)")
-            + ": the box's sides overflow (max − min is not a finite number)"
-        )
+    # Default: the stations' bounding box grown by its size on every side.
+    lo_hi = region_box(args.region, stations, (1.0, 1.0, 1.0))
     rng = np.random.default_rng(args.seed)
     return rng.uniform(lo_hi[:, 0], lo_hi[:, 1], size=(args.samples, 3))
 

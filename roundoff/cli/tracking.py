@@ -19,7 +19,7 @@ import pyarrow.parquet as pq
 from roundoff.cases.tracks import MAX_TRACKS, load_track_families, user_track_family
 from roundoff.cli.progress import ProgressBar
 from roundoff.cli.reporting import _write_sections
-from roundoff.cli.values import UsageError, floats
+from roundoff.cli.values import UsageError, floats, region_box
 from roundoff.harness.pool import worker_pool
 from roundoff.harness.tracking import plan_tracking, run_tracking
 from roundoff.report import tracking as tracking_report
@@ -145,24 +145,7 @@ COUPLINGS = ("loose", "loose_debiased", "ekf", "ukf")
 def _start_region(args: argparse.Namespace, st: np.ndarray[Any, Any]) -> list[float]:
     """``--region``, or the anchors' bounding box with its z range grown by a quarter of
     its largest side each way (tags below and above a flat set of anchors)."""
-    if args.region:
-        box = floats(args.region, 6, "--region")
-        if not (np.isfinite(box).all() and all(box[i] <= box[i + 1] for i in (0, 2, 4))):
-            raise UsageError(
-                "--region: each of x, y, z needs min ≤ max (xmin,xmax,ymin,ymax,zmin,zmax)"
-            )
-        what = "--region"
-    else:
-        lo, hi = st.min(axis=0), st.max(axis=0)
-        with np.errstate(over="ignore", invalid="ignore"):
-            grow = float((hi - lo).max()) / 4
-            box = [lo[0], hi[0], lo[1], hi[1], lo[2] - grow, hi[2] + grow]
-        what = "--stations (the default region)"
-    with np.errstate(over="ignore", invalid="ignore"):
-        sides = np.array(box[1::2]) - np.array(box[0::2])
-    if not (np.isfinite(box).all() and np.isfinite(sides).all()):
-        raise UsageError(f"{what}: the box's sides overflow (max − min is not a finite number)")
-    return [float(v) for v in box]
+    return [float(v) for v in region_box(args.region, st, (0.0, 0.0, 0.25)).ravel()]
 
 
 def _check_tracking(args: argparse.Namespace, n: int) -> tuple[float, float]:

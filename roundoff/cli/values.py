@@ -137,6 +137,47 @@ def floats(text: str, count: int, what: str) -> list[float]:
         raise UsageError(f"{what}: {exc}") from exc
 
 
+def region_box(
+    text: str | None, stations: np.ndarray[Any, Any], grow: tuple[float, float, float]
+) -> np.ndarray[Any, Any]:
+    """``--region`` as a (3, 2) box, or the stations' bounding box grown on each side of
+    each axis by ``grow`` times its largest side; :class:`UsageError` for a reversed or
+    non-finite region, or a box whose sides overflow.
+
+    Parameters
+    ----------
+    text : str or None
+        "xmin,xmax,ymin,ymax,zmin,zmax", or None for the default.
+    stations : ndarray, shape (n, 3)
+    grow : (float, float, float)
+        The default's growth per axis, in units of the bounding box's largest side.
+
+    Returns
+    -------
+    ndarray, shape (3, 2)
+        Per axis (min, max).
+    """
+    if text:
+        lo_hi = np.array(floats(text, 6, "--region")).reshape(3, 2)
+        if not (np.isfinite(lo_hi).all() and (lo_hi[:, 1] >= lo_hi[:, 0]).all()):
+            raise UsageError(
+                "--region: each of x, y, z needs min ≤ max (xmin,xmax,ymin,ymax,zmin,zmax)"
+            )
+    else:
+        lo, hi = stations.min(axis=0), stations.max(axis=0)
+        with np.errstate(over="ignore", invalid="ignore"):  # refused just below
+            pad = float((hi - lo).max()) * np.asarray(grow)
+            lo_hi = np.stack([lo - pad, hi + pad], axis=1)
+    with np.errstate(over="ignore", invalid="ignore"):
+        finite = np.isfinite(lo_hi).all() and np.isfinite(lo_hi[:, 1] - lo_hi[:, 0]).all()
+    if not finite:
+        raise UsageError(
+            ("--region" if text else "--stations (the default region)")
+            + ": the box's sides overflow (max − min is not a finite number)"
+        )
+    return lo_hi
+
+
 def read_points(path: str) -> np.ndarray[Any, Any]:
     """x,y,z rows of a CSV file; a first row that is not numbers is a header.
 
