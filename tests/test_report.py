@@ -380,7 +380,8 @@ def test_page_in_a_real_browser_fits_1400px_and_its_contents_links_resolve(small
     assert found["page_width"] <= 1400, found
     assert found["wide_tables"] == [] and found["broken_links"] == []
     assert found["links"] >= 5 and found["paragraph_align"] in ("left", "start")
-    assert found["figures"] >= 3 and found["images_loaded"]
+    # Two figures: collinear (judged by status alone) has none, generic one sweep value.
+    assert found["figures"] >= 2 and found["images_loaded"]
     assert shot.exists() and shot.read_bytes().startswith(PNG) and shot.stat().st_size > 20000
 
 
@@ -538,3 +539,50 @@ def test_the_quick_reports_own_page_in_a_real_browser(quick_reports, tmp_path):
     assert found["figures"] >= 10 and found["images_loaded"]
     assert html.index("Findings") < html.index("<nav>")
     assert shot.read_bytes().startswith(PNG)
+
+
+def _sweep_cols(e_u: list[float]) -> dict[str, np.ndarray]:
+    """One method, one precision, sweep values 1 and 2 (two cases each)."""
+    n = len(e_u)
+    return {
+        "value": np.array([1.0, 1.0, 2.0, 2.0][:n]),
+        "precision": np.array(["float64"] * n),
+        "method": np.array(["stable"] * n),
+        "e_u": np.array(e_u),
+        "rho": np.array(e_u),
+    }
+
+
+def test_a_sweep_value_with_no_measured_error_is_a_gap_and_a_status_only_family_no_figure(
+    monkeypatch,
+):
+    """NaN e_u (judged by status alone) is not drawn at the floor as if exact (np.fmax
+    did that: the collinear family's figure showed every method at 1e-3); a family with
+    no measured error at all has no sweep figure, and its section says why."""
+    import roundoff.report.figures as figures_module
+
+    assert figures_module.sweep_figure(_sweep_cols([np.nan] * 4), "f", "p") is None
+    drawn: list[np.ndarray] = []
+
+    def spy(fig, tight=True):
+        ax = fig.axes[0]
+        drawn.extend(np.asarray(line.get_ydata(), dtype=float) for line in ax.get_lines())
+        return b"png"
+
+    monkeypatch.setattr(figures_module, "png", spy)
+    fig = figures_module.sweep_figure(_sweep_cols([np.nan, np.nan, 3.0, 5.0]), "f", "p")
+    assert fig is not None
+    median = drawn[0]
+    assert np.isnan(median[0]) and median[1] == pytest.approx(4.0)
+    assert not figures_module.measured_against_truth(_sweep_cols([np.nan] * 4))
+    assert figures_module.measured_against_truth(_sweep_cols([np.nan, np.inf, np.nan, np.nan]))
+
+
+@pytest.mark.xdist_group("quick_report")
+def test_the_collinear_family_says_why_it_has_no_figure(quick_reports):
+    from roundoff.report.sections.families import UNMEASURED
+
+    md = (quick_reports.here / "README.md").read_text(encoding="utf-8")
+    section = md.split("### Family `collinear`", 1)[1].split("\n### ", 1)[0]
+    assert UNMEASURED in section and "figures/collinear.png" not in section
+    assert "figures/cap.png" in md

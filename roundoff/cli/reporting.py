@@ -61,7 +61,7 @@ def _docs_root(out: Path) -> str:
 
 
 #: ``report --quick``: cases per sweep point, per sweep point of the slow methods (lsq),
-#: and per multi-station block (each family at its fewest and most stations only). A smoke
+#: and per multi-station block (each family at its fewest stations only). A smoke
 #: test of every section, not a measurement to quote.
 QUICK_INSTANCES = 20
 QUICK_SLOW = 1
@@ -307,12 +307,10 @@ def _multi_sweep(
         return None
     fams = list(load_multi_families().values())
     if args.quick:
-        # Each family's fewest and most stations only (the same cases as in a full run:
-        # a case's seed names its station count).
-        fams = [
-            dataclasses.replace(f, stations=tuple(sorted({min(f.stations), max(f.stations)})))
-            for f in fams
-        ]
+        # Each family's fewest stations only (the same cases as in a full run: a case's
+        # seed names its station count). Its most stations too took 5.4 of the quick
+        # report's 20 s: the iterative solvers' per-iteration overhead on tiny blocks.
+        fams = [dataclasses.replace(f, stations=(min(f.stations),)) for f in fams]
     return run_multi(
         fams,
         run_dir / "multi",

@@ -119,6 +119,22 @@ def _plain_power(value: float, _pos: int) -> str:
     return f"{mantissa}e{int(exponent)}"
 
 
+def measured_against_truth(cols: Cols) -> bool:
+    """Whether any row has an error measured against the truth (a finite or infinite
+    e_u): a family judged by status alone (every e_u NaN) has no curve to draw.
+
+    Parameters
+    ----------
+    cols : dict of str to ndarray
+        Rows with an ``e_u`` column.
+
+    Returns
+    -------
+    bool
+    """
+    return bool((~np.isnan(np.asarray(cols["e_u"], dtype=np.float64))).any())
+
+
 def sweep_figure(cols: Cols, family: str, parameter: str) -> Figure | None:
     """e_u and ρ against the sweep parameter, one column per precision.
 
@@ -140,7 +156,7 @@ def sweep_figure(cols: Cols, family: str, parameter: str) -> Figure | None:
         None when there is nothing to draw.
     """
     values = sorted(set(cols["value"].tolist()))
-    if len(values) < 2 or not any(v > 0 for v in values):
+    if len(values) < 2 or not any(v > 0 for v in values) or not measured_against_truth(cols):
         return None
     plt = plt_module()
     from matplotlib.ticker import FuncFormatter, NullLocator
@@ -176,9 +192,12 @@ def sweep_figure(cols: Cols, family: str, parameter: str) -> Figure | None:
                 qs = np.where(np.isinf(qs), top * 2, qs)
                 lost_any |= bool((qs >= top * 2).any())
                 st = style(m)
-                ax.plot(xs, np.fmax(qs[:, 0], floor), label=m, **st)
-                band(ax, xs, np.fmax(qs[:, 0], floor), np.fmax(qs[:, 1], floor), st["color"])
-                ax.plot(xs, np.fmax(qs[:, 2], floor), color=st["color"], ls=":", lw=0.8)
+                # np.maximum, not np.fmax: fmax would draw a sweep value with no measured
+                # error (NaN) at the floor, as if the method were exact there.
+                qs = np.maximum(qs, floor)
+                ax.plot(xs, qs[:, 0], label=m, **st)
+                band(ax, xs, qs[:, 0], qs[:, 1], st["color"])
+                ax.plot(xs, qs[:, 2], color=st["color"], ls=":", lw=0.8)
             ax.set_xscale("log")
             ax.set_yscale("log")
             # Minor ticks over some twenty decades, and mathtext tick labels, cost most

@@ -154,6 +154,12 @@ def _heatmap_job(ctx: Context, family: str) -> tuple[Any, ...] | None:
     return (fcols, family, b.stations[0], (-w, w, -w, w))
 
 
+#: Said instead of a sweep figure where no case has an error to plot.
+UNMEASURED = (
+    "No figure: every case of this family is judged by its status alone (the truth "
+    "has no solution to measure an error against), as the table's last column counts."
+)
+
 #: The columns each figure reads (all a worker process is sent).
 _FIGURE_COLUMNS = ("value", "precision", "method", "e_u", "rho")
 _HEATMAP_COLUMNS = ("method", "precision", "case_id", "bits_lost", "lost")
@@ -175,7 +181,7 @@ def _figure_jobs(ctx: Context) -> dict[tuple[str, str], tuple[Any, tuple[Any, ..
             continue
         sel = ctx.family_rows(family)
         fcols = {k: cols[k][sel] for k in _FIGURE_COLUMNS}
-        if len(set(fcols["value"].tolist())) > 1:
+        if len(set(fcols["value"].tolist())) > 1 and figures.measured_against_truth(fcols):
             args = (fcols, family, str(cols["parameter"][sel][0]))
             jobs[family, "sweep"] = (figures.sweep_figure, args)
     return {k: jobs[k] for k in sorted(jobs, key=lambda key: key[1] != "heatmap")}
@@ -220,6 +226,8 @@ def build(ctx: Context) -> list[Section]:
             f = drawn.get((family, kind))
             if f:
                 blocks.append(f)
+        if not figures.measured_against_truth(fcols):
+            blocks.append(UNMEASURED)
         if len(set(fcols["value"].tolist())) > 1:
             for precision in dict.fromkeys(fcols["precision"].tolist()):
                 t = sweep_table(fcols, family, precision)
