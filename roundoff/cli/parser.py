@@ -83,6 +83,7 @@ _VERBS: dict[str, tuple[str, list[str]]] = {
             "roundoff track --family t_acquire --precision float32 --values first",
             "roundoff track --coupling ekf --form ud --form conventional --tracks 20 --peers",
             "roundoff track --values first --peers --report reports/tracking",
+            "roundoff track --family t_line --filter examples.my_filter:ekf --values first",
         ],
     ),
     "solve": (
@@ -361,6 +362,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--peers", action="store_true", help="FilterPy's filters beside (the peers extra)"
+    )
+    p.add_argument(
+        "--filter",
+        action="append",
+        metavar="MODULE:FUNCTION",
+        help="your own filter beside ours, judged statistically (repeatable; default none; "
+        "signature: roundoff.tracking.user)",
     )
     p.add_argument("--out", default="runs/track", help="run folder (blocks are kept and reused)")
     p.add_argument(

@@ -53,9 +53,31 @@ def markdown(table: pa.Table) -> str:
     head = "| " + " | ".join(t for _, t in COLUMNS) + " |"
     lines = [head, "|" + "---|" * len(COLUMNS)]
     for r in rows:
-        cells = [f"{r[k]:.3g}" if isinstance(r[k], float) else str(r[k]) for k, _ in COLUMNS]
+        cells = [_cell(r[k]) for k, _ in COLUMNS]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
+
+
+def _cell(v: Any) -> str:
+    """A table cell: floats to 3 digits, NaN (not judged: a user's filter has no exact
+    recursion) as a dash."""
+    if isinstance(v, float):
+        return "—" if np.isnan(v) else f"{v:.3g}"
+    return str(v)
+
+
+def _user_filters(specs: list[str] | None) -> list[str]:
+    """Each ``--filter`` imported here first (a UsageError naming it, before any work)."""
+    from roundoff.tracking.user import get_filter
+
+    for spec in specs or []:
+        if ":" not in spec:
+            raise UsageError(f"--filter: expected package.module:function, got {spec!r}")
+        try:
+            get_filter(spec)
+        except (ValueError, TypeError) as exc:
+            raise UsageError(f"--filter: {exc}") from exc
+    return list(specs or [])
 
 
 @contextlib.contextmanager
@@ -74,7 +96,8 @@ def _command(args: argparse.Namespace) -> str:
     """The ``roundoff track`` command that measures what ``args`` asked for."""
     parts = ["roundoff track"]
     for flag, values in (("--family", args.family), ("--coupling", args.coupling),
-                         ("--form", args.form), ("--precision", args.precision)):  # fmt: skip
+                         ("--form", args.form), ("--precision", args.precision),
+                         ("--filter", args.filter)):  # fmt: skip
         parts += [f"{flag} {v}" for v in values or []]
     for flag, value in (("--tracks", args.tracks), ("--steps", args.steps)):
         if value is not None:
@@ -105,7 +128,7 @@ def cmd_track(args: argparse.Namespace) -> int:
         fams = {n: fams[n] for n in args.family}
     blocks = plan_tracking(
         list(fams.values()),
-        args.coupling or ["loose", "loose_debiased", "ekf", "ukf"],
+        [*(args.coupling or list(COUPLINGS)), *_user_filters(args.filter)],
         args.form,
         args.precision or ["float32", "float64", "mixed"],
         args.tracks,

@@ -27,7 +27,7 @@ import pyarrow as pa
 from roundoff.cases.tracks import TrackFamily
 from roundoff.harness.fingerprint import NOT_MEASURING, code_fingerprint
 from roundoff.harness.store import write_json
-from roundoff.tracking import FAILED, NOT_PD, judge, track
+from roundoff.tracking import COUPLINGS, FAILED, NOT_PD, judge, track
 from roundoff.tracking.forms import FORMS
 from roundoff.tracking.unscented import UKF_FORMS
 from roundoff.truth.tracking import TRUTH_BITS, replay
@@ -78,6 +78,8 @@ def plan_tracking(
     ----------
     families : sequence of TrackFamily
     couplings : sequence of str
+        Built-in couplings, and user filters (names or ``package.module:function``:
+        form "own", the float32 and float64 precisions, judged statistically).
     forms : sequence of str, optional
         Default every form (each coupling's own).
     precisions : sequence of str
@@ -98,6 +100,13 @@ def plan_tracking(
         for i in range(len(fam.values) if values == "all" else 1):
             for precision in precisions:
                 for coupling in couplings:
+                    if coupling not in COUPLINGS:
+                        # A user's filter: its own form, in the data dtype it is given
+                        # (it picks its own arithmetic, so "mixed" is not its to run).
+                        if precision != "mixed":
+                            n, t = tracks or fam.instances, steps or fam.steps
+                            out.append(Block(fam, i, precision, coupling, "own", n, t, 0))
+                        continue
                     own = UKF_FORMS if coupling == "ukf" else FORMS
                     for form in [f for f in (forms or own) if f in own]:
                         n, t = tracks or fam.instances, steps or fam.steps
@@ -123,10 +132,12 @@ def measure_block(block: Block, peers: bool = False) -> list[dict[str, Any]]:
     """
     data, compute = TRACK_PRECISIONS[block.precision]
     b = block.family.generate(data, block.index, count=block.tracks, steps=block.steps)
+    user = block.coupling not in COUPLINGS
     t0 = time.perf_counter()
     res = track(
         b.stations, b.ranges, b.x0, b.p0, dt=b.dt, q=b.q, sigma=b.sigma,
-        coupling=block.coupling, form=block.form, dtype=data, compute_dtype=compute,
+        coupling=block.coupling, form=None if user else block.form, dtype=data,
+        compute_dtype=None if user else compute,
     )  # fmt: skip
     seconds = time.perf_counter() - t0
     rows = [_row(block, res, b, seconds, block.coupling, block.form)]
@@ -145,9 +156,13 @@ def _row(
     block: Block, res: Any, b: Any, seconds: float, coupling: str, form: str
 ) -> dict[str, Any]:
     idx = list(range(block.truth_tracks))
-    # A peer's result carries the inputs of its own formulation (roundoff.tracking.peers).
-    num = judge.numerical(res, replay(res.inputs, tracks=idx, prec=TRUTH_BITS), idx)
-    stations = b.stations if res.inputs.coupling in ("ekf", "ukf") else b.stations[:, :3]
+    if res.inputs.coupling in COUPLINGS:
+        # A peer's result carries the inputs of its own formulation (tracking.peers).
+        num = judge.numerical(res, replay(res.inputs, tracks=idx, prec=TRUTH_BITS), idx)
+    else:
+        num = judge.unreplayed(res)  # a user's filter: no exact recursion known
+    loose = res.inputs.coupling in ("loose", "loose_debiased")  # the first three anchors
+    stations = b.stations[:, :3] if loose else b.stations
     stat = judge.statistical(res, b.states, stations, b.sigma)
     failed = ((res.flags & FAILED) > 0).any(axis=1)
     with np.errstate(all="ignore"):

@@ -33,7 +33,9 @@ _COLUMNS = [
 
 
 def _cell(v: Any) -> str:
-    return f"{v:.3g}" if isinstance(v, float) else str(v)
+    if isinstance(v, float):
+        return "—" if np.isnan(v) else f"{v:.3g}"  # NaN: not judged (a user's filter)
+    return str(v)
 
 
 def _table(rows: list[dict[str, Any]]) -> Table:
@@ -218,8 +220,9 @@ def build(
     -------
     list of Section
     """
-    ours = [r for r in rows if r["form"] != "filterpy"]
+    ours = [r for r in rows if r["form"] not in ("filterpy", "own")]
     peers = [r for r in rows if r["form"] == "filterpy"]
+    users = [r for r in rows if r["form"] == "own"]
     title = Section(
         "Tracking: Kalman filters over range tracks",
         [
@@ -251,4 +254,37 @@ def build(
             "formulation (docs/tracking.md#peers)."
         )
         sections.append(Section("Peers", [text, _table(peers)]))
+    if users:
+        sections.append(_user_section(users, ours))
     return sections
+
+
+def _user_section(users: list[dict[str, Any]], ours: list[dict[str, Any]]) -> Section:
+    """A user's filters beside ours on the same blocks: statistically only (no exact
+    recursion is known for them), with the best of ours at each precision for scale."""
+    blocks: list[Any] = [
+        "Your filters (`roundoff track --filter`), run on the same rounded inputs as ours "
+        "and judged against the true motion only: their recursion is not known here, so "
+        "they have no e_u (—); a track that produced a non-finite estimate is failed from "
+        "that step on (roundoff.tracking.user)."
+    ]
+    for precision in dict.fromkeys(r["precision"] for r in users):
+        ranked = rank_formulations(ours, precision)
+        best = next((e for e in ranked if e["eligible"]), None)
+        for name in dict.fromkeys(r["coupling"] for r in users if r["precision"] == precision):
+            mine = [r for r in users if r["precision"] == precision and r["coupling"] == name]
+            ratio = float(np.median([r["rmse_over_pcrb"] for r in mine]))
+            lost = sum(r["failed_tracks"] for r in mine)
+            not_pd = sum(r["not_pd_steps"] for r in mine)
+            text = (
+                f"{precision}: `{name}` — median RMSE/PCRB {ratio:.3g} over {len(mine)} "
+                f"blocks, {lost} tracks failed, {not_pd} steps not positive definite"
+            )
+            if best is not None:
+                text += (
+                    f"; the recommended {best['coupling']}/{best['form']} "
+                    f"{best['rmse_over_pcrb']:.3g} (median over the families)"
+                )
+            blocks.append(text + ".")
+    blocks.append(_table(users))
+    return Section("Your filters", blocks)

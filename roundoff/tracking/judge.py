@@ -19,7 +19,7 @@ import numpy.typing as npt
 
 from roundoff.core import portable
 from roundoff.tracking import linalg
-from roundoff.tracking.filters import FAILED, NOT_PD, TrackResult
+from roundoff.tracking.model import FAILED, NOT_PD, TrackResult
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -74,6 +74,29 @@ def numerical(result: TrackResult, truth: Any, tracks: Any = None) -> Numerical:
         first.astype(np.int64),
         (~agree).sum(axis=1),
     )
+
+
+def unreplayed(result: TrackResult) -> Numerical:
+    """:class:`Numerical` of a filter with no exact recursion (a user's): e_u NaN
+    (not judged) wherever it answered, inf once failed; no step counted as the truth's
+    missing answer (there is no truth to miss).
+
+    Parameters
+    ----------
+    result : TrackResult
+
+    Returns
+    -------
+    Numerical
+    """
+    flags = result.flags
+    failed = (flags & FAILED) > 0
+    eu = np.where(failed, np.inf, np.nan)
+    T1 = flags.shape[1]
+    first = np.where(failed.any(axis=1), failed.argmax(axis=1), T1)
+    zero = np.zeros(flags.shape[0], dtype=np.int64)
+    not_pd = ((flags & NOT_PD) > 0).sum(axis=1)
+    return Numerical(eu, eu.copy(), not_pd, first.astype(np.int64), zero)
 
 
 #: Φ⁻¹(0.975): the standard normal quantile of the 95% two-sided band.

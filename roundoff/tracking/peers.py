@@ -1,7 +1,7 @@
 """FilterPy's and pykalman's filters on the same tracks (the optional ``peers`` extra).
 
 Each track runs through one FilterPy object, a Python loop over its steps, on the
-inputs a roundoff filter recorded (:class:`roundoff.tracking.filters.TrackInputs`), so
+inputs a roundoff filter recorded (:class:`roundoff.tracking.model.TrackInputs`), so
 the exact recursion of that roundoff filter is the exact recursion of the peer's
 formulation too:
 
@@ -31,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from roundoff.tracking.filters import FAILED, NO_FIX, TrackInputs, TrackResult
+from roundoff.tracking.model import FAILED, NO_FIX, TrackInputs, TrackResult
 
 #: The peers, by the coupling whose inputs they take.
 PEERS = {

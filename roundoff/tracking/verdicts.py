@@ -26,7 +26,8 @@ from typing import Any
 import numpy as np
 
 from roundoff.core import portable
-from roundoff.tracking.filters import FAILED, track
+from roundoff.tracking.filters import track
+from roundoff.tracking.model import FAILED
 
 #: Standard errors the mean paired difference must clear to decide (about 95%).
 Z_BIAS = 2.0
@@ -119,7 +120,7 @@ def rank_formulations(rows: list[dict[str, Any]], precision: str) -> list[dict[s
         coupling, form, eligible, worst_eu, nees_in_band (mean), rmse_over_pcrb and
         steps_per_second (medians), families.
     """
-    mine = [r for r in rows if r["precision"] == precision and r["form"] != "filterpy"]
+    mine = [r for r in rows if r["precision"] == precision and r["form"] not in ("filterpy", "own")]
     keys = sorted({(r["coupling"], r["form"]) for r in mine})
     out = []
     for coupling, form in keys:

@@ -216,7 +216,7 @@ def recursion(inputs: Any, track: int, exact: bool = False) -> tuple[list[Any], 
 
     Parameters
     ----------
-    inputs : roundoff.tracking.filters.TrackInputs
+    inputs : roundoff.tracking.model.TrackInputs
         What the filter ran on.
     track : int
         Which of its tracks.
@@ -300,7 +300,7 @@ def replay(
 
     Parameters
     ----------
-    inputs : roundoff.tracking.filters.TrackInputs
+    inputs : roundoff.tracking.model.TrackInputs
     tracks : sequence of int, optional
         Default all.
     prec : int
