@@ -156,7 +156,7 @@ def _route(st, rg):
     cop, col, nor = shape_flags(centred(st)[1])
     up, lo = np.empty((len(st), 3)), np.empty((len(st), 3))
     code, iters = np.zeros(len(st), np.int8), np.zeros(len(st), np.int32)
-    solve_batch(st, rg, cop, col, np.ascontiguousarray(nor), up, lo, code, iters)
+    solve_batch(st, rg, np.ones_like(rg), cop, col, np.ascontiguousarray(nor), up, lo, code, iters)
     return iters // 1000, code
 
 
@@ -187,7 +187,8 @@ def test_a_start_that_cannot_settle_is_not_converged():
     far = np.full((4, 3), 1e3)
     for steps, settled in ((2, False), (200, True)):
         x, ok = np.empty((4, 3)), np.zeros(4, dtype=bool)
-        refine_batch(st, np.ascontiguousarray(b.ranges), far, steps, x, ok)
+        rg = np.ascontiguousarray(b.ranges)
+        refine_batch(st, rg, np.ones_like(rg), far, steps, x, ok)
         assert ok.all() == settled and (ok.any() or not settled)
 
 

@@ -42,13 +42,13 @@ def test_a_case_whose_float_guess_overflows_does_not_fail_the_batch(monkeypatch)
     plain = squared.squared_case
     seen: list[str] = []
 
-    def planted(A, R, prec):  # type: ignore[no-untyped-def]
+    def planted(A, R, prec, W=None):  # type: ignore[no-untyped-def]
         key = repr(R)
         if key not in seen:
             seen.append(key)
         if seen.index(key) == 1:  # the second case, every time it is solved
             raise OverflowError("math range error")
-        return plain(A, R, prec)
+        return plain(A, R, prec, W)
 
     monkeypatch.setattr(squared, "squared_case", planted)
     got = truth.multilaterate(st, rg, objective="squared")

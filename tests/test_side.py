@@ -130,12 +130,13 @@ def test_sigma_is_checked_and_per_station_sigma_is_used():
     # σ = 0 (noise-free data): never flagged; no σ: no test.
     assert (roundoff.multilaterate(st, r, sigma=0.0).status & AMB == 0).all()
     assert (roundoff.multilaterate(st, r).status & AMB == 0).all()
-    # One noisy anchor: its σ weighs its residual less, and the per-station q is the
-    # statistic with those weights.
+    # One noisy anchor: its σ weighs its residual less — in the objective (the weighted
+    # minimizers on the two sides; a σ of 1e3 times lets the side test keep both) and in
+    # the per-station q, the statistic with those weights.
     q1 = _q_at_unit_sigma(st, r)
     sig = np.ones((3, 6))
     sig[:, 0] = 4.0
-    both = truth.multilaterate(st, r, objective="range", sigma=1e3)
+    both = truth.multilaterate(st, r, objective="range", sigma=sig * 1e3)
     qw = side_statistic(st, r, *both.to_float64(), sig)
     assert not np.allclose(qw, q1)
     scale = (qw / (3.0 * 1.05))[:, None]

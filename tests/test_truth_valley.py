@@ -91,8 +91,7 @@ def test_given_starts_are_certified_and_the_lowest_certified_minimum_wins(monkey
     own starts. Every start given (the harness gives every range solver's answers) is
     refined and certified like the truth's own, and the lowest certified one wins.
     Shown on m_noise cases with a second minimum, the truth's own starts switched off."""
-    from roundoff.truth import multistation as ms
-    from roundoff.truth import nearest_local_minimum
+    from roundoff.truth import nearest_local_minimum, range_batch
 
     b = load_multi_families()["m_noise"].generate("float64", 6, 2, 300)
     up = exact(b.stations, b.ranges, objective="range").to_float64()[0]
@@ -104,8 +103,8 @@ def test_given_starts_are_certified_and_the_lowest_certified_minimum_wins(monkey
     assert rows.size >= 1
     st, rg = b.stations[rows], b.ranges[rows]
     no_own = (0, [0, 0, 0], [0, 0, 0], 0)  # no squared minimizer: no start of its own
-    monkeypatch.setattr(ms.squared, "squared_case", lambda *a: no_own)
-    monkeypatch.setattr(ms, "_float_mirror", lambda *a: [])
+    monkeypatch.setattr(range_batch.squared, "squared_case", lambda *a: no_own)
+    monkeypatch.setattr(range_batch, "_float_mirror", lambda *a: [])
     one = exact(st, rg, objective="range", starts=other[rows][:, None, :])
     assert (np.asarray(one.status) == 0).all()
     np.testing.assert_allclose(one.to_float64()[0], other[rows], rtol=0, atol=1e-9)
@@ -120,7 +119,7 @@ def test_given_starts_are_certified_and_the_lowest_certified_minimum_wins(monkey
 def test_no_range_solver_beats_the_truth_the_sweep_measures_against(family):
     """In the harness the range truth starts from every range solver's answers: no
     solver's status-OK point has a lower objective than it (float64 rounding aside)."""
-    from roundoff.harness import multi as hm
+    from roundoff.harness import multi_truth as hm
     from roundoff.multi import get_multi_method, multi_method_names
 
     fam = dataclasses.replace(load_multi_families()[family], seed=31337)

@@ -68,5 +68,8 @@ def multi_family_digest(family: MultiFamily, dtype: Any, instances: int | None =
     for n in family.stations:
         for index in range(len(family.values)):
             b = family.generate(dtype, n, index, instances)
-            _update(h, b.stations, b.ranges, b.point, b.sigma, b.ids)
+            # Each station's σ where the family's anchors differ (so the digest covers
+            # the weights); the per-case σ otherwise, as the table always held.
+            sigma = b.sigma if b.anchor_noise is None else b.station_sigma
+            _update(h, b.stations, b.ranges, b.point, sigma, b.ids)
     return h.hexdigest()

@@ -41,7 +41,8 @@ class MultiCaseBatch:
 
     stations (N, n, 3) float64 (rounded to the data dtype), ranges (N, n) in the data
     dtype, point (N, 3) the true point, sigma (N,) the range noise's σ in length
-    units, ids (N,) case numbers unique within the family.
+    units, ids (N,) case numbers unique within the family, and anchor_noise (n,) each
+    station's σ as a multiple of sigma (all 1 unless the family's anchors differ).
     """
 
     family: str
@@ -53,6 +54,15 @@ class MultiCaseBatch:
     point: FloatArray
     sigma: FloatArray
     ids: npt.NDArray[np.int64]
+    anchor_noise: FloatArray | None = None
+
+    @property
+    def station_sigma(self) -> FloatArray:
+        """Each station's σ (N, n): sigma times its anchor factor (sigma itself where
+        the anchors are alike, broadcast)."""
+        if self.anchor_noise is None:
+            return np.broadcast_to(self.sigma[:, None], self.ranges.shape)
+        return self.sigma[:, None] * self.anchor_noise
 
 
 @dataclass(frozen=True)
@@ -70,6 +80,25 @@ class MultiFamily:
     instances: int
     seed: int
     regime: str = ""
+    #: Each station's σ as a multiple of the family's (cycled over the stations: station
+    #: i takes the (i mod k)-th); empty: all alike.
+    anchor_noise: tuple[float, ...] = ()
+
+    def factors(self, n: int) -> FloatArray | None:
+        """The n stations' noise factors (None where the anchors are alike).
+
+        Parameters
+        ----------
+        n : int
+
+        Returns
+        -------
+        ndarray, shape (n,), or None
+        """
+        if not self.anchor_noise:
+            return None
+        k = len(self.anchor_noise)
+        return np.array([self.anchor_noise[i % k] for i in range(n)])
 
     def generate(self, dtype: Any, n: int, index: int, count: int | None = None) -> MultiCaseBatch:
         """The cases for n stations at the index-th sweep value.
@@ -97,13 +126,15 @@ class MultiFamily:
         st, pt, size = GEOMETRIES[self.generator](rng, value, count, n, **self.parameters)
         sigma_rel = value if self.parameter == "noise" else self.noise
         sigma = sigma_rel * size
+        factors = self.factors(n)
+        each = sigma[:, None] if factors is None else sigma[:, None] * factors
         with np.errstate(over="ignore"):
             st_r = st.astype(dt).astype(np.float64)
             dist = portable.norm(st_r - pt[:, None, :], axis=2)
-            noisy = np.maximum(dist + sigma[:, None] * portable.normal(rng, dist.shape), 0.0)
+            noisy = np.maximum(dist + each * portable.normal(rng, dist.shape), 0.0)
         ids = index * 1_000_000 + n * 100_000 + np.arange(count)
         return MultiCaseBatch(
-            self.name, self.parameter, value, n, st_r, noisy.astype(dt), pt, sigma, ids
+            self.name, self.parameter, value, n, st_r, noisy.astype(dt), pt, sigma, ids, factors
         )
 
 
@@ -119,7 +150,8 @@ def parse_multi_family(data: dict[str, Any], source: str = "<dict>") -> MultiFam
     Parameters
     ----------
     data : dict
-        Keys name, description, generator, stations (list of n ≥ 3), noise (σ_r /
+        Keys name, description, generator, stations (list of n ≥ 3), [anchor_noise]
+        (each station's σ as a multiple, cycled), noise (σ_r /
         array size), instances, seed, [parameters], [sweep] (parameter, values).
     source : str
         Where it came from (for error messages).
@@ -140,6 +172,7 @@ def parse_multi_family(data: dict[str, Any], source: str = "<dict>") -> MultiFam
         "parameters",
         "sweep",
         "regime",
+        "anchor_noise",
     }
     unknown = set(data) - known
     if unknown:
@@ -183,9 +216,29 @@ def parse_multi_family(data: dict[str, Any], source: str = "<dict>") -> MultiFam
         inst,
         seed,
         str(data.get("regime", name)),
+        _anchor_noise(data.get("anchor_noise", []), source),
     )
     _draw_every_value(fam, source)
     return fam
+
+
+#: The largest ratio of two anchors' noise a family may ask for (their weights then
+#: differ by its square).
+MAX_ANCHOR_RATIO = 1000.0
+
+
+def _anchor_noise(values: Any, source: str) -> tuple[float, ...]:
+    """``anchor_noise``: a list of positive factors, at most MAX_ANCHOR_RATIO apart."""
+    if not isinstance(values, list):
+        raise FamilyError(f"{source}: anchor_noise must be a list of positive numbers")
+    out = tuple(_number(v, f"{source}: anchor_noise") for v in values)
+    if any(v <= 0 for v in out):
+        raise FamilyError(f"{source}: anchor_noise must be positive, got {list(out)}")
+    if out and max(out) > MAX_ANCHOR_RATIO * min(out):
+        raise FamilyError(
+            f"{source}: anchor_noise spans more than {MAX_ANCHOR_RATIO:g}x: {list(out)}"
+        )
+    return out
 
 
 def _sweep_of(data: dict[str, Any], source: str) -> tuple[dict[str, Any], list[Any]]:

@@ -313,3 +313,46 @@ def prepare_sigma(sigma: Any, batch_shape: tuple[int, ...], n: int) -> npt.NDArr
     if not np.isfinite(s).all() or (s < 0).any():
         raise ValueError("sigma must be finite and non-negative")
     return s.reshape(-1, n)
+
+
+def station_weights(
+    sigma: npt.NDArray[np.float64], dtype: Any
+) -> tuple[npt.NDArray[Any] | None, npt.NDArray[np.bool_]]:
+    """The per-station weights of the least-squares objectives, wᵢ ∝ 1/σᵢ².
+
+    Normalized per case as wᵢ = (σ_min/σᵢ)² (each quotient and square rounded once, then
+    rounded to ``dtype``): in (0, 1], exactly 1 where a case's σ are all equal, so an
+    equal-σ case is solved exactly as without weights. Solvers and the truth use these
+    same numbers.
+
+    Parameters
+    ----------
+    sigma : ndarray, shape (N, n)
+        From :func:`prepare_sigma`.
+    dtype : numpy dtype
+        The data dtype.
+
+    Returns
+    -------
+    weights : ndarray, shape (N, n), or None
+        In ``dtype``; None where no case has unequal σ (nothing to weight).
+    bad : ndarray of bool, shape (N,)
+        Cases that mix σᵢ = 0 with σⱼ > 0 (a noiseless station's weight is infinite:
+        INVALID_INPUT); their weights are 1.
+    """
+    s = np.asarray(sigma, dtype=np.float64)
+    zero = s == 0
+    bad = zero.any(axis=1) & ~zero.all(axis=1)
+    equal = (s == s[:, :1]).all(axis=1)
+    if equal.all() or not (~equal & ~bad).any():
+        return None, bad
+    lo = s.min(axis=1, keepdims=True)
+    with np.errstate(all="ignore"):
+        q = lo / s
+        w = q * q
+    w = np.where((equal | bad)[:, None], 1.0, w)
+    # A weight below the dtype's smallest normal (σ ratios beyond 2^±60 or so in
+    # float32) would lose its relative precision: such cases are refused too.
+    tiny = ~(w >= np.finfo(dtype).tiny).all(axis=1)
+    w = np.where(tiny[:, None], 1.0, w)
+    return w.astype(dtype), bad | tiny

@@ -23,12 +23,17 @@ from typing import Any
 import numpy as np
 import pyarrow as pa
 
-from roundoff import truth
 from roundoff.cases.multistation import MultiCaseBatch, MultiFamily
-from roundoff.core import portable
 from roundoff.core.dtypes import PRECISION_BITS, PRECISIONS
 from roundoff.core.status import Status
 from roundoff.harness.fingerprint import NOT_MEASURING, TRACKING_ONLY, code_fingerprint
+from roundoff.harness.multi_truth import (
+    _crb_sigma,
+    _local_reference,
+    _range_truth,
+    _sides_of,
+    _truth_for,
+)
 from roundoff.harness.pool import worker_pool
 from roundoff.harness.store import BlockStore
 from roundoff.metrics.multistation import crb, error_to_true, judge_multi
@@ -66,49 +71,6 @@ SCHEMA = pa.schema(
         ("sigma", pa.float64()),
     ]
 )
-
-
-def _truth_for(
-    batch: MultiCaseBatch, dtype: str, objective: str, cache: dict[str, Any], triple: Any = None
-) -> Any:
-    if objective == "triple":
-        rows = np.arange(batch.stations.shape[0])[:, None]
-        st = batch.stations[rows, triple]
-        rg = batch.ranges.astype(np.float64)[rows, triple]
-        return truth.solve(st, rg, dtype=dtype)
-    if objective not in cache:
-        cache[objective] = truth.multilaterate(
-            batch.stations, batch.ranges, objective=objective, dtype=dtype
-        )
-    return cache[objective]
-
-
-def _local_reference(
-    st: Any, rg: Any, sol: Any, pairs: Any, ts: Any, dt: str, prec: str
-) -> tuple[Any, Any]:
-    """Range least squares has local minima: where a solver stopped far from the global
-    one, judge it against the certified local minimum it was converging to (its
-    numerical accuracy), and mark the case ``other_minimum`` (a global failure, which
-    the statistics see)."""
-    (uh, ul), (lh, ll) = pairs
-    up = sol.upper.astype(np.float64)
-    bits = PRECISION_BITS[prec]
-    with np.errstate(invalid="ignore"):
-        # Far from both exact branches (two where the side is ambiguous).
-        gap = np.fmin(np.abs(up - uh).max(axis=1), np.abs(up - lh).max(axis=1))
-        far = gap > portable.exp2(-bits / 2) * np.fmax(
-            np.abs(uh).max(axis=1), np.abs(st).max(axis=(1, 2))
-        )
-    far &= (ts == 0) & (sol.status == 0) & np.isfinite(up).all(axis=1)
-    other = np.zeros(st.shape[0], dtype=bool)
-    if not far.any():
-        return pairs, other
-    (hi, lo), found = truth.nearest_local_minimum(st[far], rg[far], up[far], dtype=dt)
-    idx = np.flatnonzero(far)[found]
-    uh, ul, lh, ll = uh.copy(), ul.copy(), lh.copy(), ll.copy()
-    uh[idx], ul[idx], lh[idx], ll[idx] = hi[found], lo[found], hi[found], lo[found]
-    other[idx] = True
-    return ((uh, ul), (lh, ll)), other
 
 
 def _rows(
@@ -181,6 +143,38 @@ def measure_block(
     return measure_blocks([batch], regime, methods, precisions)[0]
 
 
+def _solve_all(
+    batches: Sequence[MultiCaseBatch],
+    methods: Sequence[str],
+    precisions: Sequence[str],
+    data: str,
+    weighted: bool,
+) -> list[Any]:
+    """Every solver × precision (of the blocks' data dtype) called once on all the blocks'
+    cases: (precision, name, method, cases per block, solution); where the family's
+    anchors differ, the solvers that weigh only."""
+    sizes = [b.stations.shape[0] for b in batches]
+    solved = []
+    for prec in precisions:
+        dt, cdt = PRECISIONS[prec]
+        if dt != data:
+            continue
+        for name in methods:
+            m = get_multi_method(name)
+            if cdt not in m.compute_dtypes or (weighted and not m.weighted):
+                continue
+            counts = [min(PER_ROW_CASES, c) if m.per_row else c for c in sizes]
+            pick = list(zip(batches, counts, strict=True))
+            st_all = np.concatenate([b.stations[:k] for b, k in pick])
+            rg_all = np.concatenate([b.ranges[:k] for b, k in pick])
+            sg_all = np.concatenate([b.station_sigma[:k] for b, k in pick])
+            sol_all = multilaterate(
+                st_all, rg_all, method=m, dtype=dt, compute_dtype=cdt, sigma=sg_all
+            )
+            solved.append((prec, name, m, counts, sol_all))
+    return solved
+
+
 def measure_blocks(
     batches: Sequence[MultiCaseBatch],
     regime: str,
@@ -205,33 +199,18 @@ def measure_blocks(
     """
     data = str(batches[0].ranges.dtype)
     caches: list[dict[str, Any]] = [{} for _ in batches]
-    bounds = [crb(b.stations, b.point, b.sigma) for b in batches]
+    bounds = [crb(b.stations, b.point, _crb_sigma(b)) for b in batches]
+    weighted = batches[0].anchor_noise is not None
     parts: list[list[pa.Table]] = [[] for _ in batches]
     sizes = [b.stations.shape[0] for b in batches]
-    solved = []
-    for prec in precisions:
-        dt, cdt = PRECISIONS[prec]
-        if dt != data:
-            continue
-        for name in methods:
-            m = get_multi_method(name)
-            if cdt not in m.compute_dtypes:
-                continue
-            counts = [min(PER_ROW_CASES, c) if m.per_row else c for c in sizes]
-            st_all = np.concatenate([b.stations[:k] for b, k in zip(batches, counts, strict=True)])
-            rg_all = np.concatenate([b.ranges[:k] for b, k in zip(batches, counts, strict=True)])
-            sg_all = np.concatenate([b.sigma[:k] for b, k in zip(batches, counts, strict=True)])
-            sol_all = multilaterate(
-                st_all, rg_all, method=m, dtype=dt, compute_dtype=cdt, sigma=sg_all[:, None]
-            )
-            solved.append((prec, name, m, counts, sol_all))
+    solved = _solve_all(batches, methods, precisions, data, weighted)
     # Every answer a range solver gave is a start for the range truth (a solver that
     # found a lower certified minimum than the truth's own starts makes it the truth).
     # Its side test says, for every solver's rows, whether the side is identifiable.
     sides = []
     for j, batch in enumerate(batches):
         caches[j]["range"] = _range_truth(batch, data, j, sizes, solved)
-        sides.append(_sides(caches[j]["range"]))
+        sides.append(_sides_of(caches[j]["range"]))
     for prec, name, m, counts, sol_all in solved:
         dt = PRECISIONS[prec][0]
         start = 0
@@ -246,7 +225,8 @@ def measure_blocks(
             ts = np.asarray(ref.status).reshape(-1)[:k]
             other = np.zeros(k, dtype=bool)
             if sol.objective == "range":
-                pairs, other = _local_reference(st, rg, sol, pairs, ts, dt, prec)
+                sg = batch.station_sigma[:k] if weighted else None
+                pairs, other = _local_reference(st, rg, sol, pairs, ts, dt, prec, sg)
             judged = judge_multi(
                 sol.upper,
                 sol.lower,
@@ -261,42 +241,6 @@ def measure_blocks(
                 _rows(batch, regime, prec, name, sol, ts, judged, other, bounds[j], sides[j])
             )
     return [pa.concat_tables(p) if p else SCHEMA.empty_table() for p in parts]
-
-
-def _range_truth(
-    batch: MultiCaseBatch, dtype: str, j: int, sizes: list[int], solved: list[Any]
-) -> Any:
-    """The range truth of one block, started also from every range solver's answers
-    (both branches, every precision) to its cases — but a per_row solver's (scipy): two
-    runs of MINPACK on the same inputs in two processes have given different points in
-    flat valleys (m_near_collinear, n = 12: 3 of its 80 rows), and the truth must not
-    inherit that."""
-    n = sizes[j]
-    extra = []
-    for _, _, m, counts, sol in solved:
-        if sol.objective != "range" or m.per_row:
-            continue
-        first = sum(counts[:j])
-        for branch in (sol.upper, sol.lower):
-            pts = np.full((n, 3), np.nan)
-            pts[: counts[j]] = np.asarray(branch[first : first + counts[j]], dtype=np.float64)
-            extra.append(pts)
-    starts = np.stack(extra, axis=1) if extra else None
-    return truth.multilaterate(
-        batch.stations,
-        batch.ranges,
-        objective="range",
-        dtype=dtype,
-        starts=starts,
-        sigma=batch.sigma[:, None],
-    )
-
-
-def _sides(ref: Any) -> tuple[Any, Any]:
-    """The range truth's statuses (its side test) and where its two candidates round to
-    one point of the data dtype (there one answer is as right as two)."""
-    up, lo = ref.rounded()
-    return np.asarray(ref.status).astype(np.int64), (up == lo).all(axis=1)
 
 
 def _slice_solution(sol: Any, lo: int, hi: int) -> Any:

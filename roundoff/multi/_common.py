@@ -98,7 +98,7 @@ def orient(
     upper, lower : ndarray, shape (N, 3)
     """
     # The first i with aᵢ ≠ a₁, then the first j > i with a non-zero cross product: the
-    # exact truth's rule (roundoff.truth.squared.plane_normal).
+    # exact truth's rule (roundoff.truth.intmat.plane_normal).
     rel = stations - stations[:, :1, :]
     N, n = stations.shape[0], stations.shape[1]
     rows = np.arange(N)

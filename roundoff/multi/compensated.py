@@ -22,9 +22,9 @@ from roundoff.truth.intmat import exact_shape
 
 
 def solve_compensated_newton(
-    stations: FloatArray, ranges: FloatArray, objective: str
+    stations: FloatArray, ranges: FloatArray, objective: str, weights: FloatArray | None = None
 ) -> MultiOutput:
-    """Newton on Σ(‖x − aᵢ‖ − rᵢ)² with double-word residuals and gradient, compiled.
+    """Newton on Σwᵢ(‖x − aᵢ‖ − rᵢ)² with double-word residuals and gradient, compiled.
 
     Parameters
     ----------
@@ -32,6 +32,8 @@ def solve_compensated_newton(
     ranges : ndarray, shape (N, n)
     objective : str
         "range" (the only one).
+    weights : ndarray, shape (N, n), optional
+        wᵢ > 0 (default all 1: the same bits as unweighted).
 
     Returns
     -------
@@ -56,7 +58,8 @@ def solve_compensated_newton(
     low = np.empty_like(up)
     code = np.zeros(st.shape[0], dtype=np.int8)
     iters = np.zeros(st.shape[0], dtype=np.int32)
-    solve_batch(st, rg, coplanar, collinear, normal, up, low, code, iters)
+    wt = _weights(weights, rg)
+    solve_batch(st, rg, wt, coplanar, collinear, normal, up, low, code, iters)
     status = np.where(code == 1, int(Status.NOT_CONVERGED), 0)
     status |= np.where(coplanar, COPLANAR, 0) | np.where(collinear, DEGENERATE, 0)
     if coplanar.any():
@@ -72,6 +75,7 @@ def refine(
     ranges: FloatArray,
     starts: FloatArray,
     max_iter: int,
+    weights: FloatArray | None = None,
 ) -> tuple[FloatArray, npt.NDArray[np.bool_]]:
     """The same iteration (double-word; cylindrical about a line) from given starts: the
     side search of every solver (:func:`roundoff.multi.side.resolve_side`'s default).
@@ -86,6 +90,8 @@ def refine(
     starts : ndarray, shape (N, 3)
     max_iter : int
         Iterations at most per case.
+    weights : ndarray, shape (N, n), optional
+        As for :func:`solve_compensated_newton`.
 
     Returns
     -------
@@ -97,8 +103,17 @@ def refine(
     st = np.ascontiguousarray(stations)
     x = np.empty((st.shape[0], 3), dtype=st.dtype)
     ok = np.zeros(st.shape[0], dtype=np.bool_)
-    refine_batch(st, np.ascontiguousarray(ranges), np.ascontiguousarray(starts), max_iter, x, ok)
+    rg = np.ascontiguousarray(ranges)
+    refine_batch(st, rg, _weights(weights, rg), np.ascontiguousarray(starts), max_iter, x, ok)
     return x, ok
+
+
+def _weights(weights: FloatArray | None, ranges: FloatArray) -> FloatArray:
+    """The kernels' weights argument: ones where none are given, else in the ranges'
+    dtype, contiguous."""
+    if weights is None:
+        return np.ones_like(ranges)
+    return np.ascontiguousarray(weights, dtype=ranges.dtype)
 
 
 register(
@@ -108,6 +123,7 @@ register(
         "damped Newton, double-word residuals and gradient, compiled; cylindrical near a line",
         ("range",),
         iterative=True,
+        weighted=True,
     )
 )
 

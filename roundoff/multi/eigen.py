@@ -38,23 +38,51 @@ from roundoff.multi._common import (
 from roundoff.multi.registry import MultiMethod, MultiOutput, register
 
 
-def secular_terms(a: FloatArray, ranges: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """The secular equation's data: S = Σ ãᵢãᵢᵀ, v = Σ bᵢãᵢ, B = Σ bᵢ.
+def secular_terms(
+    a: FloatArray, ranges: FloatArray, weights: FloatArray | None = None
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """The secular equation's data: S = Σ wᵢãᵢãᵢᵀ, v = Σ wᵢbᵢãᵢ, B = Σ wᵢbᵢ.
 
     Parameters
     ----------
     a : ndarray, shape (N, n, 3)
-        Stations centred on their centroid.
+        Stations centred on their (weighted) centroid.
     ranges : ndarray, shape (N, n)
+    weights : ndarray, shape (N, n), optional
+        Station weights (default all 1).
 
     Returns
     -------
     S, v, B : ndarray, shapes (N, 3, 3), (N, 3), (N,)
     """
     b = ranges * ranges - (a * a).sum(axis=2)
-    S = portable.total(a[:, :, :, None] * a[:, :, None, :], axis=1)
-    v = portable.total(b[:, :, None] * a, axis=1)
-    return S, v, b.sum(axis=1)
+    if weights is None:
+        S = portable.total(a[:, :, :, None] * a[:, :, None, :], axis=1)
+        v = portable.total(b[:, :, None] * a, axis=1)
+        return S, v, b.sum(axis=1)
+    wa = weights[:, :, None] * a
+    S = portable.total(wa[:, :, :, None] * a[:, :, None, :], axis=1)
+    v = portable.total((weights * b)[:, :, None] * a, axis=1)
+    return S, v, portable.total(weights * b, axis=1)
+
+
+def weighted_centred(
+    stations: FloatArray, weights: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """The weighted centroid c = Σwᵢaᵢ / Σwᵢ (N, 3), the stations relative to it and Σwᵢ.
+
+    Parameters
+    ----------
+    stations : ndarray, shape (N, n, 3)
+    weights : ndarray, shape (N, n)
+
+    Returns
+    -------
+    c, a, total : ndarray, shapes (N, 3), (N, n, 3), (N,)
+    """
+    total = portable.total(weights, axis=1)
+    c = portable.total(weights[:, :, None] * stations, axis=1) / total[:, None]
+    return c, stations - c[:, None, :], total
 
 
 #: Newton (or bisection) steps on the secular equation at most; each from the left end of
@@ -168,7 +196,9 @@ def polish(
     return mu
 
 
-def solve_eigen(stations: FloatArray, ranges: FloatArray, objective: str) -> MultiOutput:
+def solve_eigen(
+    stations: FloatArray, ranges: FloatArray, objective: str, weights: FloatArray | None = None
+) -> MultiOutput:
     """The SR-LS global minimizer from the root of its secular equation.
 
     Parameters
@@ -177,6 +207,9 @@ def solve_eigen(stations: FloatArray, ranges: FloatArray, objective: str) -> Mul
     ranges : ndarray, shape (N, n)
     objective : str
         "squared" (the only one).
+    weights : ndarray, shape (N, n), optional
+        Σwᵢ(‖x − aᵢ‖² − rᵢ²)²: about the weighted centroid it has the unweighted form
+        with S, v, B weighted and n → Σwᵢ (:mod:`roundoff.truth.squared`).
 
     Returns
     -------
@@ -184,9 +217,12 @@ def solve_eigen(stations: FloatArray, ranges: FloatArray, objective: str) -> Mul
         COPLANAR_STATIONS with both mirror minimizers where the stations are coplanar,
         DEGENERATE_STATIONS where they are collinear.
     """
-    n = stations.shape[1]
-    c, a = centred(stations)
-    S, v, B = secular_terms(a, ranges)
+    n: Any = stations.shape[1]
+    if weights is None:
+        c, a = centred(stations)
+    else:
+        c, a, n = weighted_centred(stations, np.asarray(weights, dtype=stations.dtype))
+    S, v, B = secular_terms(a, ranges, weights)
     coplanar, collinear, normal = shape_flags(a)
     with np.errstate(all="ignore"):
         S_ok, bad = sanitized(S)
@@ -243,5 +279,6 @@ register(
         solve_eigen,
         "SR-LS in S's eigenbasis, its secular equation by Newton from the left, centred",
         ("squared",),
+        weighted=True,
     )
 )

@@ -11,6 +11,7 @@ the linearized least-squares point, in the user's coordinates, one case at a tim
 
 from __future__ import annotations
 
+import functools
 from typing import Any
 
 import numpy as np
@@ -85,16 +86,22 @@ def _residuals(x: FloatArray, a: FloatArray, r: FloatArray, objective: str) -> A
 
 
 def _curvature(
-    x: FloatArray, a: FloatArray, r: FloatArray, res: FloatArray, J: FloatArray, objective: str
+    x: FloatArray,
+    a: FloatArray,
+    r: FloatArray,
+    res: FloatArray,
+    J: FloatArray,
+    objective: str,
+    wt: FloatArray,
 ) -> FloatArray:
-    """Σ ρᵢ ∇²ρᵢ: what the full Hessian of ½Σρᵢ² adds to JᵀJ (range: (I − uuᵀ)/dᵢ
+    """Σ wᵢρᵢ ∇²ρᵢ: what the full Hessian of ½Σwᵢρᵢ² adds to JᵀWJ (range: (I − uuᵀ)/dᵢ
     per residual, u = Jᵢ; squared: 2I)."""
     eye = np.eye(3, dtype=x.dtype)
     if objective == "range":
         dist = np.sqrt(((x[:, None, :] - a) ** 2).sum(axis=2))
-        w = res / dist
+        w = wt * res / dist
         return w.sum(axis=1)[:, None, None] * eye - _gram(J, w)
-    return 2 * res.sum(axis=1)[:, None, None] * eye
+    return 2 * (wt * res).sum(axis=1)[:, None, None] * eye
 
 
 def _gram(J: FloatArray, w: FloatArray | None = None) -> FloatArray:
@@ -111,8 +118,9 @@ def levenberg_marquardt(
     objective: str,
     newton: bool = False,
     max_iter: int = MAX_ITER,
+    weights: FloatArray | None = None,
 ) -> tuple[FloatArray, np.ndarray]:
-    """LM from x over a batch; the points and where the iteration converged.
+    """LM on Σwᵢρᵢ² from x over a batch; the points and where the iteration converged.
 
     Parameters
     ----------
@@ -128,6 +136,8 @@ def levenberg_marquardt(
         convergence where the residuals are large), damped the same way.
     max_iter : int
         Iterations at most (a case still moving then is not converged).
+    weights : ndarray, shape (N, n), optional
+        wᵢ > 0 (default all 1: each factor 1 is exact, so the same bits as unweighted).
 
     Returns
     -------
@@ -147,26 +157,29 @@ def levenberg_marquardt(
     size = np.sqrt((a * a).sum(axis=2).max(axis=1))
     lam = np.full(x.shape[0], 1e-3, dtype=dt)
     converged = np.zeros(x.shape[0], dtype=bool)
+    W = np.ones_like(r) if weights is None else np.asarray(weights, dtype=dt)
     with np.errstate(all="ignore"):
         res, J, mag = _residuals(x, a, r, objective)
-        cost = (res * res).sum(axis=1)
+        cost = (W * res * res).sum(axis=1)
         active = np.flatnonzero(np.isfinite(x).all(axis=1))
         for _ in range(max_iter):
             if not active.size:
                 break
             # Only the cases still iterating are computed (slow ones need hundreds).
             i = active
-            JtJ = _gram(J[i])
-            g = portable.total(J[i] * res[i][:, :, None], axis=1)
-            H = JtJ + _curvature(x[i], a[i], r[i], res[i], J[i], objective) if newton else JtJ
+            Wi = W[i]
+            JtJ = _gram(J[i], Wi)
+            g = portable.total(J[i] * (Wi * res[i])[:, :, None], axis=1)
+            curv = _curvature(x[i], a[i], r[i], res[i], J[i], objective, Wi) if newton else 0
+            H = JtJ + curv if newton else JtJ
             damp = H + lam[i, None, None] * (JtJ * np.eye(3, dtype=dt))
             step = -solve(damp, g)
             xn = x[i] + step
             res_n, J_n, mag_n = _residuals(xn, a[i], r[i], objective)
-            cost_n = (res_n * res_n).sum(axis=1)
+            cost_n = (Wi * res_n * res_n).sum(axis=1)
             # Within rounding of the minimum the cost cannot tell steps apart: a step
             # that does not raise it beyond its own rounding noise is taken.
-            better = cost_n <= cost[i] + 16 * eps * (np.abs(res[i]) * mag[i]).sum(axis=1)
+            better = cost_n <= cost[i] + 16 * eps * (Wi * np.abs(res[i]) * mag[i]).sum(axis=1)
             # Converged: the undamped step from x (Newton's, or Gauss–Newton's) is at the
             # resolution of x, or within a few times the step that the rounding of the
             # gradient alone would cause. The undamped step, not the one taken: damping
@@ -174,7 +187,9 @@ def levenberg_marquardt(
             # flat valley (λ_min ≈ 1e-12, nearly collinear stations) it does at λ ≈ 1e-9
             # — a damped step there is small 0.6 m from the minimizer.
             scale = np.sqrt((x[i] * x[i]).sum(axis=1)) + size[i]
-            g_noise = eps * np.sqrt(((mag[i] * np.sqrt((J[i] * J[i]).sum(axis=2))) ** 2).sum(1))
+            g_noise = eps * np.sqrt(
+                ((Wi * mag[i] * np.sqrt((J[i] * J[i]).sum(axis=2))) ** 2).sum(1)
+            )
             ok = better & np.isfinite(xn).all(axis=1)
             plain = np.full(i.size, np.inf, dtype=dt)
             low = np.zeros(i.size, dtype=dt)
@@ -198,7 +213,9 @@ def levenberg_marquardt(
     return x, converged
 
 
-def solve_gauss_newton(stations: FloatArray, ranges: FloatArray, objective: str) -> MultiOutput:
+def solve_gauss_newton(
+    stations: FloatArray, ranges: FloatArray, objective: str, weights: FloatArray | None = None
+) -> MultiOutput:
     """Levenberg–Marquardt, analytic Jacobian, from the SR-LS closed form.
 
     Parameters
@@ -207,6 +224,8 @@ def solve_gauss_newton(stations: FloatArray, ranges: FloatArray, objective: str)
     ranges : ndarray, shape (N, n)
     objective : str
         "range" (maximum likelihood under Gaussian range noise) or "squared".
+    weights : ndarray, shape (N, n), optional
+        Station weights of Σwᵢρᵢ² (default all 1); the SR-LS start is weighted too.
 
     Returns
     -------
@@ -214,10 +233,12 @@ def solve_gauss_newton(stations: FloatArray, ranges: FloatArray, objective: str)
         The start's COPLANAR_STATIONS / DEGENERATE_STATIONS, and NOT_CONVERGED where
         the iteration did not settle (its last point kept).
     """
-    return _refine(stations, ranges, objective, newton=False)
+    return _refine(stations, ranges, objective, newton=False, weights=weights)
 
 
-def solve_newton(stations: FloatArray, ranges: FloatArray, objective: str) -> MultiOutput:
+def solve_newton(
+    stations: FloatArray, ranges: FloatArray, objective: str, weights: FloatArray | None = None
+) -> MultiOutput:
     """Damped Newton with the analytic Hessian, from the SR-LS closed form.
 
     Gauss–Newton drops Σρᵢ∇²ρᵢ from the Hessian; with noisy ranges (large residuals)
@@ -231,19 +252,57 @@ def solve_newton(stations: FloatArray, ranges: FloatArray, objective: str) -> Mu
     ranges : ndarray, shape (N, n)
     objective : str
         "range" or "squared".
+    weights : ndarray, shape (N, n), optional
+        As for :func:`solve_gauss_newton`.
 
     Returns
     -------
     MultiOutput
         As :func:`solve_gauss_newton`.
     """
-    return _refine(stations, ranges, objective, newton=True)
+    return _refine(stations, ranges, objective, newton=True, weights=weights)
 
 
-def _refine(stations: FloatArray, ranges: FloatArray, objective: str, newton: bool) -> MultiOutput:
+def _residual_functions(a: Any, r: Any, objective: str, w: Any) -> tuple[Any, Any]:
+    """One case's residuals and Jacobian for scipy, scaled by √wᵢ where weighted."""
+    if objective == "range":
+
+        def fun(x: Any, a: Any = a, r: Any = r) -> Any:
+            return np.sqrt(((x - a) ** 2).sum(axis=1)) - r
+
+        def jac(x: Any, a: Any = a) -> Any:
+            d = x - a
+            return d / np.sqrt((d * d).sum(axis=1))[:, None]
+    else:
+
+        def fun(x: Any, a: Any = a, r: Any = r) -> Any:
+            return ((x - a) ** 2).sum(axis=1) - r * r
+
+        def jac(x: Any, a: Any = a) -> Any:
+            return 2 * (x - a)
+
+    if w is None:
+        return fun, jac
+    root = np.sqrt(w)
+    return functools.partial(_scaled, fun, root), functools.partial(_scaled, jac, root)
+
+
+def _scaled(f: Any, s: Any, x: Any) -> Any:
+    """f(x) with residual i (or the Jacobian's row i) times sᵢ = √wᵢ."""
+    out = f(x)
+    return (s if out.ndim == 1 else s[:, None]) * out
+
+
+def _refine(
+    stations: FloatArray,
+    ranges: FloatArray,
+    objective: str,
+    newton: bool,
+    weights: FloatArray | None = None,
+) -> MultiOutput:
     """The SR-LS start(s) refined by LM (or damped Newton), statuses merged (the
     solvers' docstrings say what comes out)."""
-    start = solve_eigen(stations, ranges, "squared")
+    start = solve_eigen(stations, ranges, "squared", weights)
     c, a = centred(stations)
     N = stations.shape[0]
     coplanar, _, normal = shape_flags(a)
@@ -266,6 +325,7 @@ def _refine(stations: FloatArray, ranges: FloatArray, objective: str, newton: bo
         np.concatenate([first, second[two]]),
         objective,
         newton,
+        weights=None if weights is None else np.concatenate([weights, weights[two]]),
     )
     x1, ok1 = x[:N], ok[:N]
     x2, ok2 = x1.copy(), ok1.copy()
@@ -278,7 +338,9 @@ def _refine(stations: FloatArray, ranges: FloatArray, objective: str, newton: bo
     return MultiOutput(upper + c, lower + c, status.astype(np.uint8))
 
 
-def solve_scipy(stations: FloatArray, ranges: FloatArray, objective: str) -> MultiOutput:
+def solve_scipy(
+    stations: FloatArray, ranges: FloatArray, objective: str, weights: FloatArray | None = None
+) -> MultiOutput:
     """``scipy.optimize.least_squares`` per case, as a user would set it up.
 
     MINPACK's Levenberg–Marquardt (``method="lm"``) with the analytic Jacobian, from
@@ -295,6 +357,8 @@ def solve_scipy(stations: FloatArray, ranges: FloatArray, objective: str) -> Mul
     ranges : ndarray, shape (N, n)
     objective : str
         "range" or "squared".
+    weights : ndarray, shape (N, n), optional
+        Station weights: residuals and Jacobian rows scaled by √wᵢ, as a user would.
 
     Returns
     -------
@@ -322,23 +386,9 @@ def solve_scipy(stations: FloatArray, ranges: FloatArray, objective: str) -> Mul
         linearized = np.asarray(np.isfinite(start).all(axis=1))
         start = np.where(linearized[:, None], start, lifted)
     for i in range(N):
-        a, r = stations[i], ranges[i]
-        if objective == "range":
-
-            def fun(x: Any, a: Any = a, r: Any = r) -> Any:
-                return np.sqrt(((x - a) ** 2).sum(axis=1)) - r
-
-            def jac(x: Any, a: Any = a) -> Any:
-                d = x - a
-                return d / np.sqrt((d * d).sum(axis=1))[:, None]
-        else:
-
-            def fun(x: Any, a: Any = a, r: Any = r) -> Any:
-                return ((x - a) ** 2).sum(axis=1) - r * r
-
-            def jac(x: Any, a: Any = a) -> Any:
-                return 2 * (x - a)
-
+        fun, jac = _residual_functions(
+            stations[i], ranges[i], objective, None if weights is None else weights[i]
+        )
         if not np.isfinite(start[i]).all():
             status[i] = int(Status.INVALID_INPUT)
             continue
@@ -373,6 +423,7 @@ register(
         "Levenberg–Marquardt, analytic Jacobian, centred, from the SR-LS closed form",
         ("range", "squared"),
         iterative=True,
+        weighted=True,
     )
 )
 register(
@@ -382,6 +433,7 @@ register(
         "damped Newton, analytic Hessian, centred, from the SR-LS closed form",
         ("range", "squared"),
         iterative=True,
+        weighted=True,
     )
 )
 register(
@@ -393,5 +445,6 @@ register(
         compute_dtypes=("float64",),
         per_row=True,
         iterative=True,
+        weighted=True,
     )
 )

@@ -28,8 +28,9 @@ class MultiOutput(NamedTuple):
 
 
 #: The common signature: stations (N, n, 3), ranges (N, n) in the compute dtype (finite,
-#: ranges non-negative) and the objective to minimize.
-Solve = Callable[[FloatArray, FloatArray, str], MultiOutput]
+#: ranges non-negative) and the objective to minimize; a ``weighted`` solver also takes
+#: ``weights=`` (N, n), wᵢ ∝ 1/σᵢ² in (0, 1] (:func:`roundoff.core.inputs.station_weights`).
+Solve = Callable[..., MultiOutput]
 
 
 @dataclass(frozen=True)
@@ -56,6 +57,9 @@ class MultiMethod:
     #: centred, ranges, starts, max_iter) → (points, converged),
     #: :data:`roundoff.multi.side.Refine`); None: compensated_newton's compiled iteration.
     side_refine: Callable[[FloatArray, FloatArray, FloatArray, FloatArray, int], Any] | None = None
+    #: Minimizes Σwᵢρᵢ² with per-station weights (``solve(..., weights=)``); the others
+    #: refuse a batch whose σ differ between stations.
+    weighted: bool = False
 
     @property
     def cost_class(self) -> int:

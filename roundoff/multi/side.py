@@ -37,10 +37,10 @@ from roundoff.truth.side import SIDE_Z
 #: along the flat ring about a line.)
 SEARCH_STEPS = 40
 
-#: A side search's minimization: (stations, the same centred, ranges, starts, max_iter) →
-#: (points, converged), the starts and points relative to the stations' centroid
-#: (``centred``'s).
-Refine = Callable[[FloatArray, FloatArray, FloatArray, FloatArray, int], tuple[FloatArray, Any]]
+#: A side search's minimization: (stations, the same centred, ranges, starts, max_iter,
+#: and ``weights=`` where the objective has them) → (points, converged), the starts and
+#: points relative to the stations' centroid (``centred``'s).
+Refine = Callable[..., tuple[FloatArray, Any]]
 
 _AMBIGUOUS = int(Status.AMBIGUOUS_SIDE)
 _SKIP = int(NO_ANSWER) | int(Status.COPLANAR_STATIONS)
@@ -85,6 +85,7 @@ def resolve_side(
     out: MultiOutput,
     sigma: FloatArray,
     refine: Refine | None = None,
+    weights: FloatArray | None = None,
 ) -> MultiOutput:
     """A solver's answers with the side test applied (module docstring).
 
@@ -106,6 +107,9 @@ def resolve_side(
         with the same search, and the compiled one is both the most accurate we have and
         fast (the numpy damped Newton it replaced was 42% of a quick report's
         multi-station sweep).
+    weights : ndarray, shape (N, n), optional
+        The objective's station weights (:func:`roundoff.core.inputs.station_weights`):
+        the search minimizes Σwᵢρᵢ² (default all 1).
 
     Returns
     -------
@@ -127,8 +131,9 @@ def resolve_side(
         return MultiOutput(out.upper, out.lower, status, out.triple)
     nu = normal[rows]
     with np.errstate(all="ignore"):
+        wr = None if weights is None else weights[rows]
         p, x2, found = _two_minima(
-            stations[rows], a[rows], ranges[rows], x1[rows], nu, refine or compiled_refine
+            stations[rows], a[rows], ranges[rows], x1[rows], nu, refine or compiled_refine, wr
         )
         q = side_statistic(a[rows], ranges[rows], p, x2, sigma[rows])
     # The other side's minimum, not the answer found again (one minimum near the plane),
@@ -154,6 +159,7 @@ def _two_minima(
     p0: FloatArray,
     nu: FloatArray,
     refine: Refine,
+    weights: FloatArray | None = None,
 ) -> tuple[FloatArray, FloatArray, npt.NDArray[np.bool_]]:
     """The range minima nearest an answer p0 and on the other side of the plane through
     0 with normal nu (centred coordinates), and where both were found.
@@ -169,18 +175,18 @@ def _two_minima(
     size = np.sqrt((aa * aa).sum(axis=2).max(axis=1))[:, None]
     push = np.fmax(4 * np.abs(h0), size * aa.dtype.type(0.1)) * np.sign(h0)
     starts = np.concatenate([p0, p0 - 2 * h0 * nu, p0 - push * nu])
-    x, ok = refine(
-        np.concatenate([st] * 3),
-        np.concatenate([aa] * 3),
-        np.concatenate([rr] * 3),
-        starts,
-        SEARCH_STEPS,
-    )
+    three = (np.concatenate([st] * 3), np.concatenate([aa] * 3), np.concatenate([rr] * 3))
+    if weights is None:
+        x, ok = refine(*three, starts, SEARCH_STEPS)
+    else:
+        x, ok = refine(*three, starts, SEARCH_STEPS, weights=np.concatenate([weights] * 3))
+    wt = np.ones_like(rr) if weights is None else weights
     m = p0.shape[0]
     p, x2, x3 = x[:m], x[m : 2 * m], x[2 * m :]
     h1, h2, h3 = ((y * nu).sum(axis=1) for y in (p, x2, x3))
     f2, f3 = (
-        portable.total((portable.norm(y[:, None] - aa, axis=2) - rr) ** 2, axis=1) for y in (x2, x3)
+        portable.total(wt * (portable.norm(y[:, None] - aa, axis=2) - rr) ** 2, axis=1)
+        for y in (x2, x3)
     )
     far2 = ok[m : 2 * m] & (np.sign(h1) * np.sign(h2) < 0)
     far3 = ok[2 * m :] & (np.sign(h1) * np.sign(h3) < 0)

@@ -10,11 +10,16 @@ import numpy.typing as npt
 
 from roundoff.core.contract import MethodOutput
 from roundoff.core.dtypes import float_dtype
-from roundoff.core.inputs import prepare_multi, prepare_sigma
+from roundoff.core.inputs import prepare_multi, prepare_sigma, station_weights
 from roundoff.core.solution import Solution, finish
-from roundoff.core.status import MULTI_STATUS_DTYPE
+from roundoff.core.status import MULTI_STATUS_DTYPE, Status
 from roundoff.multi._common import register_twins
-from roundoff.multi.registry import MultiMethod, MultiOutput, get_multi_method
+from roundoff.multi.registry import (
+    MultiMethod,
+    MultiOutput,
+    get_multi_method,
+    multi_method_names,
+)
 from roundoff.multi.side import resolve_side
 
 #: The solver used when none is named: the one the committed report names for n ≥ 4
@@ -62,6 +67,48 @@ def _normalized(
     return np.ldexp(st, -shift[:, None, None]), np.ldexp(rg, -shift[:, None]), shift
 
 
+def _solved(
+    m: MultiMethod, st: npt.NDArray[Any], rg: npt.NDArray[Any], obj: str, weights: Any
+) -> MultiOutput:
+    """The solver on the batch: cases whose weights are all 1 without weights (so an
+    answer is a function of its own case, whatever else the batch holds), the others
+    with them."""
+    if weights is None:
+        return m.solve(st, rg, obj)
+    heavy = ~(weights == 1).all(axis=1)
+    if heavy.all():
+        return m.solve(st, rg, obj, weights=weights)
+    if not heavy.any():
+        return m.solve(st, rg, obj)
+    plain = m.solve(st[~heavy], rg[~heavy], obj)
+    held = m.solve(st[heavy], rg[heavy], obj, weights=weights[heavy])
+    N = st.shape[0]
+    parts = []
+    for a, b in zip(plain[:3], held[:3], strict=True):
+        out = np.empty((N, *a.shape[1:]), dtype=np.result_type(a.dtype, b.dtype))
+        out[~heavy], out[heavy] = a, b
+        parts.append(out)
+    triple = None
+    if plain.triple is not None and held.triple is not None:
+        triple = np.empty((N, 3), dtype=np.int64)
+        triple[~heavy], triple[heavy] = plain.triple, held.triple
+    return MultiOutput(parts[0], parts[1], parts[2], triple)
+
+
+def _refused(batch: Any, bad: npt.NDArray[np.bool_]) -> Any:
+    """The batch with INVALID_INPUT for the cases whose σ mix zero and positive values
+    (solved on the input checks' placeholder case, as any rejected input)."""
+    import dataclasses
+
+    from roundoff.core.inputs import _placeholder_multi
+
+    status = batch.status.copy()
+    status[bad] |= int(Status.INVALID_INPUT)
+    st, rg = batch.stations.copy(), batch.ranges.copy()
+    st[bad], rg[bad] = _placeholder_multi(rg.shape[1], batch.dtype)
+    return dataclasses.replace(batch, stations=st, ranges=rg, status=status)
+
+
 def multilaterate(
     stations: Any,
     ranges: Any,
@@ -94,7 +141,11 @@ def multilaterate(
         The range noise's standard deviation (same unit): a scalar, or per station
         (..., n). Given, the side test runs (:mod:`roundoff.multi.side`): where the
         minima on the two sides of nearly coplanar stations explain the ranges within
-        what σ distinguishes, AMBIGUOUS_SIDE and both. None: no side test.
+        what σ distinguishes, AMBIGUOUS_SIDE and both. Where a case's σᵢ differ, the
+        objective is weighted, Σwᵢρᵢ² with wᵢ ∝ 1/σᵢ²
+        (:func:`roundoff.core.inputs.station_weights`), by the solvers that weigh
+        (``MultiMethod.weighted``; another raises ValueError); a case mixing σᵢ = 0
+        with σⱼ > 0 is INVALID_INPUT. None: no side test, no weights.
 
     Returns
     -------
@@ -123,6 +174,15 @@ def multilaterate(
     batch = prepare_multi(stations, ranges, dt)
     n = batch.ranges.shape[1]
     sig = prepare_sigma(sigma, batch.batch_shape, n) if sigma is not None else None
+    weights, bad = station_weights(sig, dt) if sig is not None else (None, None)
+    if weights is not None and not m.weighted:
+        weighing = [k for k in multi_method_names() if get_multi_method(k).weighted]
+        raise ValueError(
+            f"method {m.name!r} does not weigh its stations, and sigma differs between "
+            f"them; the methods that do: {weighing}"
+        )
+    if bad is not None and bad.any():
+        batch = _refused(batch, bad)
     st, rg = batch.stations.astype(cdt, copy=False), batch.ranges.astype(cdt, copy=False)
     if st.shape[0] == 0:
         # An empty batch: nothing to solve (the solvers' batched algebra needs a case).
@@ -132,11 +192,12 @@ def multilaterate(
     else:
         st, rg, shift = _normalized(st, rg)
         with np.errstate(all="ignore"):
-            out = m.solve(st, rg, obj)
+            wt = None if weights is None else weights.astype(cdt)
+            out = _solved(m, st, rg, obj, wt)
             if sig is not None:
                 # σ scaled as the case was (exactly, by the same power of two).
                 s_c = sig if shift is None else np.ldexp(sig, -shift[:, None])
-                out = resolve_side(st, rg, out, s_c.astype(cdt), m.side_refine)
+                out = resolve_side(st, rg, out, s_c.astype(cdt), m.side_refine, wt)
         if shift is not None:
             up = np.ldexp(out.upper, shift[:, None]).astype(cdt, copy=False)
             lo = np.ldexp(out.lower, shift[:, None]).astype(cdt, copy=False)

@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 
 from roundoff.cases.multistation import load_multi_families
+from roundoff.core.inputs import station_weights
 from roundoff.truth import multistation as exact
 from roundoff.truth.bound import range_lower_bounds
 
@@ -38,13 +39,18 @@ def bound_sample(family: str, dtype: str) -> dict[str, Any]:
     for n in sorted({min(fam.stations), max(fam.stations)}):
         for index in sorted({0, len(fam.values) - 1}):
             b = fam.generate(dtype, n, index, count=1)
+            # A family whose anchors differ: the weighted objective, both ways.
+            sigma = None if b.anchor_noise is None else b.station_sigma
             up, _ = exact.multilaterate(
-                b.stations, b.ranges, objective="range", dtype=dtype
+                b.stations, b.ranges, objective="range", dtype=dtype, sigma=sigma
             ).to_float64()
             tried += 1
             if bool(np.isfinite(up[0]).all()):
                 answered += 1
-                res = range_lower_bounds(b.stations, b.ranges.astype(np.float64), up)
+                w = None if sigma is None else station_weights(sigma, dtype)[0]
+                weights = None if w is None else w.astype(np.float64)
+                rg = b.ranges.astype(np.float64)
+                res = range_lower_bounds(b.stations, rg, up, weights=weights)
                 confirmed += int(res[0].confirmed)
     return {"family": family, "data": dtype, "tried": tried, "answered": answered,
             "confirmed": confirmed}  # fmt: skip

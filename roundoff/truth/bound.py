@@ -1,10 +1,10 @@
 """A rigorous lower bound on the range objective's global minimum, by interval
 branch and bound: the check that the range truth's certified minimum is the global one.
 
-For f(x) = Σᵢ (‖x − aᵢ‖ − rᵢ)² and an upper bound U on its minimum (f at the truth's
-point, evaluated with outward rounding), every x with f(x) ≤ U has
-|‖x − aᵢ‖ − rᵢ| ≤ √U for each i, so it lies in the box aᵢ ± (rᵢ + √U) of every
-station. That box is split in halves along its widest side, level by level; a box is
+For f(x) = Σᵢ wᵢ(‖x − aᵢ‖ − rᵢ)² (station weights wᵢ > 0, all 1 unless given) and an
+upper bound U on its minimum (f at the truth's point, evaluated with outward rounding),
+every x with f(x) ≤ U has |‖x − aᵢ‖ − rᵢ| ≤ √(U/wᵢ) for each i, so it lies in the box
+aᵢ ± (rᵢ + √(U/wᵢ)) of every station. That box is split in halves along its widest side, level by level; a box is
 dropped once a lower bound of f over it exceeds U − gap. The lower bound of a box X is
 the larger of
 
@@ -132,15 +132,24 @@ def _terms(lo: FloatArray, hi: FloatArray, a: FloatArray, r: FloatArray, w: Outw
     return rho, d, D
 
 
-def _sum_sq(rho: Interval, w: Outward) -> Interval:
-    sq = _sqr(rho, w)
+def _weighed(x: Interval, wt: Any, w: Outward) -> Interval:
+    """x times weights wt ≥ 0 (each product moved outward); x itself where wt is None."""
+    if wt is None:
+        return x
+    return w[0](x[0] * wt), w[1](x[1] * wt)
+
+
+def _sum_sq(rho: Interval, w: Outward, wt: Any = None) -> Interval:
+    sq = _weighed(_sqr(rho, w), wt, w)
     f = (sq[0][:, 0], sq[1][:, 0])
     for i in range(1, sq[0].shape[1]):
         f = _add(f, (sq[0][:, i], sq[1][:, i]), w)
     return f
 
 
-def objective_bounds(lo: FloatArray, hi: FloatArray, a: FloatArray, r: FloatArray) -> Interval:
+def objective_bounds(
+    lo: FloatArray, hi: FloatArray, a: FloatArray, r: FloatArray, wt: Any = None
+) -> Interval:
     """The natural interval extension of f over boxes.
 
     Parameters
@@ -151,17 +160,24 @@ def objective_bounds(lo: FloatArray, hi: FloatArray, a: FloatArray, r: FloatArra
         Stations (of every box, or of each).
     r : ndarray, shape (n,) or (B, n)
         Ranges.
+    wt : ndarray, shape (n,) or (B, n), optional
+        Station weights (default all 1).
 
     Returns
     -------
     (ndarray, ndarray), shapes (B,)
         Enclosures [f_lo, f_hi] of f over each box.
     """
-    return _sum_sq(_terms(lo, hi, a, r, ONE_ULP)[0], ONE_ULP)
+    return _sum_sq(_terms(lo, hi, a, r, ONE_ULP)[0], ONE_ULP, wt)
 
 
 def lower_bounds(
-    lo: FloatArray, hi: FloatArray, a: FloatArray, r: FloatArray, threshold: Any = None
+    lo: FloatArray,
+    hi: FloatArray,
+    a: FloatArray,
+    r: FloatArray,
+    threshold: Any = None,
+    wt: Any = None,
 ) -> FloatArray:
     """A lower bound of f over each box: the natural extension or the mean-value form,
     whichever is higher (module docstring).
@@ -174,13 +190,15 @@ def lower_bounds(
     threshold : float or ndarray, shape (B,), optional
         Where the natural extension already exceeds it, the mean-value form is not
         computed (the box is dropped either way).
+    wt : ndarray, shape (n,) or (B, n), optional
+        Station weights (default all 1).
 
     Returns
     -------
     ndarray, shape (B,)
     """
     rho, d, D = _terms(lo, hi, a, r, FAST)
-    natural = _sum_sq(rho, FAST)[0]
+    natural = _sum_sq(rho, FAST, wt)[0]
     if threshold is None:
         sel = np.arange(lo.shape[0])
     else:
@@ -190,12 +208,13 @@ def lower_bounds(
     lo, hi = lo[sel], hi[sel]
     a = a[sel] if a.ndim == 3 else a
     r = r[sel] if r.ndim == 2 else r
+    wt = wt[sel] if wt is not None and wt.ndim == 2 else wt
     rho = (rho[0][sel], rho[1][sel])
     d = (d[0][sel], d[1][sel])
     D = (D[0][sel], D[1][sel])
     c = 0.5 * lo + 0.5 * hi
     c = np.minimum(np.maximum(c, lo), hi)
-    fc = objective_bounds(c, c, a, r)[0]
+    fc = objective_bounds(c, c, a, r, wt)[0]
     h = _fast_up(np.maximum(c - lo, hi - c))
     slope = np.zeros(lo.shape[0])
     positive = d[0] > 0
@@ -204,7 +223,7 @@ def lower_bounds(
         u = _div_positive((D[0][..., k], D[1][..., k]), safe, FAST)
         u = (np.where(positive, np.maximum(u[0], -1.0), -1.0),
              np.where(positive, np.minimum(u[1], 1.0), 1.0))  # fmt: skip
-        g = _mul(rho, u, FAST)
+        g = _weighed(_mul(rho, u, FAST), wt, FAST)
         gk = (g[0][:, 0], g[1][:, 0])
         for i in range(1, g[0].shape[1]):
             gk = _add(gk, (g[0][:, i], g[1][:, i]), FAST)
@@ -256,6 +275,7 @@ def range_lower_bound(
     *,
     max_levels: int = MAX_LEVELS,
     max_boxes: int = MAX_BOXES,
+    weights: npt.ArrayLike | None = None,
 ) -> LowerBound:
     """Confirm (or not) that f(point) is within the gap of f's global minimum.
 
@@ -268,6 +288,8 @@ def range_lower_bound(
         A candidate minimizer (the range truth's, rounded to float64).
     max_levels, max_boxes : int
         The budget (module docstring).
+    weights : array-like, shape (n,), optional
+        Station weights wᵢ in (0, 1] of the objective (default all 1).
 
     Returns
     -------
@@ -278,7 +300,10 @@ def range_lower_bound(
     if a.ndim != 2 or a.shape[1] != 3 or a.shape[0] == 0 or r.shape != (a.shape[0],):
         raise ValueError(f"stations (n, 3) and ranges (n,) needed, got {a.shape}, {r.shape}")
     p = np.asarray(point, dtype=np.float64).reshape(1, 3)
-    return range_lower_bounds(a[None], r[None], p, max_levels=max_levels, max_boxes=max_boxes)[0]
+    wt = None if weights is None else np.asarray(weights, dtype=np.float64)[None]
+    return range_lower_bounds(
+        a[None], r[None], p, max_levels=max_levels, max_boxes=max_boxes, weights=wt
+    )[0]
 
 
 def range_lower_bounds(
@@ -288,6 +313,7 @@ def range_lower_bounds(
     *,
     max_levels: int = MAX_LEVELS,
     max_boxes: int = MAX_BOXES,
+    weights: npt.ArrayLike | None = None,
 ) -> list[LowerBound]:
     """:func:`range_lower_bound` for a batch of cases at once (their boxes in one array;
     the same outcome per case as one at a time).
@@ -299,6 +325,9 @@ def range_lower_bounds(
     points : array-like, shape (N, 3)
     max_levels, max_boxes : int
         The budget, per case.
+    weights : array-like, shape (N, n), optional
+        Station weights wᵢ in (0, 1] (default all 1). The gap stays the unweighted one:
+        with wᵢ ≤ 1, Σwᵢ|ρᵢ| ≤ √(nU) still bounds what float64 resolves.
 
     Returns
     -------
@@ -315,6 +344,9 @@ def range_lower_bounds(
             f"{r.shape}, {p.shape}"
         )
     N = a.shape[0]
+    wt = np.ones_like(r) if weights is None else np.asarray(weights, dtype=np.float64)
+    if wt.shape != r.shape or not (wt > 0).all() or not (wt <= 1).all():
+        raise ValueError(f"weights must be in (0, 1] with the ranges' shape {r.shape}")
     out: list[LowerBound | None] = [None] * N
     finite: npt.NDArray[np.bool_] = np.asarray(
         np.isfinite(a).all(axis=(1, 2)) & np.isfinite(r).all(axis=1) & np.isfinite(p).all(1)
@@ -325,10 +357,12 @@ def range_lower_bounds(
     hi = np.full((N, 3), np.nan)
     with np.errstate(over="ignore", invalid="ignore"):
         for c in np.flatnonzero(finite).tolist():
-            U[c] = float(objective_bounds(p[c : c + 1], p[c : c + 1], a[c], r[c])[1][0])
+            wc = None if weights is None else wt[c]
+            U[c] = float(objective_bounds(p[c : c + 1], p[c : c + 1], a[c], r[c], wc)[1][0])
             size = max(float(np.abs(a[c]).max()), float(np.abs(r[c]).max()), 1e-300)
             thr[c] = U[c] - confirmation_gap(U[c], size, a.shape[1])
-            reach = _next_up(r[c] + _next_up(np.sqrt(U[c])))
+            per = U[c] if weights is None else _next_up(U[c] / wt[c])  # U/wᵢ, rounded up
+            reach = _next_up(r[c] + _next_up(np.sqrt(per)))
             lo[c] = _next_down(a[c] - reach[:, None]).max(axis=0)
             hi[c] = _next_up(a[c] + reach[:, None]).min(axis=0)
     for c in range(N):
@@ -343,15 +377,16 @@ def range_lower_bounds(
     todo = np.array([c for c in range(N) if out[c] is None], dtype=np.int64)
     with np.errstate(over="ignore", invalid="ignore"):
         for c, res in _branch_and_bound(
-            lo[todo], hi[todo], todo, a, r, U, thr, max_levels, max_boxes
-        ):
+            lo[todo], hi[todo], todo, a, r, None if weights is None else wt, U, thr,
+            max_levels, max_boxes,
+        ):  # fmt: skip
             out[c] = res
     return [o for o in out if o is not None]
 
 
 def _branch_and_bound(
     lo: FloatArray, hi: FloatArray, case: npt.NDArray[np.int64], a: FloatArray, r: FloatArray,
-    U: FloatArray, thr: FloatArray, max_levels: int, max_boxes: int,
+    wt: FloatArray | None, U: FloatArray, thr: FloatArray, max_levels: int, max_boxes: int,
 ) -> list[tuple[int, LowerBound]]:  # fmt: skip
     """Halve every box left along its widest side until a case has none left or its
     budget is spent; per case the least lower bound of its boxes left (U − gap if none)."""
@@ -361,7 +396,7 @@ def _branch_and_bound(
     for level in range(max_levels + 1):
         if not active:
             break
-        lb = lower_bounds(lo, hi, a[case], r[case], thr[case])
+        lb = lower_bounds(lo, hi, a[case], r[case], thr[case], None if wt is None else wt[case])
         keep = ~(lb > thr[case])
         lo, hi, lb, case = lo[keep], hi[keep], lb[keep], case[keep]
         count = np.bincount(case, minlength=a.shape[0])

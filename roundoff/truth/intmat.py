@@ -153,3 +153,29 @@ def exact_shape(stations: Any) -> tuple[Any, Any]:
         collinear[c] = minors2(S) == 0
         coplanar[c] = det(S) == 0
     return coplanar, collinear
+
+
+def plane_normal(A: list[Vec]) -> Vec:
+    """The stations' plane normal that fixes which mirror branch is ``upper``.
+
+    Parameters
+    ----------
+    A : list of integer 3-vectors
+        The stations.
+
+    Returns
+    -------
+    list of 3 ints
+        ν = (aᵢ − a₁) × (aⱼ − a₁) for the first i with aᵢ ≠ a₁ and the first j > i
+        that makes it non-zero (0 if all stations are collinear).
+    """
+    for i in range(1, len(A)):
+        d1 = [A[i][c] - A[0][c] for c in range(3)]
+        if not any(d1):
+            continue
+        for a in A[i + 1 :]:
+            nu = cross(d1, [a[c] - A[0][c] for c in range(3)])
+            if any(nu):
+                return nu
+        return [0, 0, 0]
+    return [0, 0, 0]

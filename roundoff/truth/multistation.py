@@ -32,13 +32,11 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from roundoff.core import portable
 from roundoff.core.dtypes import float_dtype
-from roundoff.core.inputs import prepare_multi, prepare_sigma
+from roundoff.core.inputs import prepare_multi, prepare_sigma, station_weights
 from roundoff.core.status import MULTI_STATUS_DTYPE, NO_ANSWER, Status
-from roundoff.truth import range_ls, squared, valley
-from roundoff.truth import side as side_test
-from roundoff.truth.dyadic import integer_case
+from roundoff.truth import range_batch, range_ls, squared
+from roundoff.truth.dyadic import integer_case, scaled_integers
 from roundoff.truth.float32 import round_pair_to_float32
 from roundoff.truth.solver import DEFAULT_PREC, _to_mpf_u, rational_pairs
 
@@ -156,7 +154,11 @@ def multilaterate(
         NaN rows are skipped): each is refined and certified like the truth's own, and
         the certified minimum with the lowest objective wins.
     sigma : array-like, shape (..., n) or broadcastable, optional
-        Range noise per station: the side test for "range" (module docstring).
+        Range noise per station: the side test for "range" (module docstring), and,
+        where a case's σᵢ differ, the weights wᵢ ∝ 1/σᵢ² of "squared" and "range"
+        (:func:`roundoff.core.inputs.station_weights`, as exact integers: Σ wᵢρᵢ²);
+        INVALID_INPUT for a case mixing σᵢ = 0 with σⱼ > 0. The linearized objectives
+        take no weights (ValueError where they would differ).
 
     Returns
     -------
@@ -171,12 +173,11 @@ def multilaterate(
     status = batch.status.astype(MULTI_STATUS_DTYPE)
     n = batch.ranges.shape[1]
     sig = prepare_sigma(sigma, batch.batch_shape, n) if sigma is not None else None
-    num_up = np.zeros((N, 3), dtype=object)
-    num_lo = np.zeros((N, 3), dtype=object)
-    den = np.zeros(N, dtype=object)
-    exp = np.zeros(N, dtype=object)
+    weights, bad = _weighting(sig, dt, objective, N)
+    status[bad & (status == 0)] = int(Status.INVALID_INPUT)
     todo = np.flatnonzero(status == 0)
     cases = [integer_case(batch.stations[i], batch.ranges[i]) for i in todo]
+    W = [None if weights is None else integer_weights(weights[i]) for i in todo]
     extra = None
     if starts is not None:
         extra = np.asarray(starts, dtype=np.float64).reshape(N, -1, 3)
@@ -184,11 +185,14 @@ def multilaterate(
     def solve(
         st: npt.NDArray[Any], rg: npt.NDArray[Any], cs: list[Any], rows: Any = todo
     ) -> list[Any]:
+        ws = [W[int(np.searchsorted(todo, r))] for r in rows]
         if objective == "range":
             more = None if extra is None else extra[rows]
-            return _range_answers(st, rg, cs, prec, more, None if sig is None else sig[rows])
+            sg = None if sig is None else sig[rows]
+            return range_batch._range_answers(st, rg, cs, prec, more, sg, ws)
         if objective == "squared":
-            return [(squared.squared_case(A, R, prec), k) for A, R, k in cs]
+            pairs = zip(cs, ws, strict=True)
+            return [(squared.squared_case(A, R, prec, w), k) for (A, R, k), w in pairs]
         centred = objective == "linear_centred"
         return [(squared.linear_case(A, R, centred), k) for A, R, k in cs]
 
@@ -206,11 +210,7 @@ def multilaterate(
             )
             for i, c in zip(todo, cases, strict=True)
         ]
-    for i, ((flag, up, lo, d), k) in zip(todo, answers, strict=True):
-        status[i] = flag
-        if flag & int(NO_ANSWER) or d == 0:
-            continue
-        num_up[i], num_lo[i], den[i], exp[i] = up, lo, d, k
+    num_up, num_lo, den, exp = _packed(todo, answers, status, N)
     return LeastSquaresTruth(
         num_up,
         num_lo,
@@ -222,6 +222,55 @@ def multilaterate(
         dt,
         prec,
     )
+
+
+def _weighting(
+    sig: npt.NDArray[Any] | None, dt: Any, objective: str, N: int
+) -> tuple[npt.NDArray[Any] | None, npt.NDArray[np.bool_]]:
+    """The batch's station weights and the cases refused for them (station_weights);
+    ValueError where weights would apply to a linearized objective."""
+    if sig is None:
+        return None, np.zeros(N, dtype=bool)
+    weights, bad = station_weights(sig, dt)
+    if weights is not None and objective not in ("squared", "range"):
+        raise ValueError(f"objective {objective!r} takes no per-station weights (sigma)")
+    return weights, bad
+
+
+def _packed(
+    todo: npt.NDArray[np.intp], answers: list[Any], status: npt.NDArray[Any], N: int
+) -> tuple[npt.NDArray[np.object_], ...]:
+    """The answers of the cases solved as numerators, denominators and exponents (N, ...)
+    (zeros where there is no answer); their statuses set in ``status``."""
+    num_up = np.zeros((N, 3), dtype=object)
+    num_lo = np.zeros((N, 3), dtype=object)
+    den = np.zeros(N, dtype=object)
+    exp = np.zeros(N, dtype=object)
+    for i, ((flag, up, lo, d), k) in zip(todo, answers, strict=True):
+        status[i] = flag
+        if flag & int(NO_ANSWER) or d == 0:
+            continue
+        num_up[i], num_lo[i], den[i], exp[i] = up, lo, d, k
+    return num_up, num_lo, den, exp
+
+
+def integer_weights(w: npt.NDArray[Any]) -> list[int] | None:
+    """One case's float weights as exact integers over a common power of two (the
+    objective's scale does not move its minimizer); None where all are 1.
+
+    Parameters
+    ----------
+    w : ndarray, shape (n,)
+        Positive finite weights (:func:`roundoff.core.inputs.station_weights`).
+
+    Returns
+    -------
+    list of int, or None
+    """
+    if (w == 1).all():
+        return None
+    ints, _ = scaled_integers(np.asarray(w, dtype=np.float64)[None])
+    return [int(i) for i in ints[0]]
 
 
 #: The errors of the floating-point parts of the truth (its starting guesses).
@@ -236,164 +285,6 @@ def _guarded(solve: Any, st: npt.NDArray[Any], rg: npt.NDArray[Any], case: Any) 
         return (int(Status.NOT_CONVERGED), [0, 0, 0], [0, 0, 0], 0), case[2]
 
 
-def _starts(
-    stations: npt.NDArray[Any],
-    cases: list[tuple[Any, ...]],
-    prec: int,
-    extra: npt.NDArray[np.float64] | None,
-) -> tuple[list[Any], list[int], list[squared.Answer]]:
-    """The float starts of the range truth (each case's squared minimizers, their mirror
-    and lifted images, and the finite rows of ``extra``), their cases, and each case's
-    squared answer (whose flags the range answer keeps)."""
-    starts: list[Any] = []
-    owners: list[int] = []
-    sq = []
-    for j, (A, R, k) in enumerate(cases):
-        ans = squared.squared_case(A, R, prec)
-        sq.append(ans)
-        if ans[0] & int(Status.DEGENERATE_STATIONS):
-            continue  # collinear: a circle of minimizers, none to certify
-        pts: list[Any] = []
-        if ans[3] != 0:
-            # Two starts where the squared truth has two minimizers (coplanar stations,
-            # or Beck's hard case off a plane).
-            two = 2 if ans[0] & int(Status.COPLANAR_STATIONS) or ans[1] != ans[2] else 1
-            pts = list(
-                rational_pairs(
-                    np.array([ans[1], ans[2]][:two], dtype=object),
-                    np.array([ans[3]] * two, dtype=object),
-                    np.array([k] * two, dtype=object),
-                )[0]
-            )
-        more = [q for p in pts for q in _float_mirror(stations[j], p)]
-        given = [] if extra is None else [p for p in extra[j] if np.isfinite(p).all()]
-        starts.extend(pts + more + given)
-        owners.extend([j] * (len(pts) + len(more) + len(given)))
-    return starts, owners, sq
-
-
-def _range_answers(
-    stations: npt.NDArray[Any],
-    ranges: npt.NDArray[Any],
-    cases: list[tuple[Any, ...]],
-    prec: int,
-    extra: npt.NDArray[np.float64] | None = None,
-    sigma: npt.NDArray[np.float64] | None = None,
-) -> list[tuple[squared.Answer, int]]:
-    """Range least squares for a batch: float starts (the squared minimizers, their
-    mirrors, and ``extra`` (M, k, 3) given by the caller), integer refinement, the best;
-    with ``sigma`` (M, n), the side test."""
-    frac = prec + 32
-    starts, owners, sq = _starts(stations, cases, prec, extra)
-    found = (
-        range_ls.float_newton(stations[owners], ranges[owners], np.array(starts).reshape(-1, 3))
-        if starts
-        else np.zeros((0, 3))
-    )
-    best: list[tuple[list[int], int] | None] = [None] * len(cases)
-    certified: list[list[tuple[list[int], int]]] = [[] for _ in cases]
-    seen: dict[int, list[Any]] = {}
-    failed: dict[int, list[Any]] = {}
-    for p, j in zip(found, owners, strict=True):
-        A, R, k = cases[j]
-        if not np.isfinite(p).all():
-            continue
-        # Starts that reached the same float point need one refinement, not several.
-        size = float(np.ptp(stations[j], axis=0).max()) + float(np.abs(p).max())
-        if any(np.abs(p - q).max() <= 1e-9 * size for q in seen.get(j, [])):
-            continue
-        seen.setdefault(j, []).append(p)
-        X = [range_ls.to_fixed(float(c), k, frac) for c in p]
-        got = range_ls.refine(X, A, R, frac, prec)
-        (failed.setdefault(j, []) if got is None else certified[j]).append(got or p)
-        if got is not None and ((held := best[j]) is None or got[1] < held[1]):
-            best[j] = got
-    valley.certify(stations, ranges, cases, failed, best, prec, frac)
-    fl = [bool(a[0] & int(Status.COPLANAR_STATIONS)) for a in sq]
-    mirrors, planes = side_test.mirror_minima(
-        stations, ranges, cases, best, certified, sigma, fl, prec, frac
-    )
-    out = []
-    for j, (A, R, k) in enumerate(cases):
-        flag = sq[j][0]
-        found_j = best[j]
-        if found_j is None:
-            bad = flag if flag & int(NO_ANSWER) else int(Status.NOT_CONVERGED)
-            out.append(((bad, [0, 0, 0], [0, 0, 0], 0), k))
-            continue
-        X = found_j[0]
-        if flag & int(Status.COPLANAR_STATIONS):
-            out.append(((int(Status.COPLANAR_STATIONS), *_mirror_pair(X, A, frac), 1 << frac), k))
-        else:
-            pair = _symmetric_pair(X, A, R, sq[j], frac, prec)
-            flag = 0
-            if sigma is not None and (sigma[j] > 0).all():
-                pair = pair or side_test.side_pair(
-                    stations[j], ranges[j], cases[j], found_j, certified[j], sigma[j], prec, frac,
-                    mirrors.get(j, []), planes.get(j),
-                )  # fmt: skip
-                flag = int(Status.AMBIGUOUS_SIDE) if pair is not None else 0
-            out.append(((flag, *(pair or (X, list(X))), 1 << frac), k))
-    return out
-
-
-def _mirror_pair(X: list[int], A: list[Any], frac: int) -> tuple[list[int], list[int]]:
-    """Coplanar stations: X and its mirror image in their plane, (upper, lower)."""
-    nu = squared.plane_normal(A)
-    Y = range_ls.mirror(X, A, nu, frac)
-    side = sum((X[i] - (A[0][i] << frac)) * nu[i] for i in range(3))
-    return (X, Y) if side >= 0 else (Y, X)
-
-
-def _symmetric_pair(
-    X: list[int], A: list[Any], R: list[int], sq: squared.Answer, frac: int, prec: int
-) -> tuple[list[int], list[int]] | None:
-    """Both range minimizers where the data are exactly mirror-symmetric (Beck's hard
-    case off a plane: the squared truth's two minimizers U, L give the plane, their
-    perpendicular bisector): (upper, lower), upper on U's side, the mirror image of the
-    certified X certified in turn; None where the data are not exactly symmetric."""
-    status, U, L, den = sq
-    if status != 0 or den == 0 or U == L:
-        return None
-    d = [U[i] - L[i] for i in range(3)]
-    m2 = [U[i] + L[i] for i in range(3)]  # 2·den·(midpoint)
-    dd = d[0] ** 2 + d[1] ** 2 + d[2] ** 2
-
-    def reflected(P: list[int], scale: int) -> list[int]:
-        # P·2^-scale reflected, times den·dd·2^scale: exact integers.
-        t = sum((2 * den * P[i] - (m2[i] << scale)) * d[i] for i in range(3))
-        return [P[i] * den * dd - t * d[i] for i in range(3)]
-
-    stations = {(tuple(a[i] * den * dd for i in range(3)), r) for a, r in zip(A, R, strict=True)}
-    if any((tuple(reflected(a, 0)), r) not in stations for a, r in zip(A, R, strict=True)):
-        return None
-    Y = [c // (den * dd) for c in reflected(X, frac)]
-    certified = range_ls.refine(Y, A, R, frac, prec)
-    if certified is None:
-        return None
-    Y = certified[0]
-    side = sum((2 * den * X[i] - (m2[i] << frac)) * d[i] for i in range(3))
-    return (X, Y) if side >= 0 else (Y, X)
-
-
-def _float_mirror(stations: npt.NDArray[Any], p: npt.NDArray[np.float64]) -> list[Any]:
-    """More starts: p reflected in the stations' least-squares plane, and, where the
-    stations are nearly coplanar and p nearly on their plane, p lifted off it on both
-    sides (on the plane of coplanar stations the out-of-plane gradient is zero, so
-    Newton from there never finds minima off it)."""
-    st = np.asarray(stations, dtype=np.float64)
-    c = st.mean(axis=0)
-    s, v = portable.singular_values((st - c)[None])
-    s, normal = s[0], v[0, :, 2]
-    size = float(portable.norm(st - c).max())
-    along = float(portable.dot(p - c, normal))
-    height = abs(along)
-    out = [p - 2.0 * height * np.sign(along) * normal]
-    if s[-1] <= 1e-3 * s[0] and height <= 0.05 * size:
-        out += [p + 0.05 * size * normal, p - 0.05 * size * normal]
-    return out
-
-
 def nearest_local_minimum(
     stations: Any,
     ranges: Any,
@@ -401,6 +292,7 @@ def nearest_local_minimum(
     *,
     dtype: Any = "float64",
     prec: int = DEFAULT_PREC,
+    sigma: Any = None,
 ) -> tuple[tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]], npt.NDArray[np.bool_]]:
     """The certified local minimizer of range least squares that Newton reaches from
     given points (the one a local solver that ended there was converging to).
@@ -415,6 +307,9 @@ def nearest_local_minimum(
         The data dtype the inputs are rounded to.
     prec : int
         Bits of the certificate.
+    sigma : array-like, shape (N, n) or broadcastable, optional
+        Per-station noise: the objective's weights where they differ, as for
+        :func:`multilaterate`.
 
     Returns
     -------
@@ -431,12 +326,16 @@ def nearest_local_minimum(
     den = np.zeros(N, dtype=object)
     exp = np.zeros(N, dtype=object)
     found = np.zeros(N, dtype=bool)
+    n = batch.ranges.shape[1]
+    sig = prepare_sigma(sigma, batch.batch_shape, n) if sigma is not None else None
+    weights, bad = station_weights(sig, dt) if sig is not None else (None, np.zeros(N, bool))
     for i in range(N):
-        if batch.status[i] != 0 or not np.isfinite(pts[i]).all():
+        if batch.status[i] != 0 or bad[i] or not np.isfinite(pts[i]).all():
             continue
         A, R, k = integer_case(batch.stations[i], batch.ranges[i])
+        W = None if weights is None else integer_weights(weights[i])
         got = range_ls.refine(
-            [range_ls.to_fixed(float(c), k, frac) for c in pts[i]], A, R, frac, prec
+            [range_ls.to_fixed(float(c), k, frac) for c in pts[i]], A, R, frac, prec, W
         )
         if got is not None:
             num[i], den[i], exp[i], found[i] = got[0], 1 << frac, k, True

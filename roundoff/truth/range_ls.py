@@ -23,6 +23,7 @@ import math
 from math import isqrt
 from typing import Any
 
+import mpmath
 import numpy as np
 import numpy.typing as npt
 
@@ -38,9 +39,13 @@ FLOAT_STEPS = 60
 
 
 def float_newton(
-    stations: npt.NDArray[np.float64], ranges: npt.NDArray[np.float64], x0: npt.NDArray[Any]
+    stations: npt.NDArray[np.float64],
+    ranges: npt.NDArray[np.float64],
+    x0: npt.NDArray[Any],
+    weights: npt.NDArray[np.float64] | None = None,
 ) -> npt.NDArray[np.float64]:
-    """Damped Newton on the range objective, vectorised over a batch, in float64.
+    """Damped Newton on the range objective Σ wᵢ(‖x − aᵢ‖ − rᵢ)², vectorised over a
+    batch, in float64.
 
     Parameters
     ----------
@@ -48,6 +53,8 @@ def float_newton(
     ranges : ndarray, shape (N, n)
     x0 : ndarray, shape (N, 3)
         Starts.
+    weights : ndarray, shape (N, n), optional
+        wᵢ > 0 (default all 1).
 
     Returns
     -------
@@ -59,6 +66,7 @@ def float_newton(
     a_all = stations - c[:, None, :]
     x = np.asarray(x0, dtype=np.float64) - c
     lam_all = np.full(x.shape[0], 1e-3)
+    w_all = np.ones(ranges.shape) if weights is None else np.asarray(weights, dtype=np.float64)
     eye = np.eye(3)
     # Only the starts still moving are iterated (a few slow ones need all the steps).
     active = np.arange(x.shape[0])
@@ -67,18 +75,19 @@ def float_newton(
             if not active.size:
                 break
             a, r, xa, lam = a_all[active], ranges[active], x[active], lam_all[active]
+            wt = w_all[active]
             d = xa[:, None, :] - a
             dist = portable.norm(d, axis=2)
             res = dist - r
             u = d / dist[..., None]
-            g = portable.total(res[..., None] * u, axis=1)
-            w = r / dist
+            g = portable.total((wt * res)[..., None] * u, axis=1)
+            w = wt * r / dist
             outer = (w[..., None, None] * u[..., :, None]) * u[..., None, :]
-            H = portable.total(1 - w, axis=1)[:, None, None] * eye + portable.total(outer, axis=1)
-            f0 = portable.total(res * res, axis=1)
+            H = portable.total(wt - w, axis=1)[:, None, None] * eye + portable.total(outer, axis=1)
+            f0 = portable.total(wt * res * res, axis=1)
             step = -portable.solve(H + lam[:, None, None] * eye, g)
             dn = portable.norm(xa[:, None, :] + step[:, None, :] - a, axis=2)
-            f1 = portable.total((dn - r) * (dn - r), axis=1)
+            f1 = portable.total(wt * (dn - r) * (dn - r), axis=1)
             better = f1 <= f0
             xn = np.where(better[:, None], xa + step, xa)
             x[active] = xn
@@ -87,6 +96,27 @@ def float_newton(
             tiny = np.abs(step).max(axis=1) <= 1e-15 * (np.abs(xn).max(axis=1) + 1.0)
             active = active[~(tiny | ~np.isfinite(step).all(axis=1))]
     return x + c
+
+
+def float_weights(weights: list[list[int] | None], n: int) -> npt.NDArray[np.float64]:
+    """Integer weights per case as floats for the float stages (M, n): each case's
+    divided by its largest (1 where None); only starting guesses depend on them.
+
+    Parameters
+    ----------
+    weights : list of (list of int or None)
+    n : int
+
+    Returns
+    -------
+    ndarray, shape (M, n)
+    """
+    out = np.ones((len(weights), n))
+    for j, W in enumerate(weights):
+        if W is not None:
+            top = max(W)
+            out[j] = [float(mpmath.mpf(w) / top) for w in W]
+    return out
 
 
 def to_fixed(value: float, k: int, frac: int) -> int:
@@ -182,7 +212,46 @@ def _newton_terms(
     )
 
 
-def refine(X: Vec, A: list[Vec], R: list[int], frac: int, prec: int) -> tuple[Vec, int] | None:
+def _weighted_terms(
+    X: Vec, stations: list[tuple[int, int, int, int, int]], W: Vec, frac: int
+) -> tuple[Vec, list[list[int]], int]:
+    """:func:`_newton_terms` of Σ Wᵢ(‖x − aᵢ‖ − rᵢ)² (positive integer weights): each
+    station's terms times Wᵢ, exactly (apart from the same floor divisions)."""
+    x0, x1, x2 = X
+    g0 = g1 = g2 = 0
+    h00 = h01 = h02 = h11 = h12 = h22 = 0
+    diag = 0
+    value = 0
+    for (a0, a1, a2, r, r2), wt in zip(stations, W, strict=True):
+        d0, d1, d2 = x0 - a0, x1 - a1, x2 - a2
+        dd = d0 * d0 + d1 * d1 + d2 * d2
+        d = isqrt(dd)
+        if d == 0:
+            raise ZeroDivisionError
+        res = d - r
+        value += wt * res * res
+        w = wt * (r2 // d)
+        g0 += (wt * res * d0) // d
+        g1 += (wt * res * d1) // d
+        g2 += (wt * res * d2) // d
+        diag += (wt << frac) - w
+        w0, w1 = w * d0, w * d1
+        h00 += (w0 * d0) // dd
+        h01 += (w0 * d1) // dd
+        h02 += (w0 * d2) // dd
+        h11 += (w1 * d1) // dd
+        h12 += (w1 * d2) // dd
+        h22 += (w * d2 * d2) // dd
+    return (
+        [g0, g1, g2],
+        [[h00 + diag, h01, h02], [h01, h11 + diag, h12], [h02, h12, h22 + diag]],
+        value,
+    )
+
+
+def refine(
+    X: Vec, A: list[Vec], R: list[int], frac: int, prec: int, W: Vec | None = None
+) -> tuple[Vec, int] | None:
     """Newton in integers from X; the certified minimizer and its objective, or None.
 
     Parameters
@@ -194,6 +263,8 @@ def refine(X: Vec, A: list[Vec], R: list[int], frac: int, prec: int) -> tuple[Ve
         Fractional bits of the iteration.
     prec : int
         The last step must be below 2^-prec units for the point to count as stationary.
+    W : list of positive ints, optional
+        Per-station weights of the objective Σ Wᵢ(‖x − aᵢ‖ − rᵢ)² (default all 1).
 
     Returns
     -------
@@ -202,9 +273,14 @@ def refine(X: Vec, A: list[Vec], R: list[int], frac: int, prec: int) -> tuple[Ve
         small and the Hessian positive definite; None otherwise.
     """
     shifted = _shifted(A, R, frac)
+    plain = W is None or all(w == 1 for w in W)
     try:
         for _ in range(INT_STEPS + 8):
-            g, H, value = _newton_terms(X, shifted, frac)
+            if plain:
+                g, H, value = _newton_terms(X, shifted, frac)
+            else:
+                assert W is not None
+                g, H, value = _weighted_terms(X, shifted, W, frac)
             step = solve3(H, g, frac)
             if step is None:
                 return None

@@ -26,7 +26,7 @@ import numpy.typing as npt
 
 from roundoff.core import portable
 from roundoff.truth import range_ls, valley
-from roundoff.truth.squared import plane_normal
+from roundoff.truth.intmat import plane_normal
 
 #: The side test's threshold, in standard deviations of the χ² difference: a side
 #: chosen where q ≥ SIDE_Z is the wrong one with probability at most Φ(−3) = 0.13%
@@ -118,6 +118,7 @@ def mirror_minima(
     coplanar: list[bool],
     prec: int,
     frac: int,
+    weights: list[list[int] | None] | None = None,
 ) -> tuple[dict[int, list[tuple[Vec, int]]], dict[int, tuple[Any, Any]]]:
     """:func:`side_pair`'s last resort for every case the side test runs on, a batch at
     once (case by case the float runs were a quarter of the multi-station sweep's time):
@@ -141,6 +142,9 @@ def mirror_minima(
     coplanar : list of bool
         Cases of exactly coplanar stations (their pair is the mirror pair; no test).
     prec, frac : int
+    weights : list of (list of int or None), optional
+        Each case's integer weights of the objective (None: all 1); the flat-valley
+        route runs for unweighted cases only.
 
     Returns
     -------
@@ -171,7 +175,9 @@ def mirror_minima(
         return {}, planes
     idx = [j for j, _ in have]
     starts = np.array([_mirror(b[0], scale(j), *planes[j]) for j, b in have])
-    reached = range_ls.float_newton(stations[idx], ranges[idx], starts)
+    ws = weights or [None] * len(cases)
+    fw = range_ls.float_weights([ws[j] for j in idx], ranges.shape[1])
+    reached = range_ls.float_newton(stations[idx], ranges[idx], starts, fw)
     out: dict[int, list[tuple[Vec, int]]] = {}
     flat = []
     for i, (j, p) in enumerate(zip(idx, reached, strict=True)):
@@ -179,11 +185,11 @@ def mirror_minima(
         got = None
         if np.isfinite(p).all():
             got = range_ls.refine(
-                [range_ls.to_fixed(float(v), k, frac) for v in p], A, R, frac, prec
+                [range_ls.to_fixed(float(v), k, frac) for v in p], A, R, frac, prec, ws[j]
             )
         if got is not None:
             out[j] = [got]
-        else:
+        elif ws[j] is None:
             flat.append(i)
     if flat:
         rows = [idx[i] for i in flat]
@@ -208,6 +214,7 @@ def side_pair(
     frac: int,
     mirror: list[tuple[Vec, int]] | None = None,
     plane: tuple[Any, Any] | None = None,
+    weights: list[int] | None = None,
 ) -> tuple[Vec, Vec] | None:
     """Both candidates where the side test fails, else None.
 
@@ -231,6 +238,8 @@ def side_pair(
     plane : (centroid, normal), optional
         The stations' least-squares plane (:func:`mirror_minima` computes it for the
         batch); computed here if not given.
+    weights : list of int, optional
+        The case's integer weights of the objective (None: all 1).
 
     Returns
     -------
@@ -246,8 +255,9 @@ def side_pair(
         if mirror is None:
             one = [False]
             found, _ = mirror_minima(
-                stations[None], ranges[None], [case], [best], [[]], sigma[None], one, prec, frac
-            )
+                stations[None], ranges[None], [case], [best], [[]], sigma[None], one, prec, frac,
+                [weights],
+            )  # fmt: skip
             mirror = found.get(0, [])
         others = _beyond(plane, scale, best, mirror)
     if not others:

@@ -29,9 +29,10 @@ from __future__ import annotations
 import functools
 import math
 from math import isqrt
+from typing import Any
 
 from roundoff.core.status import Status
-from roundoff.truth.intmat import adj, cross, det, matvec, minors2, positive_definite
+from roundoff.truth.intmat import adj, cross, det, matvec, minors2, plane_normal, positive_definite
 
 Poly = list[int]  # coefficients, lowest degree first
 Vec = list[int]
@@ -223,54 +224,33 @@ UNSOLVED = int(Status.NOT_CONVERGED)
 _NONE: Answer = (DEGENERATE, [0, 0, 0], [0, 0, 0], 0)
 
 
-def _centred(A: list[Vec], R: list[int]) -> tuple[int, Vec, Mat, Vec, int]:
-    n = len(A)
-    C = [sum(a[j] for a in A) for j in range(3)]
+def _centred(A: list[Vec], R: list[int], W: Vec | None = None) -> tuple[int, Vec, Mat, Vec, int]:
+    """n = ΣWᵢ (the count unweighted), C = ΣWᵢaᵢ, S = ΣWᵢãᵢãᵢᵀ, v = ΣWᵢbᵢãᵢ, B = ΣWᵢbᵢ
+    (ãᵢ = n·aᵢ − C, bᵢ = (n·rᵢ)² − ‖ãᵢ‖²): about the weighted centroid the weighted
+    objective has the unweighted form with n → ΣWᵢ (Σwᵢãᵢ = 0), so all below holds."""
+    Wt = [1] * len(A) if W is None else W
+    n = sum(Wt)
+    C = [sum(w * a[j] for a, w in zip(A, Wt, strict=True)) for j in range(3)]
     S = [[0] * 3 for _ in range(3)]
     v = [0, 0, 0]
     B = 0
-    for a, r in zip(A, R, strict=True):
+    for a, r, w in zip(A, R, Wt, strict=True):
         c = [n * a[0] - C[0], n * a[1] - C[1], n * a[2] - C[2]]
         b = (n * r) ** 2 - c[0] * c[0] - c[1] * c[1] - c[2] * c[2]
-        B += b
+        B += w * b
         for i in range(3):
-            v[i] += b * c[i]
+            v[i] += w * b * c[i]
             for j in range(i, 3):
-                S[i][j] += c[i] * c[j]
+                S[i][j] += w * c[i] * c[j]
     for i in range(3):
         for j in range(i):
             S[i][j] = S[j][i]
     return n, C, S, v, B
 
 
-def plane_normal(A: list[Vec]) -> Vec:
-    """The stations' plane normal that fixes which mirror branch is ``upper``.
-
-    Parameters
-    ----------
-    A : list of integer 3-vectors
-        The stations.
-
-    Returns
-    -------
-    list of 3 ints
-        ν = (aᵢ − a₁) × (aⱼ − a₁) for the first i with aᵢ ≠ a₁ and the first j > i
-        that makes it non-zero (0 if all stations are collinear).
-    """
-    for i in range(1, len(A)):
-        d1 = [A[i][c] - A[0][c] for c in range(3)]
-        if not any(d1):
-            continue
-        for a in A[i + 1 :]:
-            nu = cross(d1, [a[c] - A[0][c] for c in range(3)])
-            if any(nu):
-                return nu
-        return [0, 0, 0]
-    return [0, 0, 0]
-
-
-def squared_case(A: list[Vec], R: list[int], prec: int) -> Answer:
-    """The exact global minimizer of Σ(‖x − aᵢ‖² − rᵢ²)² for integer stations and ranges.
+def squared_case(A: list[Vec], R: list[int], prec: int, W: Vec | None = None) -> Answer:
+    """The exact global minimizer of Σ Wᵢ(‖x − aᵢ‖² − rᵢ²)² for integer stations and ranges
+    (and positive integer weights: all 1 by default).
 
     Parameters
     ----------
@@ -280,6 +260,8 @@ def squared_case(A: list[Vec], R: list[int], prec: int) -> Answer:
         The ranges.
     prec : int
         Bits of the square root in the mirror (coplanar) case.
+    W : list of n positive ints, optional
+        Per-station weights (the ratios of 1/σᵢ² as exact integers).
 
     Returns
     -------
@@ -292,19 +274,20 @@ def squared_case(A: list[Vec], R: list[int], prec: int) -> Answer:
     # The range truth starts from the squared minimizers of the same cases that the squared
     # truth has just solved (a sweep asks for both): solved once. The answer's vectors are
     # copied out, so that no caller can change the kept one.
-    status, U, L, den = _squared_kept(tuple(tuple(a) for a in A), tuple(R), prec)
+    Wk = None if W is None or all(w == 1 for w in W) else tuple(W)
+    status, U, L, den = _squared_kept(tuple(tuple(a) for a in A), tuple(R), prec, Wk)
     return status, list(U), list(L), den
 
 
 @functools.lru_cache(maxsize=4096)
-def _squared_kept(A: tuple[tuple[int, ...], ...], R: tuple[int, ...], prec: int) -> Answer:
+def _squared_kept(A: tuple[Any, ...], R: tuple[int, ...], prec: int, W: Any) -> Answer:
     """:func:`squared_case` of hashable inputs, the last few thousand kept."""
-    return _squared_case([list(a) for a in A], list(R), prec)
+    return _squared_case([list(a) for a in A], list(R), prec, None if W is None else list(W))
 
 
-def _squared_case(A: list[Vec], R: list[int], prec: int) -> Answer:
+def _squared_case(A: list[Vec], R: list[int], prec: int, W: Vec | None = None) -> Answer:
     """:func:`squared_case`, computed."""
-    n, C, S, v, B = _centred(A, R)
+    n, C, S, v, B = _centred(A, R, W)
     t2, t3 = minors2(S), det(S)
     if t2 == 0:
         return _NONE

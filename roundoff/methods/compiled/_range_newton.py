@@ -89,12 +89,13 @@ def _evaluate(
     dist: Any,
     rho: Any,
     dw: bool,
+    wt: Any,
 ) -> Any:
     """Residuals at x + xl (centred; xl the low part of a double-word point, 0 in Cartesian
     iterations), rr = (hi, lo) the double-word squares of r. Fills x − aᵢ (dh + dl, exactly
     where dw), the lengths and the residuals: in double words rounded once where dw, else
     plain.
-    Returns (Σρᵢ², a bound on its rounding error)."""
+    Returns (Σwᵢρᵢ², a bound on its rounding error), wt the station weights."""
     zero = like(x[0], 0.0)
     n = r.shape[0]
     u = half_eps(x[0])
@@ -111,9 +112,10 @@ def _evaluate(
                 t += d * d
             dist[i] = np.sqrt(t)
             rho[i] = dist[i] - r[i]
-            total += rho[i] * rho[i]
+            # wᵢ first: with wᵢ = 1 the same bits as unweighted.
+            total += wt[i] * rho[i] * rho[i]
             e = u * abs(rho[i]) + eps * (dist[i] + r[i])
-            noise += (like(x[0], 2.0) * abs(rho[i]) + e) * e
+            noise += wt[i] * (like(x[0], 2.0) * abs(rho[i]) + e) * e
             continue
         # ‖d‖² of the exact d = s + e: three non-negative double-word squares, their high
         # parts summed by TwoSum (no cancellation: the low parts are added plainly).
@@ -133,19 +135,19 @@ def _evaluate(
         dist[i] = np.sqrt(acc[0])
         den = dist[i] + r[i]
         rho[i] = (num[0] + num[1]) / den if den > zero else dist[i] - r[i]
-        total += rho[i] * rho[i]
+        total += wt[i] * rho[i] * rho[i]
         e = like(x[0], 4.0) * u * abs(rho[i]) + eps * (dist[i] + r[i])
-        noise += (like(x[0], 2.0) * abs(rho[i]) + e) * e
+        noise += wt[i] * (like(x[0], 2.0) * abs(rho[i]) + e) * e
     return total, noise + like(x[0], n) * u * total
 
 
 @kernel
 def _derivatives(
-    dh: Any, dl: Any, dist: Any, rho: Any, g: Any, H: Any, q: Any, dw: bool, scale: Any
+    dh: Any, dl: Any, dist: Any, rho: Any, g: Any, H: Any, q: Any, dw: bool, scale: Any, wt: Any
 ) -> None:
     """The gradient Σ(x − aᵢ)qᵢ (into g; where dw, accumulated in double words and
     rounded once unless its plain rounding cannot matter at ``scale``) and the Hessian
-    Σ(1 − qᵢ)uᵢuᵢᵀ + (Σqᵢ)I, qᵢ = ρᵢ/‖x − aᵢ‖ (into q)."""
+    Σ(wᵢ − qᵢ)uᵢuᵢᵀ + (Σqᵢ)I, qᵢ = wᵢρᵢ/‖x − aᵢ‖ (into q), wt the station weights."""
     zero = like(g[0], 0.0)
     one = like(g[0], 1.0)
     n = rho.shape[0]
@@ -153,11 +155,11 @@ def _derivatives(
     g0, g1, g2, gerr = zero, zero, zero, zero
     for i in range(n):
         inv = one / dist[i] if dist[i] > zero else zero
-        qi = rho[i] * inv
+        qi = wt[i] * rho[i] * inv
         q[i] = qi
         qs += qi
         if dist[i] > zero:
-            wi = one - qi
+            wi = wt[i] - qi
             u0, u1, u2 = dh[i, 0] * inv, dh[i, 1] * inv, dh[i, 2] * inv
             h00 += wi * u0 * u0
             h01 += wi * u0 * u1
@@ -202,7 +204,7 @@ def _derivatives(
 
 @kernel
 def _local(
-    x: Any, E: Any, g: Any, H: Any, hi: Any, dist: Any, q: Any, P: Any, M: Any, b: Any
+    x: Any, E: Any, g: Any, H: Any, hi: Any, dist: Any, q: Any, P: Any, M: Any, b: Any, wt: Any
 ) -> Any:
     """Cylindrical coordinates about the axis E through the centroid at x: the frame
     (rows of P: E, p, q̂), the right-hand side −∇ (into b) and the Hessian (into M) in the
@@ -233,14 +235,13 @@ def _local(
     # of the stations' offsets from the line, where the entries of the Cartesian H carry
     # errors of u‖H‖ that would swamp them (float32: the Schur complement was noise and the
     # step along the ring too short, 133 units from the minimizer).
-    one = like(x[0], 1.0)
     tt, st, rt = zero, zero, zero
     for i in range(hi.shape[0]):
         if dist[i] > zero:
             qa = -(P[2, 0] * hi[i, 0] + P[2, 1] * hi[i, 1] + P[2, 2] * hi[i, 2]) / dist[i]
             pa = P[1, 0] * hi[i, 0] + P[1, 1] * hi[i, 1] + P[1, 2] * hi[i, 2]
             ea = (s - (E[0] * hi[i, 0] + E[1] * hi[i, 1] + E[2] * hi[i, 2])) / dist[i]
-            wi = one - q[i]
+            wi = wt[i] - q[i]
             tt += wi * qa * qa + q[i] * pa / rho
             st += wi * ea * qa
             rt += wi * ((rho - pa) / dist[i]) * qa
@@ -282,12 +283,23 @@ def _trial(x: Any, xl: Any, step: Any, cyl: bool, P: Any, rho: Any, out: Any, ou
 
 @kernel
 def _system(
-    x: Any, E: Any, cyl: bool, g: Any, H: Any, hi: Any, dist: Any, q: Any, P: Any, M: Any, b: Any
+    x: Any,
+    E: Any,
+    cyl: bool,
+    g: Any,
+    H: Any,
+    hi: Any,
+    dist: Any,
+    q: Any,
+    P: Any,
+    M: Any,
+    b: Any,
+    wt: Any,
 ) -> Any:
     """The Newton system M·step = b in the iteration's coordinates: Cartesian (H, −g), or
     about the axis E (:func:`_local`, whose ρ it returns; 0 in Cartesian ones)."""
     if cyl:
-        return _local(x, E, g, H, hi, dist, q, P, M, b)
+        return _local(x, E, g, H, hi, dist, q, P, M, b, wt)
     for a in range(3):
         b[a] = -g[a]
         for c in range(3):
@@ -320,14 +332,14 @@ def _iterate(
     x: Any, E: Any, cyl: bool, hi: Any, lo: Any, r: Any, size: Any, w: Any, max_iter: int
 ) -> Any:
     """Damped Newton from x (overwritten with the last accepted point; about a line its low
-    part, a double word, is left in the workspace's xl, w[15]). Returns
-    (converged, Σρ², iterations). Converged: in double words, the undamped step from a
-    point where the Hessian (in the iteration's coordinates) is positive definite is
-    within 8u of ‖x‖ + the stations' size. Cartesian iterations start with plain
-    residuals (a fifth of the work) until their undamped step is below √u of that scale
+    part, a double word, is left in the workspace's xl, w[15]), the station weights in
+    w[18]. Returns (converged, Σwᵢρᵢ², iterations). Converged: in double words, the
+    undamped step from a point where the Hessian (in the iteration's coordinates) is
+    positive definite is within 8u of ‖x‖ + the stations' size. Cartesian iterations start
+    with plain residuals (a fifth of the work) until their undamped step is below √u of that scale
     or PLAIN_STEPS have passed: the double words are needed only where the plain
     residuals' noise decides the step."""
-    dh, dl, dist, rho, q, g, H, P, M, Md, b, step, xt, rrh, rrl, xl, xtl, _ = w
+    dh, dl, dist, rho, q, g, H, P, M, Md, b, step, xt, rrh, rrl, xl, xtl, _, wt = w
     for k in range(3):
         xl[k] = like(x[0], 0.0)
     for i in range(r.shape[0]):
@@ -336,17 +348,17 @@ def _iterate(
     zero = like(x[0], 0.0)
     floor = like(x[0], 1e-8)
     dw = cyl
-    F, Fn = _evaluate(x, xl, hi, lo, r, (rrh, rrl), dh, dl, dist, rho, dw)
+    F, Fn = _evaluate(x, xl, hi, lo, r, (rrh, rrl), dh, dl, dist, rho, dw, wt)
     lam = zero
     for it in range(max_iter):
         if not dw and it >= PLAIN_STEPS:
             dw = True
-            F, Fn = _evaluate(x, xl, hi, lo, r, (rrh, rrl), dh, dl, dist, rho, dw)
+            F, Fn = _evaluate(x, xl, hi, lo, r, (rrh, rrl), dh, dl, dist, rho, dw, wt)
         scale = np.sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2]) + size
         # About the line the valley's curvature is ∂²f/∂t², far below the Cartesian λ_min
         # that the gradient's bound divides by (scale 0: always the double words).
-        _derivatives(dh, dl, dist, rho, g, H, q, dw, zero if cyl else scale)
-        rad = _system(x, E, cyl, g, H, hi, dist, q, P, M, b)
+        _derivatives(dh, dl, dist, rho, g, H, q, dw, zero if cyl else scale, wt)
+        rad = _system(x, E, cyl, g, H, hi, dist, q, P, M, b, wt)
         if cyl and not (rad > zero):
             return False, F, it
         solved, lam = _damped_solve(M, b, lam, Md, step)
@@ -366,11 +378,11 @@ def _iterate(
             if at_rest:
                 return True, F, it + 1
             dw = True
-            F, Fn = _evaluate(x, xl, hi, lo, r, (rrh, rrl), dh, dl, dist, rho, dw)
+            F, Fn = _evaluate(x, xl, hi, lo, r, (rrh, rrl), dh, dl, dist, rho, dw, wt)
             continue
         ok = _trial(x, xl, step, cyl, P, rad, xt, xtl)
         if ok:
-            Ft, Ftn = _evaluate(xt, xtl, hi, lo, r, (rrh, rrl), dh, dl, dist, rho, dw)
+            Ft, Ftn = _evaluate(xt, xtl, hi, lo, r, (rrh, rrl), dh, dl, dist, rho, dw, wt)
             # Within rounding of the minimum Σρ² cannot tell points apart: a step that
             # raises it by no more than its own rounding is taken.
             ok = Ft <= F + like(x[0], 4.0) * (Fn + Ftn)
@@ -384,5 +396,5 @@ def _iterate(
                 lam = zero
         else:
             lam = floor if lam < floor else lam * like(x[0], 10.0)
-            F, Fn = _evaluate(x, xl, hi, lo, r, (rrh, rrl), dh, dl, dist, rho, dw)
+            F, Fn = _evaluate(x, xl, hi, lo, r, (rrh, rrl), dh, dl, dist, rho, dw, wt)
     return False, F, max_iter

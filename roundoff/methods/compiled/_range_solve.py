@@ -84,14 +84,15 @@ def _eigen3(S: Any, w: Any, V: Any) -> None:
 @kernel
 def _workspace(x: Any, n: int) -> Any:
     """The arrays :func:`_iterate` works in, for n stations, in x's dtype (w[15], w[16]:
-    the low parts of its point and trial point; w[17]: the best point's, for the routes)."""
+    the low parts of its point and trial point; w[17]: the best point's, for the routes;
+    w[18]: the case's station weights)."""
     dt = np.asarray(x).dtype
     v3, m3 = np.empty(3, dtype=dt), np.empty((3, 3), dtype=dt)
     return (
         np.empty((n, 3), dtype=dt), np.empty((n, 3), dtype=dt), np.empty(n, dtype=dt),
         np.empty(n, dtype=dt), np.empty(n, dtype=dt), v3.copy(), m3.copy(), m3.copy(),
         m3.copy(), m3.copy(), v3.copy(), v3.copy(), v3.copy(), np.empty(n, dtype=dt),
-        np.empty(n, dtype=dt), v3.copy(), v3.copy(), v3.copy(),
+        np.empty(n, dtype=dt), v3.copy(), v3.copy(), v3.copy(), np.ones(n, dtype=dt),
     )  # fmt: skip
 
 
@@ -231,6 +232,7 @@ def _flat_route(
 def solve_batch(
     st: Any,
     rg: Any,
+    wts: Any,
     coplanar: Any,
     collinear: Any,
     normal: Any,
@@ -239,7 +241,8 @@ def solve_batch(
     code: Any,
     iters: Any,
 ) -> None:
-    """Every case of a batch: stations (N, n, 3), ranges (N, n), the batch's shape flags
+    """Every case of a batch: stations (N, n, 3), ranges (N, n), station weights (N, n)
+    of the objective Σwᵢρᵢ² (all 1: unweighted, the same bits), the batch's shape flags
     and plane normals; writes both branches (N, 3), a code per case (N,): 0 converged,
     1 not converged (the best point kept), 2 no answer (collinear, or not finite), and
     the Newton iterations it took (N,), over all its starts (+1000 per start beyond the
@@ -264,6 +267,8 @@ def solve_batch(
             continue
         size = _centre(st[c], hi, lo, cen)
         r = rg[c]
+        for i in range(n):
+            w[18][i] = wts[c, i]
         S, v = w[6], w[5]
         sq = _scatter(hi, r, S, v)
         if not coplanar[c] and _well_spread(S):
@@ -302,8 +307,11 @@ def solve_batch(
 
 
 @kernel
-def refine_batch(st: Any, rg: Any, starts: Any, max_iter: int, out: Any, conv: Any) -> None:
-    """Damped Newton from given starts (N, 3), for the side search: the points reached
+def refine_batch(
+    st: Any, rg: Any, wts: Any, starts: Any, max_iter: int, out: Any, conv: Any
+) -> None:
+    """Damped Newton from given starts (N, 3), for the side search (station weights wts
+    (N, n) as for :func:`solve_batch`): the points reached
     (N, 3) and whether each converged (N,), starts and points relative to the stations'
     centroid (the left-to-right mean, as numpy's). Cylindrical coordinates about nearly
     collinear stations, Cartesian ones elsewhere."""
@@ -315,6 +323,8 @@ def refine_batch(st: Any, rg: Any, starts: Any, max_iter: int, out: Any, conv: A
     ev, y, V = np.empty(3, dtype=dt), np.empty(3, dtype=dt), np.empty((3, 3), dtype=dt)
     for c in range(N):
         size = _centre(st[c], hi, lo, cen)
+        for i in range(n):
+            w[18][i] = wts[c, i]
         for k in range(3):
             x[k] = starts[c, k]
         # About a nearly straight line, in cylindrical coordinates as the solver does (a
