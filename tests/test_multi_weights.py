@@ -203,3 +203,29 @@ def test_scipy_weighs_its_residuals_by_the_root_of_the_weights(unequal):
     w, p = weighted.to_float64()[0], plain.to_float64()[0]
     apart = np.abs(w - p).max(axis=1)
     assert (np.abs(got.upper - w).max(axis=1) < 1e-3 * apart).all()
+
+
+ROOM6 = "0.5,0.5,2.7,9.5,0.5,0.3,9.5,7.5,2.7,0.5,7.5,0.3,5,0.2,1.5,5,7.8,2.2"
+
+
+def test_recommend_with_anchor_sigma_ranks_the_weighing_solvers_only(capsys):
+    from roundoff.cli import main
+
+    argv = ["recommend", "--stations", ROOM6, "--anchor-sigma", "0.01,0.01,0.05,0.01,0.01,0.05",
+            "--samples", "40"]  # fmt: skip
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert "sigma per station [0.01, 0.01, 0.05, 0.01, 0.01, 0.05]" in out
+    rows = [line.split() for line in out.splitlines()]
+    ranked = {r[1] for r in rows if len(r) > 2 and r[0].isdigit() and r[1] != "points,"}
+    assert ranked and ranked <= set(WEIGHING) and "compensated_newton" in ranked
+    for extra, says in (
+        (["--anchor-sigma", "0.01,0.02"], "--anchor-sigma needs 6"),
+        (["--anchor-sigma", "0.01,0.01,0,0.01,0.01,0.01"], "> 0"),
+    ):
+        assert main(["recommend", "--stations", ROOM6, *extra]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and says in err[0], err
+    three = "0,0,0,4,0,0,0,4,0"
+    assert main(["recommend", "--stations", three, "--anchor-sigma", "1,1,1"]) == 2
+    assert "more than three stations" in capsys.readouterr().err

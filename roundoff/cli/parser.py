@@ -255,6 +255,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="range noise standard deviation for more than three stations (length unit)",
     )
     p.add_argument(
+        "--anchor-sigma",
+        default=None,
+        metavar="S1,S2,...",
+        help="each station's range noise instead of --sigma (more than three stations; "
+        "the solvers then weigh them by 1/sigma^2; default: --sigma for all)",
+    )
+    p.add_argument(
         "--region",
         default=None,
         help="xmin,xmax,ymin,ymax,zmin,zmax: a box of points (default: the stations' "

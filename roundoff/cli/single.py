@@ -78,8 +78,9 @@ def cmd_recommend(args: argparse.Namespace) -> int:
         _check_recommend(args, flat)
         return cmd_recommend_tracking(args, flat)
     _check_recommend(args, flat)
+    anchors = _anchor_sigma(args, count // 3)
     if count > 9:
-        return _recommend_multi(args, flat)
+        return _recommend_multi(args, flat, anchors)
     st = flat.reshape(3, 3)
     pts = _points(args, st)
     batch = cases.user_batch(st, pts, args.dtype, args.seed)
@@ -105,9 +106,25 @@ def cmd_recommend(args: argparse.Namespace) -> int:
     return 0
 
 
-def _recommend_multi(args: argparse.Namespace, flat: np.ndarray[Any, Any]) -> int:
+def _anchor_sigma(args: argparse.Namespace, n: int) -> np.ndarray[Any, Any] | None:
+    """``--anchor-sigma``: n positive finite numbers, for more than three stations
+    (UsageError naming it otherwise); None where not given."""
+    if args.anchor_sigma is None:
+        return None
+    if n <= 3 or args.motion:
+        raise UsageError("--anchor-sigma: for more than three stations, without --motion")
+    s = np.array(floats(args.anchor_sigma, n, "--anchor-sigma"))
+    if not (np.isfinite(s).all() and (s > 0).all()):
+        raise UsageError(f"--anchor-sigma: every sigma must be finite and > 0, got {s.tolist()}")
+    return s
+
+
+def _recommend_multi(
+    args: argparse.Namespace, flat: np.ndarray[Any, Any], anchors: np.ndarray[Any, Any] | None
+) -> int:
     """``recommend`` with n ≥ 4 stations: every least-squares solver on the user's
-    stations and region, with range noise ``--sigma``, ranked by the report's rule."""
+    stations and region, with range noise ``--sigma`` (or ``--anchor-sigma`` per station:
+    then the solvers that weigh, by 1/σᵢ²), ranked by the report's rule."""
     from roundoff.analysis import multi as am
     from roundoff.cases.multistation import MultiCaseBatch
     from roundoff.harness.multi import measure_block
@@ -119,35 +136,39 @@ def _recommend_multi(args: argparse.Namespace, flat: np.ndarray[Any, Any]) -> in
     size = float(np.ptp(st, axis=0).max())
     stations = np.broadcast_to(st.astype(args.dtype).astype(np.float64), (N, n, 3)).copy()
     dist = np.linalg.norm(stations - pts[:, None, :], axis=2)
-    noisy = np.maximum(dist + args.sigma * rng.standard_normal(dist.shape), 0.0)
+    base = args.sigma if anchors is None else float(anchors.min())
+    each = base if anchors is None else anchors
+    noisy = np.maximum(dist + each * rng.standard_normal(dist.shape), 0.0)
     batch = MultiCaseBatch(
         "your region",
         "noise",
-        args.sigma / size if size else 0.0,
+        base / size if size else 0.0,
         n,
         stations,
         noisy.astype(args.dtype),
         pts,
-        np.full(N, args.sigma),
+        np.full(N, base),
         np.arange(N),
+        None if anchors is None or (anchors == base).all() else anchors / base,
     )
     precisions = [args.dtype] + (["mixed"] if args.dtype == "float32" else [])
     methods = args.method or multi_method_names()
     table = measure_block(batch, "your region", methods, precisions)
     cols = am.as_columns(table)
-    print(f"{N} points, {n} stations, range noise sigma = {args.sigma:g}")
+    noise = f"sigma = {base:g}" if anchors is None else f"sigma per station {anchors.tolist()}"
+    print(f"{N} points, {n} stations, range noise {noise}")
     acc = {(a["precision"], a["method"]): a for a in am.accuracy(cols)}
     eff = {(e["precision"], e["method"]): e for e in am.efficiency(cols, None)}
     for advice in am.advise(cols, noise_family=None):
         print(f"\n{advice.precision}:")
         print(
-            f"{'rank':<5}{'solver':<16}{'objective':<16}{'p99 e_u':>10}{'lost':>8}{'RMSE/CRB':>10}"
+            f"{'rank':<5}{'solver':<20}{'objective':<16}{'p99 e_u':>10}{'lost':>8}{'RMSE/CRB':>10}"
         )
         for i, sc in enumerate(advice.scores, 1):
             a = acc[(advice.precision, sc.method)]
             e = eff.get((advice.precision, sc.method), {"ratio": float("nan")})
             print(
-                f"{i:<5}{sc.method:<16}{a['objective']:<16}{report.fmt(a['p99_eu']):>10}"
+                f"{i:<5}{sc.method:<20}{a['objective']:<16}{report.fmt(a['p99_eu']):>10}"
                 f"{100 * a['lost']:>7.1f}%{report.fmt(e['ratio']):>10}"
             )
         print(f"advice: {advice.sentence()}")

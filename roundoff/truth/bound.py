@@ -4,9 +4,9 @@ branch and bound: the check that the range truth's certified minimum is the glob
 For f(x) = Σᵢ wᵢ(‖x − aᵢ‖ − rᵢ)² (station weights wᵢ > 0, all 1 unless given) and an
 upper bound U on its minimum (f at the truth's point, evaluated with outward rounding),
 every x with f(x) ≤ U has |‖x − aᵢ‖ − rᵢ| ≤ √(U/wᵢ) for each i, so it lies in the box
-aᵢ ± (rᵢ + √(U/wᵢ)) of every station. That box is split in halves along its widest side, level by level; a box is
-dropped once a lower bound of f over it exceeds U − gap. The lower bound of a box X is
-the larger of
+aᵢ ± (rᵢ + √(U/wᵢ)) of every station. That box is split in halves along its widest
+side, level by level; a box is dropped once a lower bound of f over it exceeds U − gap.
+The lower bound of a box X is the larger of
 
 - the natural interval extension of f over X, and
 - the mean-value form f(c) − Σₖ hₖ · max |∂ₖf(X)| (c the centre, hₖ the half-width,
