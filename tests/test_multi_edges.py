@@ -266,21 +266,25 @@ def _squared_cost(x: np.ndarray, st: np.ndarray, rg: np.ndarray) -> float:
 
 
 def test_blocks_measured_together_give_each_blocks_own_table(monkeypatch):
-    """run_multi measures consecutive blocks of one (family, n, dtype) in one solver call
-    (GROUP_CASES); each block's table must be the one it gets measured alone."""
+    """run_multi measures the blocks of one (n, dtype), across families, in one solver
+    call (GROUP_CASES); each block's table must be the one it gets measured alone."""
     import numpy as np
 
     import roundoff.harness.multi as hm
     from roundoff.cases.multistation import load_multi_families
 
-    fam = load_multi_families()["m_noise"]
-    n = fam.stations[0]
-    batches = [fam.generate("float64", n, i, 3) for i in range(len(fam.values))]
+    fams = load_multi_families()
+    noise, room = fams["m_noise"], fams["m_uwb_room"]
+    n = noise.stations[0]
+    assert n in room.stations
+    members = [(noise, i) for i in range(len(noise.values))] + [(room, 0)]
+    batches = [fam.generate("float64", n, i, 3) for fam, i in members]
+    regimes = [fam.regime for fam, _ in members]
     names = ["linear_centred", "eigen", "gauss_newton", "newton", "best_triple", "srls"]
-    together = hm.measure_blocks(batches, fam.regime, names, ["float64"])
+    together = hm.measure_blocks(batches, regimes, names, ["float64"])
     assert len(together) == len(batches) > 1
-    for batch, table in zip(batches, together, strict=True):
-        alone = hm.measure_block(batch, fam.regime, names, ["float64"])
+    for batch, table, regime in zip(batches, together, regimes, strict=True):
+        alone = hm.measure_block(batch, regime, names, ["float64"])
         assert alone.num_rows == table.num_rows > 0
         for col in alone.column_names:
             a = alone.column(col).to_numpy(zero_copy_only=False)

@@ -177,19 +177,23 @@ def _solve_all(
 
 def measure_blocks(
     batches: Sequence[MultiCaseBatch],
-    regime: str,
+    regime: str | Sequence[str],
     methods: Sequence[str],
     precisions: Sequence[str],
 ) -> list[pa.Table]:
-    """:func:`measure_block` for several blocks of one family, n and data dtype, each
-    solver called once on all their cases (a call's fixed costs dominate a small block;
-    every answer is a function of its own case, so each block's table is the same).
+    """:func:`measure_block` for several blocks of one n and data dtype (of one family or
+    several, all weighted or none), each solver called once on all their cases (a call's
+    fixed costs dominate a small block: an iterative solver's Python loop runs as long as
+    its slowest case; every answer is a function of its own case, so each block's table
+    is the same).
 
     Parameters
     ----------
     batches : sequence of MultiCaseBatch
-        Same family, number of stations and data dtype.
-    regime, methods, precisions
+        Same number of stations and data dtype; anchors all alike or all not.
+    regime : str or sequence of str
+        The families' regime labels: one for all, or one per batch.
+    methods, precisions
         As for :func:`measure_block`.
 
     Returns
@@ -198,6 +202,7 @@ def measure_blocks(
         One per batch, as :func:`measure_block` gives it.
     """
     data = str(batches[0].ranges.dtype)
+    regimes = [regime] * len(batches) if isinstance(regime, str) else list(regime)
     caches: list[dict[str, Any]] = [{} for _ in batches]
     bounds = [crb(b.stations, b.point, _crb_sigma(b)) for b in batches]
     weighted = batches[0].anchor_noise is not None
@@ -238,7 +243,7 @@ def measure_blocks(
                 nearest=sol.objective == "triple",
             )
             parts[j].append(
-                _rows(batch, regime, prec, name, sol, ts, judged, other, bounds[j], sides[j])
+                _rows(batch, regimes[j], prec, name, sol, ts, judged, other, bounds[j], sides[j])
             )
     return [pa.concat_tables(p) if p else SCHEMA.empty_table() for p in parts]
 
@@ -357,9 +362,13 @@ def run_multi(
     return table
 
 
-#: Cases at most measured in one call of each solver (several blocks of one family, n and
-#: data dtype; a block is stored on its own all the same).
-GROUP_CASES = 500
+#: Cases at most measured in one call of each solver (several blocks of one n and data
+#: dtype, across families; a block is stored on its own all the same). Across families
+#: rather than within one: gauss_newton's and newton's Python loops, whose iterations run
+#: as long as a call's slowest case, were 44 of a report's 168 single-core seconds of
+#: multi-station sweep in 64 calls per solver and precision; a few thousand cases a call
+#: keep the two workers' shares even.
+GROUP_CASES = 2000
 
 
 def _grouped(
@@ -369,26 +378,45 @@ def _grouped(
     names: Sequence[str],
     precisions: tuple[str, ...],
 ) -> list[tuple[list[int], tuple[Any, ...]]]:
-    """The pending blocks as jobs: consecutive blocks of one (family, n, dtype) together,
-    up to GROUP_CASES cases (each job: its block numbers and what the worker needs)."""
+    """The pending blocks as jobs: blocks of one (n, dtype, weighted or not) together, in
+    the tasks' order, up to GROUP_CASES cases (each job: its block numbers and what the
+    worker needs)."""
     jobs: list[tuple[list[int], tuple[Any, ...]]] = []
-    by: dict[tuple[str, int, str], list[int]] = {}
+    by: dict[tuple[int, str, bool], list[int]] = {}
     for k in pending:
         fam, n, _, dt = tasks[k]
-        by.setdefault((fam.name, n, dt), []).append(k)
-    for ks in by.values():
-        fam, n, _, dt = tasks[ks[0]]
-        size = fam.instances if instances is None else instances
-        step = max(1, GROUP_CASES // max(size, 1))
-        for g in range(0, len(ks), step):
-            group = ks[g : g + step]
-            values = tuple(tasks[k][2] for k in group)
-            jobs.append((group, (fam, n, values, dt, instances, tuple(names), precisions)))
+        by.setdefault((n, dt, bool(fam.anchor_noise)), []).append(k)
+    for (n, dt, _), ks in by.items():
+        group: list[int] = []
+        cases = 0
+        for k in ks:
+            size = tasks[k][0].instances if instances is None else instances
+            if group and cases + size > GROUP_CASES:
+                jobs.append(_job(tasks, group, n, dt, instances, names, precisions))
+                group, cases = [], 0
+            group.append(k)
+            cases += size
+        if group:
+            jobs.append(_job(tasks, group, n, dt, instances, names, precisions))
     return jobs
+
+
+def _job(
+    tasks: Sequence[tuple[Any, ...]],
+    group: list[int],
+    n: int,
+    dt: str,
+    instances: int | None,
+    names: Sequence[str],
+    precisions: tuple[str, ...],
+) -> tuple[list[int], tuple[Any, ...]]:
+    """One job of :func:`_grouped`: its block numbers, and (family, sweep index) of each."""
+    members = tuple((tasks[k][0], tasks[k][2]) for k in group)
+    return group, (members, n, dt, instances, tuple(names), precisions)
 
 
 def _measure_task(job: tuple[Any, ...]) -> list[pa.Table]:
     """Blocks of :func:`run_multi` (a top-level function: it runs in a worker)."""
-    fam, n, values, dt, instances, names, precisions = job
-    batches = [fam.generate(dt, n, i, instances) for i in values]
-    return measure_blocks(batches, fam.regime, names, precisions)
+    members, n, dt, instances, names, precisions = job
+    batches = [fam.generate(dt, n, i, instances) for fam, i in members]
+    return measure_blocks(batches, [fam.regime for fam, _ in members], names, precisions)
