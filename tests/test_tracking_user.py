@@ -180,3 +180,64 @@ def test_track_with_filter_on_the_cli_reports_it_in_its_own_section(capsys, tmp_
     assert main([*argv[:3], "--filter", "examples.my_filter:nope"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 2 and all("--filter" in e for e in err), err
+
+
+def _model_ekf(F: np.ndarray):
+    """A float64 EKF (Joseph update, all anchors at once) whose motion model is F."""
+
+    def run(stations, ranges, x0, p0, *, dt, q, sigma):
+        N, T, n = ranges.shape
+        eye = np.eye(3)
+        cube, square = dt * dt * dt, dt * dt
+        Q = q * np.block([[cube / 3 * eye, square / 2 * eye], [square / 2 * eye, dt * eye]])
+        R = sigma * sigma * np.eye(n)
+        x, P = x0.copy(), p0.copy()
+        xs, Ps = np.empty((N, T + 1, 6)), np.empty((N, T + 1, 6, 6))
+        xs[:, 0], Ps[:, 0] = x, P
+        for k in range(T):
+            x, P = x @ F.T, F @ P @ F.T + Q
+            d = x[:, None, :3] - stations
+            pred = np.sqrt((d * d).sum(axis=2))
+            H = np.zeros((N, n, 6))
+            H[..., :3] = d / pred[..., None]
+            K = np.linalg.solve(H @ P @ H.transpose(0, 2, 1) + R, H @ P).transpose(0, 2, 1)
+            x = x + (K @ (ranges[:, k] - pred)[..., None])[..., 0]
+            A = np.eye(6) - K @ H
+            P = A @ P @ A.transpose(0, 2, 1) + K @ R @ K.transpose(0, 2, 1)
+            xs[:, k + 1], Ps[:, k + 1] = x, P
+        return xs, Ps
+
+    return run
+
+
+def test_a_filter_that_models_the_turn_reaches_the_pcrb_where_constant_velocity_cannot():
+    """t_room6 turns at 0.5 rad/s; at q = 1e-4 our filters assume constant velocity. A
+    user's EKF with the true dynamics (TrackBatch.true_model) is efficient and consistent
+    (measured RMSE/PCRB 1.08, NEES in band 93% of steps); ours is 21 times the bound:
+    the yardstick measures the model, as it should."""
+    b = load_track_families()["t_room6"].generate("float64", 0, count=50, steps=200)
+    F, _ = b.true_model()
+    assert not np.allclose(F[3:, 3:], np.eye(3))  # the velocity turns
+    register_filter("turn_aware", _model_ekf(F))
+    ratio, band = {}, {}
+    for name, form in (("turn_aware", None), ("ekf", "joseph")):
+        res = _run(b, name, form=form)
+        s = judge.statistical(res, b.states, b.stations, b.sigma, b.true_model())
+        ratio[name], band[name] = s.rmse[-1] / s.pcrb[-1], s.consistent_share
+    assert ratio["turn_aware"] <= 1.2 and band["turn_aware"] >= 0.8, (ratio, band)
+    assert ratio["ekf"] >= 10 and band["ekf"] <= 0.1, (ratio, band)
+
+
+def test_the_true_model_is_the_motion_that_made_the_states():
+    """x_{k+1} − F x_k has the white-acceleration Q's variances (within 10% over 10⁴
+    steps) for a turning family, whose constant-velocity residual does not."""
+    b = load_track_families()["t_room6"].generate("float64", 0, count=50, steps=200)
+    F, Q = b.true_model()
+    w = b.states[:, 1:] - b.states[:, :-1] @ F.T
+    assert np.allclose(w.reshape(-1, 6).var(axis=0), np.diag(Q), rtol=0.1)
+    cv = F.copy()
+    cv[3:, 3:] = np.eye(3)
+    w_cv = b.states[:, 1:] - b.states[:, :-1] @ cv.T
+    assert w_cv.reshape(-1, 6)[:, 3].var() > 10 * Q[3, 3]
+    still = load_track_families()["t_line"].generate("float64", 0, count=2, steps=3)
+    assert np.array_equal(still.true_model()[0][3:, 3:], np.eye(3))

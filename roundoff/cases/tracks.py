@@ -52,7 +52,8 @@ class TrackBatch:
     stations (N, n, 3) float64 (rounded to the data dtype); ranges (N, T, n) in the
     data dtype, the measurements of steps 1..T; states (N, T + 1, 6) float64, the true
     position and velocity at steps 0..T; x0 (N, 6) the filters' initial estimate and
-    p0 (6,) its prior variances (diagonal P₀); dt (s), q (m²/s³), sigma (m); ids (N,).
+    p0 (6,) its prior variances (diagonal P₀); dt (s), q (m²/s³), sigma (m); ids (N,);
+    turn (rad/s) the rate the true velocity turns at (0: constant velocity).
     """
 
     family: str
@@ -67,6 +68,28 @@ class TrackBatch:
     q: float
     sigma: float
     ids: npt.NDArray[np.int64]
+    turn: float = 0.0
+
+    def true_model(self) -> tuple[FloatArray, FloatArray]:
+        """F and Q of the motion that made the states (float64): x_{k+1} = F x_k + w_k,
+        w_k ~ N(0, Q), F = [[I, dt I], [0, R]] with R the turn by the rational rotation
+        :func:`_motion` applies (the identity for constant velocity), Q the
+        white-acceleration model's. The posterior Cramér–Rao bound is a bound for these
+        dynamics, whatever model a filter assumes.
+
+        Returns
+        -------
+        F, Q : ndarray, shape (6, 6)
+        """
+        c, s = _rotation(self.turn * self.dt) if self.turn else (1.0, 0.0)
+        eye = np.eye(3)
+        rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        F = np.block([[eye, self.dt * eye], [0 * eye, rot]])
+        cube, square = self.dt * self.dt * self.dt, self.dt * self.dt
+        Q = self.q * np.block(
+            [[cube / 3 * eye, square / 2 * eye], [square / 2 * eye, self.dt * eye]]
+        )
+        return F, Q
 
 
 @dataclass(frozen=True)
@@ -153,7 +176,7 @@ class TrackFamily:
         ids = index * 1_000_000 + np.arange(count)
         return TrackBatch(
             self.name, self.parameter, value, st, ranges, states, x0, p0, self.dt,
-            par["q"], par["noise"], ids,
+            par["q"], par["noise"], ids, self.turn if self.motion == "turn" else 0.0,
         )  # fmt: skip
 
 

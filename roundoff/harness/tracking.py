@@ -163,7 +163,7 @@ def _row(
         num = judge.unreplayed(res)  # a user's filter: no exact recursion known
     loose = res.inputs.coupling in ("loose", "loose_debiased")  # the first three anchors
     stations = b.stations[:, :3] if loose else b.stations
-    stat = judge.statistical(res, b.states, stations, b.sigma)
+    stat = judge.statistical(res, b.states, stations, b.sigma, b.true_model())
     failed = ((res.flags & FAILED) > 0).any(axis=1)
     with np.errstate(all="ignore"):
         ratio = float(stat.rmse[-1] / stat.pcrb[-1])

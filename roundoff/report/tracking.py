@@ -130,7 +130,7 @@ def _rmse_figure(fam: TrackFamily, tracks: int, steps: int) -> Figure:
         res = track(b.stations, b.ranges, b.x0, b.p0, dt=b.dt, q=b.q, sigma=b.sigma,
                     coupling=coupling, form=form)  # fmt: skip
         st = b.stations if coupling != "loose" else b.stations[:, :3]
-        s = judge.statistical(res, b.states, st, b.sigma)
+        s = judge.statistical(res, b.states, st, b.sigma, b.true_model())
         ax.plot(s.rmse, label=f"{coupling}/{form}", lw=1)
         bound = s.pcrb if coupling == "ekf" else bound
     if bound is not None:
@@ -184,7 +184,7 @@ def _nees_figure(families: dict[str, TrackFamily], tracks: int, steps: int) -> F
         b = fam.generate("float64", 0, count=tracks, steps=min(steps, fam.steps))
         res = track(b.stations, b.ranges, b.x0, b.p0, dt=b.dt, q=b.q, sigma=b.sigma,
                     form="ud", engine="compiled")  # fmt: skip
-        stat = judge.statistical(res, b.states, b.stations, b.sigma)
+        stat = judge.statistical(res, b.states, b.stations, b.sigma, b.true_model())
         ax.plot(np.arange(stat.anees.size), stat.anees, label=name, lw=1)
         band = band or stat.band
     if band is not None:

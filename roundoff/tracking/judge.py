@@ -136,7 +136,9 @@ class Statistical:
     pcrb: FloatArray
 
 
-def statistical(result: TrackResult, states: Any, stations: Any, sigma: float) -> Statistical:
+def statistical(
+    result: TrackResult, states: Any, stations: Any, sigma: float, model: Any = None
+) -> Statistical:
     """NEES/NIS consistency and RMSE over the PCRB of a filter's run.
 
     Parameters
@@ -148,6 +150,10 @@ def statistical(result: TrackResult, states: Any, stations: Any, sigma: float) -
         The anchors (rounded as the filter saw them).
     sigma : float
         The range noise σ_r (m).
+    model : (F, Q), optional
+        The dynamics the true motion follows (``TrackBatch.true_model()``), the PCRB's;
+        default the filter's own (the same where the filter's model is the truth's: a
+        coordinated turn is not constant velocity).
 
     Returns
     -------
@@ -171,8 +177,9 @@ def statistical(result: TrackResult, states: Any, stations: Any, sigma: float) -
         inside = (anees >= low) & (anees <= high)
         err2 = portable.total(e[..., :3] ** 2, axis=-1)
         rmse = np.sqrt(portable.total(np.where(alive, err2, np.inf), axis=0) / N)
-    F = result.inputs.F.astype(np.float64)
-    Q = result.inputs.Q.astype(np.float64)
+    F_, Q_ = (result.inputs.F, result.inputs.Q) if model is None else model
+    F = np.asarray(F_, dtype=np.float64)
+    Q = np.asarray(Q_, dtype=np.float64)
     P0 = result.inputs.P0.astype(np.float64)[0]
     with np.errstate(over="ignore", invalid="ignore"):
         # Anchors so far that their squared distances overflow: no finite bound there.
