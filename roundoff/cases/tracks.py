@@ -71,24 +71,18 @@ class TrackBatch:
     turn: float = 0.0
 
     def true_model(self) -> tuple[FloatArray, FloatArray]:
-        """F and Q of the motion that made the states (float64): x_{k+1} = F x_k + w_k,
-        w_k ~ N(0, Q), F = [[I, dt I], [0, R]] with R the turn by the rational rotation
-        :func:`_motion` applies (the identity for constant velocity), Q the
-        white-acceleration model's. The posterior Cramér–Rao bound is a bound for these
-        dynamics, whatever model a filter assumes.
+        """F and Q of the motion that made the states (the PCRB's, whatever a filter
+        assumes): F = [[I, dt I], [0, R]], R :func:`_motion`'s turn (I for constant
+        velocity), Q the white-acceleration model's.
 
         Returns
         -------
         F, Q : ndarray, shape (6, 6)
         """
         c, s = _rotation(self.turn * self.dt) if self.turn else (1.0, 0.0)
-        eye = np.eye(3)
-        rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-        F = np.block([[eye, self.dt * eye], [0 * eye, rot]])
-        cube, square = self.dt * self.dt * self.dt, self.dt * self.dt
-        Q = self.q * np.block(
-            [[cube / 3 * eye, square / 2 * eye], [square / 2 * eye, self.dt * eye]]
-        )
+        e, d = np.eye(3), self.dt
+        F = np.block([[e, d * e], [0 * e, np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])]])
+        Q = self.q * np.block([[d * d * d / 3 * e, d * d / 2 * e], [d * d / 2 * e, d * e]])
         return F, Q
 
 
