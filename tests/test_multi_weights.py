@@ -229,3 +229,24 @@ def test_recommend_with_anchor_sigma_ranks_the_weighing_solvers_only(capsys):
     three = "0,0,0,4,0,0,0,4,0"
     assert main(["recommend", "--stations", three, "--anchor-sigma", "1,1,1"]) == 2
     assert "more than three stations" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("thin", [1e-9, 1e-6])
+def test_the_weighted_flat_valley_truth_is_the_truth_of_the_stations_counted(thin):
+    """Nearly collinear stations (a flat ring valley: the cylindrical route certifies
+    them): with integer weights the weighted truth still equals the truth of station i
+    taken Wᵢ times, to the last bit, and answers every case."""
+    import dataclasses
+
+    fam = dataclasses.replace(
+        load_multi_families()["m_near_collinear"], seed=777, stations=(5,), values=(thin,)
+    )
+    b = fam.generate("float64", 5, 0, count=4)
+    weighted = truth.multilaterate(b.stations, b.ranges, objective="range", sigma=SIGMA * 1e-9)
+    rst, rrg = _replicated(b.stations, b.ranges.astype(np.float64))
+    counted = truth.multilaterate(rst, rrg, objective="range")
+    assert (np.asarray(weighted.status) == 0).all(), weighted.status
+    assert (np.asarray(counted.status) == 0).all()
+    (wh, wl), _ = weighted.to_float64_pair()
+    (ch, cl), _ = counted.to_float64_pair()
+    assert np.array_equal(wh, ch) and np.array_equal(wl, cl)

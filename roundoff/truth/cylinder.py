@@ -95,9 +95,12 @@ def _trig(theta: int, F: int) -> tuple[int, int]:
         return fixed(mpmath.cos(th), F), fixed(mpmath.sin(th), F)
 
 
-def _terms(q: Vec, E: list[Vec], A: list[Vec], R: Vec, F: int) -> tuple[int, Vec, Mat, Vec] | None:
+def _terms(
+    q: Vec, E: list[Vec], A: list[Vec], R: Vec, F: int, W: Vec | None = None
+) -> tuple[int, Vec, Mat, Vec] | None:
     """Objective (at 2^-2F), gradient and Hessian in (s, ρ, θ), and the point x (about the
-    centroid), at q; None where x falls on a station."""
+    centroid), at q; None where x falls on a station. With integer weights W each
+    station's terms are taken Wᵢ times (exactly as Wᵢ copies of it would give)."""
     e1, e2, e3 = E
     s, rho, th = q
     cs, sn = _trig(th, F)
@@ -109,19 +112,19 @@ def _terms(q: Vec, E: list[Vec], A: list[Vec], R: Vec, F: int) -> tuple[int, Vec
     g = [0, 0, 0]  # at 2^-2F until the end
     diag = 0
     uu = [[0, 0, 0] for _ in range(3)]  # Σ wᵢ uᵢuᵢᵀ at 2^-3F
-    for a, r in zip(A, R, strict=True):
+    for a, r, wt in zip(A, R, W or [1] * len(A), strict=True):
         d0, d1, d2 = x[0] - a[0], x[1] - a[1], x[2] - a[2]
         dist = isqrt(d0 * d0 + d1 * d1 + d2 * d2)
         if dist == 0:
             return None
         res = dist - r
-        f += res * res
+        f += wt * res * res
         u = [(d0 << F) // dist, (d1 << F) // dist, (d2 << F) // dist]
         w = (r << F) // dist
-        diag += one - w
+        diag += wt * (one - w)
         for i in range(3):
-            g[i] += res * u[i]
-            wu = w * u[i]
+            g[i] += wt * res * u[i]
+            wu = wt * w * u[i]
             row = uu[i]
             for j in range(3):
                 row[j] += wu * u[j]
@@ -162,9 +165,10 @@ def minimize(
     ranges: npt.NDArray[np.float64],
     start: npt.NDArray[np.float64],
     prec: int,
+    weights: Vec | None = None,
 ) -> list[Any] | None:
-    """A stationary point of Σ(‖x − aᵢ‖ − rᵢ)² near ``start``, by damped Newton in
-    cylindrical coordinates about the stations' line.
+    """A stationary point of Σ Wᵢ(‖x − aᵢ‖ − rᵢ)² near ``start`` (integer weights W,
+    default all 1), by damped Newton in cylindrical coordinates about the stations' line.
 
     Parameters
     ----------
@@ -175,6 +179,8 @@ def minimize(
     prec : int
         The point is returned within about 2^-(prec+8) of the stationary point
         (relative to the stations' size), computed at prec + WORK_BITS bits.
+    weights : list of int, optional
+        The stations' integer weights Wᵢ (default all 1).
 
     Returns
     -------
@@ -204,7 +210,7 @@ def minimize(
     with mpmath.workprec(F + 64):
         theta = fixed(mpmath.atan2(mpmath.mpf(z), mpmath.mpf(y)), F)
     q = [s, rho, theta]
-    now = _terms(q, E, A, R, F)
+    now = _terms(q, E, A, R, F, weights)
     if now is None:
         return None
     f, g, H, x = now
@@ -230,7 +236,7 @@ def minimize(
             mu *= 4
             continue
         q_new = [q[j] - step[j] for j in range(3)]
-        nxt = _terms(q_new, E, A, R, F)
+        nxt = _terms(q_new, E, A, R, F, weights)
         if nxt is not None and nxt[0] <= f + ((f + size_f * size_f) >> (F - SLACK_BITS)):
             q, (f, g, H, x) = q_new, nxt
             mu = mu // 8 if mu > floor else 0

@@ -66,8 +66,7 @@ def _range_answers(
     """Range least squares for a batch: float starts (the squared minimizers, their
     mirrors, and ``extra`` (M, k, 3) given by the caller), integer refinement, the best;
     with ``sigma`` (M, n), the side test; with integer ``weights`` per case (None: all
-    1), the objective Σ Wᵢρᵢ² (the flat-valley route is for unweighted cases only: a
-    weighted case it would have certified stays NOT_CONVERGED, counted)."""
+    1), the objective Σ Wᵢρᵢ² on every route (the flat valley's included)."""
     frac = prec + 32
     ws = weights or [None] * len(cases)
     starts, owners, sq = _range_starts(stations, cases, prec, extra, ws)
@@ -97,8 +96,7 @@ def _range_answers(
         (failed.setdefault(j, []) if got is None else certified[j]).append(got or p)
         if got is not None and ((held := best[j]) is None or got[1] < held[1]):
             best[j] = got
-    plain = {j: pts for j, pts in failed.items() if ws[j] is None}
-    valley.certify(stations, ranges, cases, plain, best, prec, frac)
+    valley.certify(stations, ranges, cases, failed, best, prec, frac, ws)
     fl = [bool(a[0] & int(Status.COPLANAR_STATIONS)) for a in sq]
     mirrors, planes = side_test.mirror_minima(
         stations, ranges, cases, best, certified, sigma, fl, prec, frac, ws

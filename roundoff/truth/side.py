@@ -143,8 +143,7 @@ def mirror_minima(
         Cases of exactly coplanar stations (their pair is the mirror pair; no test).
     prec, frac : int
     weights : list of (list of int or None), optional
-        Each case's integer weights of the objective (None: all 1); the flat-valley
-        route runs for unweighted cases only.
+        Each case's integer weights of the objective (None: all 1).
 
     Returns
     -------
@@ -189,17 +188,19 @@ def mirror_minima(
             )
         if got is not None:
             out[j] = [got]
-        elif ws[j] is None:
+        else:
             flat.append(i)
     if flat:
         rows = [idx[i] for i in flat]
-        pts, vals = valley.ring_search(stations[rows], ranges[rows], starts[flat])
+        pts, vals = valley.ring_search(stations[rows], ranges[rows], starts[flat], fw[flat])
         for j, P, V, s0 in zip(rows, pts, vals, starts[flat], strict=True):
             c, normal = planes[j]
             # Only the ring's points beyond the plane, where the image started.
             far = np.sign(portable.dot(P - c, normal)) == np.sign(portable.dot(s0 - c, normal))
             P = np.where(far[:, None], P, np.nan)
-            out[j] = valley.polish(stations[j], ranges[j], cases[j], P, V, prec, frac, FAR_POLISHED)
+            out[j] = valley.polish(
+                stations[j], ranges[j], cases[j], P, V, prec, frac, FAR_POLISHED, ws[j]
+            )
     return out, planes
 
 

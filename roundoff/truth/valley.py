@@ -43,7 +43,10 @@ TURNS = 8
 
 
 def ring_search(
-    stations: npt.NDArray[np.float64], ranges: npt.NDArray[np.float64], starts: npt.NDArray[Any]
+    stations: npt.NDArray[np.float64],
+    ranges: npt.NDArray[np.float64],
+    starts: npt.NDArray[Any],
+    weights: npt.NDArray[np.float64] | None = None,
 ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
     """Damped Newton in cylindrical coordinates about each case's station line, in
     float64, vectorised, from each start and its copies turned by 2πk/TURNS about the
@@ -54,6 +57,8 @@ def ring_search(
     stations : ndarray, shape (M, n, 3)
     ranges : ndarray, shape (M, n)
     starts : ndarray, shape (M, 3)
+    weights : ndarray, shape (M, n), optional
+        Station weights of the objective (default all 1).
 
     Returns
     -------
@@ -86,14 +91,15 @@ def ring_search(
     q = np.stack([s0[rep], rho0[rep], turn], axis=1)
     frame = (c[rep], e1[rep], e2[rep], e3[rep])
     a, r = st[rep], np.asarray(ranges, dtype=np.float64)[rep]
+    wt = None if weights is None else np.asarray(weights, dtype=np.float64)[rep]
     lam = np.full(q.shape[0], 1e-3)
     with np.errstate(all="ignore"):
-        f, g, H, x = _float_terms(q, frame, a, r)
+        f, g, H, x = _float_terms(q, frame, a, r, wt)
         for _ in range(FLOAT_STEPS):
             diag = np.abs(np.stack([H[:, 0, 0], H[:, 1, 1], H[:, 2, 2]], axis=1)).max(axis=1)
             step = portable.solve(H + (lam * diag)[:, None, None] * np.eye(3), g)
             qn = q - step
-            fn, gn, Hn, xn = _float_terms(qn, frame, a, r)
+            fn, gn, Hn, xn = _float_terms(qn, frame, a, r, wt)
             better = fn <= f
             q = np.where(better[:, None], qn, q)
             f = np.where(better, fn, f)
@@ -112,8 +118,10 @@ def _float_terms(
     frame: tuple[npt.NDArray[np.float64], ...],
     a: npt.NDArray[np.float64],
     r: npt.NDArray[np.float64],
+    wt: npt.NDArray[np.float64] | None = None,
 ) -> tuple[npt.NDArray[np.float64], ...]:
-    """:func:`_terms` over a batch in float64 (elementwise: the same bits everywhere)."""
+    """:func:`_terms` over a batch in float64 (elementwise: the same bits everywhere),
+    the station weights wt applied where given (each factor 1 exact otherwise)."""
     c, e1, e2, e3 = frame
     sn, cs = portable.sin_cos(q[:, 2])
     b = cs[:, None] * e2 + sn[:, None] * e3
@@ -123,12 +131,13 @@ def _float_terms(
     dist = portable.norm(d, axis=2)
     res = dist - r
     u = d / dist[..., None]
-    w = r / dist
-    f = portable.total(res * res, axis=1)
-    g = 2 * portable.total(res[..., None] * u, axis=1)
+    one = np.ones_like(r) if wt is None else wt
+    w = one * r / dist
+    f = portable.total(one * res * res, axis=1)
+    g = 2 * portable.total((one * res)[..., None] * u, axis=1)
     outer = (w[..., None, None] * u[..., :, None]) * u[..., None, :]
     H = 2 * (
-        portable.total(1 - w, axis=1)[:, None, None] * np.eye(3) + portable.total(outer, axis=1)
+        portable.total(one - w, axis=1)[:, None, None] * np.eye(3) + portable.total(outer, axis=1)
     )
     J = np.stack([e1, b, q[:, 1:2] * t], axis=2)  # (M, 3 coordinates, 3 parameters)
     gq = np.stack([portable.dot(g, J[:, :, k]) for k in range(3)], axis=1)
@@ -170,6 +179,7 @@ def certify(
     best: list[tuple[list[int], int] | None],
     prec: int,
     frac: int,
+    weights: list[list[int] | None] | None = None,
 ) -> None:
     """The float points Cartesian Newton could not certify, where nothing was certified
     or where such a point lies lower than the certified minimum: a flat valley about a
@@ -191,7 +201,10 @@ def certify(
         scale 2^(2·frac)); replaced where a lower one is certified.
     prec, frac : int
         The truth's precision and fractional bits.
+    weights : list of (list of int or None), optional
+        Each case's integer weights of the objective (None: all 1).
     """
+    ws = weights or [None] * len(cases)
 
     def lower(j: int) -> bool:
         held = best[j]
@@ -199,21 +212,27 @@ def certify(
             return True
         k = cases[j][2]
         top = float(mpmath.ldexp(mpmath.mpf(held[1]), 2 * k - 2 * frac))
-        return any(_objective(stations[j], ranges[j], p) < top for p in failed[j])
+        W = ws[j]
+        wt = None if W is None else np.array([float(w) for w in W])
+        return any(_objective(stations[j], ranges[j], p, wt) < top for p in failed[j])
 
     todo = [j for j in sorted(failed) if lower(j)]
     owners = [j for j in todo for _ in failed[j]]
     if not owners:
         return
+    fw = range_ls.float_weights([ws[j] for j in owners], ranges.shape[1])
     pts, vals = ring_search(
-        stations[owners], ranges[owners], np.array([p for j in todo for p in failed[j]])
+        stations[owners], ranges[owners], np.array([p for j in todo for p in failed[j]]), fw
     )
     rows_of: dict[int, list[int]] = {}
     for i, o in enumerate(owners):
         rows_of.setdefault(o, []).append(i)
     for j in todo:
         rows = rows_of[j]
-        for got in polish(stations[j], ranges[j], cases[j], pts[rows], vals[rows], prec, frac):
+        found = polish(
+            stations[j], ranges[j], cases[j], pts[rows], vals[rows], prec, frac, 0, ws[j]
+        )
+        for got in found:
             held = best[j]
             if held is None or got[1] < held[1]:
                 best[j] = got
@@ -228,6 +247,7 @@ def polish(
     prec: int,
     frac: int,
     limit: int = 0,
+    weights: list[int] | None = None,
 ) -> list[tuple[list[int], int]]:
     """The ring search's lowest ``limit`` (default POLISHED) distinct points of one case,
     each taken to the stationary point by :func:`minimize` and certified by the integer
@@ -244,6 +264,8 @@ def polish(
     prec, frac : int
     limit : int
         Points taken on at most (0: POLISHED).
+    weights : list of int, optional
+        The case's integer weights of the objective (default all 1).
 
     Returns
     -------
@@ -267,16 +289,20 @@ def polish(
         if any(np.abs(p - t).max() <= 1e-6 * size for t in tried):
             continue
         tried.append(p)
-        x = minimize(stations, ranges, p, prec)
+        x = minimize(stations, ranges, p, prec, weights)
         if x is None:
             continue
-        certified = range_ls.refine([to_fixed(v, k, wide) for v in x], A, R, wide, prec)
+        X = [to_fixed(v, k, wide) for v in x]
+        certified = range_ls.refine(X, A, R, wide, prec, weights)
         if certified is not None:
             out.append(([c >> extra for c in certified[0]], certified[1] >> (2 * extra)))
     return out
 
 
-def _objective(st: npt.NDArray[Any], rg: npt.NDArray[Any], p: npt.NDArray[Any]) -> float:
-    """Σ(‖p − aᵢ‖ − rᵢ)² in float64 (only to rank candidates; nothing is decided by it)."""
+def _objective(
+    st: npt.NDArray[Any], rg: npt.NDArray[Any], p: npt.NDArray[Any], wt: Any = None
+) -> float:
+    """Σ wᵢ(‖p − aᵢ‖ − rᵢ)² in float64 (only to rank candidates; nothing is decided by
+    it)."""
     res = portable.norm(np.asarray(st, dtype=np.float64) - p, axis=1) - rg
-    return float(portable.total(res * res))
+    return float(portable.total(res * res if wt is None else wt * res * res))
