@@ -241,3 +241,17 @@ def test_the_true_model_is_the_motion_that_made_the_states():
     assert w_cv.reshape(-1, 6)[:, 3].var() > 10 * Q[3, 3]
     still = load_track_families()["t_line"].generate("float64", 0, count=2, steps=3)
     assert np.array_equal(still.true_model()[0][3:, 3:], np.eye(3))
+
+
+def test_recommend_with_a_motion_model_judges_a_users_filter_beside_the_ranking(capsys):
+    room4 = "0.5,0.5,2.7,9.5,0.5,0.3,9.5,7.5,2.7,0.5,7.5,0.3"
+    argv = ["recommend", "--stations", room4, "--motion", "cv", "--sigma", "0.05",
+            "--tracks", "4", "--steps", "20", "--coupling", "ekf", "--filter", EXAMPLE]  # fmt: skip
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    head, mine = out.split("your filters", 1)
+    assert EXAMPLE not in head  # not ranked among ours: its recursion is unknown
+    row = next(line for line in mine.splitlines() if line.startswith(EXAMPLE)).split()
+    assert row[1] == "float64" and row[2] == "0" and float(row[4]) > 0
+    assert main([*argv[:-1], "examples.my_filter:nope"]) == 2
+    assert "--filter" in capsys.readouterr().err

@@ -298,6 +298,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="rank only these couplings (repeatable; default all four)")  # fmt: skip
     t.add_argument("--tracks", type=positive_int, default=20, help="tracks (default 20)")
     t.add_argument("--steps", type=positive_int, default=200, help="steps a track (default 200)")
+    t.add_argument("--filter", action="append", metavar="MODULE:FUNCTION",
+                   help="your own filter on the same tracks, judged statistically beside the "
+                   "ranking (repeatable; default none)")  # fmt: skip
     p.set_defaults(func=single.cmd_recommend)
 
     p = _verb(sub, "errors", "error propagation: the paper's Figs. 4 and 5 with Monte Carlo")

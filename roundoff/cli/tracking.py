@@ -226,7 +226,10 @@ def cmd_recommend_tracking(args: argparse.Namespace, flat: np.ndarray[Any, Any])
         raise UsageError(str(exc)) from exc
     precisions = [args.dtype] + (["mixed"] if args.dtype == "float32" else [])
     couplings = args.coupling or COUPLINGS
-    blocks = plan_tracking([fam], couplings, None, precisions, args.tracks, args.steps, 1, "first")
+    mine = _user_filters(args.filter)
+    blocks = plan_tracking(
+        [fam], [*couplings, *mine], None, precisions, args.tracks, args.steps, 1, "first"
+    )
     # A pool's start (its processes import and load the kernels, ≈ 3 s) pays only when
     # the blocks are longer than that together.
     small = len(blocks) * args.tracks * args.steps < SMALL_TRACK_STEPS
@@ -239,6 +242,7 @@ def cmd_recommend_tracking(args: argparse.Namespace, flat: np.ndarray[Any, Any])
         f"q {args.q:g} m²/s³), {st.shape[0]} anchors, range noise sigma = {args.sigma:g} m"
     )
     _print_rankings(table.to_pylist(), precisions)
+    _print_user_filters(table.to_pylist())
     if {"loose", "loose_debiased"} <= set(couplings):
         v = bias_verdict(fam.generate("float64", 0, count=args.tracks, steps=args.steps))
         print(
@@ -248,6 +252,21 @@ def cmd_recommend_tracking(args: argparse.Namespace, flat: np.ndarray[Any, Any])
             f"{v['standard_error']:.2g} m², decided at {Z_BIAS:g} standard errors)"
         )
     return 0
+
+
+def _print_user_filters(rows: list[dict[str, Any]]) -> None:
+    """The user's filters' rows (form "own"): judged statistically, beside the ranking."""
+    mine = [r for r in rows if r["form"] == "own"]
+    if not mine:
+        return
+    print("\nyour filters (no exact recursion known: judged against the true motion only):")
+    print(f"{'filter':<32}{'precision':<10}{'failed':>7}{'not-PD':>8}{'RMSE/PCRB':>11}"
+          f"{'NEES in band':>14}")  # fmt: skip
+    for r in mine:
+        print(
+            f"{r['coupling']:<32}{r['precision']:<10}{r['failed_tracks']:>7}"
+            f"{r['not_pd_steps']:>8}{r['rmse_over_pcrb']:>11.3g}{r['nees_in_band']:>14.2f}"
+        )
 
 
 def _print_rankings(rows: list[dict[str, Any]], precisions: list[str]) -> None:
