@@ -45,6 +45,35 @@ def test_bench_multilaterate(benchmark, method, dtype):
     assert sol.ok.mean() > 0.95
 
 
+#: The weighing solvers that run vectorised (scipy, per row, is left out).
+WEIGHING = [
+    m
+    for m in roundoff.multi_method_names()
+    if get_multi_method(m).weighted and not get_multi_method(m).per_row
+]
+
+
+@pytest.mark.parametrize("kind", ["equal", "per-station"])
+@pytest.mark.parametrize("method", WEIGHING)
+def test_bench_weighted_multilaterate(benchmark, method, kind):
+    """With σ given, equal for all stations or every third anchor 5× noisier: the side
+    test runs either way, the weights only per station (measured: the same rate, the
+    side test 5× the cost of compensated_newton's solve)."""
+    st, rg = room(N_SOLVE)
+    sigma = 0.01 if kind == "equal" else np.tile([0.01, 0.01, 0.05], 2)
+    sol = benchmark.pedantic(
+        roundoff.multilaterate,
+        args=(st, rg),
+        kwargs={"method": method, "sigma": sigma},
+        rounds=3,
+        iterations=1,
+    )
+    rate = N_SOLVE / benchmark.stats["min"]
+    benchmark.extra_info["solves_per_second"] = rate
+    RESULTS.append((f"multilaterate {method} sigma {kind} (n=6)", "float64", rate))
+    assert (sol.status == 0).mean() > 0.9
+
+
 @pytest.mark.parametrize("objective", truth.OBJECTIVES)
 def test_bench_multi_truth(benchmark, objective):
     st, rg = room(N_TRUTH)
