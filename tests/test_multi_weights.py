@@ -250,3 +250,16 @@ def test_the_weighted_flat_valley_truth_is_the_truth_of_the_stations_counted(thi
     (wh, wl), _ = weighted.to_float64_pair()
     (ch, cl), _ = counted.to_float64_pair()
     assert np.array_equal(wh, ch) and np.array_equal(wl, cl)
+
+
+@pytest.mark.parametrize("name", WEIGHING)
+def test_float64_weights_do_not_promote_a_float32_solve(name):
+    """Each weighing solver called directly on float32 data with float64 weights answers
+    in float32 (its arithmetic stays there)."""
+    m = get_multi_method(name)
+    if "float32" not in m.compute_dtypes:
+        pytest.skip(f"{name} computes in float64 only")
+    st, rg = _cases(21, "float32", N=3)
+    w = station_weights(np.tile(SIGMA, (3, 1)), np.float64)[0]
+    out = m.solve(st.astype(np.float32), rg.astype(np.float32), m.objectives[0], weights=w)
+    assert out.upper.dtype == np.float32 and out.lower.dtype == np.float32

@@ -218,11 +218,13 @@ def solve_eigen(
         DEGENERATE_STATIONS where they are collinear.
     """
     n: Any = stations.shape[1]
-    if weights is None:
+    # In the compute dtype: float64 weights would promote a float32 solve.
+    wt = None if weights is None else np.asarray(weights, dtype=stations.dtype)
+    if wt is None:
         c, a = centred(stations)
     else:
-        c, a, n = weighted_centred(stations, np.asarray(weights, dtype=stations.dtype))
-    S, v, B = secular_terms(a, ranges, weights)
+        c, a, n = weighted_centred(stations, wt)
+    S, v, B = secular_terms(a, ranges, wt)
     coplanar, collinear, normal = shape_flags(a)
     with np.errstate(all="ignore"):
         S_ok, bad = sanitized(S)

@@ -170,8 +170,7 @@ def levenberg_marquardt(
             Wi = W[i]
             JtJ = _gram(J[i], Wi)
             g = portable.total(J[i] * (Wi * res[i])[:, :, None], axis=1)
-            curv = _curvature(x[i], a[i], r[i], res[i], J[i], objective, Wi) if newton else 0
-            H = JtJ + curv if newton else JtJ
+            H = JtJ + _curvature(x[i], a[i], r[i], res[i], J[i], objective, Wi) if newton else JtJ
             damp = H + lam[i, None, None] * (JtJ * np.eye(3, dtype=dt))
             step = -solve(damp, g)
             xn = x[i] + step

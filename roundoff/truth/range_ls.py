@@ -171,10 +171,11 @@ def _shifted(A: list[Vec], R: list[int], frac: int) -> list[tuple[int, int, int,
 
 
 def _newton_terms(
-    X: Vec, stations: list[tuple[int, int, int, int, int]], frac: int
+    X: Vec, stations: list[tuple[int, int, int, int, int]], frac: int, W: Vec | None = None
 ) -> tuple[Vec, list[list[int]], int]:
     """Gradient/2, Hessian/2 (scale 2^frac) and objective (scale 2^(2 frac)) at X, from
-    :func:`_shifted` stations.
+    :func:`_shifted` stations, of Σ Wᵢ(‖x − aᵢ‖ − rᵢ)² (positive integer weights,
+    default all 1: the same integers as the objective unweighted).
 
     Written out per coordinate: this loop is most of the range truth's time, and Python
     spends it on indexing, not on the integers (every result is exact, so the order of
@@ -184,45 +185,7 @@ def _newton_terms(
     h00 = h01 = h02 = h11 = h12 = h22 = 0
     diag = 0
     value = 0
-    for a0, a1, a2, r, r2 in stations:
-        d0, d1, d2 = x0 - a0, x1 - a1, x2 - a2
-        dd = d0 * d0 + d1 * d1 + d2 * d2
-        d = isqrt(dd)
-        if d == 0:
-            raise ZeroDivisionError
-        res = d - r
-        value += res * res
-        w = r2 // d  # rᵢ / dᵢ at scale 2^frac
-        g0 += (res * d0) // d
-        g1 += (res * d1) // d
-        g2 += (res * d2) // d
-        diag -= w
-        w0, w1 = w * d0, w * d1
-        h00 += (w0 * d0) // dd
-        h01 += (w0 * d1) // dd
-        h02 += (w0 * d2) // dd
-        h11 += (w1 * d1) // dd
-        h12 += (w1 * d2) // dd
-        h22 += (w * d2 * d2) // dd
-    diag += len(stations) << frac
-    return (
-        [g0, g1, g2],
-        [[h00 + diag, h01, h02], [h01, h11 + diag, h12], [h02, h12, h22 + diag]],
-        value,
-    )
-
-
-def _weighted_terms(
-    X: Vec, stations: list[tuple[int, int, int, int, int]], W: Vec, frac: int
-) -> tuple[Vec, list[list[int]], int]:
-    """:func:`_newton_terms` of Σ Wᵢ(‖x − aᵢ‖ − rᵢ)² (positive integer weights): each
-    station's terms times Wᵢ, exactly (apart from the same floor divisions)."""
-    x0, x1, x2 = X
-    g0 = g1 = g2 = 0
-    h00 = h01 = h02 = h11 = h12 = h22 = 0
-    diag = 0
-    value = 0
-    for (a0, a1, a2, r, r2), wt in zip(stations, W, strict=True):
+    for (a0, a1, a2, r, r2), wt in zip(stations, W or [1] * len(stations), strict=True):
         d0, d1, d2 = x0 - a0, x1 - a1, x2 - a2
         dd = d0 * d0 + d1 * d1 + d2 * d2
         d = isqrt(dd)
@@ -230,7 +193,7 @@ def _weighted_terms(
             raise ZeroDivisionError
         res = d - r
         value += wt * res * res
-        w = wt * (r2 // d)
+        w = wt * (r2 // d)  # wᵢ rᵢ / dᵢ at scale 2^frac
         g0 += (wt * res * d0) // d
         g1 += (wt * res * d1) // d
         g2 += (wt * res * d2) // d
@@ -273,14 +236,9 @@ def refine(
         small and the Hessian positive definite; None otherwise.
     """
     shifted = _shifted(A, R, frac)
-    plain = W is None or all(w == 1 for w in W)
     try:
         for _ in range(INT_STEPS + 8):
-            if plain:
-                g, H, value = _newton_terms(X, shifted, frac)
-            else:
-                assert W is not None
-                g, H, value = _weighted_terms(X, shifted, W, frac)
+            g, H, value = _newton_terms(X, shifted, frac, W)
             step = solve3(H, g, frac)
             if step is None:
                 return None
