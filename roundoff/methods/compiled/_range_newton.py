@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from roundoff.kernels.jit import half_eps, kernel, like, splitter
+from roundoff.kernels.jit import half_eps, inline_kernel, kernel, like, splitter
 from roundoff.methods.compiled._double_word import add, fast_two_sum, two_prod, two_sum
 
 #: Iterations at most per start (Newton converges quadratically; damped steps from a
@@ -38,7 +38,7 @@ MAX_ITER = 120
 PLAIN_STEPS = 12
 
 
-@kernel
+@inline_kernel
 def _cholesky_solve(M: Any, b: Any, x: Any) -> bool:
     """x = M⁻¹b for symmetric 3×3 M by Cholesky; False where M is not positive definite."""
     zero = like(M[0, 0], 0.0)
@@ -66,7 +66,33 @@ def _cholesky_solve(M: Any, b: Any, x: Any) -> bool:
     return bool(np.isfinite(x[0]) and np.isfinite(x[1]) and np.isfinite(x[2]))
 
 
-@kernel
+@inline_kernel
+def _spd_solve(M: Any, b: Any, x: Any) -> bool:
+    """x = M⁻¹b for symmetric 3×3 M by its adjugate; False where M is not positive
+    definite (a leading minor ≤ 0, Sylvester's test). One division where Cholesky takes
+    three square roots and six (the Newton system's solve was a third of an iteration):
+    the step's relative error stays of the order κ(M)·u, which only the iteration's
+    speed depends on — where it stops is set by the gradient."""
+    zero = like(M[0, 0], 0.0)
+    m00, m01, m02, m11, m12, m22 = M[0, 0], M[0, 1], M[0, 2], M[1, 1], M[1, 2], M[2, 2]
+    c22 = m00 * m11 - m01 * m01
+    if not (m00 > zero and c22 > zero):
+        return False
+    c00 = m11 * m22 - m12 * m12
+    c01 = m02 * m12 - m01 * m22
+    c02 = m01 * m12 - m02 * m11
+    det = m00 * c00 + m01 * c01 + m02 * c02
+    if not (det > zero):
+        return False
+    c11 = m00 * m22 - m02 * m02
+    c12 = m01 * m02 - m00 * m12
+    x[0] = (c00 * b[0] + c01 * b[1] + c02 * b[2]) / det
+    x[1] = (c01 * b[0] + c11 * b[1] + c12 * b[2]) / det
+    x[2] = (c02 * b[0] + c12 * b[1] + c22 * b[2]) / det
+    return bool(np.isfinite(x[0]) and np.isfinite(x[1]) and np.isfinite(x[2]))
+
+
+@inline_kernel
 def two_square(a: Any) -> Any:
     """a² as a double word, exactly (Dekker's product with one split)."""
     p = a * a
@@ -76,7 +102,7 @@ def two_square(a: Any) -> Any:
     return (p, ((ah * ah - p) + like(a, 2.0) * ah * al) + al * al)
 
 
-@kernel
+@inline_kernel
 def _evaluate(
     x: Any,
     xl: Any,
@@ -141,7 +167,7 @@ def _evaluate(
     return total, noise + like(x[0], n) * u * total
 
 
-@kernel
+@inline_kernel
 def _derivatives(
     dh: Any, dl: Any, dist: Any, rho: Any, g: Any, H: Any, q: Any, dw: bool, scale: Any, wt: Any
 ) -> None:
@@ -202,7 +228,7 @@ def _derivatives(
         g[k] = acc[0] + acc[1]
 
 
-@kernel
+@inline_kernel
 def _local(
     x: Any, E: Any, g: Any, H: Any, hi: Any, dist: Any, q: Any, P: Any, M: Any, b: Any, wt: Any
 ) -> Any:
@@ -252,7 +278,7 @@ def _local(
     return rho
 
 
-@kernel
+@inline_kernel
 def _trial(x: Any, xl: Any, step: Any, cyl: bool, P: Any, rho: Any, out: Any, outl: Any) -> bool:
     """The point a step leads to: Cartesian (plain), or (δs, δρ, δt) about the axis, the
     angle by Cayley's rational rotation, its displacement added to the double-word point
@@ -281,7 +307,7 @@ def _trial(x: Any, xl: Any, step: Any, cyl: bool, P: Any, rho: Any, out: Any, ou
     return bool(np.isfinite(out[0]) and np.isfinite(out[1]) and np.isfinite(out[2]))
 
 
-@kernel
+@inline_kernel
 def _system(
     x: Any,
     E: Any,
@@ -307,7 +333,7 @@ def _system(
     return like(x[0], 0.0)
 
 
-@kernel
+@inline_kernel
 def _damped_solve(M: Any, b: Any, lam: Any, Md: Any, step: Any) -> Any:
     """(M + λ·tr(M)/3·I) step = b by Cholesky, λ raised tenfold (from 1e-8) until that
     matrix is positive definite; returns (solved, λ)."""
@@ -321,13 +347,13 @@ def _damped_solve(M: Any, b: Any, lam: Any, Md: Any, step: Any) -> Any:
             for c in range(3):
                 Md[a, c] = M[a, c]
             Md[a, a] += lam * tr
-        if _cholesky_solve(Md, b, step):
+        if _spd_solve(Md, b, step):
             return True, lam
         lam = floor if lam < floor else lam * like(b[0], 10.0)
     return False, lam
 
 
-@kernel
+@inline_kernel
 def _iterate(
     x: Any, E: Any, cyl: bool, hi: Any, lo: Any, r: Any, size: Any, w: Any, max_iter: int
 ) -> Any:

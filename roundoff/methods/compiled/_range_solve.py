@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from roundoff.kernels.jit import half_eps, kernel, like
+from roundoff.kernels.jit import borrowed, half_eps, inline_kernel, kernel, like
 from roundoff.methods.compiled._double_word import two_sum
 from roundoff.methods.compiled._range_newton import MAX_ITER, _cholesky_solve, _iterate
 
@@ -34,7 +34,7 @@ FLAT = 1e-2
 RING_STARTS = 4
 
 
-@kernel
+@inline_kernel
 def _eigen3(S: Any, w: Any, V: Any) -> None:
     """Eigenvalues (ascending, into w) and vectors (columns of V) of symmetric S by cyclic
     Jacobi; S is overwritten."""
@@ -81,22 +81,37 @@ def _eigen3(S: Any, w: Any, V: Any) -> None:
                     V[k, j], V[k, j + 1] = V[k, j + 1], V[k, j]
 
 
+def workspace(dtype: Any, n: int) -> tuple[Any, ...]:
+    """The arrays the kernels work in, for n stations, in ``dtype``: the 19 of
+    :func:`._range_newton._iterate` (w[15], w[16]: the low parts of its point and trial
+    point; w[17]: the best point's, for the routes; w[18]: the case's station weights),
+    then the centred stations' two parts, the centroid, the eigenvalues, the linear point,
+    the eigenvectors, the axis, the point and the best point. Allocated by the caller, so
+    that the kernels can borrow them (:data:`roundoff.kernels.jit.borrowed`): they live
+    for the whole call."""
+    v3, m3, vn, mn = ((3,), (3, 3), (n,), (n, 3))
+    shapes = (mn, mn, vn, vn, vn, v3, m3, m3, m3, m3, v3, v3, v3, vn, vn, v3, v3, v3, vn)
+    shapes += (mn, mn, v3, v3, v3, m3, v3, v3, v3)
+    arrays = tuple(np.empty(shape, dtype=dtype) for shape in shapes)
+    arrays[18][:] = 1
+    return arrays
+
+
 @kernel
-def _workspace(x: Any, n: int) -> Any:
-    """The arrays :func:`_iterate` works in, for n stations, in x's dtype (w[15], w[16]:
-    the low parts of its point and trial point; w[17]: the best point's, for the routes;
-    w[18]: the case's station weights)."""
-    dt = np.asarray(x).dtype
-    v3, m3 = np.empty(3, dtype=dt), np.empty((3, 3), dtype=dt)
-    return (
-        np.empty((n, 3), dtype=dt), np.empty((n, 3), dtype=dt), np.empty(n, dtype=dt),
-        np.empty(n, dtype=dt), np.empty(n, dtype=dt), v3.copy(), m3.copy(), m3.copy(),
-        m3.copy(), m3.copy(), v3.copy(), v3.copy(), v3.copy(), np.empty(n, dtype=dt),
-        np.empty(n, dtype=dt), v3.copy(), v3.copy(), v3.copy(), np.ones(n, dtype=dt),
+def _borrow(s: Any) -> Any:
+    """The workspace's arrays as borrowed views: (the 19 of ``_iterate``, then the 9 of
+    the batch loop)."""
+    b = borrowed
+    w = (
+        b(s[0]), b(s[1]), b(s[2]), b(s[3]), b(s[4]), b(s[5]), b(s[6]), b(s[7]), b(s[8]),
+        b(s[9]), b(s[10]), b(s[11]), b(s[12]), b(s[13]), b(s[14]), b(s[15]), b(s[16]),
+        b(s[17]), b(s[18]),
     )  # fmt: skip
+    own = (b(s[19]), b(s[20]), b(s[21]), b(s[22]), b(s[23]), b(s[24]), b(s[25]), b(s[26]))
+    return w, own, b(s[27])
 
 
-@kernel
+@inline_kernel
 def _centre(a: Any, hi: Any, lo: Any, cen: Any) -> Any:
     """The centroid (into cen) and the stations relative to it as exact pairs hi + lo;
     returns the largest ‖hi‖."""
@@ -117,7 +132,7 @@ def _centre(a: Any, hi: Any, lo: Any, cen: Any) -> Any:
     return size
 
 
-@kernel
+@inline_kernel
 def _scatter(hi: Any, r: Any, S: Any, v: Any) -> Any:
     """S = Σhᵢhᵢᵀ and v = Σbᵢhᵢ (into S, v), bᵢ = rᵢ² − ‖hᵢ‖²; returns B/n, B = Σbᵢ:
     ‖x‖² at the squared-range minimizer of coplanar stations (the hard case's
@@ -152,7 +167,7 @@ def _well_spread(S: Any) -> bool:
     return bool(like(tr, 4.0) * det > like(tr, FLAT) * tr * tr * tr)
 
 
-@kernel
+@inline_kernel
 def _eigen_start(S: Any, v: Any, ev: Any, V: Any, y: Any) -> None:
     """S's eigenvalues (ascending, into ev) and vectors (V's columns; S overwritten), and
     the linearized point's coordinates in that basis (into y; 0 along a null direction)."""
@@ -163,7 +178,7 @@ def _eigen_start(S: Any, v: Any, ev: Any, V: Any, y: Any) -> None:
         y[j] = -wj / (like(v[0], 2.0) * ev[j]) if ev[j] > zero else zero
 
 
-@kernel
+@inline_kernel
 def _keep(best: Any, x: Any, w: Any, conv: bool, F: Any, bconv: bool, bF: Any) -> Any:
     """Keep x, and the low part :func:`_iterate` left in w[15], as best (its low part in
     w[17]) if it beats the best so far (converged first, then the lower Σρ²)."""
@@ -175,7 +190,7 @@ def _keep(best: Any, x: Any, w: Any, conv: bool, F: Any, bconv: bool, bF: Any) -
     return bconv, bF
 
 
-@kernel
+@inline_kernel
 def _ring_route(
     best: Any, x: Any, E: Any, V: Any, y: Any, sq: Any, size: Any, hi: Any, lo: Any, r: Any, w: Any
 ) -> Any:
@@ -205,7 +220,7 @@ def _ring_route(
     return bconv, total
 
 
-@kernel
+@inline_kernel
 def _flat_route(
     best: Any, x: Any, E: Any, V: Any, y: Any, sq: Any, size: Any, hi: Any, lo: Any, r: Any, w: Any
 ) -> Any:
@@ -228,7 +243,6 @@ def _flat_route(
     return bconv, total
 
 
-@kernel
 def solve_batch(
     st: Any,
     rg: Any,
@@ -241,6 +255,25 @@ def solve_batch(
     code: Any,
     iters: Any,
 ) -> None:
+    """Every case of a batch (:func:`_solve_batch`), in a workspace of its own."""
+    scratch = workspace(rg.dtype, rg.shape[1])
+    _solve_batch(st, rg, wts, coplanar, collinear, normal, up, low, code, iters, scratch)
+
+
+@kernel
+def _solve_batch(
+    st: Any,
+    rg: Any,
+    wts: Any,
+    coplanar: Any,
+    collinear: Any,
+    normal: Any,
+    up: Any,
+    low: Any,
+    code: Any,
+    iters: Any,
+    scratch: Any,
+) -> None:
     """Every case of a batch: stations (N, n, 3), ranges (N, n), station weights (N, n)
     of the objective Σwᵢρᵢ² (all 1: unweighted, the same bits), the batch's shape flags
     and plane normals; writes both branches (N, 3), a code per case (N,): 0 converged,
@@ -248,12 +281,7 @@ def solve_batch(
     the Newton iterations it took (N,), over all its starts (+1000 per start beyond the
     first, so that the route shows)."""
     N, n = rg.shape
-    dt = rg.dtype
-    hi, lo = np.empty((n, 3), dtype=dt), np.empty((n, 3), dtype=dt)
-    w = _workspace(rg[0, 0], n)
-    cen, ev, y = np.empty(3, dtype=dt), np.empty(3, dtype=dt), np.empty(3, dtype=dt)
-    V, E = np.empty((3, 3), dtype=dt), np.empty(3, dtype=dt)
-    x, best = np.empty(3, dtype=dt), np.empty(3, dtype=dt)
+    w, (hi, lo, cen, ev, y, V, E, x), best = _borrow(scratch)
     for c in range(N):
         finite = True
         for i in range(n):
@@ -306,9 +334,17 @@ def solve_batch(
             low[c, k] = m + cen[k] if coplanar[c] else up[c, k]
 
 
-@kernel
 def refine_batch(
     st: Any, rg: Any, wts: Any, starts: Any, max_iter: int, out: Any, conv: Any
+) -> None:
+    """Damped Newton from given starts (:func:`_refine_batch`), in a workspace of its own."""
+    scratch = workspace(rg.dtype, rg.shape[1])
+    _refine_batch(st, rg, wts, starts, max_iter, out, conv, scratch)
+
+
+@kernel
+def _refine_batch(
+    st: Any, rg: Any, wts: Any, starts: Any, max_iter: int, out: Any, conv: Any, scratch: Any
 ) -> None:
     """Damped Newton from given starts (N, 3), for the side search (station weights wts
     (N, n) as for :func:`solve_batch`): the points reached
@@ -316,11 +352,9 @@ def refine_batch(
     centroid (the left-to-right mean, as numpy's). Cylindrical coordinates about nearly
     collinear stations, Cartesian ones elsewhere."""
     N, n = rg.shape
-    dt = rg.dtype
-    hi, lo = np.empty((n, 3), dtype=dt), np.empty((n, 3), dtype=dt)
-    w = _workspace(rg[0, 0], n)
-    cen, x, E = np.empty(3, dtype=dt), np.empty(3, dtype=dt), np.zeros(3, dtype=dt)
-    ev, y, V = np.empty(3, dtype=dt), np.empty(3, dtype=dt), np.empty((3, 3), dtype=dt)
+    w, (hi, lo, cen, ev, y, V, E, x), _ = _borrow(scratch)
+    for k in range(3):
+        E[k] = like(rg[0, 0], 0.0)
     for c in range(N):
         size = _centre(st[c], hi, lo, cen)
         for i in range(n):
