@@ -334,6 +334,24 @@ _bits: Any = intrinsic(_bits_typing)
 _from_bits: Any = intrinsic(_from_bits_typing)
 
 
+def _fma_typing(typingctx, a, b, c):  # type: ignore[no-untyped-def]
+    """a·b + c rounded once (IEEE 754's fusedMultiplyAdd), of three floats of one type."""
+    if not (isinstance(a, types.Float) and a == b == c):
+        return None
+
+    def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
+        return builder.fma(args[0], args[1], args[2])
+
+    return a(a, b, c), codegen
+
+
+#: a·b + c with one rounding, explicitly (the kernels forbid LLVM to contract a·b + c
+#: on its own). Correctly rounded by definition, so the same bits on every machine: a
+#: processor's instruction where it has one (x86-64 since 2013, every 64-bit ARM), the C
+#: library's correctly rounded ``fma`` where not.
+fma: Any = intrinsic(_fma_typing)
+
+
 def _borrowed_typing(typingctx, a):  # type: ignore[no-untyped-def]
     """The same array (data, shape, strides) without its reference count."""
     if not isinstance(a, types.Array):

@@ -45,21 +45,40 @@ def solve_compensated_newton(
 
     st = np.ascontiguousarray(stations)
     rg = np.ascontiguousarray(ranges)
-    _, a = centred(st)
-    coplanar, collinear, normal = shape_flags(a)
-    # The rounded centred stations' singular values flag sets merely close to a plane or
-    # line (float32: within n·u); the exact test, on those only, keeps the flags where
-    # the stations really are, and the nearly planar or collinear routes take the rest.
-    flagged = np.flatnonzero((coplanar | collinear) & np.isfinite(st).all(axis=(1, 2)))
-    if flagged.size:
-        coplanar[flagged], collinear[flagged] = exact_shape(st[flagged])
-    normal = np.ascontiguousarray(normal, dtype=st.dtype)
-    up = np.empty((st.shape[0], 3), dtype=st.dtype)
+    N = st.shape[0]
+    up = np.empty((N, 3), dtype=st.dtype)
     low = np.empty_like(up)
-    code = np.zeros(st.shape[0], dtype=np.int8)
-    iters = np.zeros(st.shape[0], dtype=np.int32)
+    code = np.zeros(N, dtype=np.int8)
+    iters = np.zeros(N, dtype=np.int32)
     wt = _weights(weights, rg)
-    solve_batch(st, rg, wt, coplanar, collinear, normal, up, low, code, iters)
+    coplanar, collinear = np.zeros(N, dtype=bool), np.zeros(N, dtype=bool)
+    normal = np.zeros((N, 3), dtype=st.dtype)
+    # Stations certainly spread in three dimensions (4 det S / tr³ S > FLAT) are neither
+    # coplanar nor collinear: the first call solves them and leaves the others (code 3;
+    # 2 where not finite), whose shape flags (a one-sided Jacobi, dearer than the solve)
+    # the second one takes.
+    solve_batch(st, rg, wt, coplanar, collinear, normal, up, low, code, iters, True)
+    rest = np.flatnonzero(code >= 2)
+    if rest.size:
+        sub = st[rest]
+        _, a = centred(sub)
+        cop, col, nor = shape_flags(a)
+        # The rounded centred stations' singular values flag sets merely close to a plane
+        # or line (float32: within n·u); the exact test, on those only, keeps the flags
+        # where the stations really are, and the nearly planar or collinear routes take
+        # the rest.
+        flagged = np.flatnonzero((cop | col) & np.isfinite(sub).all(axis=(1, 2)))
+        if flagged.size:
+            cop[flagged], col[flagged] = exact_shape(sub[flagged])
+        coplanar[rest], collinear[rest] = cop, col
+        normal[rest] = nor
+        parts = [np.ascontiguousarray(x[rest]) for x in (up, low, code, iters)]
+        solve_batch(
+            np.ascontiguousarray(sub), np.ascontiguousarray(rg[rest]),
+            np.ascontiguousarray(wt[rest]), cop, col, np.ascontiguousarray(nor, dtype=st.dtype),
+            *parts,
+        )  # fmt: skip
+        up[rest], low[rest], code[rest], iters[rest] = parts
     status = np.where(code == 1, int(Status.NOT_CONVERGED), 0)
     status |= np.where(coplanar, COPLANAR, 0) | np.where(collinear, DEGENERATE, 0)
     if coplanar.any():

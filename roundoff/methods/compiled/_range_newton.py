@@ -28,8 +28,8 @@ from typing import Any
 
 import numpy as np
 
-from roundoff.kernels.jit import half_eps, inline_kernel, kernel, like, splitter
-from roundoff.methods.compiled._double_word import add, fast_two_sum, two_prod, two_sum
+from roundoff.kernels.jit import fma, half_eps, inline_kernel, kernel, like
+from roundoff.methods.compiled._double_word import add, fast_two_sum, two_sum
 
 #: Iterations at most per start (Newton converges quadratically; damped steps from a
 #: poor start take a few dozen).
@@ -94,12 +94,19 @@ def _spd_solve(M: Any, b: Any, x: Any) -> bool:
 
 @inline_kernel
 def two_square(a: Any) -> Any:
-    """a² as a double word, exactly (Dekker's product with one split)."""
+    """a² as a double word: the error of the rounded square is representable unless it
+    falls below the subnormal range, and one fused multiply-add gives it exactly — the
+    same bits as Dekker's product wherever that one is exact, in 2 operations, not 9
+    (``multilaterate`` keeps every case within 2^±256, float32 2^±32, of magnitude 1)."""
     p = a * a
-    c = a * splitter(a)
-    ah = c - (c - a)
-    al = a - ah
-    return (p, ((ah * ah - p) + like(a, 2.0) * ah * al) + al * al)
+    return (p, fma(a, a, -p))
+
+
+@inline_kernel
+def _two_prod(a: Any, b: Any) -> Any:
+    """a·b as a double word, exactly, as :func:`two_square`."""
+    p = a * b
+    return (p, fma(a, b, -p))
 
 
 @inline_kernel
@@ -223,7 +230,7 @@ def _derivatives(
     for k in range(3):
         acc = (zero, zero)
         for i in range(n):
-            p, e = two_prod(dh[i, k], q[i])
+            p, e = _two_prod(dh[i, k], q[i])
             acc = add(acc, fast_two_sum(p, e + dl[i, k] * q[i]))
         g[k] = acc[0] + acc[1]
 
@@ -369,7 +376,7 @@ def _iterate(
     for k in range(3):
         xl[k] = like(x[0], 0.0)
     for i in range(r.shape[0]):
-        rrh[i], rrl[i] = two_prod(r[i], r[i])
+        rrh[i], rrl[i] = two_square(r[i])
     u = half_eps(x[0])
     zero = like(x[0], 0.0)
     floor = like(x[0], 1e-8)

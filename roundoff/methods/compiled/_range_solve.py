@@ -254,10 +254,11 @@ def solve_batch(
     low: Any,
     code: Any,
     iters: Any,
+    defer: bool = False,
 ) -> None:
     """Every case of a batch (:func:`_solve_batch`), in a workspace of its own."""
     scratch = workspace(rg.dtype, rg.shape[1])
-    _solve_batch(st, rg, wts, coplanar, collinear, normal, up, low, code, iters, scratch)
+    _solve_batch(st, rg, wts, coplanar, collinear, normal, up, low, code, iters, defer, scratch)
 
 
 @kernel
@@ -272,14 +273,17 @@ def _solve_batch(
     low: Any,
     code: Any,
     iters: Any,
+    defer: bool,
     scratch: Any,
 ) -> None:
     """Every case of a batch: stations (N, n, 3), ranges (N, n), station weights (N, n)
     of the objective Σwᵢρᵢ² (all 1: unweighted, the same bits), the batch's shape flags
     and plane normals; writes both branches (N, 3), a code per case (N,): 0 converged,
-    1 not converged (the best point kept), 2 no answer (collinear, or not finite), and
-    the Newton iterations it took (N,), over all its starts (+1000 per start beyond the
-    first, so that the route shows)."""
+    1 not converged (the best point kept), 2 no answer (collinear, or not finite), 3 left
+    for a second call (``defer``: stations not certainly spread in three dimensions, which
+    need the shape flags; the others cannot be coplanar or collinear), and the Newton
+    iterations it took (N,), over all its starts (+1000 per start beyond the first, so
+    that the route shows)."""
     N, n = rg.shape
     w, (hi, lo, cen, ev, y, V, E, x), best = _borrow(scratch)
     for c in range(N):
@@ -310,6 +314,9 @@ def _solve_batch(
                     up[c, k] = best[k] + cen[k]
                     low[c, k] = up[c, k]
                 continue
+        if defer:
+            code[c] = 3
+            continue
         _eigen_start(S, v, ev, V, y)
         if ev[1] <= like(size, RING) * ev[2]:
             bconv, its = _ring_route(best, x, E, V, y, sq, size, hi, lo, r, w)
