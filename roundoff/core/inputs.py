@@ -274,6 +274,9 @@ def prepare_multi(stations: Any, ranges: Any, dtype: Any) -> Batch:
     with np.errstate(over="ignore", invalid="ignore"):
         st_r = st.astype(dt)
         rg_r = rg.astype(dt)
+    # Rounded values all finite and no range negative as given: nothing to flag.
+    if _nothing_to_flag(st_r, rg_r) and (rg.size == 0 or rg.min() >= 0):
+        return Batch(st_r, rg_r, new_status((st_r.shape[0],)), tuple(batch_shape), dt)
     status = _input_flags(st, rg, st_r, rg_r)
     bad = status != 0
     if bad.any():

@@ -56,10 +56,17 @@ def _normalized(
 ) -> tuple[npt.NDArray[Any], npt.NDArray[Any], npt.NDArray[np.int32] | None]:
     """Cases outside :data:`SCALE_BAND` scaled by 2^-e (e the exponent of their largest
     magnitude), exactly; the others as they are. Returns the shifts e (None: none)."""
-    with np.errstate(invalid="ignore"):
-        big = np.fmax(np.abs(st).max(axis=(1, 2)), np.abs(rg).max(axis=1))
-    _, e = np.frexp(np.where(np.isfinite(big) & (big > 0), big, 1))
     band = SCALE_BAND[st.dtype.name]
+    one = np.asarray(1.0, st.dtype)
+    lo, hi = np.ldexp(one, -band - 1), np.ldexp(one, band)
+    with np.errstate(invalid="ignore"):
+        # Every case inside the band for sure (whole-batch reductions, and each case's
+        # largest range as a lower bound of its largest magnitude): nothing to scale.
+        if max(st.max(), -st.min(), rg.max()) < hi and rg.max(axis=1).min() >= lo:
+            return st, rg, None
+        sflat = st.reshape(st.shape[0], -1)
+        big = np.fmax(np.fmax(sflat.max(axis=1), -sflat.min(axis=1)), np.abs(rg).max(axis=1))
+    _, e = np.frexp(np.where(np.isfinite(big) & (big > 0), big, 1))
     outside = (e > band) | (e < -band)
     if not outside.any():
         return st, rg, None
