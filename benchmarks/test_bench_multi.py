@@ -91,6 +91,19 @@ def test_bench_multi_truth(benchmark, objective):
 
 
 @pytest.mark.parametrize("n", [6, 25])
+def test_bench_default_multilaterate(benchmark, n):
+    """The default solver through ``multilaterate`` (input checks, scaling, shape flags
+    included), float64, one core, at n = 6 and 25: the rate issue 25 asks for."""
+    st, rg = room(N_SOLVE, n=n)
+    roundoff.multilaterate(st[:8], rg[:8])
+    sol = benchmark.pedantic(roundoff.multilaterate, args=(st, rg), rounds=3, iterations=1)
+    rate = N_SOLVE / benchmark.stats["min"]
+    benchmark.extra_info["solves_per_second"] = rate
+    RESULTS.append((f"multilaterate default (n={n})", "float64", rate))
+    assert (sol.status == 0).mean() > 0.99
+
+
+@pytest.mark.parametrize("n", [6, 25])
 def test_bench_compensated_newton_kernel(benchmark, n):
     """The compiled kernel alone (the shape flags given), one core: the solver's own rate,
     without multilaterate's input checks and scaling."""
@@ -102,7 +115,7 @@ def test_bench_compensated_newton_kernel(benchmark, n):
     nor = np.ascontiguousarray(nor)
     up, lo = np.empty((N_SOLVE, 3)), np.empty((N_SOLVE, 3))
     code, iters = np.zeros(N_SOLVE, np.int8), np.zeros(N_SOLVE, np.int32)
-    args = (st, rg, cop, col, nor, up, lo, code, iters)
+    args = (st, rg, np.ones_like(rg), cop, col, nor, up, lo, code, iters)
     solve_batch(*(a[:8] for a in args))
     benchmark.pedantic(solve_batch, args=args, rounds=3, iterations=1)
     rate = N_SOLVE / benchmark.stats["min"]

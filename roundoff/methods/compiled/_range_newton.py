@@ -28,7 +28,8 @@ from typing import Any
 
 import numpy as np
 
-from roundoff.kernels.jit import fma, half_eps, inline_kernel, like
+from roundoff.kernels.jit import half_eps, inline_kernel, like
+from roundoff.kernels.llvm_ops import fma
 from roundoff.methods.compiled._double_word import add, fast_two_sum, two_sum
 
 #: Iterations at most per start (Newton converges quadratically; damped steps from a

@@ -17,7 +17,8 @@ from typing import Any
 
 import numpy as np
 
-from roundoff.kernels.jit import borrowed, half_eps, inline_kernel, kernel, like
+from roundoff.kernels.jit import half_eps, inline_kernel, kernel, like
+from roundoff.kernels.llvm_ops import borrowed
 from roundoff.methods.compiled._double_word import two_sum
 from roundoff.methods.compiled._range_newton import MAX_ITER, _cholesky_solve, _iterate
 
@@ -87,7 +88,7 @@ def workspace(dtype: Any, n: int) -> tuple[Any, ...]:
     point; w[17]: the best point's, for the routes; w[18]: the case's station weights),
     then the centred stations' two parts, the centroid, the eigenvalues, the linear point,
     the eigenvectors, the axis, the point and the best point. Allocated by the caller, so
-    that the kernels can borrow them (:data:`roundoff.kernels.jit.borrowed`): they live
+    that the kernels can borrow them (:data:`roundoff.kernels.llvm_ops.borrowed`): they live
     for the whole call."""
     v3, m3, vn, mn = ((3,), (3, 3), (n,), (n, 3))
     shapes = (mn, mn, vn, vn, vn, v3, m3, m3, m3, m3, v3, v3, v3, vn, vn, v3, v3, v3, vn)

@@ -1,0 +1,169 @@
+"""The shortcuts that make ``compensated_newton`` and ``multilaterate`` fast change no
+answer: the fused multiply-add and the borrowed views of the kernels, the shape flags
+computed only where the stations are not certainly spread in three dimensions, and the
+whole-batch input checks and scaling test."""
+
+from __future__ import annotations
+
+from fractions import Fraction
+
+import numpy as np
+import pytest
+
+from roundoff.cases.multistation import load_multi_families
+from roundoff.core.inputs import _input_flags, prepare_multi
+from roundoff.core.status import Status
+
+
+@pytest.mark.parametrize("dt", [np.float32, np.float64])
+def test_fma_rounds_once_in_the_kernels_dtype(dt) -> None:
+    """fma(a, b, −ab) is the exact error of the rounded product (one rounding of
+    a·b + c, representable here), in the inputs' dtype; a·b − p rounded twice is not."""
+    import numba
+
+    from roundoff.kernels.jit import OPTIONS
+    from roundoff.kernels.llvm_ops import fma
+
+    @numba.njit(**OPTIONS)
+    def errors(a, b, out, twice):
+        for i in range(a.shape[0]):
+            p = a[i] * b[i]
+            out[i] = fma(a[i], b[i], -p)
+            twice[i] = a[i] * b[i] - p
+
+    rng = np.random.default_rng(5)
+    a, b = rng.uniform(-4, 4, 500).astype(dt), rng.uniform(-4, 4, 500).astype(dt)
+    out, twice = np.empty_like(a), np.empty_like(a)
+    errors(a, b, out, twice)
+    assert out.dtype == dt
+    exact = [
+        Fraction(float(x)) * Fraction(float(y)) - Fraction(float(x * y))
+        for x, y in zip(a, b, strict=True)
+    ]
+    assert all(Fraction(float(e)) == x for e, x in zip(out, exact, strict=True))
+    assert np.count_nonzero(out) > 400 and not np.any(twice)
+
+
+def test_a_borrowed_view_reads_and_writes_its_owner() -> None:
+    """The view the kernels take of their workspace is the same memory, not a copy."""
+    import numba
+
+    from roundoff.kernels.jit import OPTIONS
+    from roundoff.kernels.llvm_ops import borrowed
+
+    @numba.njit(**OPTIONS)
+    def through(a):
+        v = borrowed(a)
+        for i in range(v.shape[0]):
+            for j in range(v.shape[1]):
+                v[i, j] = v[i, j] * 2.0 + i
+        return v.sum()
+
+    a = np.arange(12.0).reshape(4, 3)
+    total = through(a)
+    assert a.tolist() == [[2 * (3 * i + j) + i for j in range(3)] for i in range(4)]
+    assert total == a.sum()
+
+
+def _one_call(st, rg):
+    """compensated_newton as it was before the deferred flags: every case's shape flags,
+    then one kernel call."""
+    from roundoff.methods.compiled._range_solve import solve_batch
+    from roundoff.multi._common import COPLANAR, DEGENERATE, centred, orient, shape_flags
+    from roundoff.truth.intmat import exact_shape
+
+    _, a = centred(st)
+    cop, col, nor = shape_flags(a)
+    flagged = np.flatnonzero((cop | col) & np.isfinite(st).all(axis=(1, 2)))
+    if flagged.size:
+        cop[flagged], col[flagged] = exact_shape(st[flagged])
+    N = st.shape[0]
+    up, low = np.empty((N, 3), st.dtype), np.empty((N, 3), st.dtype)
+    code, iters = np.zeros(N, np.int8), np.zeros(N, np.int32)
+    nor = np.ascontiguousarray(nor, dtype=st.dtype)
+    solve_batch(st, rg, np.ones_like(rg), cop, col, nor, up, low, code, iters)
+    status = np.where(code == 1, int(Status.NOT_CONVERGED), 0)
+    status |= np.where(cop, COPLANAR, 0) | np.where(col, DEGENERATE, 0)
+    if cop.any():
+        u2, l2 = orient(up, low, st, nor)
+        up, low = np.where(cop[:, None], u2, up), np.where(cop[:, None], l2, low)
+    return up, low, status
+
+
+@pytest.mark.parametrize("dt", ["float32", "float64"])
+def test_shape_flags_only_where_needed_change_no_answer(dt: str) -> None:
+    """Every multi-station family (well spread, nearly coplanar, nearly collinear, exactly
+    coplanar rows mixed in, a NaN row): the same bits as with every case's flags."""
+    from roundoff.multi.compensated import solve_compensated_newton
+
+    fams = load_multi_families()
+    parts = []
+    for fam in fams.values():
+        if 4 in fam.stations:
+            b = fam.generate(dt, 4, len(fam.values) - 1, count=40)
+            parts.append((b.stations, b.ranges.astype(b.stations.dtype)))
+    assert len(parts) >= 6
+    st = np.concatenate([p[0] for p in parts])
+    rg = np.concatenate([p[1] for p in parts])
+    st[3, :, 2] = 0  # exactly coplanar
+    st[5, 1] = np.nan  # not finite
+    st, rg = np.ascontiguousarray(st), np.ascontiguousarray(rg)
+    mine = solve_compensated_newton(st, rg, "range")
+    up, low, status = _one_call(st, rg)
+    assert mine.status.tolist() == status.tolist()
+    assert status[3] & int(Status.COPLANAR_STATIONS) and status[5] != 0
+    for got, want in ((mine.upper, up), (mine.lower, low)):
+        assert np.array_equal(got, want, equal_nan=True)
+
+
+@pytest.mark.parametrize("dt", ["float32", "float64"])
+def test_whole_batch_input_checks_flag_like_the_per_case_ones(dt: str) -> None:
+    """A clean batch takes the whole-batch path; one bad value of each kind (NaN, inf, a
+    negative range, one that rounds to −0 in float32, one that overflows when rounded)
+    takes the per-case one, and each flag is the per-case rule's."""
+    rng = np.random.default_rng(2)
+    st = rng.uniform(-5, 5, (8, 4, 3))
+    rg = rng.uniform(1, 9, (8, 4))
+    clean = prepare_multi(st, rg, dt)
+    assert not clean.status.any()
+    st[1, 2, 0], st[2, 0, 1] = np.nan, np.inf
+    rg[3, 1], rg[4, 0] = -1.0, -1e-50
+    st[5, 3, 2] = 1e39  # finite in float64, inf in float32
+    got = prepare_multi(st, rg, dt).status
+    with np.errstate(over="ignore"):
+        want = _input_flags(st, rg, st.astype(dt), rg.astype(dt))
+    assert got.tolist() == want.tolist()
+    invalid = int(Status.INVALID_INPUT)
+    assert [bool(s & invalid) for s in got[:5]] == [False, True, True, True, True]
+    assert bool(got[5] & int(Status.OVERFLOW)) == (dt == "float32")
+
+
+@pytest.mark.parametrize("dt", ["float32", "float64"])
+def test_the_whole_batch_scaling_test_shifts_like_the_per_case_one(dt: str) -> None:
+    """Cases at the band's edges (largest magnitude 2^band, just below it, 2^(−band−1),
+    just below that, ranges tiny beside large stations, all zero): the shifts are those
+    of the per-case rule, and an in-band batch is returned as it is."""
+    from roundoff.multi.solve import SCALE_BAND, _normalized
+
+    band = SCALE_BAND[dt]
+    f = np.dtype(dt).type
+    rng = np.random.default_rng(4)
+    st = rng.uniform(0.25, 0.5, (7, 4, 3)).astype(dt)
+    rg = rng.uniform(0.25, 0.5, (7, 4)).astype(dt)
+    st[1, 0, 0] = np.ldexp(f(1), band)
+    st[2, 0, 0] = np.nextafter(np.ldexp(f(1), band), f(0))
+    st[3] = np.ldexp(f(1), -band - 1)
+    rg[3] = np.ldexp(f(1), -band - 1)
+    st[4] /= np.ldexp(f(1), band + 2)
+    rg[4] = np.nextafter(np.ldexp(f(1), -band - 1), f(0))
+    rg[5] = np.ldexp(f(1), -band - 8)  # the stations keep the case in the band
+    st[6], rg[6] = 0, 0
+    _, _, shift = _normalized(st, rg)
+    big = np.maximum(np.abs(st).max(axis=(1, 2)), np.abs(rg).max(axis=1))
+    _, e = np.frexp(np.where(big > 0, big, 1))
+    want = np.where((e > band) | (e < -band), e, 0)
+    assert shift is not None and shift.tolist() == want.tolist()
+    assert [bool(s) for s in shift] == [False, True, False, False, True, False, False]
+    inside = np.delete(np.arange(7), [1, 4])
+    s2, r2, none = _normalized(st[inside], rg[inside])
+    assert none is None and np.array_equal(s2, st[inside]) and np.array_equal(r2, rg[inside])
