@@ -40,34 +40,6 @@ PLAIN_STEPS = 12
 
 
 @inline_kernel
-def _cholesky_solve(M: Any, b: Any, x: Any) -> bool:
-    """x = M⁻¹b for symmetric 3×3 M by Cholesky; False where M is not positive definite."""
-    zero = like(M[0, 0], 0.0)
-    l00 = M[0, 0]
-    if not (l00 > zero):
-        return False
-    l00 = np.sqrt(l00)
-    l10 = M[1, 0] / l00
-    l20 = M[2, 0] / l00
-    d1 = M[1, 1] - l10 * l10
-    if not (d1 > zero):
-        return False
-    l11 = np.sqrt(d1)
-    l21 = (M[2, 1] - l20 * l10) / l11
-    d2 = M[2, 2] - l20 * l20 - l21 * l21
-    if not (d2 > zero):
-        return False
-    l22 = np.sqrt(d2)
-    y0 = b[0] / l00
-    y1 = (b[1] - l10 * y0) / l11
-    y2 = (b[2] - l20 * y0 - l21 * y1) / l22
-    x[2] = y2 / l22
-    x[1] = (y1 - l21 * x[2]) / l11
-    x[0] = (y0 - l10 * x[1] - l20 * x[2]) / l00
-    return bool(np.isfinite(x[0]) and np.isfinite(x[1]) and np.isfinite(x[2]))
-
-
-@inline_kernel
 def _spd_solve(M: Any, b: Any, x: Any) -> bool:
     """x = M⁻¹b for symmetric 3×3 M by its adjugate; False where M is not positive
     definite (a leading minor ≤ 0, Sylvester's test). One division where Cholesky takes
@@ -228,12 +200,17 @@ def _derivatives(
         g[0], 4.0
     ):
         return
+    # Ogita, Rump and Oishi's Dot2: each product's high part summed by TwoSum, every
+    # error (the products', the sums', the points' low parts dl·q) summed plainly; as
+    # accurate as in twice the working precision, then rounded once — a third of the
+    # operations of a double-word accumulation.
     for k in range(3):
-        acc = (zero, zero)
+        s, c = zero, zero
         for i in range(n):
             p, e = _two_prod(dh[i, k], q[i])
-            acc = add(acc, fast_two_sum(p, e + dl[i, k] * q[i]))
-        g[k] = acc[0] + acc[1]
+            s, t = two_sum(s, p)
+            c += t + (e + dl[i, k] * q[i])
+        g[k] = s + c
 
 
 @inline_kernel
@@ -343,7 +320,7 @@ def _system(
 
 @inline_kernel
 def _damped_solve(M: Any, b: Any, lam: Any, Md: Any, step: Any) -> Any:
-    """(M + λ·tr(M)/3·I) step = b by Cholesky, λ raised tenfold (from 1e-8) until that
+    """(M + λ·tr(M)/3·I) step = b by its adjugate, λ raised tenfold (from 1e-8) until that
     matrix is positive definite; returns (solved, λ)."""
     zero = like(b[0], 0.0)
     floor = like(b[0], 1e-8)

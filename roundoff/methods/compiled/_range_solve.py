@@ -3,7 +3,7 @@ case, the stations centred exactly, the start(s) chosen by their shape, and the 
 Newton of :mod:`._range_newton` run from each.
 
 Stations spread in three dimensions (4 det S / tr³ S > FLAT, S their scatter) start from
-the linearized least-squares point −S⁻¹v/2 (a Cholesky solve, no eigenvalues). The
+the linearized least-squares point −S⁻¹v/2 (the adjugate of S, no eigenvalues). The
 others go through S's eigenbasis (cyclic Jacobi): nearly collinear (σ₁ ≤ RING·σ₂) from
 RING_STARTS angles about the line, in cylindrical coordinates; nearly coplanar
 (σ₀ ≤ FLAT·σ₂, or exactly) from both sides of the plane; the lowest converged minimum
@@ -20,7 +20,7 @@ import numpy as np
 from roundoff.kernels.jit import half_eps, inline_kernel, kernel, like
 from roundoff.kernels.llvm_ops import borrowed
 from roundoff.methods.compiled._double_word import two_sum
-from roundoff.methods.compiled._range_newton import MAX_ITER, _cholesky_solve, _iterate
+from roundoff.methods.compiled._range_newton import MAX_ITER, _iterate, _spd_solve
 
 #: σ₁ ≤ RING·σ₂ (eigenvalues of the centred stations' scatter S): nearly collinear, the
 #: iteration runs in cylindrical coordinates about the stations' principal axis. (At 1e-4 a
@@ -307,7 +307,7 @@ def _solve_batch(
         if not coplanar[c] and _well_spread(S):
             for k in range(3):
                 y[k] = -v[k] / like(size, 2.0)
-            if _cholesky_solve(S, y, best):
+            if _spd_solve(S, y, best):
                 bconv, _, its = _iterate(best, E, False, hi, lo, r, size, w, MAX_ITER)
                 code[c] = 0 if bconv else 1
                 iters[c] = its
