@@ -73,10 +73,10 @@ def solve_compensated_newton(
         coplanar[rest], collinear[rest] = cop, col
         normal[rest] = nor
         parts = [np.ascontiguousarray(x[rest]) for x in (up, low, code, iters)]
+        w_rest = wt if wt.shape[0] == 1 else np.ascontiguousarray(wt[rest])
         solve_batch(
-            np.ascontiguousarray(sub), np.ascontiguousarray(rg[rest]),
-            np.ascontiguousarray(wt[rest]), cop, col, np.ascontiguousarray(nor, dtype=st.dtype),
-            *parts,
+            np.ascontiguousarray(sub), np.ascontiguousarray(rg[rest]), w_rest,
+            cop, col, np.ascontiguousarray(nor, dtype=st.dtype), *parts,
         )  # fmt: skip
         up[rest], low[rest], code[rest], iters[rest] = parts
     status = np.where(code == 1, int(Status.NOT_CONVERGED), 0)
@@ -128,10 +128,10 @@ def refine(
 
 
 def _weights(weights: FloatArray | None, ranges: FloatArray) -> FloatArray:
-    """The kernels' weights argument: ones where none are given, else in the ranges'
-    dtype, contiguous."""
+    """The kernels' weights argument: one row of ones where none are given (the kernels
+    read row 0 for every case of a one-row array), else in the ranges' dtype, contiguous."""
     if weights is None:
-        return np.ones_like(ranges)
+        return np.ones((1, ranges.shape[1]), dtype=ranges.dtype)
     return np.ascontiguousarray(weights, dtype=ranges.dtype)
 
 

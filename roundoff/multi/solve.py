@@ -60,9 +60,12 @@ def _normalized(
     one = np.asarray(1.0, st.dtype)
     lo, hi = np.ldexp(one, -band - 1), np.ldexp(one, band)
     with np.errstate(invalid="ignore"):
-        # Every case inside the band for sure (whole-batch reductions, and each case's
-        # largest range as a lower bound of its largest magnitude): nothing to scale.
-        if max(st.max(), -st.min(), rg.max()) < hi and rg.max(axis=1).min() >= lo:
+        # Every case inside the band for sure (whole-batch reductions; the smallest
+        # range, then each case's largest, bounds its largest magnitude from below):
+        # nothing to scale.
+        if max(st.max(), -st.min(), rg.max()) < hi and (
+            rg.min() >= lo or rg.max(axis=1).min() >= lo
+        ):
             return st, rg, None
         sflat = st.reshape(st.shape[0], -1)
         big = np.fmax(np.fmax(sflat.max(axis=1), -sflat.min(axis=1)), np.abs(rg).max(axis=1))

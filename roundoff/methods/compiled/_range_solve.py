@@ -123,14 +123,14 @@ def _centre(a: Any, hi: Any, lo: Any, cen: Any) -> Any:
         for i in range(n):
             s += a[i, k]
         cen[k] = s / like(a[0, 0], n)
-    size = zero
+    big = zero
     for i in range(n):
         t = zero
         for k in range(3):
             hi[i, k], lo[i, k] = two_sum(a[i, k], -cen[k])
             t += hi[i, k] * hi[i, k]
-        size = max(size, np.sqrt(t))
-    return size
+        big = max(big, t)
+    return np.sqrt(big)  # the square root is monotonic: the largest root, one root
 
 
 @inline_kernel
@@ -140,18 +140,21 @@ def _scatter(hi: Any, r: Any, S: Any, v: Any) -> Any:
     constraint). The linearized least-squares point is −S⁻¹v/2."""
     n = hi.shape[0]
     zero = like(r[0], 0.0)
-    for a in range(3):
-        v[a] = zero
-        for c in range(3):
-            S[a, c] = zero
-    B = zero
+    # In scalars, not in S and v: the compiler cannot keep array entries in registers
+    # across the stores of a loop (the arrays might overlap). The same operations in the
+    # same order, so the same bits (S[c, a] is S[a, c]: the products commute exactly).
+    s00 = s01 = s02 = s11 = s12 = s22 = v0 = v1 = v2 = B = zero
     for i in range(n):
-        bi = r[i] * r[i] - (hi[i, 0] * hi[i, 0] + hi[i, 1] * hi[i, 1] + hi[i, 2] * hi[i, 2])
+        h0, h1, h2 = hi[i, 0], hi[i, 1], hi[i, 2]
+        bi = r[i] * r[i] - (h0 * h0 + h1 * h1 + h2 * h2)
         B += bi
-        for a in range(3):
-            v[a] += bi * hi[i, a]
-            for c in range(3):
-                S[a, c] += hi[i, a] * hi[i, c]
+        v0, v1, v2 = v0 + bi * h0, v1 + bi * h1, v2 + bi * h2
+        s00, s01, s02 = s00 + h0 * h0, s01 + h0 * h1, s02 + h0 * h2
+        s11, s12, s22 = s11 + h1 * h1, s12 + h1 * h2, s22 + h2 * h2
+    v[0], v[1], v[2] = v0, v1, v2
+    S[0, 0], S[0, 1], S[0, 2] = s00, s01, s02
+    S[1, 0], S[1, 1], S[1, 2] = s01, s11, s12
+    S[2, 0], S[2, 1], S[2, 2] = s02, s12, s22
     return B / like(r[0], n)
 
 
@@ -278,7 +281,8 @@ def _solve_batch(
     scratch: Any,
 ) -> None:
     """Every case of a batch: stations (N, n, 3), ranges (N, n), station weights (N, n)
-    of the objective Σwᵢρᵢ² (all 1: unweighted, the same bits), the batch's shape flags
+    (or (1, n), one row for all) of the objective Σwᵢρᵢ² (all 1: unweighted, the same
+    bits), the batch's shape flags
     and plane normals; writes both branches (N, 3), a code per case (N,): 0 converged,
     1 not converged (the best point kept), 2 no answer (collinear, or not finite), 3 left
     for a second call (``defer``: stations not certainly spread in three dimensions, which
@@ -301,7 +305,7 @@ def _solve_batch(
         size = _centre(st[c], hi, lo, cen)
         r = rg[c]
         for i in range(n):
-            w[18][i] = wts[c, i]
+            w[18][i] = wts[c if wts.shape[0] > 1 else 0, i]
         S, v = w[6], w[5]
         sq = _scatter(hi, r, S, v)
         if not coplanar[c] and _well_spread(S):
@@ -355,7 +359,7 @@ def _refine_batch(
     st: Any, rg: Any, wts: Any, starts: Any, max_iter: int, out: Any, conv: Any, scratch: Any
 ) -> None:
     """Damped Newton from given starts (N, 3), for the side search (station weights wts
-    (N, n) as for :func:`solve_batch`): the points reached
+    as for :func:`solve_batch`): the points reached
     (N, 3) and whether each converged (N,), starts and points relative to the stations'
     centroid (the left-to-right mean, as numpy's). Cylindrical coordinates about nearly
     collinear stations, Cartesian ones elsewhere."""
@@ -366,7 +370,7 @@ def _refine_batch(
     for c in range(N):
         size = _centre(st[c], hi, lo, cen)
         for i in range(n):
-            w[18][i] = wts[c, i]
+            w[18][i] = wts[c if wts.shape[0] > 1 else 0, i]
         for k in range(3):
             x[k] = starts[c, k]
         # About a nearly straight line, in cylindrical coordinates as the solver does (a
