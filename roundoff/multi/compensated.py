@@ -72,13 +72,13 @@ def solve_compensated_newton(
             cop[flagged], col[flagged] = exact_shape(sub[flagged])
         coplanar[rest], collinear[rest] = cop, col
         normal[rest] = nor
-        parts = [np.ascontiguousarray(x[rest]) for x in (up, low, code, iters)]
+        u_r, l_r, c_r, i_r = (np.ascontiguousarray(x[rest]) for x in (up, low, code, iters))
         w_rest = wt if wt.shape[0] == 1 else np.ascontiguousarray(wt[rest])
         solve_batch(
             np.ascontiguousarray(sub), np.ascontiguousarray(rg[rest]), w_rest,
-            cop, col, np.ascontiguousarray(nor, dtype=st.dtype), *parts,
+            cop, col, np.ascontiguousarray(nor, dtype=st.dtype), u_r, l_r, c_r, i_r,
         )  # fmt: skip
-        up[rest], low[rest], code[rest], iters[rest] = parts
+        up[rest], low[rest], code[rest], iters[rest] = u_r, l_r, c_r, i_r
     status = np.where(code == 1, int(Status.NOT_CONVERGED), 0)
     status |= np.where(coplanar, COPLANAR, 0) | np.where(collinear, DEGENERATE, 0)
     if coplanar.any():

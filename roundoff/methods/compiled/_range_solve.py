@@ -91,8 +91,10 @@ def workspace(dtype: Any, n: int) -> tuple[Any, ...]:
     that the kernels can borrow them (:data:`roundoff.kernels.llvm_ops.borrowed`): they live
     for the whole call."""
     v3, m3, vn, mn = ((3,), (3, 3), (n,), (n, 3))
-    shapes = (mn, mn, vn, vn, vn, v3, m3, m3, m3, m3, v3, v3, v3, vn, vn, v3, v3, v3, vn)
-    shapes += (mn, mn, v3, v3, v3, m3, v3, v3, v3)
+    shapes: tuple[tuple[int, ...], ...] = (
+        *(mn, mn, vn, vn, vn, v3, m3, m3, m3, m3, v3, v3, v3, vn, vn, v3, v3, v3, vn),
+        *(mn, mn, v3, v3, v3, m3, v3, v3, v3),
+    )
     arrays = tuple(np.empty(shape, dtype=dtype) for shape in shapes)
     arrays[18][:] = 1
     return arrays
