@@ -167,3 +167,37 @@ def test_the_whole_batch_scaling_test_shifts_like_the_per_case_one(dt: str) -> N
     inside = np.delete(np.arange(7), [1, 4])
     s2, r2, none = _normalized(st[inside], rg[inside])
     assert none is None and np.array_equal(s2, st[inside]) and np.array_equal(r2, rg[inside])
+
+
+@pytest.mark.parametrize("dt", ["float32", "float64"])
+def test_a_kernel_and_its_numpy_form_give_the_same_bytes(dt: str) -> None:
+    """Byte for byte, NaNs included: an arithmetic NaN's sign is the processor's, and the
+    compiled compensated kernel's were negative where its numpy form's were positive
+    (needle, far and collinear cases), so an answer's bytes depended on whether the
+    kernel had finished compiling. Through ``evaluate`` and ``trilaterate`` (its one pass
+    and its general path) every NaN is numpy's positive one."""
+    import roundoff
+    from roundoff import cases
+    from roundoff.api import solve as api
+    from roundoff.methods import get_method
+    from roundoff.methods.registry import kernel_for
+
+    fams = cases.load_families()
+    st = np.concatenate([fams[f].generate(dt, instances=60).stations for f in ("needle", "far")])
+    rg = np.concatenate([fams[f].generate(dt, instances=60).ranges for f in ("needle", "far")])
+    st, rg = st.astype(dt), rg.astype(dt)
+    positive = np.array(np.nan, dtype=dt).view(f"u{np.dtype(dt).itemsize}")
+    for name in ("compensated", "formula12", "naive"):
+        m = get_method(name)
+        with np.errstate(all="ignore"):
+            raw = kernel_for(name, dt, wait=True)(st, rg)
+            ref = m.reference(st, rg)
+            ev = m.evaluate(st, rg)
+            one = roundoff.trilaterate(st, rg, method=name, dtype=dt)
+            s2, r2, shape = api.shaped(st, rg)
+            gen = api._general(m, s2, r2, shape, np.dtype(dt), np.dtype(dt))
+        assert all(np.array_equal(a, b, equal_nan=True) for a, b in zip(raw, ref, strict=True))
+        for a, b in ((ev.upper, ref.upper), (one.upper, gen.upper), (one.lower, gen.lower)):
+            nan = np.isnan(b)
+            assert a.tobytes() == np.where(nan, np.nan, b).astype(dt).tobytes(), name
+            assert (a[nan].view(positive.dtype) == positive).all(), name

@@ -6,6 +6,7 @@ from typing import Any
 
 import numpy as np
 
+from roundoff.core.contract import positive_nans
 from roundoff.core.dtypes import float_dtype
 from roundoff.core.inputs import Batch, flagged, shaped
 from roundoff.core.solution import Solution, decisive_length, finish, underflow_risk
@@ -128,6 +129,7 @@ def trilaterate(
     if one_pass is None:
         return _general(m, st, rg, shape, dt, cdt)
     out, slow = one_pass(st, rg, decisive_length(m.degree, cdt))
+    positive_nans(out.upper, out.lower)  # as the general path's
     if slow.any():
         # Cases the one pass does not decide by their own floats: the general path,
         # case by case the same rules (tests/test_compiled.py).

@@ -28,6 +28,28 @@ class MethodOutput(NamedTuple):
     status: npt.NDArray[np.uint8]
 
 
+def positive_nans(*arrays: FloatArray) -> None:
+    """Write every NaN entry of the arrays, in place, as numpy's ``np.nan`` (the positive
+    quiet NaN).
+
+    The sign bit of a NaN that arithmetic produced is the processor's choice (x86 sets
+    it, 64-bit ARM does not), and a compiled kernel and its numpy form, equal number for
+    number, made NaNs of opposite signs (compensated float32: 11 of 40 needle cases), so
+    that the bytes of an answer depended on which of the two had answered. A finite sum
+    shows a clean array in one reduction.
+
+    Parameters
+    ----------
+    *arrays : ndarray
+        Float arrays, changed in place.
+    """
+    for a in arrays:
+        with np.errstate(over="ignore", invalid="ignore"):
+            if a.size == 0 or np.isfinite(a.sum()):
+                continue
+        a[np.isnan(a)] = np.nan
+
+
 #: The common signature: stations (N, 3, 3) and ranges (N, 3), both already in
 #: the compute dtype, finite, ranges non-negative.
 Evaluate = Callable[[FloatArray, FloatArray], MethodOutput]

@@ -10,7 +10,7 @@ import numpy as np
 import numpy.typing as npt
 
 from roundoff.core import portable
-from roundoff.core.contract import FloatArray, MethodOutput
+from roundoff.core.contract import FloatArray, MethodOutput, positive_nans
 from roundoff.core.dtypes import precision_label
 from roundoff.core.status import NO_ANSWER, Status
 
@@ -180,6 +180,7 @@ def finish(
     if not all_finite:
         finite = _rows_finite(up) & _rows_finite(lo)
         status[~finite & ((status & int(NO_ANSWER)) == 0)] |= int(Status.OVERFLOW)
+        positive_nans(up, lo)
     blank = (status & int(NO_ANSWER)) != 0
     if blank.any():
         up[blank] = np.nan

@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from roundoff.core.background import COMPILES
-from roundoff.core.contract import Evaluate, FloatArray, MethodOutput
+from roundoff.core.contract import Evaluate, FloatArray, MethodOutput, positive_nans
 from roundoff.core.status import Status
 
 
@@ -203,9 +203,9 @@ def _compiled(name: str, reference: Evaluate) -> Evaluate:
 
     def evaluate(stations: FloatArray, ranges: FloatArray) -> MethodOutput:
         kernel = kernel_for(name, np.asarray(stations).dtype)
-        if kernel is None:
-            return reference(stations, ranges)
-        return kernel(stations, ranges)
+        out = (reference if kernel is None else kernel)(stations, ranges)
+        positive_nans(out.upper, out.lower)  # the same bytes from either
+        return out
 
     evaluate.__doc__ = f"The compiled kernel of {name!r} (roundoff.methods.compiled.{name})."
     return evaluate
