@@ -346,10 +346,14 @@ def _iterate(
     part, a double word, is left in the workspace's xl, w[15]), the station weights in
     w[18]. Returns (converged, Σwᵢρᵢ², iterations). Converged: in double words, the
     undamped step from a point where the Hessian (in the iteration's coordinates) is
-    positive definite is within 8u of ‖x‖ + the stations' size. Cartesian iterations start
-    with plain residuals (a fifth of the work) until their undamped step is below √u of that scale
-    or PLAIN_STEPS have passed: the double words are needed only where the plain
-    residuals' noise decides the step."""
+    positive definite is within 8u of ‖x‖ + the stations' size — or, in Cartesian
+    coordinates, within √u of it while quadratic convergence, measured on the last two
+    undamped steps (C = s_k/s_(k−1)², taken 4 times), says the point it leads to is within
+    u of it (C·s² ≤ u·scale): the step is taken, and the iteration that would only confirm
+    it is saved. Cartesian iterations start with plain residuals (a fifth of the work)
+    until their undamped step is below √u of that scale, or is predicted to leave less
+    than a quarter of that, or PLAIN_STEPS have passed: the double words are needed only
+    where the plain residuals' noise decides the step."""
     dh, dl, dist, rho, q, g, H, P, M, Md, b, step, xt, rrh, rrl, xl, xtl, _, wt = w
     for k in range(3):
         xl[k] = like(x[0], 0.0)
@@ -361,6 +365,9 @@ def _iterate(
     dw = cyl
     F, Fn = _evaluate(x, xl, hi, lo, r, (rrh, rrl), dh, dl, dist, rho, dw, wt)
     lam = zero
+    # Newton's rate, s_k / s_(k-1)², from the last two undamped Cartesian steps (0 while
+    # unknown), and the last one's length: quadratic convergence predicts each step.
+    rate, prev = zero, zero
     for it in range(max_iter):
         if not dw and it >= PLAIN_STEPS:
             dw = True
@@ -376,8 +383,21 @@ def _iterate(
         if not solved:
             return False, F, it
         length = np.sqrt(step[0] * step[0] + step[1] * step[1] + step[2] * step[2])
-        at_rest = dw and lam == zero and length <= like(x[0], 8.0) * u * scale
-        switch = not dw and lam == zero and length <= np.sqrt(u) * scale
+        undamped = lam == zero
+        if undamped and not cyl:
+            rate = length / (prev * prev) if prev > zero else zero
+            prev = length
+        else:
+            rate, prev = zero, zero
+        # What this step leaves, predicted with a margin of 4: C·s², C = 4·rate.
+        left = like(x[0], 4.0) * rate * length * length if rate > zero else scale
+        root = np.sqrt(u) * scale
+        at_rest = (
+            dw
+            and undamped
+            and (length <= like(x[0], 8.0) * u * scale or (length <= root and left <= u * scale))
+        )
+        switch = not dw and undamped and (length <= root or left <= root / like(x[0], 4.0))
         if at_rest or switch:
             # At the resolution of x the step is taken without comparing Σρ², which
             # rounding decides that close (the Σρ² returned is the one before it); near
