@@ -201,3 +201,55 @@ def test_a_kernel_and_its_numpy_form_give_the_same_bytes(dt: str) -> None:
             nan = np.isnan(b)
             assert a.tobytes() == np.where(nan, np.nan, b).astype(dt).tobytes(), name
             assert (a[nan].view(positive.dtype) == positive).all(), name
+
+
+@pytest.mark.parametrize("dt", ["float32", "float64"])
+def test_only_sets_the_shape_flags_cannot_touch_are_solved_without_them(dt: str) -> None:
+    """The first call's eigenvalue certificate (λ₀, λ₁ > ((64 n u)² + 64 u) λ₂): a set
+    with λ₀/λ₂ at 0.7 of that threshold waits for the flags, one at 1.4 times it does
+    not (so halving or doubling the 64 fails); every set the flags call coplanar or collinear waits (sets at 1, 2, 8 and 32
+    times the flags' own threshold n·u in σ₀/σ₂ and σ₁/σ₂); and the answers are those of
+    one call with every flag, on every sweep value of the thin families."""
+    from roundoff.methods.compiled._range_solve import solve_batch
+    from roundoff.multi._common import centred, shape_flags
+    from roundoff.multi.compensated import solve_compensated_newton
+
+    n, u = 6, np.finfo(dt).eps / 2
+    thr = (64 * n * u) ** 2 + 64 * u
+    rng = np.random.default_rng(11)
+    base = rng.uniform(-1, 1, (n, 3))
+    base -= base.mean(axis=0)
+
+    def squeezed(ratio: float, axes: int) -> np.ndarray:
+        """base with its smallest `axes` principal directions scaled so that σ/σ₂ = ratio."""
+        _, s, vt = np.linalg.svd(base)
+        s2 = s.copy()
+        s2[3 - axes :] = ratio * s[0]
+        return (base @ vt.T / s * s2) @ vt + 3.0
+
+    sets = [squeezed(np.sqrt(f * thr), 1) for f in (0.7, 1.4)]
+    sets += [squeezed(m * n * u, a) for m in (1, 2, 8, 32) for a in (1, 2)]
+    st = np.ascontiguousarray(np.array(sets, dtype=dt))
+    p = np.array([0.3, -0.2, 1.5])
+    rg = np.ascontiguousarray(np.sqrt(((st.astype(float) - p) ** 2).sum(axis=2)).astype(dt))
+    N = len(sets)
+    up, low = np.empty((N, 3), dt), np.empty((N, 3), dt)
+    code, iters = np.zeros(N, np.int8), np.zeros(N, np.int32)
+    none = np.zeros(N, bool)
+    solve_batch(
+        st, rg, np.ones((1, n), dt), none, none, np.zeros((N, 3), dt), up, low, code, iters, True
+    )
+    assert code[0] == 3 and code[1] != 3
+    cop, col, _ = shape_flags(centred(st)[1])
+    assert (cop | col)[2:].any()
+    assert all(code[i] == 3 for i in np.flatnonzero(cop | col))
+    fams = load_multi_families()
+    thin = [fams[f] for f in ("m_near_coplanar", "m_near_collinear", "m_lowered_anchor")]
+    rows = [f.generate(dt, 4, j, count=15) for f in thin for j in range(len(f.values))]
+    st = np.ascontiguousarray(np.concatenate([b.stations for b in rows]))
+    rg = np.ascontiguousarray(np.concatenate([b.ranges for b in rows]).astype(st.dtype))
+    mine = solve_compensated_newton(st, rg, "range")
+    want = _one_call(st, rg)
+    assert mine.status.tolist() == want[2].tolist()
+    assert np.array_equal(mine.upper, want[0], equal_nan=True)
+    assert np.array_equal(mine.lower, want[1], equal_nan=True)

@@ -53,7 +53,8 @@ def solve_compensated_newton(
     wt = _weights(weights, rg)
     coplanar, collinear = np.zeros(N, dtype=bool), np.zeros(N, dtype=bool)
     normal = np.zeros((N, 3), dtype=st.dtype)
-    # Stations certainly spread in three dimensions (4 det S / tr³ S > FLAT) are neither
+    # Stations certainly spread in three dimensions (4 det S / tr³ S > FLAT), or whose
+    # scatter's eigenvalues clear the flags' threshold with room to spare, are neither
     # coplanar nor collinear: the first call solves them and leaves the others (code 3;
     # 2 where not finite), whose shape flags (a one-sided Jacobi, dearer than the solve)
     # the second one takes.

@@ -174,6 +174,17 @@ def _well_spread(S: Any) -> bool:
 
 
 @inline_kernel
+def _certainly_spread(ev: Any, n: int) -> bool:
+    """Neither coplanar nor collinear as the shape flags would say (σ₀ or σ₁ within n·u
+    of σ₂, :func:`roundoff.multi._common.shape_flags`), for sure from S's eigenvalues
+    λ = σ²: λ₀, λ₁ > ((64 n u)² + 64 u)·λ₂ clears the flags' threshold (n u)² with room
+    for the eigenvalues' own rounding (a few u·λ₂) and the two centrings' difference."""
+    u = half_eps(ev[0])
+    thr = (like(u, 64.0 * n) * u) ** 2 + like(u, 64.0) * u
+    return bool(ev[0] > thr * ev[2] and ev[1] > thr * ev[2])
+
+
+@inline_kernel
 def _eigen_start(S: Any, v: Any, ev: Any, V: Any, y: Any) -> None:
     """S's eigenvalues (ascending, into ev) and vectors (V's columns; S overwritten), and
     the linearized point's coordinates in that basis (into y; 0 along a null direction)."""
@@ -287,8 +298,8 @@ def _solve_batch(
     bits), the batch's shape flags
     and plane normals; writes both branches (N, 3), a code per case (N,): 0 converged,
     1 not converged (the best point kept), 2 no answer (collinear, or not finite), 3 left
-    for a second call (``defer``: stations not certainly spread in three dimensions, which
-    need the shape flags; the others cannot be coplanar or collinear), and the Newton
+    for a second call (``defer``: stations whose scatter's eigenvalues do not show them
+    certainly neither coplanar nor collinear, which need the shape flags), and the Newton
     iterations it took (N,), over all its starts (+1000 per start beyond the first, so
     that the route shows)."""
     N, n = rg.shape
@@ -321,10 +332,10 @@ def _solve_batch(
                     up[c, k] = best[k] + cen[k]
                     low[c, k] = up[c, k]
                 continue
-        if defer:
+        _eigen_start(S, v, ev, V, y)
+        if defer and not _certainly_spread(ev, n):
             code[c] = 3
             continue
-        _eigen_start(S, v, ev, V, y)
         if ev[1] <= like(size, RING) * ev[2]:
             bconv, its = _ring_route(best, x, E, V, y, sq, size, hi, lo, r, w)
         elif coplanar[c] or ev[0] <= like(size, FLAT) * ev[2]:
