@@ -207,9 +207,10 @@ def test_a_kernel_and_its_numpy_form_give_the_same_bytes(dt: str) -> None:
 def test_only_sets_the_shape_flags_cannot_touch_are_solved_without_them(dt: str) -> None:
     """The first call's eigenvalue certificate (λ₀, λ₁ > ((64 n u)² + 64 u) λ₂): a set
     with λ₀/λ₂ at 0.7 of that threshold waits for the flags, one at 1.4 times it does
-    not (so halving or doubling the 64 fails); every set the flags call coplanar or collinear waits (sets at 1, 2, 8 and 32
-    times the flags' own threshold n·u in σ₀/σ₂ and σ₁/σ₂); and the answers are those of
-    one call with every flag, on every sweep value of the thin families."""
+    not (so halving or doubling the 64 fails); every set the flags call coplanar or
+    collinear waits (sets at 1, 2, 8 and 32 times the flags' own threshold n·u in σ₀/σ₂
+    and σ₁/σ₂); and the answers are those of one call with every flag, on every sweep
+    value of the thin families."""
     from roundoff.methods.compiled._range_solve import solve_batch
     from roundoff.multi._common import centred, shape_flags
     from roundoff.multi.compensated import solve_compensated_newton

@@ -295,8 +295,8 @@ def _solve_batch(
 ) -> None:
     """Every case of a batch: stations (N, n, 3), ranges (N, n), station weights (N, n)
     (or (1, n), one row for all) of the objective Σwᵢρᵢ² (all 1: unweighted, the same
-    bits), the batch's shape flags
-    and plane normals; writes both branches (N, 3), a code per case (N,): 0 converged,
+    bits), the batch's shape flags and plane normals, and a workspace (:func:`workspace`);
+    writes both branches (N, 3), a code per case (N,): 0 converged,
     1 not converged (the best point kept), 2 no answer (collinear, or not finite), 3 left
     for a second call (``defer``: stations whose scatter's eigenvalues do not show them
     certainly neither coplanar nor collinear, which need the shape flags), and the Newton
