@@ -339,6 +339,30 @@ def _damped_solve(M: Any, b: Any, lam: Any, Md: Any, step: Any) -> Any:
 
 
 @inline_kernel
+def _verdict(length: Any, prev: Any, undamped: bool, cyl: bool, dw: bool, scale: Any) -> Any:
+    """What an undamped step of ``length`` (the previous undamped Cartesian one ``prev``,
+    0 if none) decides: (at rest, switch to the double words, the new ``prev``).
+
+    Newton's rate C = s_k / s_(k−1)², from the last two undamped Cartesian steps, predicts
+    what the step leaves, taken 4 times: 4·C·s². At rest (double words): the step is
+    within 8u of the scale, or within √u of it and predicted to leave at most u of it.
+    Switch (plain residuals): within √u, or predicted to leave at most √u/4."""
+    zero = like(length, 0.0)
+    u = half_eps(length)
+    cartesian = undamped and not cyl
+    rate = length / (prev * prev) if cartesian and prev > zero else zero
+    left = like(length, 4.0) * rate * length * length if rate > zero else scale
+    root = np.sqrt(u) * scale
+    at_rest = (
+        dw
+        and undamped
+        and (length <= like(length, 8.0) * u * scale or (length <= root and left <= u * scale))
+    )
+    switch = not dw and undamped and (length <= root or left <= root / like(length, 4.0))
+    return at_rest, switch, length if cartesian else zero
+
+
+@inline_kernel
 def _iterate(
     x: Any, E: Any, cyl: bool, hi: Any, lo: Any, r: Any, size: Any, w: Any, max_iter: int
 ) -> Any:
@@ -359,15 +383,12 @@ def _iterate(
         xl[k] = like(x[0], 0.0)
     for i in range(r.shape[0]):
         rrh[i], rrl[i] = two_square(r[i])
-    u = half_eps(x[0])
     zero = like(x[0], 0.0)
     floor = like(x[0], 1e-8)
     dw = cyl
     F, Fn = _evaluate(x, xl, hi, lo, r, (rrh, rrl), dh, dl, dist, rho, dw, wt)
     lam = zero
-    # Newton's rate, s_k / s_(k-1)², from the last two undamped Cartesian steps (0 while
-    # unknown), and the last one's length: quadratic convergence predicts each step.
-    rate, prev = zero, zero
+    prev = zero  # the last undamped Cartesian step's length (0: none)
     for it in range(max_iter):
         if not dw and it >= PLAIN_STEPS:
             dw = True
@@ -383,21 +404,7 @@ def _iterate(
         if not solved:
             return False, F, it
         length = np.sqrt(step[0] * step[0] + step[1] * step[1] + step[2] * step[2])
-        undamped = lam == zero
-        if undamped and not cyl:
-            rate = length / (prev * prev) if prev > zero else zero
-            prev = length
-        else:
-            rate, prev = zero, zero
-        # What this step leaves, predicted with a margin of 4: C·s², C = 4·rate.
-        left = like(x[0], 4.0) * rate * length * length if rate > zero else scale
-        root = np.sqrt(u) * scale
-        at_rest = (
-            dw
-            and undamped
-            and (length <= like(x[0], 8.0) * u * scale or (length <= root and left <= u * scale))
-        )
-        switch = not dw and undamped and (length <= root or left <= root / like(x[0], 4.0))
+        at_rest, switch, prev = _verdict(length, prev, lam == zero, cyl, dw, scale)
         if at_rest or switch:
             # At the resolution of x the step is taken without comparing Σρ², which
             # rounding decides that close (the Σρ² returned is the one before it); near
