@@ -34,7 +34,7 @@ def positive_nans(*arrays: FloatArray) -> None:
 
     The sign bit of a NaN that arithmetic produced is the processor's choice (x86 sets
     it, 64-bit ARM does not), and a compiled kernel and its numpy form, equal number for
-    number, made NaNs of opposite signs (compensated float32: 11 of 40 needle cases), so
+    number, made NaNs of opposite signs (compensated float32: 11 of 200 needle cases), so
     that the bytes of an answer depended on which of the two had answered. A finite sum
     shows a clean array in one reduction.
 

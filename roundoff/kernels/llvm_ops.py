@@ -55,6 +55,7 @@ def _borrowed_typing(typingctx, a):  # type: ignore[no-untyped-def]
 #: an atomic increment and decrement per array and call: in ``compensated_newton``'s
 #: iteration, whose helpers take a dozen work arrays each, those atomics were 55% of the
 #: run time (perf: ``lock incq``/``lock decq`` in NRT_incref/NRT_decref). A borrowed view
-#: has no meminfo, so they are skipped. Its owner must outlive it: borrow only arrays the
-#: borrowing kernel allocated and uses again after the last use of the views.
+#: has no meminfo, so they are skipped. Its owner must outlive it: borrow only arrays that
+#: live for the whole call — a kernel's own arguments, which its caller holds (the
+#: compensated_newton kernels take their workspace so) — never one the kernel allocates.
 borrowed: Any = intrinsic(_borrowed_typing)
