@@ -24,6 +24,14 @@ def room(n_cases: int, n: int = 6, seed: int = 3, noise: float = 0.05):
     return st, np.abs(rg)
 
 
+def _record(benchmark, cases: int, label: str, dtype: str = "float64", unit: str = "solves"):
+    """The rate of the fastest round (cases per second), into the run's extra info and the
+    summary table."""
+    rate = cases / benchmark.stats["min"]
+    benchmark.extra_info[f"{unit}_per_second"] = rate
+    RESULTS.append((label, dtype, rate))
+
+
 @pytest.mark.parametrize("dtype", ["float32", "float64"])
 @pytest.mark.parametrize("method", roundoff.multi_method_names())
 def test_bench_multilaterate(benchmark, method, dtype):
@@ -39,9 +47,7 @@ def test_bench_multilaterate(benchmark, method, dtype):
         rounds=3 if not m.per_row else 1,
         iterations=1,
     )
-    rate = n / benchmark.stats["min"]
-    benchmark.extra_info["solves_per_second"] = rate
-    RESULTS.append((f"multilaterate {method} (n=6)", dtype, rate))
+    _record(benchmark, n, f"multilaterate {method} (n=6)", dtype)
     assert sol.ok.mean() > 0.95
 
 
@@ -68,9 +74,7 @@ def test_bench_weighted_multilaterate(benchmark, method, kind):
         rounds=3,
         iterations=1,
     )
-    rate = N_SOLVE / benchmark.stats["min"]
-    benchmark.extra_info["solves_per_second"] = rate
-    RESULTS.append((f"multilaterate {method} sigma {kind} (n=6)", "float64", rate))
+    _record(benchmark, N_SOLVE, f"multilaterate {method} sigma {kind} (n=6)")
     assert (sol.status == 0).mean() > 0.9
 
 
@@ -84,9 +88,7 @@ def test_bench_multi_truth(benchmark, objective):
         rounds=1,
         iterations=1,
     )
-    rate = N_TRUTH / benchmark.stats["min"]
-    benchmark.extra_info["cases_per_second"] = rate
-    RESULTS.append((f"exact truth {objective} (n=6)", "float64", rate))
+    _record(benchmark, N_TRUTH, f"exact truth {objective} (n=6)", unit="cases")
     assert (tr.status == 0).mean() > 0.99
 
 
@@ -97,9 +99,7 @@ def test_bench_default_multilaterate(benchmark, n):
     st, rg = room(N_SOLVE, n=n)
     roundoff.multilaterate(st[:8], rg[:8])
     sol = benchmark.pedantic(roundoff.multilaterate, args=(st, rg), rounds=3, iterations=1)
-    rate = N_SOLVE / benchmark.stats["min"]
-    benchmark.extra_info["solves_per_second"] = rate
-    RESULTS.append((f"multilaterate default (n={n})", "float64", rate))
+    _record(benchmark, N_SOLVE, f"multilaterate default (n={n})")
     assert (sol.status == 0).mean() > 0.99
 
 
@@ -118,6 +118,5 @@ def test_bench_compensated_newton_kernel(benchmark, n):
     args = (st, rg, np.ones_like(rg), cop, col, nor, up, lo, code, iters)
     solve_batch(*(a[:8] for a in args))
     benchmark.pedantic(solve_batch, args=args, rounds=3, iterations=1)
-    rate = N_SOLVE / benchmark.stats["min"]
-    RESULTS.append((f"compensated_newton kernel (n={n})", "float64", rate))
+    _record(benchmark, N_SOLVE, f"compensated_newton kernel (n={n})")
     assert (code == 0).mean() > 0.99
