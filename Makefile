@@ -27,6 +27,11 @@ define install
 	$(BIN)/python -m compileall -q -j 0 -x '$(NO_PYC)' $(VENV)/lib > /dev/null || true
 endef
 
+# The project's own modules, likewise: where PYTHONDONTWRITEBYTECODE is set, every process
+# the tests and the report start (about 200) would otherwise compile the ones it imports
+# again. Cheap when nothing changed: compileall skips what is up to date.
+own_pyc = $(BIN)/python -m compileall -q -j 0 roundoff tests examples benchmarks tools > /dev/null
+
 $(STAMP): pyproject.toml
 	$(call install,report$(comma)dev)
 	touch $(STAMP) $(REPORT_STAMP)
@@ -44,11 +49,13 @@ lint: $(STAMP)
 # The kernels compile (two processes) while the linters run; the tests then load them
 # (warmed here, so pytest's own warm-up, tests/conftest.py, is skipped).
 test: $(STAMP)
+	$(own_pyc)
 	$(BIN)/python -c "from roundoff.harness.run import warm_in_processes as w; w(2)" & warm=$$!; \
 	$(MAKE) --no-print-directory lint; lint=$$?; wait $$warm; test $$lint -eq 0
 	ROUNDOFF_NO_WARMUP=1 $(BIN)/python -m pytest -q
 
 report: $(REPORT_STAMP)
+	$(own_pyc)
 	$(BIN)/roundoff report --out reports
 	$(BIN)/roundoff errors --out reports/errors
 

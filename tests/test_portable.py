@@ -360,9 +360,6 @@ def test_the_lint_catches_each_kind_of_machine_dependent_call(tmp_path: Path) ->
         assert not _violations(bad), text
 
 
-_REAL_DOT = np.dot
-
-
 class _Refusing:
     """A Generator whose float draws that depend on the C library refuse."""
 
@@ -488,11 +485,9 @@ def test_every_solver_runs_with_blas_and_transcendentals_refused(
 ) -> None:
     """The multi-station solvers and the Python three-station baselines answer with
     numpy.linalg, einsum, dot and the dispatched transcendentals all refusing: their rows
-    cannot follow the BLAS kernel. The scipy peers are held to it too, except for the
-    one ``np.dot`` least_squares spends on the cost it reports (x comes from MINPACK,
-    which links no BLAS): that call alone is let through, inside scipy only. The
-    compiled kernel best_triple goes through is loaded first (numba's loader itself
-    looks numpy's ufuncs up)."""
+    cannot follow the BLAS kernel. The scipy peers are held to it too (MINPACK, called
+    as leastsq calls it, links no BLAS). The compiled kernel best_triple goes through is
+    loaded first (numba's loader itself looks numpy's ufuncs up)."""
     import importlib
 
     import roundoff
@@ -504,14 +499,8 @@ def test_every_solver_runs_with_blas_and_transcendentals_refused(
         roundoff.trilaterate(st.astype(dt), rg.astype(dt), method="compensated", dtype=dt)
     wait_for_kernels()
     # Imported before the refusal: importing scipy.optimize evaluates numpy.log itself.
-    scipy_lsq = importlib.import_module("scipy.optimize._lsq.least_squares")
+    importlib.import_module("scipy.optimize")
     _refuse_machine_dependent(monkeypatch)
-
-    class _NumpyWithDot:
-        def __getattr__(self, name: str) -> Any:
-            return _REAL_DOT if name == "dot" else getattr(np, name)
-
-    monkeypatch.setattr(scipy_lsq, "np", _NumpyWithDot())
     from roundoff.cases.multistation import load_multi_families
     from roundoff.multi import get_multi_method, multi_method_names
 

@@ -12,7 +12,8 @@ differences of the sphere equations, 2(p_i - p_1)·x = |p_i|² - |p_1|² - r_i²
 written here as Aᵀ(AAᵀ)⁻¹b without LAPACK). That point lies on the line through both
 intersection points, at the foot of the origin's perpendicular: off the stations' plane
 on the origin's side, and in the plane (so no intersection is found) when the origin is
-in it. ``method="lm"`` (MINPACK) rather than the default ``"trf"``:
+in it. ``method="lm"`` (MINPACK) rather than the default ``"trf"``, run by
+:func:`roundoff.methods.minpack.lm` (the same iterates without least_squares's wrapping):
 trf solves its subproblems by LAPACK's SVD, whose last bits follow the machine's BLAS
 kernel, and MINPACK calls no BLAS, so the baseline's rows are the same on every
 machine of one scipy build. Registered only when scipy is installed (the ``report``
@@ -30,6 +31,7 @@ import numpy as np
 
 from roundoff.core.contract import FloatArray, MethodOutput
 from roundoff.core.status import Status, new_status
+from roundoff.methods import minpack
 from roundoff.methods.registry import register
 
 #: scipy is imported on the first solve, not with roundoff: scipy.optimize alone took
@@ -37,23 +39,32 @@ from roundoff.methods.registry import register
 HAVE_SCIPY = find_spec("scipy") is not None
 
 
-def _distances(st: np.ndarray, p: np.ndarray) -> np.ndarray:
-    d = p - st
+def _lengths(d: np.ndarray) -> np.ndarray:
     return np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1] + d[:, 2] * d[:, 2])
 
 
 def _solve_one(st: np.ndarray, r: np.ndarray, start: np.ndarray) -> tuple[np.ndarray, bool]:
+    # MINPACK asks for the Jacobian at the point whose residuals it has just had: the
+    # differences and distances of that point are kept, not computed again (the same
+    # operations on the same numbers, so the same bits).
+    last: list[Any] = [None, None, None]
+
+    def geometry(p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        key = p.tobytes()
+        if last[0] != key:
+            d = p - st
+            last[:] = key, d, _lengths(d)
+        return last[1], last[2]
+
     def residual(p: np.ndarray) -> np.ndarray:
-        return _distances(st, p) - r
+        return geometry(p)[1] - r
 
     def jacobian(p: np.ndarray) -> np.ndarray:
-        return (p - st) / _distances(st, p)[:, None]
-
-    from scipy.optimize import least_squares
+        d, dist = geometry(p)
+        return d / dist[:, None]
 
     with np.errstate(all="ignore"):
-        res = least_squares(residual, start, jac=jacobian, method="lm")
-    return res.x, bool(res.success)
+        return minpack.lm(residual, jacobian, start)
 
 
 def _dot(a: np.ndarray, b: np.ndarray) -> float:
@@ -147,7 +158,7 @@ def _solved(stations: FloatArray, ranges: FloatArray, start_of: Any) -> MethodOu
         mirror = p - 2 * h * nrm
         upper[k], lower[k] = (p, mirror) if h >= 0 else (mirror, p)
         scale = max(float(np.abs(r).max()), float(np.abs(v1).max()), float(np.abs(v2).max()))
-        residual = float(np.abs(_distances(st, p) - r).max())
+        residual = float(np.abs(_lengths(p - st) - r).max())
         if not ok or residual > 1e-6 * scale:
             status[k] = int(Status.NOT_CONVERGED)
     dt = stations.dtype

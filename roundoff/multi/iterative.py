@@ -21,6 +21,7 @@ from roundoff.core.contract import FloatArray
 from roundoff.core.portable import solve
 from roundoff.core.status import Status
 from roundoff.kernels import eft
+from roundoff.methods import minpack
 from roundoff.multi._common import (
     COPLANAR,
     DEGENERATE,
@@ -342,7 +343,8 @@ def solve_scipy(
 ) -> MultiOutput:
     """``scipy.optimize.least_squares`` per case, as a user would set it up.
 
-    MINPACK's Levenberg–Marquardt (``method="lm"``) with the analytic Jacobian, from
+    MINPACK's Levenberg–Marquardt (``method="lm"``; run by
+    :func:`roundoff.methods.minpack.lm`, the same iterates) with the analytic Jacobian, from
     the linearized least-squares point (``linear_centred``), or, where that has no
     answer (coplanar stations), from the centroid lifted off the stations' plane by
     their RMS range. ``method="lm"`` rather than the default ``"trf"``: trf solves its
@@ -368,7 +370,7 @@ def solve_scipy(
         its point and that point's mirror in their plane for coplanar ones.
     """
     try:
-        from scipy.optimize import least_squares
+        import scipy.optimize  # noqa: F401
     except ImportError as exc:  # scipy is the `report` extra, not a core dependency
         raise RuntimeError("method 'scipy' needs scipy: pip install 'roundoff[report]'") from exc
     from roundoff.multi.linear import solve_linear_centred
@@ -393,14 +395,12 @@ def solve_scipy(
             continue
         try:
             with np.errstate(all="ignore"):
-                res = least_squares(
-                    fun, start[i], jac=jac, method="lm", ftol=TOL, xtol=TOL, gtol=TOL
-                )
+                x, success = minpack.lm(fun, jac, start[i], ftol=TOL, xtol=TOL, gtol=TOL)
         except (ValueError, FloatingPointError):
             status[i] = int(Status.INVALID_INPUT)
             continue
-        out[i] = res.x
-        if not res.success or not np.isfinite(res.x).all():
+        out[i] = x
+        if not success or not np.isfinite(x).all():
             status[i] = _NOT_CONVERGED
     # The shapes every other solver flags: collinear stations leave a circle of minima (no
     # answer), coplanar ones a mirror pair (its point and its reflection in their plane).
