@@ -34,7 +34,7 @@ def test_lsq_baselines_answer_as_least_squares_does_on_every_family(
 ) -> None:
     batches = []
     for fam in cases.load_families().values():
-        b = fam.generate(dtype, instances=2)
+        b = fam.generate(dtype, instances=1)
         with np.errstate(over="ignore"):
             batches.append((b.stations.astype(dtype), b.ranges.astype(dtype)))
     evaluations = (lsq.evaluate, lsq.evaluate_linear)

@@ -157,6 +157,7 @@ def cmd_report(args: argparse.Namespace) -> int:
             pool=pool,
             # The quick report is a smoke test: the lower bound's sample (9 CPU-s) is not.
             bounds=not args.quick,
+            store=run_dir / "drawn",
         )
     out = Path(args.out)
     if only is not None:

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Collection, Mapping, Sequence
 from concurrent.futures import Executor
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -148,6 +149,7 @@ def build(
     only: Collection[str] | None = None,
     pool: Executor | None = None,
     bounds: bool = True,
+    store: Path | None = None,
 ) -> list[Section]:
     """All sections of the report (or those holding the blocks ``only`` names).
 
@@ -181,6 +183,9 @@ def build(
     bounds : bool
         Run the range truth's lower bound on its sample for the coverage table
         (:mod:`roundoff.report.bounds`; the quick report does not).
+    store : Path, optional
+        A folder where drawn figures are kept and looked up (:mod:`roundoff.report.drawn`;
+        the report keeps them in its run, ``RUN/drawn``); default none: all are drawn.
 
     Returns
     -------
@@ -201,6 +206,7 @@ def build(
     )
     ctx.reproduce = reproduce
     ctx.bounds = bounds
+    ctx.store = store
     if wanted is not None:
         ctx.only_figures = frozenset(f"{stem}.png" for _, stem in wanted if isinstance(stem, str))
     built: list[tuple[str, list[Section]]] = []

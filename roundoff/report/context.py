@@ -8,6 +8,7 @@ from concurrent.futures import Executor, Future
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from functools import cached_property
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -15,6 +16,7 @@ import numpy as np
 from roundoff.analysis import recommend
 from roundoff.analysis.table import Cols, distinct, first_seen, groups, quantile
 from roundoff.localize import culprits as where
+from roundoff.report import drawn
 from roundoff.report.blocks import Figure, Section
 
 #: The report's commands, for the "Reproduce" lines.
@@ -60,6 +62,8 @@ class Context:
     reproduce: str | None = None
     #: Run the range truth's lower bound on its sample (roundoff.report.bounds).
     bounds: bool = True
+    #: Where drawn figures are kept and looked up (:mod:`roundoff.report.drawn`), or None.
+    store: Path | None = None
 
     def wants(self, name: str) -> bool:
         """Whether the figure file ``name`` is to be drawn (figures on, and asked for).
@@ -90,10 +94,16 @@ class Context:
         -------
         Figure or None
         """
+        entry = None if self.store is None else drawn.key(fn, args)
+        if entry is not None:
+            found, fig = drawn.load(self.store, entry)  # type: ignore[arg-type]
+            if found:
+                return fig
         if self.pool is None:
-            return fn(*args)
+            return _drawn(fn, *args, store=self.store, entry=entry)
         placeholder = Figure("", "", b"")
-        self.pending[id(placeholder)] = (placeholder, self.pool.submit(_drawn, fn, *args))
+        job = self.pool.submit(_drawn, fn, *args, store=self.store, entry=entry)
+        self.pending[id(placeholder)] = (placeholder, job)
         return placeholder
 
     def compute(self, fn: Callable[..., Any], *args: Any) -> Callable[[], Any]:
@@ -324,12 +334,21 @@ def pct(x: float) -> str:
     return "—" if not np.isfinite(x) else f"{100 * x:.1f}%"
 
 
-def _drawn(fn: Callable[..., Figure | None], *args: Any) -> Figure | None:
-    """``fn(*args)`` in a worker, under the report's floating-point state: log axes over
-    values up to 2^53 and inf (no answer) overflow inside matplotlib's transforms by
-    design (a worker of the report's pool started before :func:`build` set that state)."""
+def _drawn(
+    fn: Callable[..., Figure | None],
+    *args: Any,
+    store: Path | None = None,
+    entry: str | None = None,
+) -> Figure | None:
+    """``fn(*args)`` (in a worker, or here), under the report's floating-point state: log
+    axes over values up to 2^53 and inf (no answer) overflow inside matplotlib's
+    transforms by design (a worker of the report's pool started before :func:`build` set
+    that state); filed in ``store`` under ``entry`` when both are given."""
     with np.errstate(all="ignore"):
-        return fn(*args)
+        fig = fn(*args)
+    if store is not None and entry is not None:
+        drawn.save(store, entry, fig)
+    return fig
 
 
 @contextmanager
