@@ -40,10 +40,14 @@ $(REPORT_STAMP): pyproject.toml
 	$(call install,report)
 	touch $(REPORT_STAMP)
 
+# mypy's cache speeds a second run; on a fresh clone (no cache yet) `make test` has mypy
+# write none (5 s of its 30 s there), while `make lint` always keeps one.
+MYPY_CACHE := .mypy_cache
+
 lint: $(STAMP)
 	$(BIN)/ruff check roundoff tests benchmarks examples tools
 	$(BIN)/ruff format --check roundoff tests benchmarks examples tools
-	$(BIN)/mypy
+	$(BIN)/mypy --cache-dir $(MYPY_CACHE)
 	$(BIN)/lint-imports --no-cache
 
 # The kernels compile (two processes) while the linters run; the tests then load them
@@ -51,7 +55,8 @@ lint: $(STAMP)
 test: $(STAMP)
 	$(own_pyc)
 	$(BIN)/python -c "from roundoff.harness.run import warm_in_processes as w; w(2)" & warm=$$!; \
-	$(MAKE) --no-print-directory lint; lint=$$?; wait $$warm; test $$lint -eq 0
+	$(MAKE) --no-print-directory lint MYPY_CACHE=$(if $(wildcard .mypy_cache),.mypy_cache,/dev/null); \
+	lint=$$?; wait $$warm; test $$lint -eq 0
 	ROUNDOFF_NO_WARMUP=1 $(BIN)/python -m pytest -q
 
 report: $(REPORT_STAMP)
