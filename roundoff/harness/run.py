@@ -227,20 +227,21 @@ MULTI_KERNELS = "multi-station kernels"
 #: The tracking filters' compiled EKF, likewise.
 TRACKING_KERNELS = "tracking kernels"
 
-# Seconds of compiling (one core, empty cache, numba 0.68, LLVM inlining the arithmetic):
+# Seconds of compiling (one core, empty cache, numba 0.68, LLVM inlining the arithmetic;
+# measured 2026-12-18):
 # weights for splitting the warm-up between processes, from `python -m
 # benchmarks.compile_seconds`.
 _COMPILE_SECONDS = {
-    "certified": 23,
-    "compensated": 15,
-    "stable": 9,
-    "kahan": 6,
-    "formula12": 6,
-    "naive": 5,
-    MULTI_KERNELS: 32,
-    TRACKING_KERNELS: 14,
+    "certified": 30,
+    "compensated": 19,
+    "stable": 11,
+    "kahan": 8,
+    "formula12": 7,
+    "naive": 6,
+    MULTI_KERNELS: 45,
+    TRACKING_KERNELS: 19,
     "frame": 3,
-    "manolakis": 2,
+    "manolakis": 3,
 }
 
 
