@@ -76,3 +76,16 @@ def test_arguments_that_do_not_pickle_are_drawn_each_time(tmp_path: Path) -> Non
     ctx.draw(_figure, values, lambda: 0)  # type: ignore[arg-type]
     ctx.draw(_figure, values, lambda: 0)  # type: ignore[arg-type]
     assert len(CALLS) == 2 and not list(tmp_path.iterdir())
+
+
+def test_a_whole_build_keeps_only_its_own_entries(tmp_path: Path) -> None:
+    a, b = np.arange(3.0), np.arange(4.0)
+    ka, kb = drawn.key(_figure, (a, "x")), drawn.key(_figure, (b, "x"))
+    assert ka is not None and kb is not None and ka != kb
+    drawn.save(tmp_path, ka, _figure(a, "x"))
+    drawn.save(tmp_path, kb, _figure(b, "x"))
+    (tmp_path / f".{ka}.png.123.tmp").write_bytes(b"left by a killed writer")
+    drawn.prune(tmp_path, {ka})
+    assert sorted(p.name for p in tmp_path.iterdir()) == [f"{ka}.json", f"{ka}.png"]
+    assert drawn.load(tmp_path, ka)[0] and not drawn.load(tmp_path, kb)[0]
+    drawn.prune(tmp_path / "missing", {ka})  # nothing there: nothing to do

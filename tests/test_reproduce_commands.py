@@ -66,6 +66,10 @@ def test_each_sections_commands_print_exactly_its_tables_and_figures(quick, caps
     assert set(by_builder) >= {"recommendation", "claims", "summary", "families", "costs"}
     # Beside the report's folder, so that links to docs/ are written the same.
     out = rep.parent / "only" / "rep"
+    # The figures the report drew are kept in its run; a block asked for alone is read
+    # from there, and asking for some blocks removes none of the others.
+    kept = sorted(p.name for p in (run / "drawn").iterdir())
+    assert len(kept) >= 2 * md.count("](figures/")
     for key, ids in by_builder.items():
         # One command per section with every id of it: each section is built alone, as
         # for a single id, and every block it made is compared.
@@ -82,6 +86,20 @@ def test_each_sections_commands_print_exactly_its_tables_and_figures(quick, caps
             if isinstance(what, str):
                 png = f"figures/{what}.png"
                 assert (out / png).read_bytes() == (rep / png).read_bytes(), i
+    assert sorted(p.name for p in (run / "drawn").iterdir()) == kept
+    # What the kept figures stand for: drawn again from the stored run alone (a copy
+    # without them), one figure of each section that has some, the same bytes.
+    bare = rep.parent / "bare"
+    shutil.copytree(run, bare, ignore=shutil.ignore_patterns("drawn"))
+    redrawn = rep.parent / "redrawn"
+    for ids in by_builder.values():
+        figs = [i for i in ids if isinstance(report.parse_id(i)[1], str)]
+        if not figs:
+            continue
+        assert main(["report", "--from", str(bare), "--out", str(redrawn), "--only", figs[0]]) == 0
+        png = f"figures/{report.parse_id(figs[0])[1]}.png"
+        assert (redrawn / png).read_bytes() == (rep / png).read_bytes(), figs[0]
+    capsys.readouterr()
 
 
 @pytest.mark.xdist_group("quick_report")

@@ -22,6 +22,7 @@ from roundoff.analysis.multi import as_columns as multi_columns
 from roundoff.analysis.table import columns, fmt
 from roundoff.report.blocks import Figure, Section, Table
 from roundoff.report.context import Context, drawing, resolve
+from roundoff.report.drawn import prune
 from roundoff.report.plotting import plt_module as _plt
 from roundoff.report.plotting import png as _png
 from roundoff.report.render import block_markdown, to_html, to_markdown
@@ -220,6 +221,8 @@ def build(
             if progress:
                 progress(i, len(keys))
         out = resolve(ctx, [s for _, secs in built for s in secs])
+    if store is not None and wanted is None and figures:
+        prune(store, ctx.drawn)
     for key, secs in built:
         number_blocks(key, secs, reproduce)
     return out

@@ -64,6 +64,8 @@ class Context:
     bounds: bool = True
     #: Where drawn figures are kept and looked up (:mod:`roundoff.report.drawn`), or None.
     store: Path | None = None
+    #: The keys of the figures this build asked for (what a whole build keeps in ``store``).
+    drawn: set[str] = field(default_factory=set, repr=False)
 
     def wants(self, name: str) -> bool:
         """Whether the figure file ``name`` is to be drawn (figures on, and asked for).
@@ -96,6 +98,7 @@ class Context:
         """
         entry = None if self.store is None else drawn.key(fn, args)
         if entry is not None:
+            self.drawn.add(entry)
             found, fig = drawn.load(self.store, entry)  # type: ignore[arg-type]
             if found:
                 return fig

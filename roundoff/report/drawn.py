@@ -12,6 +12,7 @@ of a rebuilt figure's.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import hashlib
 import json
@@ -114,6 +115,26 @@ def save(folder: Path, entry: str, fig: Figure | None) -> None:
         _replace(folder / f"{entry}.json", json.dumps(meta).encode())
     except OSError:
         pass
+
+
+def prune(folder: Path, kept: set[str]) -> None:
+    """Remove every entry of ``folder`` but ``kept`` (a whole report's keys: what earlier
+    versions of the code or of the run drew is not kept beyond the next whole build).
+
+    Parameters
+    ----------
+    folder : Path
+    kept : set of str
+        Keys (:func:`key`) to keep.
+    """
+    try:
+        paths = list(folder.iterdir())
+    except OSError:
+        return
+    for path in paths:
+        if path.suffix in (".png", ".json", ".tmp") and path.name.split(".")[0] not in kept:
+            with contextlib.suppress(OSError):
+                path.unlink()
 
 
 def _replace(path: Path, data: bytes) -> None:
