@@ -222,7 +222,7 @@ def build(
                 progress(i, len(keys))
         out = resolve(ctx, [s for _, secs in built for s in secs])
     if store is not None and wanted is None and figures:
-        prune(store, ctx.drawn)
+        prune(store, ctx.drawn_keys)
     for key, secs in built:
         number_blocks(key, secs, reproduce)
     return out

@@ -65,7 +65,7 @@ class Context:
     #: Where drawn figures are kept and looked up (:mod:`roundoff.report.drawn`), or None.
     store: Path | None = None
     #: The keys of the figures this build asked for (what a whole build keeps in ``store``).
-    drawn: set[str] = field(default_factory=set, repr=False)
+    drawn_keys: set[str] = field(default_factory=set, repr=False)
 
     def wants(self, name: str) -> bool:
         """Whether the figure file ``name`` is to be drawn (figures on, and asked for).
@@ -97,9 +97,9 @@ class Context:
         Figure or None
         """
         entry = None if self.store is None else drawn.key(fn, args)
-        if entry is not None:
-            self.drawn.add(entry)
-            found, fig = drawn.load(self.store, entry)  # type: ignore[arg-type]
+        if self.store is not None and entry is not None:
+            self.drawn_keys.add(entry)
+            found, fig = drawn.load(self.store, entry)
             if found:
                 return fig
         if self.pool is None:
