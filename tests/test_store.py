@@ -119,36 +119,57 @@ def test_the_multi_station_store_checks_every_block(tmp_path: Path) -> None:
         run_multi(fams, foreign, instances=3, precisions=["float64"], workers=1)
 
 
-def _take(path: str, start, tried, won) -> None:  # type: ignore[no-untyped-def]
-    start.wait()
-    try:
-        Lock(Path(path))
-        won.value += 1  # under the Value's own lock
-    except ValueError:
-        pass
-    tried.wait()  # hold (or not) until both have tried: no release in between
+def _take(path: str, trials: int, start, tried, released, won) -> None:  # type: ignore[no-untyped-def]
+    """One of the two starts, for every trial: try to take the lock the parent has just
+    made stale, count a success, and hold it until both have tried."""
+    for _ in range(trials):
+        start.wait()  # the parent has written the dead PID
+        lock = None
+        try:
+            lock = Lock(Path(path))
+            with won.get_lock():  # two winners must count as two
+                won.value += 1
+        except ValueError:
+            pass
+        tried.wait()  # hold (or not) until both have tried: no release in between
+        if lock is not None:
+            lock.release()
+        released.wait()  # before the parent writes the next trial's stale lock
 
 
 def test_a_stale_lock_is_taken_by_exactly_one_of_two_starts_in_200_trials(
     tmp_path: Path,
 ) -> None:
+    """The same two processes race in every trial (forking a test worker 400 times took
+    8.8 s); three barriers per trial keep each trial's race and its count apart."""
     ctx = multiprocessing.get_context("fork")
     dead = _dead_pid()
     path = tmp_path / ".lock"
-    both = 0
-    for _ in range(200):
-        path.write_text(str(dead))
-        start, tried = ctx.Barrier(2), ctx.Barrier(2)
-        won = ctx.Value("i", 0)
-        procs = [ctx.Process(target=_take, args=(str(path), start, tried, won)) for _ in range(2)]
-        for p in procs:
-            p.start()
+    trials = 200
+    start, tried, released = ctx.Barrier(3), ctx.Barrier(3), ctx.Barrier(3)
+    won = ctx.Value("i", 0)
+    procs = [
+        ctx.Process(target=_take, args=(str(path), trials, start, tried, released, won))
+        for _ in range(2)
+    ]
+    for p in procs:
+        p.start()
+    counts = []
+    try:
+        for _ in range(trials):
+            path.write_text(str(dead))
+            with won.get_lock():
+                won.value = 0
+            start.wait(30)
+            tried.wait(30)
+            counts.append(won.value)
+            released.wait(30)
+    finally:
         for p in procs:
             p.join(30)
-        assert won.value >= 1
-        both += won.value > 1
-        path.unlink(missing_ok=True)
-    assert both == 0
+            if p.is_alive():
+                p.kill()
+    assert len(counts) == trials and counts == [1] * trials
 
 
 def test_an_empty_or_live_lock_is_never_taken_over(tmp_path: Path) -> None:
