@@ -489,12 +489,13 @@ def test_every_legend_is_at_least_8_pt(small_table, monkeypatch):
     import roundoff.report.plotting as plotting
 
     sizes: list[float] = []
-    real = plotting.png
 
     def spy(fig, tight=True):
+        # A text's size is set when it is made: read here, the figure needs no rendering.
         legends = [g for g in (*fig.legends, *(ax.get_legend() for ax in fig.axes)) if g]
         sizes.extend(t.get_fontsize() for g in legends for t in g.get_texts())
-        return real(fig, tight)
+        plotting.plt_module().close(fig)
+        return b""
 
     monkeypatch.setattr(figures_module, "png", spy)
     monkeypatch.setattr(os, "cpu_count", lambda: 1)  # drawn here, where the spy is
