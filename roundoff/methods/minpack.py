@@ -1,11 +1,11 @@
 """MINPACK's Levenberg–Marquardt as ``scipy.optimize.least_squares(method="lm")`` runs it,
-without its per-call wrapping: the baselines' iteration, bit for bit, in a third of the
-time.
+without its per-call wrapping: the baselines' iteration, bit for bit, in about half the
+time (lsq on the generic family: 675 → 354 µs a case).
 
 ``least_squares(method="lm")`` hands MINPACK's ``lmder`` the user's residual and
 Jacobian wrapped in scipy's ``VectorFunction`` (a copy and an equality test of x, a
 cache, on every one of the ~70 evaluations of a solve), and evaluates both once more
-before and after. That wrapping was two thirds of the ``lsq`` baselines' time in the
+before and after. That wrapping was about half of the ``lsq`` baselines' time in the
 report. ``scipy.optimize.leastsq`` calls the same ``lmder`` with the callbacks as they
 are; given least_squares's own arguments (its tolerances, ``maxfev = 100 n``,
 ``factor = 100``, ``diag = None`` — x_scale ``"jac"``, the default since scipy 1.16 —
